@@ -1,0 +1,1 @@
+"""File readers (no bpy): every reader returns a PointSet."""

@@ -1,0 +1,475 @@
+"""The GPU pass chain: G-buffer -> pyramid -> AO -> blur -> shade.
+
+Each stage is a pass object with one small surface (``name``, ``run(ctx)``, ``output``);
+``build_chain`` assembles only the passes the settings call for, so a stage that is not
+needed is not in the list at all and costs nothing (Phong has no pyramid and no AO pass;
+the pyramid has exactly the levels the AO pass reads).
+
+A ``Renderer`` owns every GPU object it creates and releases them in ``free()``. Use it
+inside a GPU context (RenderEngine.render with bl_use_gpu_context, or view_draw).
+"""
+
+from __future__ import annotations
+
+import time
+
+import gpu
+import numpy as np
+from gpu_extras.batch import batch_for_shader
+
+from . import reference as ref
+from . import shader_lib
+from .frame import ChainConfig, FrameInput
+
+POINT_TEX_WIDTH = 4096
+FRAME_FLOATS = 16 * 2 + 4 * 8 + 4 * ref.MAX_LEVELS
+KERNEL_FLOATS = 4 * ref.MAX_LEVELS * ref.MAX_SAMPLES
+
+
+def buffer_to_array(buf, shape) -> np.ndarray:
+    """A gpu.types.Buffer as an array. Multi-dimensional Buffers export wrong strides
+    through the buffer protocol (bpy 4.5), so flatten the Buffer first."""
+    total = int(np.prod(shape))
+    buf.dimensions = total
+    return np.array(buf, dtype=np.float32, copy=True).reshape(shape)
+
+
+def float_buffer(arr: np.ndarray) -> gpu.types.Buffer:
+    flat = np.ascontiguousarray(arr, dtype=np.float32).ravel()
+    return gpu.types.Buffer("FLOAT", flat.size, flat)
+
+
+def pack_frame(frame: FrameInput, config: ChainConfig, sizes) -> np.ndarray:
+    """FrameData (shaders/frame_data.glsl) as float32, column-major matrices."""
+    p = frame.ao_params(config)
+    w, h = frame.width, frame.height
+    light = np.asarray(config.light_direction, np.float64)
+    norm = np.linalg.norm(light)
+    light = light / norm if np.isfinite(norm) and norm > 0 else np.array([0.0, 0.0, 1.0])
+    bg = np.zeros(4) if config.transparent else np.append(np.asarray(config.background, np.float64)[:3], 1.0)
+    out = np.zeros(FRAME_FLOATS, np.float32)
+    out[0:16] = frame.view_local().T.ravel()
+    out[16:32] = frame.proj.T.ravel()
+    vecs = [
+        (w, h, 1.0 / w, 1.0 / h),
+        (frame.near, frame.far, 1.0 if frame.ortho else 0.0, p.ppu_coeff),
+        (p.z_lo, p.diameter, 1.0 / p.diameter, ref.DEPTH_BIAS),
+        (p.r0, p.reach_px_unit, p.strength, p.falloff),
+        (config.levels, config.samples, ref.DEPTH_FACTOR, config.ssao_radius * p.diameter),
+        (light[0], light[1], light[2], config.ssao_strength),
+        tuple(bg),
+        (1.0 if config.ao_only else 0.0, 0.0, ref.BLUR_TOLERANCE * p.diameter, 0.0),
+    ]
+    out[32:64] = np.asarray(vecs, np.float32).ravel()
+    for i, (lw, lh) in enumerate(sizes[: ref.MAX_LEVELS]):
+        out[64 + 4 * i : 64 + 4 * i + 2] = (lw, lh)
+    return out
+
+
+def pack_kernel(config: ChainConfig) -> np.ndarray:
+    out = np.zeros((ref.MAX_LEVELS, ref.MAX_SAMPLES, 4), np.float32)
+    if config.method == "POINTAO":
+        k = ref.sample_kernel(config.levels, config.samples)
+        out[: config.levels, : config.samples, :3] = k
+        out[: config.levels, : config.samples, 3] = np.linalg.norm(k.astype(np.float64), axis=-1)
+    elif config.method == "SSAO":
+        out[0, : config.samples, :3] = ref.ssao_kernel(config.samples)
+    return out.ravel()
+
+
+class Target:
+    """A colour texture with its framebuffer (and optionally a depth texture)."""
+
+    def __init__(self, size, formats, depth=False):
+        self.size = size
+        self.textures = [gpu.types.GPUTexture(size, format=f) for f in formats]
+        self.depth = gpu.types.GPUTexture(size, format="DEPTH_COMPONENT32F") if depth else None
+        if self.depth is not None:
+            self.fb = gpu.types.GPUFrameBuffer(depth_slot=self.depth, color_slots=tuple(self.textures))
+        else:
+            self.fb = gpu.types.GPUFrameBuffer(color_slots=tuple(self.textures))
+
+    def finish(self):
+        """Wait for the GPU: a one-pixel read back cannot return before the target is drawn."""
+        with self.fb.bind():
+            self.fb.read_color(0, 0, 1, 1, 1, 0, "FLOAT")
+
+    def read(self, slot: int, channels: int) -> np.ndarray:
+        w, h = self.size
+        buf = gpu.types.Buffer("FLOAT", w * h * channels)
+        with self.fb.bind():
+            self.fb.read_color(0, 0, w, h, channels, slot, "FLOAT", data=buf)
+        return buffer_to_array(buf, (h, w, channels))
+
+
+# ------------------------------------------------------------------------------- passes
+class Pass:
+    name = "pass"
+
+    def run(self, ctx: "Renderer"):
+        raise NotImplementedError
+
+    def output(self, ctx: "Renderer") -> Target:
+        raise NotImplementedError
+
+
+class GBufferPass(Pass):
+    name = "gbuffer"
+
+    def run(self, ctx):
+        t = ctx.target("gbuffer", ctx.full_size, ("RGBA16F", "RGBA32F"), depth=True)
+        with t.fb.bind():
+            gpu.state.viewport_set(0, 0, *ctx.full_size)
+            t.fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+            gpu.state.depth_test_set("LESS_EQUAL")
+            gpu.state.depth_mask_set(True)
+            gpu.state.face_culling_set("NONE")
+            gpu.state.blend_set("NONE")
+            try:
+                if ctx.point_count:
+                    sh = ctx.shader("points")
+                    sh.bind()
+                    ctx.bind_blocks(sh)
+                    sh.uniform_sampler("points_tex", ctx.points_tex)
+                    sh.uniform_sampler("colors_tex", ctx.colors_tex)
+                    sh.uniform_int("tex_width", ctx.points_tex_width)
+                    sh.uniform_int("point_offset", 0)
+                    ctx.quad_batch.draw_instanced(sh, instance_start=0, instance_count=ctx.point_count)
+                    ctx.draw_calls += 1
+                if ctx.surface_batch is not None:
+                    sh = ctx.shader("surface")
+                    sh.bind()
+                    ctx.bind_blocks(sh)
+                    ctx.surface_batch.draw(sh)
+                    ctx.draw_calls += 1
+            finally:
+                gpu.state.depth_test_set("NONE")
+                gpu.state.depth_mask_set(False)
+
+    def output(self, ctx):
+        return ctx.targets["gbuffer"]
+
+
+class PyramidPass(Pass):
+    """Levels 1..L-1 of the depth/normal pyramid (level 0 is the G-buffer itself)."""
+
+    name = "pyramid"
+
+    def __init__(self, levels):
+        self.levels = levels
+
+    def run(self, ctx):
+        sh = ctx.shader("pyramid")
+        src = ctx.targets["gbuffer"].textures[1]
+        for lvl in range(1, self.levels):
+            size = ctx.sizes[lvl]
+            t = ctx.target(f"level{lvl}", size, ("RGBA32F",))
+            with t.fb.bind():
+                gpu.state.viewport_set(0, 0, *size)
+                sh.bind()
+                ctx.bind_blocks(sh)
+                sh.uniform_sampler("src", src)
+                ctx.fullscreen(sh)
+            src = t.textures[0]
+
+    def output(self, ctx):
+        return ctx.targets[f"level{self.levels - 1}"]
+
+
+class PointAOPass(Pass):
+    name = "pointao"
+
+    def __init__(self, levels):
+        self.levels = levels
+
+    def run(self, ctx):
+        sh = ctx.shader(f"pointao{self.levels}")
+        t = ctx.target("ao", ctx.full_size, ("R32F",))
+        with t.fb.bind():
+            gpu.state.viewport_set(0, 0, *ctx.full_size)
+            sh.bind()
+            ctx.bind_blocks(sh)
+            sh.uniform_sampler("lvl0", ctx.targets["gbuffer"].textures[1])
+            for lvl in range(1, self.levels):
+                sh.uniform_sampler(f"lvl{lvl}", ctx.targets[f"level{lvl}"].textures[0])
+            ctx.fullscreen(sh)
+
+    def output(self, ctx):
+        return ctx.targets["ao"]
+
+
+class SSAOPass(Pass):
+    name = "ssao"
+
+    def run(self, ctx):
+        sh = ctx.shader("ssao")
+        t = ctx.target("ao", ctx.full_size, ("R32F",))
+        with t.fb.bind():
+            gpu.state.viewport_set(0, 0, *ctx.full_size)
+            sh.bind()
+            ctx.bind_blocks(sh)
+            sh.uniform_sampler("geo0", ctx.targets["gbuffer"].textures[1])
+            ctx.fullscreen(sh)
+
+    def output(self, ctx):
+        return ctx.targets["ao"]
+
+
+class BlurPass(Pass):
+    name = "blur"
+
+    def run(self, ctx):
+        sh = ctx.shader("blur")
+        t = ctx.target("ao_blur", ctx.full_size, ("R32F",))
+        with t.fb.bind():
+            gpu.state.viewport_set(0, 0, *ctx.full_size)
+            sh.bind()
+            ctx.bind_blocks(sh)
+            sh.uniform_sampler("geo0", ctx.targets["gbuffer"].textures[1])
+            sh.uniform_sampler("ao_tex", ctx.targets["ao"].textures[0])
+            ctx.fullscreen(sh)
+
+    def output(self, ctx):
+        return ctx.targets["ao_blur"]
+
+
+class ShadePass(Pass):
+    name = "shade"
+
+    def __init__(self, ao_source: Pass | None):
+        self.ao_source = ao_source
+
+    def run(self, ctx):
+        sh = ctx.shader("shade_ao" if self.ao_source else "shade")
+        t = ctx.target("combined", ctx.full_size, ("RGBA32F",))
+        with t.fb.bind():
+            gpu.state.viewport_set(0, 0, *ctx.full_size)
+            sh.bind()
+            ctx.bind_blocks(sh)
+            sh.uniform_sampler("geo0", ctx.targets["gbuffer"].textures[1])
+            sh.uniform_sampler("color_tex", ctx.targets["gbuffer"].textures[0])
+            if self.ao_source:
+                sh.uniform_sampler("ao_tex", self.ao_source.output(ctx).textures[0])
+            ctx.fullscreen(sh)
+
+    def output(self, ctx):
+        return ctx.targets["combined"]
+
+
+def build_chain(config: ChainConfig) -> list[Pass]:
+    """Only the stages the settings call for."""
+    chain: list[Pass] = [GBufferPass()]
+    ao: Pass | None = None
+    if config.method == "POINTAO":
+        if config.levels > 1:
+            chain.append(PyramidPass(config.levels))
+        ao = PointAOPass(config.levels)
+    elif config.method == "SSAO":
+        ao = SSAOPass()
+    if ao is not None:
+        chain.append(ao)
+        if config.blur:
+            ao = BlurPass()
+            chain.append(ao)
+    chain.append(ShadePass(ao))
+    return chain
+
+
+# ----------------------------------------------------------------------------- renderer
+class Renderer:
+    """Runs the chain for a FrameInput and reads passes back. Call ``free()`` when done."""
+
+    def __init__(self):
+        self.targets: dict[str, Target] = {}
+        self.shaders: dict[str, gpu.types.GPUShader] = {}
+        self.points_tex = None
+        self.colors_tex = None
+        self.points_tex_width = 1
+        self.point_count = 0
+        self.surface_batch = None
+        self._quad = None
+        self._tri = None
+        self.frame_ubo = None
+        self.kernel_ubo = None
+        self.chain: list[Pass] = []
+        self.draw_calls = 0
+        self.full_size = (1, 1)
+        self.sizes = [(1, 1)]
+
+    # -- resources -------------------------------------------------------------------
+    def target(self, key, size, formats, depth=False) -> Target:
+        t = self.targets.get(key)
+        if t is None or t.size != tuple(size):
+            t = Target(tuple(size), formats, depth)
+            self.targets[key] = t
+        return t
+
+    def shader(self, key):
+        sh = self.shaders.get(key)
+        if sh is None:
+            sh = self.shaders[key] = self._compile(key)
+        return sh
+
+    def _compile(self, key):
+        full = dict(vertex="fullscreen_vert.glsl", vertex_in=(("VEC2", "pos"),))
+        if key == "points":
+            return shader_lib.build(
+                key, "gbuffer_points_vert.glsl", "gbuffer_points_frag.glsl",
+                vertex_in=(("VEC2", "corner"),),
+                smooth=(("VEC3", "v_q"),),
+                flat=(("VEC3", "v_center"), ("FLOAT", "v_radius"), ("VEC4", "v_color")),
+                samplers=(("FLOAT_2D", "points_tex"), ("FLOAT_2D", "colors_tex")),
+                outputs=(("VEC4", "out_color"), ("VEC4", "out_geo")),
+                push=(("INT", "tex_width"), ("INT", "point_offset")),
+                depth_write=True,
+            )  # fmt: skip
+        if key == "surface":
+            return shader_lib.build(
+                key, "gbuffer_surface_vert.glsl", "gbuffer_surface_frag.glsl",
+                vertex_in=(("VEC3", "pos"), ("VEC3", "nor"), ("VEC4", "col")),
+                smooth=(("VEC3", "v_pos"), ("VEC3", "v_nor"), ("VEC4", "v_color")),
+                outputs=(("VEC4", "out_color"), ("VEC4", "out_geo")),
+                depth_write=True,
+            )  # fmt: skip
+        if key == "pyramid":
+            return shader_lib.build(key, fragment="pyramid_frag.glsl", samplers=(("FLOAT_2D", "src"),),
+                                    outputs=(("VEC4", "out_geo"),), **full)  # fmt: skip
+        if key.startswith("pointao"):
+            levels = int(key[len("pointao"):])
+            return shader_lib.build(
+                key, fragment="pointao_frag.glsl",
+                samplers=tuple(("FLOAT_2D", f"lvl{i}") for i in range(levels)),
+                outputs=(("VEC4", "out_ao"),),
+                defines=(("LEVELS", str(levels)),),
+                frag_prefix=shader_lib.level_fetch_source(levels), **full,
+            )  # fmt: skip
+        if key == "ssao":
+            return shader_lib.build(key, fragment="ssao_frag.glsl", samplers=(("FLOAT_2D", "geo0"),),
+                                    outputs=(("VEC4", "out_ao"),), **full)  # fmt: skip
+        if key == "blur":
+            return shader_lib.build(key, fragment="blur_frag.glsl",
+                                    samplers=(("FLOAT_2D", "geo0"), ("FLOAT_2D", "ao_tex")),
+                                    outputs=(("VEC4", "out_ao"),), **full)  # fmt: skip
+        if key in ("shade", "shade_ao"):
+            samplers = [("FLOAT_2D", "geo0"), ("FLOAT_2D", "color_tex")]
+            if key == "shade_ao":
+                samplers.append(("FLOAT_2D", "ao_tex"))
+            return shader_lib.build(key, fragment="shade_frag.glsl", samplers=tuple(samplers),
+                                    outputs=(("VEC4", "out_combined"),),
+                                    defines=(("USE_AO", "1"),) if key == "shade_ao" else (), **full)  # fmt: skip
+        raise KeyError(key)
+
+    @property
+    def quad_batch(self):
+        if self._quad is None:
+            corners = np.array([(-1, -1), (1, -1), (-1, 1), (1, 1)], np.float32)
+            self._quad = batch_for_shader(self.shader("points"), "TRI_STRIP", {"corner": corners})
+        return self._quad
+
+    def fullscreen(self, shader):
+        if self._tri is None:
+            pos = np.array([(-1, -1), (3, -1), (-1, 3)], np.float32)
+            self._tri = batch_for_shader(shader, "TRIS", {"pos": pos})
+        self._tri.draw(shader)
+        self.draw_calls += 1
+
+    def bind_blocks(self, shader):
+        shader.uniform_block("frame", self.frame_ubo)
+        shader.uniform_block("kernel", self.kernel_ubo)
+
+    # -- upload ----------------------------------------------------------------------
+    def upload(self, frame: FrameInput):
+        """Scene data to the GPU, relative to the frame's local origin (float64 first)."""
+        origin = frame.origin()
+        n = frame.point_count
+        self.point_count = n
+        self.points_tex = self.colors_tex = None
+        if n:
+            width = min(n, POINT_TEX_WIDTH)
+            rows = -(-n // width)
+            pts = np.zeros((rows * width, 4), np.float32)
+            pts[:n, :3] = frame.points[:, :3] - origin
+            pts[:n, 3] = frame.points[:, 3]
+            cols = np.zeros((rows * width, 4), np.float32)
+            cols[:n] = frame.colors
+            self.points_tex = gpu.types.GPUTexture((width, rows), format="RGBA32F", data=float_buffer(pts))
+            self.colors_tex = gpu.types.GPUTexture((width, rows), format="RGBA16F", data=float_buffer(cols))
+            self.points_tex_width = width
+        self.surface_batch = None
+        if len(frame.tri_positions):
+            verts = {
+                "pos": np.ascontiguousarray(frame.tri_positions - origin, np.float32),
+                "nor": np.ascontiguousarray(frame.tri_normals, np.float32),
+                "col": np.ascontiguousarray(frame.tri_colors, np.float32),
+            }
+            self.surface_batch = batch_for_shader(self.shader("surface"), "TRIS", verts)
+
+    # -- one frame -------------------------------------------------------------------
+    def render(self, frame: FrameInput, config: ChainConfig, timing: bool = False, upload: bool = True):
+        """Run the chain; returns [(stage name, milliseconds)] (GPU finished per stage when
+        ``timing``)."""
+        config = config.clamped()
+        stages = []
+        t0 = time.perf_counter()
+        self.full_size = (frame.width, frame.height)
+        self.sizes = ref.level_sizes(frame.width, frame.height, max(config.levels, 1))
+        data = pack_frame(frame, config, self.sizes)
+        kern = pack_kernel(config)
+        if self.frame_ubo is None:
+            self.frame_ubo = gpu.types.GPUUniformBuf(float_buffer(data))
+            self.kernel_ubo = gpu.types.GPUUniformBuf(float_buffer(kern))
+        else:
+            self.frame_ubo.update(float_buffer(data))
+            self.kernel_ubo.update(float_buffer(kern))
+        if upload:
+            self.upload(frame)
+        stages.append(("upload", (time.perf_counter() - t0) * 1e3))
+        self.chain = build_chain(config)
+        for p in self.chain:
+            t0 = time.perf_counter()
+            p.run(self)
+            if timing:
+                p.output(self).finish()
+            stages.append((p.name, (time.perf_counter() - t0) * 1e3))
+        return stages
+
+    def ao_target(self) -> Target | None:
+        for p in reversed(self.chain):
+            if isinstance(p, (BlurPass, PointAOPass, SSAOPass)):
+                return p.output(self)
+        return None
+
+    def read_passes(self, frame: FrameInput, names=("Combined", "AO", "Depth", "Normal")) -> dict:
+        """Passes as float32 arrays, row 0 = bottom (Blender's render-result order).
+
+        Depth is the view-space distance along the view axis (Blender's Z convention,
+        1e10 on background); Normal is the world-space unit normal (0 on background)."""
+        out = {}
+        w, h = self.full_size
+        if "Combined" in names:
+            out["Combined"] = self.targets["combined"].read(0, 4)
+        geo = None
+        if "Depth" in names or "Normal" in names or "AO" in names:
+            geo = self.targets["gbuffer"].read(1, 4)
+        if "AO" in names:
+            t = self.ao_target()
+            out["AO"] = t.read(0, 1)[..., 0] if t is not None else np.ones((h, w), np.float32)
+        if "Depth" in names:
+            out["Depth"] = np.where(geo[..., 1] > 0, geo[..., 0], np.float32(1e10)).astype(np.float32)
+        if "Normal" in names:
+            n_view = ref.oct_decode(geo[..., 2:4])
+            rot = frame.view[:3, :3].T  # view -> world for a rigid view matrix
+            n_world = (n_view.reshape(-1, 3) @ rot.T.astype(np.float32)).reshape(h, w, 3)
+            out["Normal"] = np.where(geo[..., 1:2] > 0, n_world, 0).astype(np.float32)
+        if geo is not None:
+            out["_geo"] = geo
+        return out
+
+    def free(self):
+        """Release every GPU object this renderer made (call inside the GPU context)."""
+        self.targets.clear()
+        self.shaders.clear()
+        self.points_tex = self.colors_tex = None
+        self.surface_batch = self._quad = self._tri = None
+        self.frame_ubo = self.kernel_ubo = None
+        self.chain = []

@@ -1,0 +1,172 @@
+"""The PointAO render engine: final renders (F12, ``blender -b``, the bpy module) and the
+viewport's Rendered mode, both through the same pass chain."""
+
+from __future__ import annotations
+
+import time
+
+import bpy
+import gpu
+import numpy as np
+from gpu_extras.batch import batch_for_shader
+
+from .chain import Renderer
+from .scene_data import frame_from_scene, frame_from_viewport, render_size
+
+ENGINE_ID = "POINTAO"
+PASSES = (  # name, channels, channel ids, type: sockets of the Render Layers node
+    ("AO", 1, "X", "VALUE"),
+    ("Depth", 1, "Z", "VALUE"),
+    ("Normal", 3, "XYZ", "VECTOR"),
+)
+
+# Render hooks for the command line, benchmarks and tests: ``repeat`` extra timed frames
+# after the first; with ``capture`` the passes of the last frame are kept in LAST.
+HOOKS = {"repeat": 0, "capture": False, "timing": False}
+LAST: dict = {}
+
+
+class PointAORenderEngine(bpy.types.RenderEngine):
+    bl_idname = ENGINE_ID
+    bl_label = "PointAO"
+    bl_use_gpu_context = True
+    bl_use_preview = False
+    bl_use_eevee_viewport = False
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._viewport: Renderer | None = None
+        self._display_batch = None
+
+    def __del__(self):
+        vp = getattr(self, "_viewport", None)
+        if vp is not None:
+            try:
+                vp.free()
+            except Exception:  # GPU objects go with the context anyway
+                pass
+
+    # ------------------------------------------------------------------ passes
+    def update_render_passes(self, scene=None, renderlayer=None):
+        # Called on a throwaway engine by the compositor: keep it stateless.
+        self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", "COLOR")
+        for name, channels, chan_id, kind in PASSES:
+            self.register_pass(scene, renderlayer, name, channels, chan_id, kind)
+
+    # ------------------------------------------------------------------ final render
+    def render(self, depsgraph):
+        scene = depsgraph.scene
+        width, height = render_size(scene)
+        t0 = time.perf_counter()
+        try:
+            frame = frame_from_scene(depsgraph, width, height)
+        except ValueError as exc:
+            self.error_set(f"PointAO: {exc}")
+            self.report({"ERROR"}, f"PointAO: {exc}")
+            return
+        sync_ms = (time.perf_counter() - t0) * 1e3
+        config = scene.pointao.chain_config(scene)
+        renderer = Renderer()
+        frames = []
+        passes = {}
+        try:
+            for i in range(1 + max(0, int(HOOKS["repeat"]))):
+                if self.test_break():
+                    break
+                t_frame = time.perf_counter()
+                stages = renderer.render(frame, config, timing=bool(HOOKS["timing"]))
+                t_read = time.perf_counter()
+                passes = renderer.read_passes(frame)
+                stages.append(("readback", (time.perf_counter() - t_read) * 1e3))
+                frames.append({"stages": stages, "ms": (time.perf_counter() - t_frame) * 1e3})
+                self.update_progress((i + 1) / (1 + max(0, int(HOOKS["repeat"]))))
+            stage_names = [p.name for p in renderer.chain]
+            draw_calls = renderer.draw_calls
+        finally:
+            renderer.free()
+        if not passes:
+            return
+        result = self.begin_result(0, 0, width, height)
+        try:
+            for layer in result.layers:
+                for name in ("Combined",) + tuple(p[0] for p in PASSES):
+                    rp = layer.passes.get(name)
+                    if rp is not None:
+                        rp.rect.foreach_set(np.ascontiguousarray(passes[name], np.float32).ravel())
+        finally:
+            self.end_result(result)
+        self.update_stats(
+            "",
+            f"PointAO {config.method.title()} | {frame.point_count:,} points"
+            + (f", {frame.skipped:,} skipped" if frame.skipped else "")
+            + f" | {frames[-1]['ms']:.0f} ms",
+        )
+        if HOOKS["capture"]:
+            LAST.clear()
+            LAST.update(
+                passes=passes, frames=frames, sync_ms=sync_ms, points=frame.point_count, skipped=frame.skipped,
+                stages=stage_names, draw_calls=draw_calls, frame=frame, config=config,
+            )  # fmt: skip
+
+    # ------------------------------------------------------------------ viewport
+    def view_update(self, context, depsgraph):
+        pass  # view_draw reads the depsgraph each time (issue 6 adds caching)
+
+    def view_draw(self, context, depsgraph):
+        scene = depsgraph.scene
+        frame = frame_from_viewport(depsgraph, context.region, context.region_data)
+        if self._viewport is None:
+            self._viewport = Renderer()
+        self._viewport.render(frame, scene.pointao.chain_config(scene))
+        texture = self._viewport.targets["combined"].textures[0]
+        gpu.state.blend_set("ALPHA_PREMULT")
+        self.bind_display_space_shader(scene)
+        shader = gpu.shader.from_builtin("IMAGE")
+        if self._display_batch is None:
+            self._display_batch = batch_for_shader(
+                shader, "TRI_FAN",
+                {"pos": ((0, 0), (1, 0), (1, 1), (0, 1)), "texCoord": ((0, 0), (1, 0), (1, 1), (0, 1))},
+            )  # fmt: skip
+        gpu.matrix.push()
+        gpu.matrix.load_identity()
+        gpu.matrix.push_projection()
+        gpu.matrix.load_projection_matrix(_pixel_projection(frame.width, frame.height))
+        gpu.matrix.scale((frame.width, frame.height))
+        shader.uniform_sampler("image", texture)
+        self._display_batch.draw(shader)
+        gpu.matrix.pop_projection()
+        gpu.matrix.pop()
+        self.unbind_display_space_shader()
+        gpu.state.blend_set("NONE")
+
+
+def _pixel_projection(width, height):
+    from mathutils import Matrix
+
+    m = Matrix.Identity(4)
+    m[0][0], m[1][1] = 2.0 / width, 2.0 / height
+    m[0][3], m[1][3] = -1.0, -1.0
+    return m
+
+
+def get_panels():
+    """Stock panels that should stay visible with this engine (camera, colour management...)."""
+    exclude = {"VIEWLAYER_PT_filter", "VIEWLAYER_PT_layer_passes"}
+    panels = []
+    for panel in bpy.types.Panel.__subclasses__():
+        engines = getattr(panel, "COMPAT_ENGINES", None)
+        if engines is not None and "BLENDER_RENDER" in engines and panel.__name__ not in exclude:
+            panels.append(panel)
+    return panels
+
+
+def register():
+    bpy.utils.register_class(PointAORenderEngine)
+    for panel in get_panels():
+        panel.COMPAT_ENGINES.add(ENGINE_ID)
+
+
+def unregister():
+    for panel in get_panels():
+        panel.COMPAT_ENGINES.discard(ENGINE_ID)
+    bpy.utils.unregister_class(PointAORenderEngine)

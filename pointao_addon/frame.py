@@ -1,0 +1,216 @@
+"""What one frame needs, as plain NumPy (no bpy): points, surfaces, camera, settings.
+
+``FrameInput`` is filled from a Blender depsgraph (scene_data.py), from a viewport's
+matrices, or directly by tests and benchmarks, and then handed to the GPU chain.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import reference as ref
+
+METHODS = ("PHONG", "SSAO", "POINTAO")
+PRESETS = {  # (levels, samples per level): the same S on every level (paper section 4)
+    "DRAFT": (2, 8),
+    "MEDIUM": (3, 12),
+    "HIGH": (4, 24),
+    "ULTRA": (5, 32),
+}
+
+
+@dataclass
+class ChainConfig:
+    """The shading settings one frame is rendered with."""
+
+    method: str = "POINTAO"
+    levels: int = 3
+    samples: int = 12
+    r0: float = 1.5
+    radius_scale: float = 1.0
+    strength: float = 1.0
+    falloff: float = 0.05
+    blur: bool = True
+    ssao_radius: float = 0.03
+    ssao_strength: float = 1.0
+    light_direction: tuple = (0.35, 0.45, 1.0)
+    ao_only: bool = False
+    transparent: bool = False
+    background: tuple = (0.05, 0.05, 0.05)
+
+    @classmethod
+    def from_preset(cls, preset: str, **kw) -> "ChainConfig":
+        levels, samples = PRESETS[preset.upper()]
+        return cls(levels=levels, samples=samples, **kw)
+
+    def clamped(self) -> "ChainConfig":
+        """The same settings brought into the ranges the shaders are built for."""
+        c = ChainConfig(**self.__dict__)
+        c.method = c.method.upper()
+        if c.method not in METHODS:
+            raise ValueError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
+        c.levels = int(min(max(c.levels, 1), ref.MAX_LEVELS))
+        c.samples = int(min(max(c.samples, 1), ref.MAX_SAMPLES))
+        for name in ("r0", "radius_scale", "strength", "falloff", "ssao_radius", "ssao_strength"):
+            v = float(getattr(c, name))
+            setattr(c, name, v if np.isfinite(v) and v > 0 else 0.0)
+        return c
+
+
+@dataclass
+class FrameInput:
+    width: int
+    height: int
+    view: np.ndarray  # 4x4 world -> view (float64)
+    proj: np.ndarray  # 4x4 view -> clip (float64)
+    near: float
+    far: float
+    ortho: bool
+    points: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), np.float64))  # world xyz + r
+    colors: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), np.float32))
+    tri_positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.float64))
+    tri_normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.float32))
+    tri_colors: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), np.float32))
+    skipped: int = 0  # points dropped for a non-finite position or a radius that is not > 0
+
+    def __post_init__(self):
+        self.width = int(self.width)
+        self.height = int(self.height)
+        if self.width < 1 or self.height < 1:
+            raise ValueError(f"image size must be at least 1 x 1, got {self.width} x {self.height}")
+        self.view = np.asarray(self.view, np.float64)
+        self.proj = np.asarray(self.proj, np.float64)
+        pts = np.asarray(self.points, np.float64).reshape(-1, 4)
+        ok = np.all(np.isfinite(pts), axis=1) & (pts[:, 3] > 0)
+        self.skipped += int(np.count_nonzero(~ok))
+        self.points = pts[ok]
+        cols = np.asarray(self.colors, np.float32).reshape(-1, 4)
+        if len(cols) == len(ok):
+            cols = cols[ok]
+        if len(cols) != len(self.points):
+            cols = np.broadcast_to(np.array([0.8, 0.8, 0.8, 1.0], np.float32), (len(self.points), 4))
+        self.colors = np.ascontiguousarray(np.nan_to_num(cols), dtype=np.float32)
+        tri = np.asarray(self.tri_positions, np.float64).reshape(-1, 3)
+        self.tri_positions = tri[: len(tri) - len(tri) % 3]
+        n_tri = len(self.tri_positions)
+        self.tri_normals = np.asarray(self.tri_normals, np.float32).reshape(-1, 3)[:n_tri]
+        self.tri_colors = np.asarray(self.tri_colors, np.float32).reshape(-1, 4)[:n_tri]
+        self.near = float(self.near)
+        self.far = float(self.far)
+        if not (0 < self.near < self.far) and not self.ortho:
+            raise ValueError(f"clip range must satisfy 0 < near < far, got [{self.near}, {self.far}]")
+
+    # --- derived quantities -------------------------------------------------------------
+    @property
+    def point_count(self) -> int:
+        return len(self.points)
+
+    def bounds(self) -> tuple[np.ndarray, float]:
+        """Centre and radius of a sphere around everything drawn (world, float64)."""
+        parts = []
+        if len(self.points):
+            p = self.points
+            parts.append(np.concatenate([p[:, :3].min(0) - p[:, 3].max(), p[:, :3].max(0) + p[:, 3].max()]))
+        if len(self.tri_positions):
+            t = self.tri_positions
+            t = t[np.all(np.isfinite(t), axis=1)]
+            if len(t):
+                parts.append(np.concatenate([t.min(0), t.max(0)]))
+        if not parts:
+            return np.zeros(3), 1.0
+        box = np.array(parts)
+        lo, hi = box[:, :3].min(0), box[:, 3:].max(0)
+        centre = 0.5 * (lo + hi)
+        radius = 0.5 * float(np.linalg.norm(hi - lo))
+        return centre, max(radius, 1e-12 * max(1.0, float(np.abs(centre).max())), 1e-30)
+
+    def origin(self) -> np.ndarray:
+        """Local origin subtracted in float64 before anything becomes float32."""
+        centre, _ = self.bounds()
+        return np.round(centre)
+
+    def view_local(self) -> np.ndarray:
+        t = np.eye(4)
+        t[:3, 3] = self.origin()
+        return self.view @ t
+
+    def depth_slab(self) -> tuple[float, float]:
+        """(z_lo, D): the front of the bounding sphere in view depth, and its diameter."""
+        centre, radius = self.bounds()
+        zc = -(self.view @ np.append(centre, 1.0))[2]
+        return max(zc - radius, self.near if not self.ortho else zc - radius), 2.0 * radius
+
+    def pixels_per_unit_coeff(self) -> float:
+        """(H/2) * P[1][1]: pixels per scene unit at depth 1 (perspective) or anywhere (ortho)."""
+        return 0.5 * self.height * float(self.proj[1, 1])
+
+    def ao_params(self, config: ChainConfig) -> ref.AOParams:
+        z_lo, diameter = self.depth_slab()
+        return ref.AOParams(
+            levels=config.levels,
+            samples=config.samples,
+            r0=config.r0,
+            radius_scale=config.radius_scale,
+            strength=config.strength,
+            falloff=config.falloff,
+            z_lo=z_lo,
+            diameter=diameter,
+            ppu_coeff=self.pixels_per_unit_coeff(),
+            ortho=bool(self.ortho),
+            ssao_radius=config.ssao_radius,
+            ssao_strength=config.ssao_strength,
+        )
+
+
+# ---------------------------------------------------------------- camera maths (pure)
+def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """World -> view matrix of a camera at ``eye`` looking at ``target`` (Blender: -Z forward)."""
+    eye = np.asarray(eye, np.float64)
+    f = np.asarray(target, np.float64) - eye
+    f /= np.linalg.norm(f)
+    up = np.asarray(up, np.float64)
+    if abs(np.dot(f, up)) > 0.999:
+        up = np.array([0.0, 1.0, 0.0]) if abs(f[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    s = np.cross(f, up)
+    s /= np.linalg.norm(s)
+    u = np.cross(s, f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
+    m[:3, 3] = -m[:3, :3] @ eye
+    return m
+
+
+def perspective(fov_y: float, aspect: float, near: float, far: float) -> np.ndarray:
+    t = 1.0 / np.tan(0.5 * fov_y)
+    m = np.zeros((4, 4))
+    m[0, 0] = t / aspect
+    m[1, 1] = t
+    m[2, 2] = -(far + near) / (far - near)
+    m[2, 3] = -2.0 * far * near / (far - near)
+    m[3, 2] = -1.0
+    return m
+
+
+def orthographic(height: float, aspect: float, near: float, far: float) -> np.ndarray:
+    m = np.eye(4)
+    m[0, 0] = 2.0 / (height * aspect)
+    m[1, 1] = 2.0 / height
+    m[2, 2] = -2.0 / (far - near)
+    m[2, 3] = -(far + near) / (far - near)
+    return m
+
+
+def three_quarter_view(centre, radius, fov_y, aspect, azimuth_deg=-50.0, elevation_deg=28.0):
+    """Camera pose framing a bounding sphere from a readable three-quarter view.
+
+    Returns (eye, view matrix, near, far)."""
+    fov = min(fov_y, 2 * np.arctan(np.tan(0.5 * fov_y) * aspect))
+    dist = radius / np.sin(0.5 * fov) * 1.02
+    az, el = np.radians(azimuth_deg), np.radians(elevation_deg)
+    direction = np.array([np.cos(el) * np.sin(az), -np.cos(el) * np.cos(az), np.sin(el)])
+    eye = np.asarray(centre, np.float64) + dist * direction
+    near = max(dist - radius, dist * 1e-3) * 0.5
+    far = (dist + radius) * 1.5
+    return eye, look_at(eye, centre), near, far

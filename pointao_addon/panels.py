@@ -1,0 +1,60 @@
+"""Render properties panel of the PointAO engine."""
+
+from __future__ import annotations
+
+import bpy
+
+from .engine import ENGINE_ID
+
+
+class RENDER_PT_pointao(bpy.types.Panel):
+    bl_label = "PointAO"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "render"
+    COMPAT_ENGINES = {ENGINE_ID}
+
+    @classmethod
+    def poll(cls, context):
+        return context.engine in cls.COMPAT_ENGINES
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        s = context.scene.pointao
+        layout.prop(s, "method")
+        layout.prop(s, "display")
+        col = layout.column()
+        if s.method == "POINTAO":
+            col.prop(s, "preset")
+            sub = col.column(align=True)
+            sub.prop(s, "levels")
+            sub.prop(s, "samples")
+            col.prop(s, "r0")
+            col.prop(s, "radius_scale")
+            col.prop(s, "strength")
+            col.prop(s, "falloff")
+            col.prop(s, "blur")
+        elif s.method == "SSAO":
+            col.prop(s, "samples")
+            col.prop(s, "ssao_radius")
+            col.prop(s, "ssao_strength")
+            col.prop(s, "blur")
+        layout.separator()
+        layout.prop(s, "default_radius")
+        layout.prop(s, "light_direction")
+        layout.prop(context.scene.render, "film_transparent", text="Transparent Film")
+
+
+classes = (RENDER_PT_pointao,)
+
+
+def register():
+    for c in classes:
+        bpy.utils.register_class(c)
+
+
+def unregister():
+    for c in reversed(classes):
+        bpy.utils.unregister_class(c)

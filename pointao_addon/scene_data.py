@@ -1,0 +1,168 @@
+"""Blender scene -> FrameInput: points, surfaces and the camera of a depsgraph."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+from .frame import FrameInput, three_quarter_view, perspective
+
+COLOR_NAMES = ("color", "Color", "Col", "col")
+
+
+def _attr_array(attrs, name, ctype, n, width):
+    a = attrs.get(name)
+    if a is None or a.domain != "POINT" or len(a.data) != n:
+        return None
+    out = np.empty(n * width, np.float32)
+    a.data.foreach_get(ctype, out)
+    return out.reshape(n, width) if width > 1 else out
+
+
+def _point_colors(geom, n, fallback):
+    attrs = geom.attributes
+    for name in COLOR_NAMES:
+        a = attrs.get(name)
+        if a is not None and a.domain == "POINT" and a.data_type in ("FLOAT_COLOR", "BYTE_COLOR"):
+            return _attr_array(attrs, name, "color", n, 4)
+    return np.broadcast_to(np.asarray(fallback, np.float32), (n, 4))
+
+
+def _points_of(ob, geom, matrix, default_radius):
+    """World positions + radius (N x 4, float64) and colours (N x 4) of a point geometry."""
+    n = len(geom.attributes["position"].data) if "position" in geom.attributes else 0
+    if n == 0:
+        return None
+    pos = _attr_array(geom.attributes, "position", "vector", n, 3).astype(np.float64)
+    radius = _attr_array(geom.attributes, "radius", "value", n, 1)
+    if radius is None:
+        radius = np.full(n, float(ob.get("pointao_radius", default_radius)), np.float32)
+    m = np.array(matrix, np.float64)
+    world = pos @ m[:3, :3].T + m[:3, 3]
+    scale = float(np.cbrt(abs(np.linalg.det(m[:3, :3])))) or 1.0
+    pts = np.empty((n, 4), np.float64)
+    pts[:, :3] = world
+    pts[:, 3] = radius.astype(np.float64) * scale
+    return pts, _point_colors(geom, n, ob.color)
+
+
+def _triangles_of(ob, mesh, matrix):
+    tris = mesh.loop_triangles
+    nt = len(tris)
+    if nt == 0:
+        return None
+    n = len(mesh.vertices)
+    co = np.empty(n * 3, np.float32)
+    mesh.attributes["position"].data.foreach_get("vector", co)
+    co = co.reshape(n, 3).astype(np.float64)
+    vidx = np.empty(nt * 3, np.int64)
+    tris.foreach_get("vertices", vidx)
+    m = np.array(matrix, np.float64)
+    world = co @ m[:3, :3].T + m[:3, 3]
+    pos = world[vidx]
+    if hasattr(mesh, "corner_normals"):  # 4.1+: smooth and sharp edges as the user set them
+        lidx = np.empty(nt * 3, np.int64)
+        tris.foreach_get("loops", lidx)
+        cn = np.empty(len(mesh.corner_normals) * 3, np.float32)
+        mesh.corner_normals.foreach_get("vector", cn)
+        nor = cn.reshape(-1, 3)[lidx].astype(np.float64) @ np.linalg.inv(m[:3, :3])  # inverse transpose
+    else:  # flat normals from the world-space triangles
+        p = pos.reshape(-1, 3, 3)
+        nor = np.repeat(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), 3, axis=0)
+    nor /= np.maximum(np.linalg.norm(nor, axis=1, keepdims=True), 1e-30)
+    col = np.broadcast_to(np.asarray(ob.color, np.float32), (nt * 3, 4))
+    return pos, nor.astype(np.float32), col
+
+
+def collect_geometry(depsgraph, default_radius: float):
+    """Every visible point set and surface of the evaluated scene, in world space.
+
+    Mesh objects without faces and point clouds are points; faces of other meshes are
+    surfaces (drawn with Blinn-Phong, taking part in AO both ways)."""
+    points, colors, tpos, tnor, tcol = [], [], [], [], []
+    for inst in depsgraph.object_instances:
+        ob = inst.object
+        if ob.type == "POINTCLOUD":
+            got = _points_of(ob, ob.data, inst.matrix_world, default_radius)
+            if got:
+                points.append(got[0])
+                colors.append(got[1])
+        elif ob.type == "MESH":
+            mesh = ob.data
+            if len(mesh.polygons) == 0:
+                got = _points_of(ob, mesh, inst.matrix_world, default_radius)
+                if got:
+                    points.append(got[0])
+                    colors.append(got[1])
+            else:
+                got = _triangles_of(ob, mesh, inst.matrix_world)
+                if got:
+                    tpos.append(got[0])
+                    tnor.append(got[1])
+                    tcol.append(got[2])
+
+    def cat(parts, width, dtype):
+        return np.concatenate(parts).astype(dtype) if parts else np.zeros((0, width), dtype)
+
+    return (
+        cat(points, 4, np.float64),
+        cat(colors, 4, np.float32),
+        cat(tpos, 3, np.float64),
+        cat(tnor, 3, np.float32),
+        cat(tcol, 4, np.float32),
+    )
+
+
+def render_size(scene) -> tuple[int, int]:
+    r = scene.render
+    return (
+        max(1, int(r.resolution_x * r.resolution_percentage / 100)),
+        max(1, int(r.resolution_y * r.resolution_percentage / 100)),
+    )
+
+
+def frame_from_scene(depsgraph, width: int, height: int, camera=None) -> FrameInput:
+    """A FrameInput for the scene camera (or a three-quarter view framing everything)."""
+    scene = depsgraph.scene
+    settings = scene.pointao
+    pts, cols, tpos, tnor, tcol = collect_geometry(depsgraph, settings.default_radius)
+    camera = camera or scene.camera
+    if camera is not None and camera.type == "CAMERA":
+        cam_eval = camera.evaluated_get(depsgraph)
+        r = scene.render
+        proj = np.array(
+            cam_eval.calc_matrix_camera(depsgraph, x=width, y=height, scale_x=r.pixel_aspect_x, scale_y=r.pixel_aspect_y),
+            np.float64,
+        )
+        view = np.array(cam_eval.matrix_world.inverted(), np.float64)
+        data = cam_eval.data
+        return FrameInput(
+            width, height, view, proj, data.clip_start, data.clip_end, data.type == "ORTHO",
+            pts, cols, tpos, tnor, tcol,
+        )  # fmt: skip
+    probe = FrameInput(width, height, np.eye(4), perspective(0.7, width / height, 0.1, 100.0), 0.1, 100.0, False,
+                       pts, cols, tpos, tnor, tcol)  # fmt: skip
+    centre, radius = probe.bounds()
+    fov = 0.7
+    _, view, near, far = three_quarter_view(centre, radius, fov, width / height)
+    return FrameInput(width, height, view, perspective(fov, width / height, near, far), near, far, False,
+                      pts, cols, tpos, tnor, tcol)  # fmt: skip
+
+
+def frame_from_viewport(depsgraph, region, region_data) -> FrameInput:
+    """The viewport's matrices and size, handed to the same chain the final render uses."""
+    scene = depsgraph.scene
+    pts, cols, tpos, tnor, tcol = collect_geometry(depsgraph, scene.pointao.default_radius)
+    view = np.array(region_data.view_matrix, np.float64)
+    proj = np.array(region_data.window_matrix, np.float64)
+    ortho = not region_data.is_perspective
+    near, far = clip_from_projection(proj, ortho)
+    return FrameInput(region.width, region.height, view, proj, near, far, ortho, pts, cols, tpos, tnor, tcol)
+
+
+def clip_from_projection(proj: np.ndarray, ortho: bool) -> tuple[float, float]:
+    a, b = proj[2, 2], proj[2, 3]
+    if ortho:
+        return (b + 1.0) / a, (b - 1.0) / a
+    return b / (a - 1.0), b / (a + 1.0)
+

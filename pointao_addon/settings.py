@@ -1,0 +1,90 @@
+"""Scene settings of the PointAO engine: one PropertyGroup, ``scene.pointao``."""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty
+
+from . import reference as ref
+from .frame import PRESETS, ChainConfig
+
+METHOD_ITEMS = (
+    ("PHONG", "Phong", "Blinn-Phong shaded spheres, no ambient occlusion"),
+    ("SSAO", "SSAO", "Crytek screen-space AO: one radius, sphere kernel"),
+    ("POINTAO", "PointAO", "PointAO: multi-level screen-space AO for dense point data"),
+)
+PRESET_ITEMS = (
+    ("DRAFT", "Draft", "2 levels x 8 samples"),
+    ("MEDIUM", "Medium", "3 levels x 12 samples"),
+    ("HIGH", "High", "4 levels x 24 samples"),
+    ("ULTRA", "Ultra", "5 levels x 32 samples"),
+    ("CUSTOM", "Custom", "Levels and samples set by hand"),
+)
+DISPLAY_ITEMS = (
+    ("COMBINED", "Combined", "Lit colour times AO"),
+    ("AO", "AO Only", "Show the ambient occlusion term alone (debug view)"),
+)
+
+
+def _apply_preset(self, _context):
+    if self.preset in PRESETS:
+        levels, samples = PRESETS[self.preset]
+        self["levels"] = levels
+        self["samples"] = samples
+
+
+def _mark_custom(self, _context):
+    if self.preset in PRESETS and PRESETS[self.preset] != (self.levels, self.samples):
+        self["preset"] = 4  # index of CUSTOM
+
+
+class PointAOSettings(bpy.types.PropertyGroup):
+    method: EnumProperty(name="Method", items=METHOD_ITEMS, default="POINTAO")
+    preset: EnumProperty(name="Quality", items=PRESET_ITEMS, default="MEDIUM", update=_apply_preset)
+    levels: IntProperty(name="Levels", description="Pyramid levels (hemispheres) L", default=3,
+                        min=1, max=ref.MAX_LEVELS, update=_mark_custom)  # fmt: skip
+    samples: IntProperty(name="Samples", description="Samples S on every level", default=12,
+                         min=1, max=ref.MAX_SAMPLES, update=_mark_custom)  # fmt: skip
+    r0: FloatProperty(name="Minimal Radius", description="r0 in the level radius z(P)(j^2 + j r0)/(1 - d)",
+                      default=1.5, min=0.0, soft_max=8.0)  # fmt: skip
+    radius_scale: FloatProperty(name="Radius Scale", description="Reach of the AO, relative to the scene size",
+                                default=1.0, min=0.0, soft_max=8.0)  # fmt: skip
+    strength: FloatProperty(name="Strength", default=1.0, min=0.0, max=8.0)
+    falloff: FloatProperty(name="Depth Falloff", description="Depth gap (in scene diameters) beyond which "
+                           "occluders stop counting", default=0.05, min=0.0, soft_max=0.5)  # fmt: skip
+    blur: BoolProperty(name="Blur", description="Depth-aware 4x4 blur of the AO", default=True)
+    ssao_radius: FloatProperty(name="SSAO Radius", description="Crytek SSAO radius, in scene diameters",
+                               default=0.03, min=0.0, soft_max=0.3)  # fmt: skip
+    ssao_strength: FloatProperty(name="SSAO Strength", default=1.0, min=0.0, max=8.0)
+    default_radius: FloatProperty(name="Default Point Radius", description="Radius of points without a "
+                                  "'radius' attribute", default=0.05, min=0.0, soft_max=10.0)  # fmt: skip
+    light_direction: FloatVectorProperty(name="Light Direction", description="Direction to the light, in view "
+                                         "space (x right, y up, z towards the viewer)", size=3,
+                                         default=(0.35, 0.45, 1.0), subtype="DIRECTION")  # fmt: skip
+    display: EnumProperty(name="Display", items=DISPLAY_ITEMS, default="COMBINED")
+
+    def chain_config(self, scene) -> ChainConfig:
+        world = scene.world
+        bg = tuple(world.color) if world is not None else (0.05, 0.05, 0.05)
+        return ChainConfig(
+            method=self.method, levels=self.levels, samples=self.samples, r0=self.r0,
+            radius_scale=self.radius_scale, strength=self.strength, falloff=self.falloff, blur=self.blur,
+            ssao_radius=self.ssao_radius, ssao_strength=self.ssao_strength,
+            light_direction=tuple(self.light_direction), ao_only=self.display == "AO",
+            transparent=scene.render.film_transparent, background=bg,
+        )  # fmt: skip
+
+
+classes = (PointAOSettings,)
+
+
+def register():
+    for c in classes:
+        bpy.utils.register_class(c)
+    bpy.types.Scene.pointao = bpy.props.PointerProperty(type=PointAOSettings)
+
+
+def unregister():
+    del bpy.types.Scene.pointao
+    for c in reversed(classes):
+        bpy.utils.unregister_class(c)

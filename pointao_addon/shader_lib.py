@@ -1,0 +1,73 @@
+"""Builds the GLSL stages in ``shaders/`` with GPUShaderCreateInfo (runs on OpenGL, Vulkan, Metal)."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import gpu
+
+SHADER_DIR = Path(__file__).resolve().parent.parent / "shaders"
+
+
+@lru_cache(maxsize=None)
+def glsl(name: str) -> str:
+    return (SHADER_DIR / name).read_text(encoding="utf-8")
+
+
+def level_fetch_source(levels: int) -> str:
+    """fetch_level(l, texel) over exactly ``levels`` bound pyramid samplers."""
+    lines = ["vec4 fetch_level(int l, ivec2 t)", "{"]
+    for lvl in range(1, levels):
+        lines.append(f"  if (l == {lvl}) {{ return texelFetch(lvl{lvl}, t, 0); }}")
+    lines += ["  return texelFetch(lvl0, t, 0);", "}", ""]
+    return "\n".join(lines)
+
+
+def build(
+    name: str,
+    vertex: str,
+    fragment: str,
+    *,
+    vertex_in=(),
+    smooth=(),
+    flat=(),
+    samplers=(),
+    outputs=(("VEC4", "out_color"),),
+    push=(),
+    defines=(),
+    frag_prefix: str = "",
+    depth_write: bool = False,
+) -> gpu.types.GPUShader:
+    """One shader from create-info. Every stage sees the FrameData block as ``frame`` and
+    the sample kernel as ``kernel``; common.glsl is prepended to both stages."""
+    info = gpu.types.GPUShaderCreateInfo()
+    info.typedef_source(glsl("frame_data.glsl"))
+    info.uniform_buf(0, "FrameData", "frame")
+    info.uniform_buf(1, "KernelData", "kernel")
+    for key, value in defines:
+        info.define(key, value)
+    for slot, (typ, attr) in enumerate(vertex_in):
+        info.vertex_in(slot, typ, attr)
+    iface = None
+    if smooth or flat:
+        iface = gpu.types.GPUStageInterfaceInfo(f"pointao_{name}_iface")
+        for typ, var in smooth:
+            iface.smooth(typ, var)
+        for typ, var in flat:
+            iface.flat(typ, var)
+        info.vertex_out(iface)
+    for slot, (typ, var) in enumerate(samplers):
+        info.sampler(slot, typ, var)
+    for slot, (typ, var) in enumerate(outputs):
+        info.fragment_out(slot, typ, var)
+    for typ, var in push:
+        info.push_constant(typ, var)
+    if depth_write and hasattr(info, "depth_write"):  # 4.5+; Metal writes gl_FragDepth only then
+        info.depth_write("ANY")
+    common = glsl("common.glsl")
+    info.vertex_source(common + glsl(vertex))
+    info.fragment_source(common + frag_prefix + glsl(fragment))
+    shader = gpu.shader.create_from_info(info)
+    del iface
+    return shader

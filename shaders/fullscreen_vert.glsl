@@ -1,0 +1,5 @@
+/* One triangle pair over the whole target; stages read gl_FragCoord. */
+void main()
+{
+  gl_Position = vec4(pos, 0.0, 1.0);
+}

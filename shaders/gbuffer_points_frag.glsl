@@ -1,0 +1,26 @@
+/* Ray-cast the sphere behind this fragment: exact depth and normal.
+ * Everything is relative to the centre (p, q are of the size of r), so small spheres far
+ * from the eye keep their precision. */
+void main()
+{
+  vec3 c = v_center;
+  float r = v_radius;
+  vec3 q = v_q;
+  vec3 d = is_ortho() ? vec3(0.0, 0.0, -1.0) : normalize(c + q);
+  vec3 p = q - dot(q, d) * d; /* closest point of the ray to the centre, minus the centre */
+  float h2 = r * r - dot(p, p);
+  if (h2 < 0.0) {
+    discard;
+  }
+  float h = sqrt(h2);
+  vec3 rel = p - h * d;
+  float z = -(c.z + rel.z);
+  float near = frame.clip.x;
+  float far = frame.clip.y;
+  if (z < near || z > far) {
+    discard;
+  }
+  gl_FragDepth = (z - near) / (far - near);
+  out_color = vec4(v_color.rgb, 1.0);
+  out_geo = vec4(z, 1.0, oct_encode(safe_normalize(rel, vec3(0.0, 0.0, 1.0))));
+}

@@ -1,0 +1,33 @@
+/* Sphere impostors, one instanced quad per point.
+ * The quad lies in the plane through the sphere centre perpendicular to the eye ray (or
+ * to the view axis for orthographic views) and has half-size r*L/sqrt(L^2 - r^2): the
+ * cross-section of the sphere's tangent cone, so the quad covers the exact silhouette. */
+void main()
+{
+  int id = gl_InstanceID + point_offset;
+  ivec2 t = ivec2(id % tex_width, id / tex_width);
+  vec4 pr = texelFetch(points_tex, t, 0);
+  vec4 col = texelFetch(colors_tex, t, 0);
+  vec3 c = (frame.view * vec4(pr.xyz, 1.0)).xyz;
+  float r = pr.w;
+  vec3 e1 = vec3(1.0, 0.0, 0.0);
+  vec3 e2 = vec3(0.0, 1.0, 0.0);
+  float s = r;
+  bool cull = !(r > 0.0);
+  if (!is_ortho()) {
+    float l2 = dot(c, c);
+    /* The eye inside (or on) the sphere: drop it rather than fill the screen. */
+    cull = cull || (l2 <= r * r * 1.0001);
+    vec3 dir = c * inversesqrt(max(l2, 1e-30));
+    vec3 a = (abs(dir.y) < 0.99) ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0);
+    e1 = normalize(cross(a, dir));
+    e2 = cross(dir, e1);
+    s = r * sqrt(l2 / max(l2 - r * r, 1e-30));
+  }
+  vec3 q = (corner.x * e1 + corner.y * e2) * s;
+  v_q = q;
+  v_center = c;
+  v_radius = r;
+  v_color = col;
+  gl_Position = cull ? vec4(2.0, 2.0, 2.0, 1.0) : frame.proj * vec4(c + q, 1.0);
+}
