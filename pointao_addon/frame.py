@@ -31,7 +31,7 @@ class ChainConfig:
     r0: float = 1.5
     radius_scale: float = 1.0
     strength: float = 1.0
-    falloff: float = 0.05
+    falloff: float = 0.25
     blur: bool = True
     ssao_radius: float = 0.03
     ssao_strength: float = 1.0

@@ -47,7 +47,7 @@ def write_png(path, pixels: np.ndarray) -> None:
 
 
 def read_png(path) -> np.ndarray:
-    """Read back an 8-bit, non-interlaced PNG written by write_png (for tests)."""
+    """Read an 8-bit, non-interlaced grey, RGB or RGBA PNG (for tests and figures)."""
     data = Path(path).read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{path}: not a PNG file"
     pos, idat, w = 8, b"", 0
@@ -62,8 +62,32 @@ def read_png(path) -> np.ndarray:
             idat += body
         pos += 12 + n
     raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, 1 + w * c)
-    assert np.all(raw[:, 0] == 0), f"{path}: only unfiltered rows are supported"
-    return raw[:, 1:].reshape(h, w, c)
+    out = np.zeros((h, w * c), np.int32)
+    prev = np.zeros(w * c, np.int32)
+    for y in range(h):
+        kind, line = raw[y, 0], raw[y, 1:].astype(np.int32)
+        if kind == 0:
+            cur = line
+        elif kind == 2:
+            cur = (line + prev) & 255
+        else:  # Sub, Average, Paeth run left to right
+            cur = line.copy()
+            for x in range(w * c):
+                a = cur[x - c] if x >= c else 0
+                b = prev[x]
+                if kind == 1:
+                    pred = a
+                elif kind == 3:
+                    pred = (a + b) // 2
+                else:
+                    ul = prev[x - c] if x >= c else 0
+                    p = a + b - ul
+                    pa, pb, pc = abs(p - a), abs(p - b), abs(p - ul)
+                    pred = a if pa <= pb and pa <= pc else (b if pb <= pc else ul)
+                cur[x] = (cur[x] + pred) & 255
+        out[y] = cur
+        prev = cur
+    return out.astype(np.uint8).reshape(h, w, c)
 
 
 def side_by_side(images, gap: int = 4, fill: int = 255) -> np.ndarray:

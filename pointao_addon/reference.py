@@ -19,13 +19,15 @@ PointAO for a pixel P (paper section 4, notes/algorithm.md), levels l = 0..L-1, 
             infinite there. We normalise over the content, not the clip range, and
             scale by c = 0.75, so the factor stays in [1, 4] for any clip range.
     z(P)    the zoom: pixels per scene unit at P's depth, times the reach unit
-            u = radius_scale * D / 200. Pixels per unit are (H/2) * P[1][1] / z
+            u = radius_scale * D / 100. Pixels per unit are (H/2) * P[1][1] / z
             (perspective) or (H/2) * P[1][1] (orthographic), so the AO reach is a
             fixed length in the scene: invariant under scaling the scene and the
             camera together, and under changing the resolution (the pixel radius
             scales with H).
 
-    AO(P) = clamp(1 - strength / L_used * sum_l (1/N_l) sum_i g_l(w_i) * V * cov_q, 0, 1)
+    AO(P) = clamp(1 - 2 * strength / L_used * sum_l (1/N_l) sum_i g_l(w_i) * V * cov_q, 0, 1)
+            (the 2 is 1 / E<w, n> for the kernel, uniform in height over the hemisphere, so a
+            fully occluded hemisphere reads 0 at strength 1)
     g_l(w) = (1 - smoothstep(bias, lambda_l, dz)) * <w/|w|, n_l(P)>
     lambda_l = max(falloff * (1 - l/L)^2, 2*bias)      (guards l/(L-1) for L = 1 and
                                                         smoothstep's reversed edges)
@@ -47,10 +49,11 @@ from dataclasses import dataclass
 import numpy as np
 
 F32 = np.float32
-REACH_UNIT = 1.0 / 200.0  # u = radius_scale * D * REACH_UNIT
+REACH_UNIT = 1.0 / 100.0  # u = radius_scale * D * REACH_UNIT
 DEPTH_FACTOR = 0.75  # c in 1 / (1 - c d): radius grows at most 4x from front to back
 DEPTH_BIAS = 2.0e-4  # in units of the scene diameter D
 MAX_LEVELS = 8
+COSINE_NORM = 2.0  # 1 / E<w, n> of the kernel
 BLUR_TOLERANCE = 0.01  # in units of D
 MAX_SAMPLES = 64
 
@@ -64,7 +67,7 @@ class AOParams:
     r0: float = 1.5
     radius_scale: float = 1.0
     strength: float = 1.0
-    falloff: float = 0.05
+    falloff: float = 0.25
     z_lo: float = 0.0  # front of the scene's bounding sphere, view depth
     diameter: float = 1.0  # D: the bounding sphere's diameter
     ppu_coeff: float = 1.0  # (H/2) * P[1][1]
@@ -298,7 +301,7 @@ def pointao(pyramid: list[np.ndarray], p: AOParams) -> np.ndarray:
         has = cnt > 0
         total += np.where(has, acc / np.where(has, cnt, 1), 0).astype(F32)
         used += has.astype(F32)
-    ao = 1 - F32(p.strength) * total / np.maximum(used, 1)
+    ao = 1 - F32(COSINE_NORM * p.strength) * total / np.maximum(used, 1)
     ao = np.where(used > 0, ao, 1)
     return np.where(fg, np.clip(ao, 0, 1), 1).astype(F32)
 

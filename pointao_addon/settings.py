@@ -51,7 +51,7 @@ class PointAOSettings(bpy.types.PropertyGroup):
                                 default=1.0, min=0.0, soft_max=8.0)  # fmt: skip
     strength: FloatProperty(name="Strength", default=1.0, min=0.0, max=8.0)
     falloff: FloatProperty(name="Depth Falloff", description="Depth gap (in scene diameters) beyond which "
-                           "occluders stop counting", default=0.05, min=0.0, soft_max=0.5)  # fmt: skip
+                           "occluders stop counting", default=0.25, min=0.0, soft_max=1.0)  # fmt: skip
     blur: BoolProperty(name="Blur", description="Depth-aware 4x4 blur of the AO", default=True)
     ssao_radius: FloatProperty(name="SSAO Radius", description="Crytek SSAO radius, in scene diameters",
                                default=0.03, min=0.0, soft_max=0.3)  # fmt: skip

@@ -6,7 +6,7 @@ struct FrameData {
   vec4 size;          /* W, H, 1/W, 1/H */
   vec4 clip;          /* near, far, is_ortho, ppu_coeff = (H/2) * P[1][1] */
   vec4 scene;         /* z_lo, D, 1/D, depth bias (in units of D) */
-  vec4 ao;            /* r0, reach unit (radius_scale * D / 200), strength, falloff */
+  vec4 ao;            /* r0, reach unit (radius_scale * D / 100), strength, falloff */
   vec4 ao2;           /* levels, samples, depth factor c, SSAO radius (scene units) */
   vec4 light;         /* light direction (view space, unit), SSAO strength */
   vec4 background;    /* premultiplied RGBA of the background */

@@ -71,6 +71,7 @@ void main()
       used += 1.0;
     }
   }
-  float ao = (used > 0.0) ? clamp(1.0 - frame.ao.z * total / used, 0.0, 1.0) : 1.0;
+  /* 2 = 1 / E<w, n> of the kernel (reference.COSINE_NORM) */
+  float ao = (used > 0.0) ? clamp(1.0 - 2.0 * frame.ao.z * total / used, 0.0, 1.0) : 1.0;
   out_ao = vec4(ao, 0.0, 0.0, 1.0);
 }

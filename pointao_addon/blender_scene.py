@@ -1,0 +1,94 @@
+"""Plain arrays -> Blender data: point objects, surface objects, an auto-framing camera.
+
+The one place where points become Blender data (used by the command line and demos)."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+from .frame import three_quarter_view
+
+
+def points_object(name, positions, radii=None, colors=None, collection=None):
+    """A mesh object whose vertices are the points, with 'radius' and 'color' point
+    attributes. Coordinates are made local to a rounded origin in float64 first; the origin
+    goes to the object's location and, exactly, to the custom property 'pointao_origin'."""
+    pos = np.asarray(positions, np.float64).reshape(-1, 3)
+    origin = np.round(0.5 * (pos.min(0) + pos.max(0))) if len(pos) else np.zeros(3)
+    local = np.ascontiguousarray(pos - origin, np.float32)
+    mesh = bpy.data.meshes.new(name)
+    try:
+        mesh.vertices.add(len(local))
+        mesh.attributes["position"].data.foreach_set("vector", local.ravel())
+        if radii is not None:
+            a = mesh.attributes.new("radius", "FLOAT", "POINT")
+            a.data.foreach_set("value", np.ascontiguousarray(np.broadcast_to(radii, len(local)), np.float32))
+        if colors is not None:
+            c = mesh.attributes.new("color", "FLOAT_COLOR", "POINT")
+            c.data.foreach_set("color", np.ascontiguousarray(np.broadcast_to(colors, (len(local), 4)), np.float32).ravel())
+        mesh.update()
+        ob = bpy.data.objects.new(name, mesh)
+    except Exception:
+        bpy.data.meshes.remove(mesh)
+        raise
+    ob.location = origin
+    ob["pointao_origin"] = [float(v) for v in origin]
+    (collection or bpy.context.scene.collection).objects.link(ob)
+    return ob
+
+
+def surface_object(name, tri_positions, color=(0.5, 0.5, 0.5, 1.0), collection=None):
+    """A mesh object from triangle corners (3T x 3)."""
+    tri = np.asarray(tri_positions, np.float64).reshape(-1, 3)
+    mesh = bpy.data.meshes.new(name)
+    verts = [tuple(v) for v in tri]
+    faces = [tuple(range(i, i + 3)) for i in range(0, len(verts), 3)]
+    mesh.from_pydata(verts, [], faces)
+    mesh.update()
+    ob = bpy.data.objects.new(name, mesh)
+    ob.color = color
+    (collection or bpy.context.scene.collection).objects.link(ob)
+    return ob
+
+
+def frame_camera(scene, centre, radius, azimuth=-50.0, elevation=28.0, lens=50.0):
+    """Add (or reuse) the scene camera and frame a bounding sphere from a three-quarter view."""
+    cam = scene.camera
+    if cam is None:
+        data = bpy.data.cameras.new("PointAO Camera")
+        cam = bpy.data.objects.new("PointAO Camera", data)
+        scene.collection.objects.link(cam)
+        scene.camera = cam
+    cam.data.type = "PERSP"
+    cam.data.lens = lens
+    cam.data.sensor_fit = "AUTO"
+    r = scene.render
+    aspect = (r.resolution_x * r.pixel_aspect_x) / max(1e-9, r.resolution_y * r.pixel_aspect_y)
+    # AUTO sensor fit: the camera angle spans the larger image side
+    fov_y = 2 * np.arctan(np.tan(cam.data.angle / 2) / aspect) if aspect >= 1 else cam.data.angle
+    eye, view, near, far = three_quarter_view(np.asarray(centre, np.float64), float(radius), fov_y, aspect,
+                                              azimuth, elevation)  # fmt: skip
+    cam.matrix_world = Matrix(np.linalg.inv(view).tolist())
+    cam.data.clip_start = near
+    cam.data.clip_end = far
+    return cam
+
+
+def bounds_of(positions, radii=None, extra=()):
+    pts = [np.asarray(positions, np.float64).reshape(-1, 3)]
+    pad = float(np.max(radii)) if radii is not None and np.size(radii) else 0.0
+    pts += [np.asarray(e, np.float64).reshape(-1, 3) for e in extra]
+    allp = np.concatenate(pts)
+    allp = allp[np.all(np.isfinite(allp), axis=1)]
+    if len(allp) == 0:
+        return np.zeros(3), 1.0
+    lo, hi = allp.min(0) - pad, allp.max(0) + pad
+    return 0.5 * (lo + hi), max(0.5 * float(np.linalg.norm(hi - lo)), 1e-6)
+
+
+def set_world_color(scene, color):
+    if scene.world is None:
+        scene.world = bpy.data.worlds.new("PointAO World")
+    scene.world.color = color[:3]

@@ -1,0 +1,266 @@
+"""``pointao`` command line: headless renders with the bpy module.
+
+    pointao render [INPUT] [--demo NAME] --output OUT.png [--width W] [--height H]
+                   [--method phong|ssao|pointao] [--preset draft|medium|high|ultra]
+                   [--passes DIR] [--stats FILE.json] [--repeat N] [--demo-size N]
+
+Bad input exits with code 2 and one line on stderr naming the file and the problem.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import demos
+
+
+class InputError(Exception):
+    """Bad input: reported as one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise InputError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="pointao", description="PointAO for Blender, headless.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    r = sub.add_parser("render", help="render a .blend, a point file or a built-in demo")
+    r.add_argument("input", nargs="?", help=".blend file or point file (.npy: N x 3 or N x 4)")
+    r.add_argument("--demo", choices=sorted(demos.GENERATORS), help="built-in demo (default: argon)")
+    r.add_argument("--demo-size", type=int, help="number of points of the demo")
+    r.add_argument("--output", "-o", required=True, help="PNG to write")
+    r.add_argument("--width", type=int)
+    r.add_argument("--height", type=int)
+    r.add_argument("--method", choices=["phong", "ssao", "pointao"])
+    r.add_argument("--preset", choices=["draft", "medium", "high", "ultra"])
+    r.add_argument("--passes", help="folder for Combined/AO/Depth/Normal .npy and .png")
+    r.add_argument("--stats", help="JSON file with frame and stage timings")
+    r.add_argument("--repeat", type=int, default=0, help="timed frames after one warm-up frame")
+    r.set_defaults(func=cmd_render)
+    return p
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return args.func(args)
+    except InputError as exc:
+        print(f"pointao: {exc}", file=sys.stderr)
+        return 2
+
+
+# --------------------------------------------------------------------------- input
+def load_input(args):
+    """Check the input before Blender starts: ('blend', path) | ('points', PointSet, name)."""
+    if args.input and args.demo:
+        raise InputError("give either INPUT or --demo, not both")
+    if args.width is not None and not 1 <= args.width <= 16384:
+        raise InputError(f"--width must be in 1..16384, got {args.width}")
+    if args.height is not None and not 1 <= args.height <= 16384:
+        raise InputError(f"--height must be in 1..16384, got {args.height}")
+    if args.repeat < 0:
+        raise InputError(f"--repeat must be >= 0, got {args.repeat}")
+    if not args.input:
+        try:
+            return ("demo", demos.make(args.demo or "argon", args.demo_size))
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+    path = Path(args.input)
+    if not path.exists():
+        raise InputError(f"{path}: file not found")
+    if path.suffix.lower() == ".blend":
+        head = path.read_bytes()[:8] if path.is_file() else b""
+        # plain, gzip- or zstd-compressed .blend
+        if not (head.startswith(b"BLENDER") or head[:2] == b"\x1f\x8b" or head[:4] == b"\x28\xb5\x2f\xfd"):
+            raise InputError(f"{path}: not a Blender file")
+        return ("blend", path)
+    from ..importers import ReaderError, read
+
+    try:
+        return ("points", read(path))
+    except ReaderError as exc:
+        raise InputError(f"{path}: {exc.problem}") from None
+
+
+# --------------------------------------------------------------------------- scene
+def build_scene(source, args):
+    import bpy
+
+    from . import blender_scene as bs
+
+    kind = source[0]
+    if kind == "blend":
+        try:
+            bpy.ops.wm.open_mainfile(filepath=str(source[1]), load_ui=False)
+        except RuntimeError as exc:
+            raise InputError(f"{source[1]}: cannot be opened by Blender ({str(exc).strip().splitlines()[-1]})") from None
+        scene = bpy.context.scene
+    else:
+        bpy.ops.wm.read_homefile(use_empty=True)
+        scene = bpy.context.scene
+        scene.render.resolution_x, scene.render.resolution_y = 960, 540
+        scene.render.resolution_percentage = 100
+        if kind == "demo":
+            d = source[1]
+            ob = bs.points_object(d.name, d.positions, d.radii, d.colors)
+            extra = []
+            for s in d.surfaces:
+                bs.surface_object(s.name, s.positions, s.color)
+                extra.append(s.positions)
+            bs.set_world_color(scene, d.background)
+            view = (d.azimuth, d.elevation)
+            positions, radii = d.positions, d.radii
+        else:
+            ps = source[1]
+            radius = None
+            if ps.radii is None:
+                radius = _default_radius(ps.positions)
+            ob = bs.points_object(Path(args.input).stem, ps.positions, ps.radii if ps.radii is not None else radius,
+                                  ps.colors)  # fmt: skip
+            bs.set_world_color(scene, (0.9, 0.9, 0.9))
+            view, extra = (-50.0, 28.0), []
+            positions, radii = ps.positions, ps.radii if ps.radii is not None else np.array([radius])
+        del ob
+        scene.view_settings.view_transform = "Standard"
+        if args.width or args.height:
+            _set_size(scene, args)
+        centre, radius = bs.bounds_of(positions[np.all(np.isfinite(positions), axis=1)], radii, extra)
+        bs.frame_camera(scene, centre, radius, *view)
+    scene.render.engine = "POINTAO"
+    if kind == "blend":
+        if args.width or args.height:
+            _set_size(scene, args)
+        if scene.camera is None:  # frame everything from a three-quarter view
+            from .scene_data import collect_geometry
+
+            pts, _, tris, _, _ = collect_geometry(bpy.context.evaluated_depsgraph_get(), scene.pointao.default_radius)
+            centre, radius = bs.bounds_of(pts[:, :3], pts[:, 3], [tris])
+            bs.frame_camera(scene, centre, radius)
+    s = scene.pointao
+    if args.method:
+        s.method = args.method.upper()
+    if args.preset:
+        s.preset = args.preset.upper()
+    return scene
+
+
+def _set_size(scene, args):
+    r = scene.render
+    w, h = args.width, args.height
+    if w and not h:
+        h = max(1, round(w * r.resolution_y / r.resolution_x))
+    if h and not w:
+        w = max(1, round(h * r.resolution_x / r.resolution_y))
+    r.resolution_x, r.resolution_y, r.resolution_percentage = w, h, 100
+
+
+def _default_radius(positions) -> float:
+    """Half the mean spacing of the points in their bounding box, for files without radii."""
+    p = positions[np.all(np.isfinite(positions), axis=1)]
+    if len(p) < 2:
+        return 0.5
+    ext = np.ptp(p, axis=0)
+    ext = ext[ext > 0]
+    if len(ext) == 0:
+        return 0.5
+    spacing = (np.prod(ext) / len(p)) ** (1.0 / len(ext))
+    return float(0.5 * spacing)
+
+
+# --------------------------------------------------------------------------- render
+def cmd_render(args) -> int:
+    source = load_input(args)
+    out = Path(args.output)
+    if out.suffix.lower() != ".png":
+        raise InputError(f"{out}: --output must be a .png file")
+    out.parent.mkdir(parents=True, exist_ok=True)
+
+    import bpy
+
+    from .. import pointao_addon as addon
+    from . import engine
+
+    addon.register()
+    try:
+        scene = build_scene(source, args)
+        engine.HOOKS.update(capture=True, repeat=args.repeat, timing=bool(args.stats))
+        scene.render.image_settings.file_format = "PNG"
+        scene.render.image_settings.color_mode = "RGBA" if scene.render.film_transparent else "RGB"
+        scene.render.filepath = str(out.resolve())
+        scene.render.use_file_extension = False
+        engine.LAST.clear()
+        bpy.ops.render.render(write_still=True)
+        last = dict(engine.LAST)
+        engine.LAST.clear()
+        if not last:
+            raise InputError(f"{args.input or 'demo'}: the render produced no image")
+        if args.passes:
+            write_passes(Path(args.passes), last["passes"])
+        if args.stats:
+            write_stats(Path(args.stats), last, scene)
+        w, h = last["frame"].width, last["frame"].height
+        skipped = f", {last['skipped']:,} skipped" if last["skipped"] else ""
+        print(f"pointao: {out} ({w} x {h}, {last['points']:,} points{skipped}, {last['config'].method.lower()})")
+    finally:
+        engine.HOOKS.update(capture=False, repeat=0, timing=False)
+        addon.unregister()
+    return 0
+
+
+def write_passes(folder: Path, passes: dict):
+    """Combined (H x W x 4), AO, Depth (H x W), Normal (H x W x 3), float32, row 0 = top."""
+    from .images import to_uint8, write_png
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in ("Combined", "AO", "Depth", "Normal"):
+        arr = np.ascontiguousarray(passes[name][::-1], np.float32)
+        if name == "AO" and arr.ndim == 3:
+            arr = arr[..., 0]
+        np.save(folder / f"{name}.npy", arr)
+        if name == "Combined":
+            preview = to_uint8(arr)
+        elif name == "AO":
+            preview = to_uint8(arr, srgb=False)
+        elif name == "Depth":
+            fg = arr < 1e9
+            lo, hi = (arr[fg].min(), arr[fg].max()) if fg.any() else (0.0, 1.0)
+            preview = to_uint8(np.where(fg, 1 - (arr - lo) / max(hi - lo, 1e-30), 0), srgb=False)
+        else:
+            preview = to_uint8(arr * 0.5 + 0.5, srgb=False)
+        write_png(folder / f"{name}.png", preview)
+
+
+def write_stats(path: Path, last: dict, scene):
+    frames = last["frames"]
+    timed = frames[1:] if len(frames) > 1 else frames
+    names = [n for n, _ in timed[0]["stages"]]
+    stages = [{"name": n, "ms_median": statistics.median(f["stages"][i][1] for f in timed)} for i, n in enumerate(names)]
+    cfg = last["config"]
+    stats = {
+        "width": last["frame"].width,
+        "height": last["frame"].height,
+        "points": last["points"],
+        "skipped": last["skipped"],
+        "method": cfg.method.lower(),
+        "preset": scene.pointao.preset.lower(),
+        "levels": cfg.levels,
+        "samples": cfg.samples,
+        "frames": len(timed),
+        "frame_ms_median": statistics.median(f["ms"] for f in timed),
+        "sync_ms": last["sync_ms"],
+        "stages": stages,
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(stats, indent=2))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
