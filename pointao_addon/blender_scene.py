@@ -16,7 +16,8 @@ def points_object(name, positions, radii=None, colors=None, collection=None):
     attributes. Coordinates are made local to a rounded origin in float64 first; the origin
     goes to the object's location and, exactly, to the custom property 'pointao_origin'."""
     pos = np.asarray(positions, np.float64).reshape(-1, 3)
-    origin = np.round(0.5 * (pos.min(0) + pos.max(0))) if len(pos) else np.zeros(3)
+    finite = pos[np.all(np.isfinite(pos), axis=1)]
+    origin = np.round(0.5 * (finite.min(0) + finite.max(0))) if len(finite) else np.zeros(3)
     local = np.ascontiguousarray(pos - origin, np.float32)
     mesh = bpy.data.meshes.new(name)
     try:

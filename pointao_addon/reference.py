@@ -327,3 +327,54 @@ def blur(ao: np.ndarray, geo0: np.ndarray, p: AOParams) -> np.ndarray:
             wsum += same.astype(F32)
     out = np.where(wsum > 0, acc / np.maximum(wsum, 1), ao)
     return np.where(fg, out, 1).astype(F32)
+
+
+def ssao(geo0: np.ndarray, proj: np.ndarray, p: AOParams) -> np.ndarray:
+    """Crytek SSAO (twin of shaders/ssao_frag.glsl): sample points in a sphere of one
+    radius R = ssao_radius * D around P, projected; the share that lies behind the visible
+    surface is the occlusion, occluders much further than R in depth count R / gap."""
+    h, w = geo0.shape[:2]
+    pm = np.asarray(proj, np.float64).astype(F32)
+    kernel = ssao_kernel(p.samples)
+    yy, xx = np.mgrid[0:h, 0:w]
+    pcx = xx.astype(F32) + F32(0.5)
+    pcy = yy.astype(F32) + F32(0.5)
+    z0 = geo0[..., 0]
+    fg = geo0[..., 1] > 0
+    ndc_x = pcx / F32(w) * 2 - 1
+    ndc_y = pcy / F32(h) * 2 - 1
+    if p.ortho:
+        vx = (ndc_x - pm[0, 3]) / pm[0, 0]
+        vy = (ndc_y - pm[1, 3]) / pm[1, 1]
+    else:
+        vx = z0 * (ndc_x + pm[0, 2]) / pm[0, 0]
+        vy = z0 * (ndc_y + pm[1, 2]) / pm[1, 1]
+    vz = -z0
+    radius = F32(p.ssao_radius * p.diameter)
+    bias = F32(DEPTH_BIAS * p.diameter)
+    ang = rotation_angle(xx, yy)
+    ca, sa = np.cos(ang).astype(F32), np.sin(ang).astype(F32)
+    occ = np.zeros((h, w), F32)
+    cnt = np.zeros((h, w), F32)
+    for k in kernel:
+        sx = vx + radius * (ca * k[0] - sa * k[1])
+        sy = vy + radius * (sa * k[0] + ca * k[1])
+        sz = vz + radius * k[2]
+        cx = pm[0, 0] * sx + pm[0, 1] * sy + pm[0, 2] * sz + pm[0, 3]
+        cy = pm[1, 0] * sx + pm[1, 1] * sy + pm[1, 2] * sz + pm[1, 3]
+        cw = pm[3, 0] * sx + pm[3, 1] * sy + pm[3, 2] * sz + pm[3, 3]
+        front = cw > 0
+        cw = np.where(front, cw, 1)
+        spx = (cx / cw * F32(0.5) + F32(0.5)) * F32(w)
+        spy = (cy / cw * F32(0.5) + F32(0.5)) * F32(h)
+        on = front & (spx >= 0) & (spx < w) & (spy >= 0) & (spy < h)
+        qx = np.clip(np.where(on, spx, 0).astype(np.int64), 0, w - 1)
+        qy = np.clip(np.where(on, spy, 0).astype(np.int64), 0, h - 1)
+        q = geo0[qy, qx]
+        gap = np.abs(z0 - q[..., 0])
+        hit = (q[..., 1] > 0) & (q[..., 0] < -sz - bias)
+        weight = np.where(gap < radius, F32(1), radius / np.maximum(gap, F32(1e-30)))
+        occ += np.where(on & hit, weight, 0).astype(F32)
+        cnt += on.astype(F32)
+    ao = np.where(cnt > 0, 1 - F32(p.ssao_strength) * occ / np.maximum(cnt, 1), 1)
+    return np.where(fg, np.clip(ao, 0, 1), 1).astype(F32)

@@ -1,0 +1,91 @@
+"""Shared fixtures. bpy is imported only by the fixtures that need it, so the pure tests
+(readers, NumPy reference, demos, images) run without Blender."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+VENV_BIN = Path(sys.executable).parent
+
+
+@pytest.fixture(scope="session")
+def blender():
+    """The bpy module with the add-on registered; unregistered at the end of the session
+    (bpy 4.5 hangs at exit with Python classes still registered)."""
+    import bpy
+
+    import pointao.pointao_addon as addon
+
+    addon.register()
+    yield bpy
+    addon.unregister()
+
+
+@pytest.fixture
+def clean_scene(blender):
+    """An empty scene with a camera, the PointAO engine and a 64 x 48 image."""
+    bpy = blender
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.render.engine = "POINTAO"
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 64, 48, 100
+    return scene
+
+
+@pytest.fixture(scope="session")
+def gpu(blender):
+    """A GPU context for the rest of the process: one tiny render initialises it (in the
+    bpy module the gpu module works only after that). Returns run_chain."""
+    bpy = blender
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.render.engine = "POINTAO"
+    scene.render.resolution_x = scene.render.resolution_y = 4
+    bpy.ops.render.render()
+    return run_chain
+
+
+def run_chain(frame, config, keep=False):
+    """Run the GPU chain on a FrameInput; returns the passes (row 0 = bottom), the stage
+    list and, with keep, the still-allocated renderer (caller frees it)."""
+    from pointao.pointao_addon.chain import Renderer
+
+    r = Renderer()
+    try:
+        stages = r.render(frame, config, timing=True)
+        passes = r.read_passes(frame)
+        passes["_stages"] = [name for name, _ in stages]
+        passes["_draw_calls"] = r.draw_calls
+        if keep:
+            passes["_renderer"] = r
+    finally:
+        if not keep:
+            r.free()
+    return passes
+
+
+def run_cli(*args, timeout=600, env=None):
+    """The installed console script, as a user runs it."""
+    exe = VENV_BIN / "pointao"
+    cmd = [str(exe), *map(str, args)] if exe.exists() else [sys.executable, "-m", "pointao.pointao_addon.cli", *map(str, args)]
+    e = dict(os.environ)
+    e.update(env or {})
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=e)
+
+
+def assert_finite(passes):
+    for name in ("Combined", "AO", "Depth", "Normal"):
+        assert np.all(np.isfinite(passes[name])), f"{name} has NaN or Inf"

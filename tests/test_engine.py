@@ -1,0 +1,139 @@
+"""The engine as Blender drives it: bpy.ops.render.render, passes, settings, panels."""
+
+import numpy as np
+import pytest
+
+from pointao.pointao_addon import engine
+from pointao.pointao_addon.compositor import render_layers_node
+
+SOCKET_CHANNELS = {"VALUE": 1, "VECTOR": 3, "RGBA": 4}
+
+
+def add_points(bpy, scene, pts, radius=None):
+    from pointao.pointao_addon.blender_scene import points_object
+
+    return points_object("pts", pts, radius)
+
+
+def aim_camera(scene, eye=(0.0, -8.0, 0.0)):
+    from mathutils import Matrix
+
+    from pointao.pointao_addon.frame import look_at
+
+    scene.camera.matrix_world = Matrix(np.linalg.inv(look_at(eye, (0, 0, 0))).tolist())
+    scene.camera.data.clip_start, scene.camera.data.clip_end = 0.1, 100.0
+
+
+@pytest.fixture
+def captured():
+    engine.HOOKS["capture"] = True
+    engine.LAST.clear()
+    yield engine.LAST
+    engine.HOOKS["capture"] = False
+    engine.LAST.clear()
+
+
+def test_passes_are_sockets_of_the_render_layers_node(clean_scene, blender):
+    node = render_layers_node(clean_scene)
+    sockets = {s.name: s for s in node.outputs if s.enabled}
+    for name, channels, _, _ in engine.PASSES:
+        assert name in sockets, f"{name} missing from {list(sockets)}"
+        assert SOCKET_CHANNELS[sockets[name].type] == channels
+    assert sockets["Image"].type == "RGBA"
+
+
+def test_final_render_writes_every_pass(clean_scene, blender, captured):
+    bpy = blender
+    add_points(bpy, clean_scene, [[0, 0, 0], [1.2, 0.5, 0.3]], radius=0.8)
+    aim_camera(clean_scene)
+    clean_scene.render.resolution_percentage = 50  # 64 x 48 at 50 %
+    bpy.ops.render.render()
+    p = captured["passes"]
+    assert p["Combined"].shape == (24, 32, 4)
+    assert p["AO"].shape == (24, 32) and p["Depth"].shape == (24, 32) and p["Normal"].shape == (24, 32, 3)
+    assert captured["stages"] == ["gbuffer", "pyramid", "pointao", "blur", "shade"]
+    assert captured["points"] == 2
+    fg = p["Depth"] < 1e9
+    assert 0.05 < fg.mean() < 0.9
+
+
+def test_scene_settings_drive_the_chain(clean_scene, blender, captured):
+    bpy = blender
+    add_points(bpy, clean_scene, [[0, 0, 0]], radius=1.0)
+    aim_camera(clean_scene)
+    s = clean_scene.pointao
+    s.method = "SSAO"
+    s.blur = False
+    bpy.ops.render.render()
+    assert captured["stages"] == ["gbuffer", "ssao", "shade"]
+    s.method = "POINTAO"
+    s.preset = "HIGH"
+    assert (s.levels, s.samples) == (4, 24)
+    s.samples = 10
+    assert s.preset == "CUSTOM"
+    bpy.ops.render.render()
+    assert captured["config"].levels == 4 and captured["config"].samples == 10
+
+
+def test_transparent_film_and_world_colour(clean_scene, blender, captured):
+    bpy = blender
+    add_points(bpy, clean_scene, [[0, 0, 0]], radius=0.5)
+    aim_camera(clean_scene)
+    clean_scene.world = bpy.data.worlds.new("w")
+    clean_scene.world.color = (0.1, 0.2, 0.3)
+    bpy.ops.render.render()
+    bg = captured["passes"]["Combined"][0, 0]
+    np.testing.assert_allclose(bg, [0.1, 0.2, 0.3, 1.0], atol=1e-6)
+    clean_scene.render.film_transparent = True
+    bpy.ops.render.render()
+    c = captured["passes"]["Combined"]
+    assert np.all(c[0, 0] == 0)
+    assert c[24, 32, 3] == 1.0
+
+
+def test_radius_attribute_object_default_and_skipped_points(clean_scene, blender, captured):
+    bpy = blender
+    pts = np.array([[0, 0, 0], [2, 0, 0], [np.nan, 0, 0]], float)
+    ob = add_points(bpy, clean_scene, pts, radius=np.array([0.5, -1.0, 0.5], np.float32))
+    aim_camera(clean_scene)
+    bpy.ops.render.render()
+    assert captured["points"] == 1 and captured["skipped"] == 2
+    # without a radius attribute, the object's pointao_radius (or the scene default) is used
+    ob.data.attributes.remove(ob.data.attributes["radius"])
+    ob["pointao_radius"] = 0.25
+    bpy.ops.render.render()
+    assert captured["points"] == 2
+    assert captured["frame"].points[:, 3].tolist() == [0.25, 0.25]
+
+
+def test_mesh_faces_are_surfaces_and_take_part_in_ao(clean_scene, blender, captured):
+    bpy = blender
+    from pointao.pointao_addon.blender_scene import surface_object
+
+    # a floor under a sphere: the floor is darker right under the sphere than far from it
+    floor = [(-4, -4, -1), (4, -4, -1), (4, 4, -1), (-4, -4, -1), (4, 4, -1), (-4, 4, -1)]
+    surface_object("floor", floor)
+    add_points(bpy, clean_scene, [[0, 0, -0.1]], radius=0.9)
+    aim_camera(clean_scene, eye=(0.0, -7.0, 4.0))
+    clean_scene.render.resolution_x, clean_scene.render.resolution_y = 96, 72
+    bpy.ops.render.render()
+    assert captured["frame"].tri_positions.shape == (6, 3)
+    ao, depth = captured["passes"]["AO"], captured["passes"]["Depth"]
+    assert (depth < 1e9).mean() > 0.5
+    n = captured["passes"]["Normal"]
+    floor_px = (depth < 1e9) & (n[..., 2] > 0.99)
+    assert floor_px.sum() > 500
+    # the floor right beside the sphere's contact point is occluded, its far parts are not
+    fr = captured["frame"]
+    clip = fr.proj @ fr.view @ np.array([0.0, -0.9, -1.0, 1.0])  # floor point in front of the contact
+    row, col = (int((clip[i] / clip[3] * 0.5 + 0.5) * size) for i, size in ((1, 72), (0, 96)))
+    near = floor_px[row - 4 : row + 5, col - 6 : col + 7]
+    assert near.sum() > 10
+    assert np.percentile(ao[row - 4 : row + 5, col - 6 : col + 7][near], 20) < 0.85
+    assert np.percentile(ao[floor_px], 50) > 0.97
+
+
+def test_engine_panels_follow_the_engine(blender):
+    bpy = blender
+    assert "POINTAO" in bpy.types.RENDER_PT_color_management.COMPAT_ENGINES
+    assert hasattr(bpy.types, "RENDER_PT_pointao")
