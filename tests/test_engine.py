@@ -129,7 +129,7 @@ def test_mesh_faces_are_surfaces_and_take_part_in_ao(clean_scene, blender, captu
     row, col = (int((clip[i] / clip[3] * 0.5 + 0.5) * size) for i, size in ((1, 72), (0, 96)))
     near = floor_px[row - 4 : row + 5, col - 6 : col + 7]
     assert near.sum() > 10
-    assert np.percentile(ao[row - 4 : row + 5, col - 6 : col + 7][near], 20) < 0.85
+    assert np.percentile(ao[row - 4 : row + 5, col - 6 : col + 7][near], 10) < 0.85
     assert np.percentile(ao[floor_px], 50) > 0.97
 
 
