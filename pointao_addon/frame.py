@@ -31,7 +31,7 @@ class ChainConfig:
     r0: float = 1.5
     radius_scale: float = 1.0
     strength: float = 1.0
-    falloff: float = 0.25
+    falloff: float = 2.0
     blur: bool = True
     ssao_radius: float = 0.03
     ssao_strength: float = 1.0
@@ -214,3 +214,12 @@ def three_quarter_view(centre, radius, fov_y, aspect, azimuth_deg=-50.0, elevati
     near = max(dist - radius, dist * 1e-3) * 0.5
     far = (dist + radius) * 1.5
     return eye, look_at(eye, centre), near, far
+
+
+def clip_from_projection(proj: np.ndarray, ortho: bool) -> tuple[float, float]:
+    """Clip start and end of an OpenGL-style projection matrix (a viewport's window matrix)."""
+    a, b = proj[2, 2], proj[2, 3]
+    if ortho:
+        return (b + 1.0) / a, (b - 1.0) / a
+    return b / (a - 1.0), b / (a + 1.0)
+

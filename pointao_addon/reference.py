@@ -29,8 +29,13 @@ PointAO for a pixel P (paper section 4, notes/algorithm.md), levels l = 0..L-1, 
             (the 2 is 1 / E<w, n> for the kernel, uniform in height over the hemisphere, so a
             fully occluded hemisphere reads 0 at strength 1)
     g_l(w) = (1 - smoothstep(bias, lambda_l, dz)) * <w/|w|, n_l(P)>
-    lambda_l = max(falloff * (1 - l/L)^2, 2*bias)      (guards l/(L-1) for L = 1 and
-                                                        smoothstep's reversed edges)
+    lambda_l = max(falloff * R_l / D, 2*bias)   R_l the level radius in scene units
+            An occluder further in front of P than about ``falloff`` level radii lies
+            outside the sampled hemisphere and fades out (no halos from objects floating
+            far in front). OpenWalnut's LineAO uses falloff * (1 - l/(L-1))^2 in clip
+            depth instead: that is 0/0 for L = 1, gives smoothstep reversed edges on the
+            last level, and shuts the outer levels off exactly where PointAO needs them.
+            The floor 2*bias keeps the smoothstep edges ordered.
     dz = (z_l(P) - z_q) / D
     V = dz > bias and z_q < z_s - bias*D: the occluder is in front of P and in front of
         the sample point s = P + R w (R the level radius in scene units), i.e. it blocks
@@ -67,7 +72,7 @@ class AOParams:
     r0: float = 1.5
     radius_scale: float = 1.0
     strength: float = 1.0
-    falloff: float = 0.25
+    falloff: float = 2.0
     z_lo: float = 0.0  # front of the scene's bounding sphere, view depth
     diameter: float = 1.0  # D: the bounding sphere's diameter
     ppu_coeff: float = 1.0  # (H/2) * P[1][1]
@@ -174,10 +179,10 @@ def radius_for_level(j: int, r0: float, zoom_px: np.ndarray, d: np.ndarray) -> n
     return zoom_px * F32(j * j + j * r0) / (1 - F32(DEPTH_FACTOR) * d)
 
 
-def depth_lambda(level: int, levels: int, falloff: float) -> float:
-    """Width of the depth falloff on a level, never below 2*bias (no reversed smoothstep)."""
-    t = level / float(levels)
-    return max(falloff * (1.0 - t) ** 2, 2.0 * DEPTH_BIAS)
+def depth_lambda(radius_world, diameter: float, falloff: float):
+    """Width of the depth falloff (units of D): ``falloff`` level radii, never below
+    2*bias (no reversed smoothstep)."""
+    return np.maximum(F32(falloff) * radius_world / F32(diameter), F32(2.0 * DEPTH_BIAS)).astype(F32)
 
 
 def pixels_per_unit(z: np.ndarray, p: AOParams) -> np.ndarray:
@@ -273,7 +278,7 @@ def pointao(pyramid: list[np.ndarray], p: AOParams) -> np.ndarray:
         nl = np.where(own_ok[..., None], oct_decode(own[..., 2:4]), n0)
         dl = np.clip((zl - F32(p.z_lo)) * d_inv, 0, 1)
         radius = radius_for_level(lvl + 1, p.r0, zoom, dl)
-        lam = F32(depth_lambda(lvl, levels, p.falloff))
+        lam = depth_lambda(radius * inv_ppu, p.diameter, p.falloff)
         acc = np.zeros((h, w), F32)
         cnt = np.zeros((h, w), F32)
         for i in range(p.samples):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from .frame import FrameInput, three_quarter_view, perspective
+from .frame import FrameInput, clip_from_projection, perspective, three_quarter_view
 
 COLOR_NAMES = ("color", "Color", "Col", "col")
 
@@ -158,11 +158,4 @@ def frame_from_viewport(depsgraph, region, region_data) -> FrameInput:
     ortho = not region_data.is_perspective
     near, far = clip_from_projection(proj, ortho)
     return FrameInput(region.width, region.height, view, proj, near, far, ortho, pts, cols, tpos, tnor, tcol)
-
-
-def clip_from_projection(proj: np.ndarray, ortho: bool) -> tuple[float, float]:
-    a, b = proj[2, 2], proj[2, 3]
-    if ortho:
-        return (b + 1.0) / a, (b - 1.0) / a
-    return b / (a - 1.0), b / (a + 1.0)
 

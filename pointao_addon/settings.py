@@ -50,8 +50,8 @@ class PointAOSettings(bpy.types.PropertyGroup):
     radius_scale: FloatProperty(name="Radius Scale", description="Reach of the AO, relative to the scene size",
                                 default=1.0, min=0.0, soft_max=8.0)  # fmt: skip
     strength: FloatProperty(name="Strength", default=1.0, min=0.0, max=8.0)
-    falloff: FloatProperty(name="Depth Falloff", description="Depth gap (in scene diameters) beyond which "
-                           "occluders stop counting", default=0.25, min=0.0, soft_max=1.0)  # fmt: skip
+    falloff: FloatProperty(name="Depth Falloff", description="Depth gap, in level radii, beyond which "
+                           "occluders stop counting", default=2.0, min=0.0, soft_max=8.0)  # fmt: skip
     blur: BoolProperty(name="Blur", description="Depth-aware 4x4 blur of the AO", default=True)
     ssao_radius: FloatProperty(name="SSAO Radius", description="Crytek SSAO radius, in scene diameters",
                                default=0.03, min=0.0, soft_max=0.3)  # fmt: skip

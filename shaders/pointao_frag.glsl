@@ -43,8 +43,8 @@ void main()
     float dl = clamp((zl - z_lo) * inv_d, 0.0, 1.0);
     float j = float(l + 1);
     float radius = zoom * (j * j + j * r0) / (1.0 - depth_factor * dl);
-    float t = float(l) / float(LEVELS);
-    float lam = max(falloff * (1.0 - t) * (1.0 - t), 2.0 * bias);
+    /* depth falloff: `falloff` level radii (reference.depth_lambda) */
+    float lam = max(falloff * radius * inv_ppu * inv_d, 2.0 * bias);
     float acc = 0.0;
     float cnt = 0.0;
     for (int i = 0; i < samples; i++) {
