@@ -11,7 +11,7 @@ import numpy as np
 from gpu_extras.batch import batch_for_shader
 
 from .chain import Renderer
-from .scene_data import frame_from_scene, frame_from_viewport, render_size
+from .scene_data import frame_from_scene, frame_from_view, render_size
 
 ENGINE_ID = "POINTAO"
 PASSES = (  # name, channels, channel ids, type: sockets of the Render Layers node
@@ -114,7 +114,9 @@ class PointAORenderEngine(bpy.types.RenderEngine):
 
     def view_draw(self, context, depsgraph):
         scene = depsgraph.scene
-        frame = frame_from_viewport(depsgraph, context.region, context.region_data)
+        region, rv3d = context.region, context.region_data
+        frame = frame_from_view(depsgraph, region.width, region.height, rv3d.view_matrix, rv3d.window_matrix,
+                                rv3d.is_perspective)  # fmt: skip
         if self._viewport is None:
             self._viewport = Renderer()
         self._viewport.render(frame, scene.pointao.chain_config(scene))

@@ -149,13 +149,13 @@ def frame_from_scene(depsgraph, width: int, height: int, camera=None) -> FrameIn
                       pts, cols, tpos, tnor, tcol)  # fmt: skip
 
 
-def frame_from_viewport(depsgraph, region, region_data) -> FrameInput:
-    """The viewport's matrices and size, handed to the same chain the final render uses."""
+def frame_from_view(depsgraph, width, height, view_matrix, window_matrix, is_perspective) -> FrameInput:
+    """A FrameInput from a 3D viewport's matrices and region size (what view_draw gets),
+    handed to the same chain the final render uses."""
     scene = depsgraph.scene
     pts, cols, tpos, tnor, tcol = collect_geometry(depsgraph, scene.pointao.default_radius)
-    view = np.array(region_data.view_matrix, np.float64)
-    proj = np.array(region_data.window_matrix, np.float64)
-    ortho = not region_data.is_perspective
+    view = np.array(view_matrix, np.float64)
+    proj = np.array(window_matrix, np.float64)
+    ortho = not is_perspective
     near, far = clip_from_projection(proj, ortho)
-    return FrameInput(region.width, region.height, view, proj, near, far, ortho, pts, cols, tpos, tnor, tcol)
-
+    return FrameInput(width, height, view, proj, near, far, ortho, pts, cols, tpos, tnor, tcol)

@@ -1,0 +1,109 @@
+"""The `pointao` command line contract, run as a user runs it (a subprocess)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from pointao.pointao_addon.images import linear_to_srgb, read_png
+
+from conftest import run_cli
+
+
+@pytest.fixture(scope="module")
+def points_file(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli")
+    rng = np.random.default_rng(5)
+    pts = np.column_stack([rng.normal(size=(3000, 3)) * (1, 1, 0.3) + (600_000, 5_000_000, 30), np.full(3000, 0.05)])
+    path = d / "cloud.npy"
+    np.save(path, pts)
+    return path
+
+
+def test_render_npy_with_passes_and_stats(points_file, tmp_path):
+    out, passes, stats = tmp_path / "o.png", tmp_path / "passes", tmp_path / "s.json"
+    r = run_cli("render", points_file, "--output", out, "--width", 96, "--height", 64, "--passes", passes,
+                "--stats", stats, "--repeat", 2, "--method", "pointao", "--preset", "draft")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    img = read_png(out)
+    assert img.shape[:2] == (64, 96)
+    arrays = {n: np.load(passes / f"{n}.npy") for n in ("Combined", "AO", "Depth", "Normal")}
+    assert arrays["Combined"].shape == (64, 96, 4) and arrays["Normal"].shape == (64, 96, 3)
+    assert arrays["AO"].shape == (64, 96) and arrays["Depth"].shape == (64, 96)
+    assert all(a.dtype == np.float32 and np.all(np.isfinite(a)) for a in arrays.values())
+    for n in ("Combined", "AO", "Depth", "Normal"):
+        assert read_png(passes / f"{n}.png").shape[:2] == (64, 96)
+    # row 0 is the top of the image: the PNG Blender wrote agrees with Combined.npy
+    srgb = np.round(linear_to_srgb(arrays["Combined"][..., :3]) * 255)
+    assert np.abs(srgb - img[..., :3]).mean() < 2.0
+    assert np.abs(srgb[::-1] - img[..., :3]).mean() > np.abs(srgb - img[..., :3]).mean()
+    s = json.loads(stats.read_text())
+    assert {"width", "height", "points", "method", "preset", "frame_ms_median", "stages"} <= set(s)
+    assert (s["width"], s["height"], s["points"], s["method"], s["preset"]) == (96, 64, 3000, "pointao", "draft")
+    assert s["frames"] == 2 and s["frame_ms_median"] > 0
+    names = [st["name"] for st in s["stages"]]
+    assert names == ["upload", "gbuffer", "pyramid", "pointao", "blur", "shade", "readback"]
+    assert all(st["ms_median"] >= 0 for st in s["stages"])
+
+
+def test_render_blend_uses_its_settings_and_flags_override(blender, clean_scene, tmp_path):
+    bpy = blender
+    from pointao.pointao_addon.blender_scene import frame_camera, points_object
+
+    points_object("p", np.random.default_rng(2).normal(size=(500, 3)), 0.1)
+    clean_scene.pointao.method = "SSAO"
+    clean_scene.render.resolution_x, clean_scene.render.resolution_y = 80, 40
+    frame_camera(clean_scene, (0, 0, 0), 3.0)
+    blend = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
+    s1, s2 = tmp_path / "a.json", tmp_path / "b.json"
+    r = run_cli("render", blend, "-o", tmp_path / "a.png", "--stats", s1)
+    assert r.returncode == 0, r.stderr
+    a = json.loads(s1.read_text())
+    assert (a["method"], a["width"], a["height"], a["points"]) == ("ssao", 80, 40, 500)
+    r = run_cli("render", blend, "-o", tmp_path / "b.png", "--stats", s2, "--method", "phong", "--width", 40)
+    assert r.returncode == 0, r.stderr
+    b = json.loads(s2.read_text())
+    assert (b["method"], b["width"], b["height"]) == ("phong", 40, 20)
+    assert [st["name"] for st in b["stages"]] == ["upload", "gbuffer", "shade", "readback"]
+
+
+def test_render_demo(tmp_path):
+    r = run_cli("render", "--demo", "vortex", "--demo-size", 2000, "-o", tmp_path / "v.png", "--width", 64)
+    assert r.returncode == 0, r.stderr
+    assert read_png(tmp_path / "v.png").shape[:2] == (36, 64)
+    assert "2,000 points" in r.stdout
+
+
+def bad(tmp_path):
+    garbage = tmp_path / "garbage.npy"
+    garbage.write_bytes(b"\x93NUMPY broken")
+    flat = tmp_path / "flat.npy"
+    np.save(flat, np.zeros((10, 2)))
+    fake = tmp_path / "fake.blend"
+    fake.write_text("not a blend file")
+    truncated = tmp_path / "truncated.blend"
+    truncated.write_bytes(b"BLENDER-v405" + b"\x00" * 40)
+    other = tmp_path / "points.xyz_unknown"
+    other.write_text("1 2 3")
+    return [
+        (["render", tmp_path / "missing.npy", "-o", tmp_path / "o.png"], "missing.npy"),
+        (["render", garbage, "-o", tmp_path / "o.png"], "garbage.npy"),
+        (["render", flat, "-o", tmp_path / "o.png"], "flat.npy"),
+        (["render", fake, "-o", tmp_path / "o.png"], "fake.blend"),
+        (["render", truncated, "-o", tmp_path / "o.png"], "truncated.blend"),
+        (["render", other, "-o", tmp_path / "o.png"], "points.xyz_unknown"),
+        (["render", "--demo", "argon", "-o", tmp_path / "o.jpg"], "o.jpg"),
+        (["render", "--demo", "nope", "-o", tmp_path / "o.png"], "nope"),
+        (["render", "--demo", "argon", "--width", "-3", "-o", tmp_path / "o.png"], "--width"),
+    ]
+
+
+def test_bad_input_exits_2_with_one_line_naming_the_file(tmp_path):
+    for args, name in bad(tmp_path):
+        r = run_cli(*args)
+        assert r.returncode == 2, (args, r.stdout, r.stderr)
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1, r.stderr
+        assert name in lines[0] and "Traceback" not in r.stderr
+        assert not (tmp_path / "o.png").exists()
