@@ -49,9 +49,9 @@ def test_clip_from_blender_window_matrices(blender, clean_scene):
     bpy = blender
     cam = clean_scene.camera
     cam.data.clip_start, cam.data.clip_end = 0.02, 750.0
-    dg = bpy.context.evaluated_depsgraph_get()
     for kind in ("PERSP", "ORTHO"):
         cam.data.type = kind
+        dg = bpy.context.evaluated_depsgraph_get()
         m = np.array(cam.evaluated_get(dg).calc_matrix_camera(dg, x=101, y=57), float)
         # float32 matrices: the far end of a 1 : 37500 range is good to about 0.1 %
         assert clip_from_projection(m, kind == "ORTHO") == pytest.approx((0.02, 750.0), rel=2e-3)
