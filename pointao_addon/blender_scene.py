@@ -28,7 +28,9 @@ def points_object(name, positions, radii=None, colors=None, collection=None):
             a.data.foreach_set("value", np.ascontiguousarray(np.broadcast_to(radii, len(local)), np.float32))
         if colors is not None:
             c = mesh.attributes.new("color", "FLOAT_COLOR", "POINT")
-            c.data.foreach_set("color", np.ascontiguousarray(np.broadcast_to(colors, (len(local), 4)), np.float32).ravel())
+            c.data.foreach_set(
+                "color", np.ascontiguousarray(np.broadcast_to(colors, (len(local), 4)), np.float32).ravel()
+            )
         mesh.update()
         ob = bpy.data.objects.new(name, mesh)
     except Exception:

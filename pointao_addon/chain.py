@@ -106,10 +106,10 @@ class Target:
 class Pass:
     name = "pass"
 
-    def run(self, ctx: "Renderer"):
+    def run(self, ctx: Renderer):
         raise NotImplementedError
 
-    def output(self, ctx: "Renderer") -> Target:
+    def output(self, ctx: Renderer) -> Target:
         raise NotImplementedError
 
 
@@ -335,7 +335,7 @@ class Renderer:
             return shader_lib.build(key, fragment="pyramid_frag.glsl", samplers=(("FLOAT_2D", "src"),),
                                     outputs=(("VEC4", "out_geo"),), **full)  # fmt: skip
         if key.startswith("pointao"):
-            levels = int(key[len("pointao"):])
+            levels = int(key[len("pointao") :])
             return shader_lib.build(
                 key, fragment="pointao_frag.glsl",
                 samplers=tuple(("FLOAT_2D", f"lvl{i}") for i in range(levels)),

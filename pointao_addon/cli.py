@@ -101,7 +101,9 @@ def build_scene(source, args):
         try:
             bpy.ops.wm.open_mainfile(filepath=str(source[1]), load_ui=False)
         except RuntimeError as exc:
-            raise InputError(f"{source[1]}: cannot be opened by Blender ({str(exc).strip().splitlines()[-1]})") from None
+            raise InputError(
+                f"{source[1]}: cannot be opened by Blender ({str(exc).strip().splitlines()[-1]})"
+            ) from None
         scene = bpy.context.scene
     else:
         bpy.ops.wm.read_homefile(use_empty=True)
@@ -242,7 +244,9 @@ def write_stats(path: Path, last: dict, scene):
     frames = last["frames"]
     timed = frames[1:] if len(frames) > 1 else frames
     names = [n for n, _ in timed[0]["stages"]]
-    stages = [{"name": n, "ms_median": statistics.median(f["stages"][i][1] for f in timed)} for i, n in enumerate(names)]
+    stages = [
+        {"name": n, "ms_median": statistics.median(f["stages"][i][1] for f in timed)} for i, n in enumerate(names)
+    ]
     cfg = last["config"]
     stats = {
         "width": last["frame"].width,

@@ -98,13 +98,13 @@ def vortex(n: int = DEFAULT_SIZES["vortex"], seed: int = 2) -> DemoScene:
     spin = np.array([1.0, -1.0])
     parts, cols = [], []
     palette = np.array([[0.12, 0.35, 0.75], [0.9, 0.45, 0.1], [0.15, 0.6, 0.3], [0.75, 0.15, 0.2]])
-    for k, (tau, m) in enumerate(zip(taus, per)):
+    for k, (tau, m) in enumerate(zip(taus, per, strict=True)):
         side = int(np.ceil(np.sqrt(m * 2.2)))
         gy, gz = np.meshgrid(np.linspace(-1, 1, side), np.linspace(0.0, 0.7, max(2, side // 2)))
         yz = np.stack([gy.ravel(), gz.ravel()], axis=1)[:m]
         yz = yz + rng.normal(scale=0.004, size=yz.shape)
         out = yz.copy()
-        for (cy, cz), s in zip(cores, spin):
+        for (cy, cz), s in zip(cores, spin, strict=True):
             rel = yz - (cy, cz)
             r2 = np.sum(rel**2, axis=1)
             near = np.sign(yz[:, 0]) == np.sign(cy)  # each half of the wake belongs to one core
@@ -119,7 +119,9 @@ def vortex(n: int = DEFAULT_SIZES["vortex"], seed: int = 2) -> DemoScene:
     positions = np.concatenate(parts)
     colors = np.concatenate(cols).astype(np.float32)
     radii = np.full(len(positions), 0.007, np.float32)
-    plane = _quad([(0, -1.1, -0.08), (0, 1.1, -0.08), (0, 1.1, 0.78), (0, -1.1, 0.78)], (0.5, 0.5, 0.5, 1.0), "seed plane")
+    plane = _quad(
+        [(0, -1.1, -0.08), (0, 1.1, -0.08), (0, 1.1, 0.78), (0, -1.1, 0.78)], (0.5, 0.5, 0.5, 1.0), "seed plane"
+    )
     return DemoScene("vortex", positions, radii, colors, [plane], azimuth=62.0, elevation=22.0)
 
 

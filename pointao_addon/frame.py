@@ -41,11 +41,11 @@ class ChainConfig:
     background: tuple = (0.05, 0.05, 0.05)
 
     @classmethod
-    def from_preset(cls, preset: str, **kw) -> "ChainConfig":
+    def from_preset(cls, preset: str, **kw) -> ChainConfig:
         levels, samples = PRESETS[preset.upper()]
         return cls(levels=levels, samples=samples, **kw)
 
-    def clamped(self) -> "ChainConfig":
+    def clamped(self) -> ChainConfig:
         """The same settings brought into the ranges the shaders are built for."""
         c = ChainConfig(**self.__dict__)
         c.method = c.method.upper()
@@ -222,4 +222,3 @@ def clip_from_projection(proj: np.ndarray, ortho: bool) -> tuple[float, float]:
     if ortho:
         return (b + 1.0) / a, (b - 1.0) / a
     return b / (a - 1.0), b / (a + 1.0)
-

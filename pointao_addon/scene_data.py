@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import bpy
 import numpy as np
 
 from .frame import FrameInput, clip_from_projection, perspective, three_quarter_view
@@ -131,7 +130,9 @@ def frame_from_scene(depsgraph, width: int, height: int, camera=None) -> FrameIn
         cam_eval = camera.evaluated_get(depsgraph)
         r = scene.render
         proj = np.array(
-            cam_eval.calc_matrix_camera(depsgraph, x=width, y=height, scale_x=r.pixel_aspect_x, scale_y=r.pixel_aspect_y),
+            cam_eval.calc_matrix_camera(
+                depsgraph, x=width, y=height, scale_x=r.pixel_aspect_x, scale_y=r.pixel_aspect_y
+            ),
             np.float64,
         )
         view = np.array(cam_eval.matrix_world.inverted(), np.float64)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import gpu
@@ -10,7 +10,7 @@ import gpu
 SHADER_DIR = Path(__file__).resolve().parent.parent / "shaders"
 
 
-@lru_cache(maxsize=None)
+@cache
 def glsl(name: str) -> str:
     return (SHADER_DIR / name).read_text(encoding="utf-8")
 

@@ -80,7 +80,11 @@ def run_chain(frame, config, keep=False):
 def run_cli(*args, timeout=600, env=None):
     """The installed console script, as a user runs it."""
     exe = VENV_BIN / "pointao"
-    cmd = [str(exe), *map(str, args)] if exe.exists() else [sys.executable, "-m", "pointao.pointao_addon.cli", *map(str, args)]
+    cmd = (
+        [str(exe), *map(str, args)]
+        if exe.exists()
+        else [sys.executable, "-m", "pointao.pointao_addon.cli", *map(str, args)]
+    )
     e = dict(os.environ)
     e.update(env or {})
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=e)

@@ -7,8 +7,17 @@ import numpy as np
 from pointao.pointao_addon.frame import FrameInput, look_at, orthographic, perspective
 
 
-def camera(width, height, eye=(0.0, -6.0, 0.0), target=(0.0, 0.0, 0.0), ortho=False, fov=0.8, ortho_height=4.0,
-           near=0.1, far=100.0):
+def camera(
+    width,
+    height,
+    eye=(0.0, -6.0, 0.0),
+    target=(0.0, 0.0, 0.0),
+    ortho=False,
+    fov=0.8,
+    ortho_height=4.0,
+    near=0.1,
+    far=100.0,
+):
     view = look_at(eye, target)
     aspect = width / height
     proj = orthographic(ortho_height, aspect, near, far) if ortho else perspective(fov, aspect, near, far)
@@ -17,8 +26,11 @@ def camera(width, height, eye=(0.0, -6.0, 0.0), target=(0.0, 0.0, 0.0), ortho=Fa
 
 def frame(points, width=64, height=48, colors=None, **cam):
     pts = np.asarray(points, np.float64).reshape(-1, 4)
-    return FrameInput(**camera(width, height, **cam), points=pts,
-                      colors=colors if colors is not None else np.tile([0.8, 0.8, 0.8, 1.0], (len(pts), 1)))
+    return FrameInput(
+        **camera(width, height, **cam),
+        points=pts,
+        colors=colors if colors is not None else np.tile([0.8, 0.8, 0.8, 1.0], (len(pts), 1)),
+    )
 
 
 def analytic_depth(fr: FrameInput):
@@ -36,7 +48,7 @@ def analytic_depth(fr: FrameInput):
     centres = (np.column_stack([fr.points[:, :3], np.ones(len(fr.points))]) @ fr.view.T)[:, :3]
     best = np.full(len(o), np.inf)
     normal = np.zeros((len(o), 3))
-    for c, r in zip(centres, fr.points[:, 3]):
+    for c, r in zip(centres, fr.points[:, 3], strict=True):
         oc = o - c
         bq = np.sum(oc * d, axis=1)
         cq = np.sum(oc * oc, axis=1) - r * r

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from pointao.pointao_addon import reference as ref
 from pointao.pointao_addon.frame import ChainConfig
 
 from conftest import assert_finite

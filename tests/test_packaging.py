@@ -46,7 +46,7 @@ def test_zip_holds_the_extension_and_nothing_else(built_zip):
     assert not any("__pycache__" in n for n in names)
 
 
-INSTALL_AND_RENDER = r'''
+INSTALL_AND_RENDER = r"""
 import sys, bpy, numpy as np
 zip_path = sys.argv[-1]
 bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
@@ -77,7 +77,7 @@ print("RENDERED", engine.LAST["points"], int((depth < 1e9).sum()))
 engine.HOOKS["capture"] = False
 engine.LAST.clear()
 bpy.ops.preferences.addon_disable(module=mod)
-'''
+"""
 
 
 def test_built_zip_installs_and_renders(built_zip, tmp_path):

@@ -6,7 +6,13 @@ import pytest
 from pointao.importers import ReaderError, read
 from pointao.pointao_addon import demos
 from pointao.pointao_addon.frame import (
-    ChainConfig, FrameInput, clip_from_projection, look_at, orthographic, perspective, three_quarter_view,
+    ChainConfig,
+    FrameInput,
+    clip_from_projection,
+    look_at,
+    orthographic,
+    perspective,
+    three_quarter_view,
 )  # fmt: skip
 from pointao.pointao_addon.images import read_png, to_uint8, write_png
 

@@ -1,0 +1,46 @@
+# Two commands do all set-up on a fresh machine:  make demo  and  make test
+PYTHON ?= python3.11
+VENV ?= .venv
+BPY ?= 4.5.4
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed-bpy-$(BPY)
+
+.PHONY: demo test test-bpy5 lint bench zip system-deps clean
+
+demo: $(STAMP)
+	$(BIN)/pointao render --demo argon --output out/demo.png
+	@echo "wrote out/demo.png"
+
+test: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest -q
+
+# The same suite on Blender 5.0 (run before closing engine work).
+test-bpy5:
+	$(MAKE) test VENV=.venv-bpy5 BPY=5.0.1
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/frame_cost.py
+
+zip: $(STAMP)
+	mkdir -p dist
+	$(BIN)/python $$($(BIN)/python -c "import bpy, pathlib; print(next(pathlib.Path(bpy.__file__).parent.glob('*/scripts/addons_core/bl_pkg/cli/blender_ext.py')))") build --source-dir . --output-dir dist
+
+system-deps:
+	@bash tools/system_deps.sh
+
+$(STAMP): pyproject.toml requirements-test.txt tools/system_deps.sh
+	@bash tools/system_deps.sh
+	@command -v $(PYTHON) >/dev/null || { echo "$(PYTHON) is needed (bpy $(BPY) ships cp311 wheels only)"; exit 1; }
+	@[ -x $(BIN)/python ] || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --disable-pip-version-check bpy==$(BPY) -r requirements-test.txt
+	$(BIN)/python -m pip install -q --disable-pip-version-check --no-deps -e .
+	@rm -f $(VENV)/.installed-bpy-*
+	@touch $@
+
+clean:
+	rm -rf out build dist .pytest_cache
