@@ -24,6 +24,7 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check .
 
 bench: $(STAMP)
+	$(BIN)/python -m pip install -q --disable-pip-version-check -r requirements-bench.txt
 	$(BIN)/python benchmarks/frame_cost.py
 
 zip: $(STAMP)

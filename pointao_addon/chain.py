@@ -184,7 +184,7 @@ class PointAOPass(Pass):
 
     def run(self, ctx):
         sh = ctx.shader(f"pointao{self.levels}")
-        t = ctx.target("ao", ctx.full_size, ("R32F",))
+        t = ctx.target("ao", ctx.full_size, ("RG32F",))
         with t.fb.bind():
             gpu.state.viewport_set(0, 0, *ctx.full_size)
             sh.bind()
@@ -203,7 +203,7 @@ class SSAOPass(Pass):
 
     def run(self, ctx):
         sh = ctx.shader("ssao")
-        t = ctx.target("ao", ctx.full_size, ("R32F",))
+        t = ctx.target("ao", ctx.full_size, ("RG32F",))
         with t.fb.bind():
             gpu.state.viewport_set(0, 0, *ctx.full_size)
             sh.bind()
@@ -220,12 +220,11 @@ class BlurPass(Pass):
 
     def run(self, ctx):
         sh = ctx.shader("blur")
-        t = ctx.target("ao_blur", ctx.full_size, ("R32F",))
+        t = ctx.target("ao_blur", ctx.full_size, ("RG32F",))
         with t.fb.bind():
             gpu.state.viewport_set(0, 0, *ctx.full_size)
             sh.bind()
             ctx.bind_blocks(sh)
-            sh.uniform_sampler("geo0", ctx.targets["gbuffer"].textures[1])
             sh.uniform_sampler("ao_tex", ctx.targets["ao"].textures[0])
             ctx.fullscreen(sh)
 
@@ -341,14 +340,13 @@ class Renderer:
                 samplers=tuple(("FLOAT_2D", f"lvl{i}") for i in range(levels)),
                 outputs=(("VEC4", "out_ao"),),
                 defines=(("LEVELS", str(levels)),),
-                frag_prefix=shader_lib.level_fetch_source(levels), **full,
+                frag_prefix=shader_lib.level_calls_source(levels), **full,
             )  # fmt: skip
         if key == "ssao":
             return shader_lib.build(key, fragment="ssao_frag.glsl", samplers=(("FLOAT_2D", "geo0"),),
                                     outputs=(("VEC4", "out_ao"),), **full)  # fmt: skip
         if key == "blur":
-            return shader_lib.build(key, fragment="blur_frag.glsl",
-                                    samplers=(("FLOAT_2D", "geo0"), ("FLOAT_2D", "ao_tex")),
+            return shader_lib.build(key, fragment="blur_frag.glsl", samplers=(("FLOAT_2D", "ao_tex"),),
                                     outputs=(("VEC4", "out_ao"),), **full)  # fmt: skip
         if key in ("shade", "shade_ao"):
             samplers = [("FLOAT_2D", "geo0"), ("FLOAT_2D", "color_tex")]
@@ -453,7 +451,7 @@ class Renderer:
             geo = self.targets["gbuffer"].read(1, 4)
         if "AO" in names:
             t = self.ao_target()
-            out["AO"] = t.read(0, 1)[..., 0] if t is not None else np.ones((h, w), np.float32)
+            out["AO"] = t.read(0, 2)[..., 0] if t is not None else np.ones((h, w), np.float32)
         if "Depth" in names:
             out["Depth"] = np.where(geo[..., 1] > 0, geo[..., 0], np.float32(1e10)).astype(np.float32)
         if "Normal" in names:

@@ -15,13 +15,10 @@ def glsl(name: str) -> str:
     return (SHADER_DIR / name).read_text(encoding="utf-8")
 
 
-def level_fetch_source(levels: int) -> str:
-    """fetch_level(l, texel) over exactly ``levels`` bound pyramid samplers."""
-    lines = ["vec4 fetch_level(int l, ivec2 t)", "{"]
-    for lvl in range(1, levels):
-        lines.append(f"  if (l == {lvl}) {{ return texelFetch(lvl{lvl}, t, 0); }}")
-    lines += ["  return texelFetch(lvl0, t, 0);", "}", ""]
-    return "\n".join(lines)
+def level_calls_source(levels: int) -> str:
+    """ACCUMULATE_LEVELS: one accumulate_level() call per pyramid level in use."""
+    calls = " ".join(f"accumulate_level(lvl{i}, {i}, px, total, used);" for i in range(levels))
+    return f"#define ACCUMULATE_LEVELS {calls}\n"
 
 
 def build(

@@ -1,3 +1,6 @@
+/* Depth the AO stages write on background pixels: fails every blur depth test. */
+#define BACKGROUND_Z 3.0e38
+
 /* Shared helpers: octahedral normal encoding and guarded normalisation.
  * Twins: oct_encode / oct_decode / safe_normalize in pointao_addon/reference.py. */
 
