@@ -184,7 +184,7 @@ class PointAOPass(Pass):
 
     def run(self, ctx):
         sh = ctx.shader(f"pointao{self.levels}")
-        t = ctx.target("ao", ctx.full_size, ("RG32F",))
+        t = ctx.target("ao", ctx.full_size, ("RGBA32F",))
         with t.fb.bind():
             gpu.state.viewport_set(0, 0, *ctx.full_size)
             sh.bind()
@@ -203,7 +203,7 @@ class SSAOPass(Pass):
 
     def run(self, ctx):
         sh = ctx.shader("ssao")
-        t = ctx.target("ao", ctx.full_size, ("RG32F",))
+        t = ctx.target("ao", ctx.full_size, ("RGBA32F",))
         with t.fb.bind():
             gpu.state.viewport_set(0, 0, *ctx.full_size)
             sh.bind()
@@ -220,7 +220,7 @@ class BlurPass(Pass):
 
     def run(self, ctx):
         sh = ctx.shader("blur")
-        t = ctx.target("ao_blur", ctx.full_size, ("RG32F",))
+        t = ctx.target("ao_blur", ctx.full_size, ("RGBA32F",))
         with t.fb.bind():
             gpu.state.viewport_set(0, 0, *ctx.full_size)
             sh.bind()
