@@ -12,7 +12,6 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-
 from frame_cost import demo_frame, init_gpu
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -32,12 +31,12 @@ def main(argv=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    addon = init_gpu()  # imports bpy, which provides the gpu module
     from pointao.pointao_addon import demos
     from pointao.pointao_addon.chain import Renderer
     from pointao.pointao_addon.frame import ChainConfig
     from pointao.pointao_addon.images import linear_to_srgb
 
-    addon = init_gpu()
     try:
         for name in args.demos.split(","):
             frame = demo_frame(name, args.width, args.height)

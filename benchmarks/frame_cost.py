@@ -42,9 +42,8 @@ def demo_frame(name, width, height):
     nor = np.concatenate([s.normals for s in d.surfaces]) if d.surfaces else np.zeros((0, 3))
     col = np.concatenate([np.tile(s.color, (len(s.positions), 1)) for s in d.surfaces]) if d.surfaces else None
     probe = FrameInput(width, height, np.eye(4), np.eye(4), 0.1, 1.0, False, pts, d.colors, tri)
-    centre, radius = probe.bounds()
     fov = 0.4
-    _, view, near, far = three_quarter_view(centre, radius, fov, width / height, d.azimuth, d.elevation)
+    _, view, near, far = three_quarter_view(*probe.box(), fov, width / height, d.azimuth, d.elevation)
     return FrameInput(width, height, view, perspective(fov, width / height, near, far), near, far, False,
                       pts, d.colors, tri, nor, col if col is not None else np.zeros((0, 4)))  # fmt: skip
 

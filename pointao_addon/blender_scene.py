@@ -56,8 +56,8 @@ def surface_object(name, tri_positions, color=(0.5, 0.5, 0.5, 1.0), collection=N
     return ob
 
 
-def frame_camera(scene, centre, radius, azimuth=-50.0, elevation=28.0, lens=50.0):
-    """Add (or reuse) the scene camera and frame a bounding sphere from a three-quarter view."""
+def frame_camera(scene, lo, hi, azimuth=-50.0, elevation=28.0, lens=50.0):
+    """Add (or reuse) the scene camera and frame the box [lo, hi] from a three-quarter view."""
     cam = scene.camera
     if cam is None:
         data = bpy.data.cameras.new("PointAO Camera")
@@ -71,8 +71,7 @@ def frame_camera(scene, centre, radius, azimuth=-50.0, elevation=28.0, lens=50.0
     aspect = (r.resolution_x * r.pixel_aspect_x) / max(1e-9, r.resolution_y * r.pixel_aspect_y)
     # AUTO sensor fit: the camera angle spans the larger image side
     fov_y = 2 * np.arctan(np.tan(cam.data.angle / 2) / aspect) if aspect >= 1 else cam.data.angle
-    eye, view, near, far = three_quarter_view(np.asarray(centre, np.float64), float(radius), fov_y, aspect,
-                                              azimuth, elevation)  # fmt: skip
+    _, view, near, far = three_quarter_view(lo, hi, fov_y, aspect, azimuth, elevation)
     cam.matrix_world = Matrix(np.linalg.inv(view).tolist())
     cam.data.clip_start = near
     cam.data.clip_end = far
@@ -80,15 +79,17 @@ def frame_camera(scene, centre, radius, azimuth=-50.0, elevation=28.0, lens=50.0
 
 
 def bounds_of(positions, radii=None, extra=()):
+    """Bounding box (lo, hi) of finite points (padded by the largest radius) and extra corners."""
     pts = [np.asarray(positions, np.float64).reshape(-1, 3)]
     pad = float(np.max(radii)) if radii is not None and np.size(radii) else 0.0
     pts += [np.asarray(e, np.float64).reshape(-1, 3) for e in extra]
     allp = np.concatenate(pts)
     allp = allp[np.all(np.isfinite(allp), axis=1)]
     if len(allp) == 0:
-        return np.zeros(3), 1.0
+        return -np.ones(3), np.ones(3)
     lo, hi = allp.min(0) - pad, allp.max(0) + pad
-    return 0.5 * (lo + hi), max(0.5 * float(np.linalg.norm(hi - lo)), 1e-6)
+    eps = 1e-6 * max(1.0, float(np.abs(allp).max()))
+    return lo - eps, hi + eps
 
 
 def set_world_color(scene, color):

@@ -134,8 +134,7 @@ def build_scene(source, args):
         scene.view_settings.view_transform = "Standard"
         if args.width or args.height:
             _set_size(scene, args)
-        centre, radius = bs.bounds_of(positions[np.all(np.isfinite(positions), axis=1)], radii, extra)
-        bs.frame_camera(scene, centre, radius, *view)
+        bs.frame_camera(scene, *bs.bounds_of(positions, radii, extra), *view)
     scene.render.engine = "POINTAO"
     if kind == "blend":
         if args.width or args.height:
@@ -144,8 +143,7 @@ def build_scene(source, args):
             from .scene_data import collect_geometry
 
             pts, _, tris, _, _ = collect_geometry(bpy.context.evaluated_depsgraph_get(), scene.pointao.default_radius)
-            centre, radius = bs.bounds_of(pts[:, :3], pts[:, 3], [tris])
-            bs.frame_camera(scene, centre, radius)
+            bs.frame_camera(scene, *bs.bounds_of(pts[:, :3], pts[:, 3], [tris]))
     s = scene.pointao
     if args.method:
         s.method = args.method.upper()

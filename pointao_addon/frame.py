@@ -30,7 +30,7 @@ class ChainConfig:
     samples: int = 12
     r0: float = 1.5
     radius_scale: float = 1.0
-    strength: float = 1.0
+    strength: float = 1.5  # 1 = physically normalised; 1.5 reads better on sparse points
     falloff: float = 2.0
     blur: bool = True
     ssao_radius: float = 0.03
@@ -74,6 +74,7 @@ class FrameInput:
     tri_normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.float32))
     tri_colors: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), np.float32))
     skipped: int = 0  # points dropped for a non-finite position or a radius that is not > 0
+    _box: tuple | None = field(default=None, repr=False)
 
     def __post_init__(self):
         self.width = int(self.width)
@@ -107,6 +108,13 @@ class FrameInput:
     def point_count(self) -> int:
         return len(self.points)
 
+    def box(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounding box (lo, hi) of everything drawn, point radii included (world, float64)."""
+        centre, radius = self.bounds()
+        if self._box is None:
+            return centre - radius, centre + radius
+        return self._box
+
     def bounds(self) -> tuple[np.ndarray, float]:
         """Centre and radius of a sphere around everything drawn (world, float64)."""
         parts = []
@@ -119,9 +127,11 @@ class FrameInput:
             if len(t):
                 parts.append(np.concatenate([t.min(0), t.max(0)]))
         if not parts:
+            self._box = None
             return np.zeros(3), 1.0
         box = np.array(parts)
         lo, hi = box[:, :3].min(0), box[:, 3:].max(0)
+        self._box = (lo, hi)
         centre = 0.5 * (lo + hi)
         radius = 0.5 * float(np.linalg.norm(hi - lo))
         return centre, max(radius, 1e-12 * max(1.0, float(np.abs(centre).max())), 1e-30)
@@ -202,17 +212,28 @@ def orthographic(height: float, aspect: float, near: float, far: float) -> np.nd
     return m
 
 
-def three_quarter_view(centre, radius, fov_y, aspect, azimuth_deg=-50.0, elevation_deg=28.0):
-    """Camera pose framing a bounding sphere from a readable three-quarter view.
-
-    Returns (eye, view matrix, near, far)."""
-    fov = min(fov_y, 2 * np.arctan(np.tan(0.5 * fov_y) * aspect))
-    dist = radius / np.sin(0.5 * fov) * 1.02
+def three_quarter_view(lo, hi, fov_y, aspect, azimuth_deg=-50.0, elevation_deg=28.0, margin=1.04):
+    """Camera pose framing a box [lo, hi] from a readable three-quarter view: the camera
+    looks at the box centre from the given azimuth and elevation, as close as the eight
+    corners allow. Returns (eye, view matrix, near, far)."""
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    centre = 0.5 * (lo + hi)
     az, el = np.radians(azimuth_deg), np.radians(elevation_deg)
     direction = np.array([np.cos(el) * np.sin(az), -np.cos(el) * np.cos(az), np.sin(el)])
-    eye = np.asarray(centre, np.float64) + dist * direction
-    near = max(dist - radius, dist * 1e-3) * 0.5
-    far = (dist + radius) * 1.5
+    rot = look_at(direction, np.zeros(3))[:3, :3]  # world -> camera axes
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]) - centre
+    cam = corners @ rot.T  # x right, y up, z towards the camera
+    tan_y = np.tan(0.5 * fov_y)
+    tan_x = tan_y * aspect
+    # a corner is inside when |x| <= tan_x * (dist - z) and |y| <= tan_y * (dist - z)
+    dist = float(np.max(np.concatenate([np.abs(cam[:, 0]) * margin / tan_x, np.abs(cam[:, 1]) * margin / tan_y]) +
+                        np.concatenate([cam[:, 2], cam[:, 2]])))  # fmt: skip
+    extent = float(np.linalg.norm(hi - lo))
+    dist = max(dist, 1e-6 * max(extent, 1e-30), float(cam[:, 2].max()) + 1e-6 * max(extent, 1.0))
+    eye = centre + dist * direction
+    depth = dist - cam[:, 2]
+    near = max(float(depth.min()) * 0.5, dist * 1e-4)
+    far = float(depth.max()) * 1.5
     return eye, look_at(eye, centre), near, far
 
 

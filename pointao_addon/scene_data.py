@@ -143,9 +143,8 @@ def frame_from_scene(depsgraph, width: int, height: int, camera=None) -> FrameIn
         )  # fmt: skip
     probe = FrameInput(width, height, np.eye(4), perspective(0.7, width / height, 0.1, 100.0), 0.1, 100.0, False,
                        pts, cols, tpos, tnor, tcol)  # fmt: skip
-    centre, radius = probe.bounds()
     fov = 0.7
-    _, view, near, far = three_quarter_view(centre, radius, fov, width / height)
+    _, view, near, far = three_quarter_view(*probe.box(), fov, width / height)
     return FrameInput(width, height, view, perspective(fov, width / height, near, far), near, far, False,
                       pts, cols, tpos, tnor, tcol)  # fmt: skip
 

@@ -49,7 +49,9 @@ class PointAOSettings(bpy.types.PropertyGroup):
                       default=1.5, min=0.0, soft_max=8.0)  # fmt: skip
     radius_scale: FloatProperty(name="Radius Scale", description="Reach of the AO, relative to the scene size",
                                 default=1.0, min=0.0, soft_max=8.0)  # fmt: skip
-    strength: FloatProperty(name="Strength", default=1.0, min=0.0, max=8.0)
+    strength: FloatProperty(name="Strength", description="1 is the physically normalised AO (a fully "
+                            "blocked hemisphere reads 0); higher values emphasise the cue", default=1.5, min=0.0,
+                            max=8.0)  # fmt: skip
     falloff: FloatProperty(name="Depth Falloff", description="Depth gap, in level radii, beyond which "
                            "occluders stop counting", default=2.0, min=0.0, soft_max=8.0)  # fmt: skip
     blur: BoolProperty(name="Blur", description="Depth-aware 4x4 blur of the AO", default=True)

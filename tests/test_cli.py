@@ -53,7 +53,7 @@ def test_render_blend_uses_its_settings_and_flags_override(blender, clean_scene,
     points_object("p", np.random.default_rng(2).normal(size=(500, 3)), 0.1)
     clean_scene.pointao.method = "SSAO"
     clean_scene.render.resolution_x, clean_scene.render.resolution_y = 80, 40
-    frame_camera(clean_scene, (0, 0, 0), 3.0)
+    frame_camera(clean_scene, (-3, -3, -3), (3, 3, 3))
     blend = tmp_path / "scene.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
     s1, s2 = tmp_path / "a.json", tmp_path / "b.json"

@@ -61,19 +61,20 @@ def test_clip_range_is_recovered_from_projection_matrices():
     assert clip_from_projection(orthographic(3.0, 1.5, 0.5, 80.0), True) == pytest.approx((0.5, 80.0))
 
 
-def test_three_quarter_view_frames_the_bounding_sphere():
-    centre, radius = np.array([10.0, -4.0, 2.0]), 5.0
-    eye, view, near, far = three_quarter_view(centre, radius, 0.6, 16 / 9)
+@pytest.mark.parametrize("aspect", [16 / 9, 0.6])
+def test_three_quarter_view_frames_the_box_tightly(aspect):
+    lo, hi = np.array([-600.0, -350.0, -5.0]), np.array([600.0, 350.0, 200.0])  # wide and flat
+    eye, view, near, far = three_quarter_view(lo, hi, 0.6, aspect)
+    centre = 0.5 * (lo + hi)
     c = view @ np.append(centre, 1)
-    assert c[0] == pytest.approx(0, abs=1e-9) and c[1] == pytest.approx(0, abs=1e-9) and c[2] < 0
-    assert near < -c[2] - radius and far > -c[2] + radius
-    proj = perspective(0.6, 16 / 9, near, far)
-    # the sphere's silhouette fits: points on it project inside the image
-    for axis in np.eye(3):
-        for s in (-1, 1):
-            p = proj @ view @ np.append(centre + s * radius * axis, 1)
-            assert np.all(np.abs(p[:2] / p[3]) <= 1.0)
+    assert c[0] == pytest.approx(0, abs=1e-6) and c[1] == pytest.approx(0, abs=1e-6) and c[2] < 0
     assert eye[2] > centre[2]  # seen from above
+    proj = perspective(0.6, aspect, near, far)
+    corners = np.array([[x, y, z, 1] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    clip = corners @ (proj @ view).T
+    ndc = clip[:, :3] / clip[:, 3:]
+    assert np.all(np.abs(ndc) <= 1.0)  # every corner inside the frustum, depth included
+    assert np.abs(ndc[:, :2]).max() > 0.9  # and tight: the box fills the frame
 
 
 def test_frame_input_filters_bad_points_and_checks_its_clip_range():

@@ -15,7 +15,7 @@ def scene_with_points(bpy, scene, ortho):
     rng = np.random.default_rng(3)
     points_object("p", rng.normal(size=(2000, 3)) * (2, 2, 0.5), 0.08)
     scene.render.resolution_x, scene.render.resolution_y = 123, 77  # not multiples of 8
-    cam = frame_camera(scene, (0, 0, 0), 4.5)
+    cam = frame_camera(scene, (-4.5, -4.5, -1.5), (4.5, 4.5, 1.5))
     if ortho:
         cam.data.type = "ORTHO"
         cam.data.ortho_scale = 9.0
