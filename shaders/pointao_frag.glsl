@@ -24,10 +24,15 @@ void accumulate_level(sampler2D lvl, int l, PixelInfo px, inout float total, ino
   bool own_ok = own.y > 0.0;
   float zl = own_ok ? own.x : px.z0;
   vec3 nl = own_ok ? oct_decode(own.zw) : px.n0;
+  /* Guard, changes the paper's formula: d is P's depth over the scene's depth slab, not over
+   * the clip range, and 1/(1 - d) becomes 1/(1 - c d) with c = 0.75, so the factor stays in
+   * [1, 4] (the paper's is infinite at the far plane). j counts from 1 (j = 0 gives radius 0). */
   float dl = clamp((zl - frame.scene.x) * inv_d, 0.0, 1.0);
   float j = float(l + 1);
   float radius = px.zoom * (j * j + j * frame.ao.x) / (1.0 - frame.ao2.z * dl);
-  /* depth falloff: `falloff` level radii (reference.depth_lambda) */
+  /* Depth falloff: `falloff` level radii (reference.depth_lambda). Changes LineAO's
+   * falloff * (1 - l/(L-1))^2, which is 0/0 for L = 1 and reverses smoothstep's edges on the
+   * last level; the floor 2*bias keeps the edges ordered. */
   float lam = max(frame.ao.w * radius * px.inv_ppu * inv_d, 2.0 * bias);
   float rise = radius * px.inv_ppu; /* scene units per unit of w.z */
   int samples = int(frame.ao2.y);
