@@ -49,19 +49,11 @@ def demo_frame(name, width, height):
 
 
 def init_gpu():
-    import bpy
-
     import pointao.pointao_addon as addon
+    from pointao.pointao_addon.headless import initialise_gpu
 
     addon.register()
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    cam = bpy.data.objects.new("c", bpy.data.cameras.new("c"))
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    scene.render.engine = "POINTAO"
-    scene.render.resolution_x = scene.render.resolution_y = 4
-    bpy.ops.render.render()
+    initialise_gpu()
     return addon
 
 

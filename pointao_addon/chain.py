@@ -150,6 +150,25 @@ class GBufferPass(Pass):
         return ctx.targets["gbuffer"]
 
 
+class FullscreenPass(Pass):
+    """A stage that shades every pixel of one full-size target from textures."""
+
+    target_key = ""
+
+    def shader_key(self) -> str:
+        return self.name
+
+    def inputs(self, ctx) -> dict:
+        raise NotImplementedError
+
+    def run(self, ctx):
+        t = ctx.target(self.target_key, ctx.full_size, ("RGBA32F",))
+        ctx.draw_fullscreen(t, ctx.shader(self.shader_key()), self.inputs(ctx))
+
+    def output(self, ctx):
+        return ctx.targets[self.target_key]
+
+
 class PyramidPass(Pass):
     """Levels 1..L-1 of the depth/normal pyramid (level 0 is the G-buffer itself)."""
 
@@ -162,97 +181,62 @@ class PyramidPass(Pass):
         sh = ctx.shader("pyramid")
         src = ctx.targets["gbuffer"].textures[1]
         for lvl in range(1, self.levels):
-            size = ctx.sizes[lvl]
-            t = ctx.target(f"level{lvl}", size, ("RGBA32F",))
-            with t.fb.bind():
-                gpu.state.viewport_set(0, 0, *size)
-                sh.bind()
-                ctx.bind_blocks(sh)
-                sh.uniform_sampler("src", src)
-                ctx.fullscreen(sh)
+            t = ctx.target(f"level{lvl}", ctx.sizes[lvl], ("RGBA32F",))
+            ctx.draw_fullscreen(t, sh, {"src": src})
             src = t.textures[0]
 
     def output(self, ctx):
         return ctx.targets[f"level{self.levels - 1}"]
 
 
-class PointAOPass(Pass):
+class PointAOPass(FullscreenPass):
     name = "pointao"
+    target_key = "ao"
 
     def __init__(self, levels):
         self.levels = levels
 
-    def run(self, ctx):
-        sh = ctx.shader(f"pointao{self.levels}")
-        t = ctx.target("ao", ctx.full_size, ("RGBA32F",))
-        with t.fb.bind():
-            gpu.state.viewport_set(0, 0, *ctx.full_size)
-            sh.bind()
-            ctx.bind_blocks(sh)
-            sh.uniform_sampler("lvl0", ctx.targets["gbuffer"].textures[1])
-            for lvl in range(1, self.levels):
-                sh.uniform_sampler(f"lvl{lvl}", ctx.targets[f"level{lvl}"].textures[0])
-            ctx.fullscreen(sh)
+    def shader_key(self):
+        return f"pointao{self.levels}"
 
-    def output(self, ctx):
-        return ctx.targets["ao"]
+    def inputs(self, ctx):
+        levels = {"lvl0": ctx.targets["gbuffer"].textures[1]}
+        levels.update({f"lvl{i}": ctx.targets[f"level{i}"].textures[0] for i in range(1, self.levels)})
+        return levels
 
 
-class SSAOPass(Pass):
+class SSAOPass(FullscreenPass):
     name = "ssao"
+    target_key = "ao"
 
-    def run(self, ctx):
-        sh = ctx.shader("ssao")
-        t = ctx.target("ao", ctx.full_size, ("RGBA32F",))
-        with t.fb.bind():
-            gpu.state.viewport_set(0, 0, *ctx.full_size)
-            sh.bind()
-            ctx.bind_blocks(sh)
-            sh.uniform_sampler("geo0", ctx.targets["gbuffer"].textures[1])
-            ctx.fullscreen(sh)
-
-    def output(self, ctx):
-        return ctx.targets["ao"]
+    def inputs(self, ctx):
+        return {"geo0": ctx.targets["gbuffer"].textures[1]}
 
 
-class BlurPass(Pass):
+class BlurPass(FullscreenPass):
     name = "blur"
+    target_key = "ao_blur"
 
-    def run(self, ctx):
-        sh = ctx.shader("blur")
-        t = ctx.target("ao_blur", ctx.full_size, ("RGBA32F",))
-        with t.fb.bind():
-            gpu.state.viewport_set(0, 0, *ctx.full_size)
-            sh.bind()
-            ctx.bind_blocks(sh)
-            sh.uniform_sampler("ao_tex", ctx.targets["ao"].textures[0])
-            ctx.fullscreen(sh)
-
-    def output(self, ctx):
-        return ctx.targets["ao_blur"]
+    def inputs(self, ctx):
+        return {"ao_tex": ctx.targets["ao"].textures[0]}
 
 
-class ShadePass(Pass):
+class ShadePass(FullscreenPass):
     name = "shade"
+    target_key = "combined"
 
     def __init__(self, ao_source: Pass | None):
         self.ao_source = ao_source
 
-    def run(self, ctx):
-        sh = ctx.shader("shade_ao" if self.ao_source else "shade")
-        t = ctx.target("combined", ctx.full_size, ("RGBA32F",))
-        with t.fb.bind():
-            gpu.state.viewport_set(0, 0, *ctx.full_size)
-            sh.bind()
-            ctx.bind_blocks(sh)
-            sh.uniform_sampler("geo0", ctx.targets["gbuffer"].textures[1])
-            sh.uniform_sampler("color_tex", ctx.targets["gbuffer"].textures[0])
-            if self.ao_source:
-                sh.uniform_sampler("ao_tex", self.ao_source.output(ctx).textures[0])
-            ctx.fullscreen(sh)
+    def shader_key(self):
+        return "shade_ao" if self.ao_source else "shade"
 
-    def output(self, ctx):
-        return ctx.targets["combined"]
+    def inputs(self, ctx):
+        gb = ctx.targets["gbuffer"]
+        tex = {"geo0": gb.textures[1], "color_tex": gb.textures[0]}
+        if self.ao_source:
+            tex["ao_tex"] = self.ao_source.output(ctx).textures[0]
+        return tex
 
 
 def build_chain(config: ChainConfig) -> list[Pass]:
@@ -363,6 +347,16 @@ class Renderer:
             corners = np.array([(-1, -1), (1, -1), (-1, 1), (1, 1)], np.float32)
             self._quad = batch_for_shader(self.shader("points"), "TRI_STRIP", {"corner": corners})
         return self._quad
+
+    def draw_fullscreen(self, target: Target, shader, samplers: dict):
+        """One full-screen triangle into ``target`` with ``samplers`` bound."""
+        with target.fb.bind():
+            gpu.state.viewport_set(0, 0, *target.size)
+            shader.bind()
+            self.bind_blocks(shader)
+            for name, tex in samplers.items():
+                shader.uniform_sampler(name, tex)
+            self.fullscreen(shader)
 
     def fullscreen(self, shader):
         if self._tri is None:

@@ -31,30 +31,18 @@ def blender():
 @pytest.fixture
 def clean_scene(blender):
     """An empty scene with a camera, the PointAO engine and a 64 x 48 image."""
-    bpy = blender
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    scene.render.engine = "POINTAO"
-    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 64, 48, 100
-    return scene
+    from pointao.pointao_addon.headless import empty_scene
+
+    return empty_scene(64, 48)
 
 
 @pytest.fixture(scope="session")
 def gpu(blender):
-    """A GPU context for the rest of the process: one tiny render initialises it (in the
-    bpy module the gpu module works only after that). Returns run_chain."""
-    bpy = blender
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    scene.render.engine = "POINTAO"
-    scene.render.resolution_x = scene.render.resolution_y = 4
-    bpy.ops.render.render()
+    """A GPU context for the rest of the process (in the bpy module the gpu module works only
+    after a GPU render). Returns run_chain."""
+    from pointao.pointao_addon.headless import initialise_gpu
+
+    initialise_gpu()
     return run_chain
 
 

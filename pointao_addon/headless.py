@@ -1,0 +1,26 @@
+"""Headless use of the gpu module from the bpy module (command line, benchmarks, tests)."""
+
+from __future__ import annotations
+
+
+def empty_scene(width: int = 64, height: int = 48):
+    """An empty scene with a camera and the PointAO engine; returns the scene."""
+    import bpy
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.render.engine = "POINTAO"
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = width, height, 100
+    return scene
+
+
+def initialise_gpu():
+    """In the bpy module (background mode) the gpu module works only once a GPU render has
+    run in the process: render a 4 x 4 empty frame with the PointAO engine (registered)."""
+    import bpy
+
+    empty_scene(4, 4)
+    bpy.ops.render.render()
