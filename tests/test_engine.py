@@ -137,3 +137,41 @@ def test_engine_panels_follow_the_engine(blender):
     bpy = blender
     assert "POINTAO" in bpy.types.RENDER_PT_color_management.COMPAT_ENGINES
     assert hasattr(bpy.types, "RENDER_PT_pointao")
+
+
+@pytest.mark.parametrize("name", ["AO", "Depth", "Normal"])
+def test_passes_reach_the_compositor(clean_scene, blender, captured, tmp_path, name):
+    """A pass wired from the Render Layers node into the Composite output comes out in the
+    written image exactly as the engine computed it."""
+    bpy = blender
+    from pointao.pointao_addon.compositor import compositor_tree, render_layers_node
+
+    add_points(bpy, clean_scene, np.random.default_rng(1).normal(size=(300, 3)), radius=0.3)
+    aim_camera(clean_scene)
+    tree = compositor_tree(clean_scene)
+    rl = render_layers_node(clean_scene)
+    out = next((n for n in tree.nodes if n.bl_idname == "CompositorNodeComposite"), None)
+    if out is None:  # 5.0: the group output is the compositor's result
+        out = tree.nodes.new("NodeGroupOutput")
+        tree.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+    tree.links.new(rl.outputs[name], out.inputs[0])
+    settings = clean_scene.render.image_settings
+    settings.file_format = "OPEN_EXR"
+    settings.color_depth = "32"
+    settings.exr_codec = "NONE"
+    clean_scene.render.filepath = str(tmp_path / f"{name}.exr")
+    clean_scene.render.use_file_extension = False
+    bpy.ops.render.render(write_still=True)
+    img = bpy.data.images.load(str(tmp_path / f"{name}.exr"))
+    try:
+        w, h = img.size
+        px = np.empty(w * h * 4, np.float32)
+        img.pixels.foreach_get(px)
+    finally:
+        bpy.data.images.remove(img)
+    px = px.reshape(h, w, 4)
+    ref = captured["passes"][name]
+    got = px[..., :3] if name == "Normal" else px[..., 0]
+    fg = captured["passes"]["Depth"] < 1e9
+    assert 0.05 < fg.mean() < 0.95
+    np.testing.assert_allclose(got[fg], ref[fg], rtol=1e-5, atol=1e-6)
