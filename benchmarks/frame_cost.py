@@ -70,12 +70,12 @@ def measure(frame, cfgs, n_frames):
     try:
         for rep in range(n_frames + 1):  # frame 0 warms up (shader compiles, allocations)
             for name, cfg in cfgs:
-                st = r.render(frame, cfg, timing=True, upload=False)
-                chain_ms = sum(ms for stage, ms in st if stage != "upload")
+                st = r.render(frame, cfg, timing=True, upload=False, reuse=False)
+                chain_ms = sum(ms for _, ms in st)
                 if rep == 0:
                     continue
                 times[name].append(chain_ms)
-                for stage, ms in st[1:]:
+                for stage, ms in st:
                     stages[name].setdefault(stage, []).append(ms)
             if rep:
                 t = time.perf_counter()

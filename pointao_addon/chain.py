@@ -239,11 +239,36 @@ class ShadePass(FullscreenPass):
         return tex
 
 
+def ao_is_visible(config: ChainConfig) -> bool:
+    """False when the AO term is 1 everywhere by construction (Phong, strength 0, radius 0)."""
+    if config.method == "POINTAO":
+        return config.strength > 0 and config.radius_scale > 0
+    if config.method == "SSAO":
+        return config.ssao_strength > 0 and config.ssao_radius > 0
+    return False
+
+
+def stage_params(p: Pass, config: ChainConfig) -> tuple:
+    """The settings a stage's output depends on (besides its input): its cache key part."""
+    if isinstance(p, PyramidPass):
+        return (p.levels,)
+    if isinstance(p, PointAOPass):
+        return (config.levels, config.samples, config.r0, config.radius_scale, config.strength, config.falloff)
+    if isinstance(p, SSAOPass):
+        return (config.samples, config.ssao_radius, config.ssao_strength)
+    if isinstance(p, ShadePass):
+        return (tuple(config.light_direction), config.ao_only, config.transparent, tuple(config.background))
+    return ()
+
+
 def build_chain(config: ChainConfig) -> list[Pass]:
-    """Only the stages the settings call for."""
+    """Only the stages the settings call for: no AO stages when the AO term is 1 anyway,
+    a pyramid with exactly the levels PointAO reads, the blur only when enabled."""
     chain: list[Pass] = [GBufferPass()]
     ao: Pass | None = None
-    if config.method == "POINTAO":
+    if not ao_is_visible(config):
+        pass
+    elif config.method == "POINTAO":
         if config.levels > 1:
             chain.append(PyramidPass(config.levels))
         ao = PointAOPass(config.levels)
@@ -275,6 +300,9 @@ class Renderer:
         self.frame_ubo = None
         self.kernel_ubo = None
         self.chain: list[Pass] = []
+        self.ran: list[str] = []  # the stages the last render() ran (the others were reused)
+        self.stage_keys: dict[str, object] = {}
+        self.geometry_key = None
         self.draw_calls = 0
         self.full_size = (1, 1)
         self.sizes = [(1, 1)]
@@ -397,10 +425,19 @@ class Renderer:
             self.surface_batch = batch_for_shader(self.shader("surface"), "TRIS", verts)
 
     # -- one frame -------------------------------------------------------------------
-    def render(self, frame: FrameInput, config: ChainConfig, timing: bool = False, upload: bool = True):
-        """Run the chain; returns [(stage name, milliseconds)] (GPU finished per stage when
-        ``timing``)."""
+    def render(self, frame: FrameInput, config: ChainConfig, timing: bool = False, upload: bool = True,
+               reuse: bool = True):  # fmt: skip
+        """Run the chain; returns [(stage name, milliseconds)] for the stages that ran (GPU
+        finished per stage when ``timing``).
+
+        Stages whose inputs did not change since the last call on this renderer are reused:
+        each stage's key is its input's key plus the settings it reads, so a change of
+        strength re-runs the AO stage and what follows it, a camera move re-runs everything
+        from the G-buffer on, and an unchanged redraw runs nothing. Geometry is uploaded
+        only when ``frame.geometry_key`` changes. With ``reuse=False`` every stage runs."""
         config = config.clamped()
+        if not reuse:
+            self.stage_keys.clear()
         stages = []
         t0 = time.perf_counter()
         self.full_size = (frame.width, frame.height)
@@ -413,16 +450,26 @@ class Renderer:
         else:
             self.frame_ubo.update(float_buffer(data))
             self.kernel_ubo.update(float_buffer(kern))
-        if upload:
+        if upload and frame.geometry_key != self.geometry_key:
             self.upload(frame)
-        stages.append(("upload", (time.perf_counter() - t0) * 1e3))
+            self.geometry_key = frame.geometry_key
+            stages.append(("upload", (time.perf_counter() - t0) * 1e3))
         self.chain = build_chain(config)
+        self.ran = []
+        key: object = (self.geometry_key, frame.view_key())
+        fresh = False
         for p in self.chain:
+            key = (key, p.name, stage_params(p, config))
+            if not fresh and self.stage_keys.get(p.name) == key:
+                continue  # output still valid
+            fresh = True  # everything after a stage that ran must run too
             t0 = time.perf_counter()
             p.run(self)
             if timing:
                 p.output(self).finish()
             stages.append((p.name, (time.perf_counter() - t0) * 1e3))
+            self.stage_keys[p.name] = key
+            self.ran.append(p.name)
         return stages
 
     def ao_target(self) -> Target | None:
@@ -461,6 +508,8 @@ class Renderer:
         """Release every GPU object this renderer made (call inside the GPU context)."""
         self.targets.clear()
         self.shaders.clear()
+        self.stage_keys.clear()
+        self.geometry_key = None
         self.points_tex = self.colors_tex = None
         self.surface_batch = self._quad = self._tri = None
         self.frame_ubo = self.kernel_ubo = None

@@ -258,6 +258,7 @@ def write_stats(path: Path, last: dict, scene):
         "frames": len(timed),
         "frame_ms_median": statistics.median(f["ms"] for f in timed),
         "sync_ms": last["sync_ms"],
+        "upload_ms": next((ms for n, ms in frames[0]["stages"] if n == "upload"), 0.0),
         "stages": stages,
     }
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -74,7 +74,7 @@ class PointAORenderEngine(bpy.types.RenderEngine):
                 if self.test_break():
                     break
                 t_frame = time.perf_counter()
-                stages = renderer.render(frame, config, timing=bool(HOOKS["timing"]))
+                stages = renderer.render(frame, config, timing=bool(HOOKS["timing"]), reuse=False)
                 t_read = time.perf_counter()
                 passes = renderer.read_passes(frame)
                 stages.append(("readback", (time.perf_counter() - t_read) * 1e3))

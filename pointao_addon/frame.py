@@ -6,12 +6,14 @@ matrices, or directly by tests and benchmarks, and then handed to the GPU chain.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import reference as ref
 
+_SERIAL = itertools.count()
 METHODS = ("PHONG", "SSAO", "POINTAO")
 PRESETS = {  # (levels, samples per level): the same S on every level (paper section 4)
     "DRAFT": (2, 8),
@@ -74,9 +76,14 @@ class FrameInput:
     tri_normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.float32))
     tri_colors: np.ndarray = field(default_factory=lambda: np.zeros((0, 4), np.float32))
     skipped: int = 0  # points dropped for a non-finite position or a radius that is not > 0
+    # identifies the geometry for the GPU upload cache: a new FrameInput is new geometry
+    # unless the caller (the viewport, from depsgraph updates) says it is the same
+    geometry_key: object = None
     _box: tuple | None = field(default=None, repr=False)
 
     def __post_init__(self):
+        if self.geometry_key is None:
+            self.geometry_key = ("frame", next(_SERIAL))
         self.width = int(self.width)
         self.height = int(self.height)
         if self.width < 1 or self.height < 1:
@@ -104,6 +111,10 @@ class FrameInput:
             raise ValueError(f"clip range must satisfy 0 < near < far, got [{self.near}, {self.far}]")
 
     # --- derived quantities -------------------------------------------------------------
+    def view_key(self) -> tuple:
+        """Everything about the view a G-buffer depends on."""
+        return (self.width, self.height, self.view.tobytes(), self.proj.tobytes(), self.near, self.far, self.ortho)
+
     @property
     def point_count(self) -> int:
         return len(self.points)

@@ -42,7 +42,9 @@ def test_render_npy_with_passes_and_stats(points_file, tmp_path):
     assert (s["width"], s["height"], s["points"], s["method"], s["preset"]) == (96, 64, 3000, "pointao", "draft")
     assert s["frames"] == 2 and s["frame_ms_median"] > 0
     names = [st["name"] for st in s["stages"]]
-    assert names == ["upload", "gbuffer", "pyramid", "pointao", "blur", "shade", "readback"]
+    # the timed frames reuse the uploaded points: upload ran once, in the warm-up frame
+    assert names == ["gbuffer", "pyramid", "pointao", "blur", "shade", "readback"]
+    assert s["upload_ms"] > 0
     assert all(st["ms_median"] >= 0 for st in s["stages"])
 
 
@@ -65,7 +67,7 @@ def test_render_blend_uses_its_settings_and_flags_override(blender, clean_scene,
     assert r.returncode == 0, r.stderr
     b = json.loads(s2.read_text())
     assert (b["method"], b["width"], b["height"]) == ("phong", 40, 20)
-    assert [st["name"] for st in b["stages"]] == ["upload", "gbuffer", "shade", "readback"]
+    assert [st["name"] for st in b["stages"]] == ["upload", "gbuffer", "shade", "readback"]  # one frame
 
 
 def test_render_demo(tmp_path):

@@ -1,0 +1,128 @@
+"""Compute only what the picture needs: the chain holds only the stages the settings call
+for, and a renderer reuses every stage whose inputs did not change."""
+
+import bpy  # noqa: F401  (imported first: it provides the gpu module chain.py needs)
+import numpy as np
+import pytest
+
+from pointao.pointao_addon.chain import Renderer, build_chain
+from pointao.pointao_addon.frame import ChainConfig, FrameInput
+
+from scenes import frame
+
+CHAINS = [
+    (dict(method="PHONG"), ["gbuffer", "shade"]),
+    (dict(method="SSAO", blur=False), ["gbuffer", "ssao", "shade"]),
+    (dict(method="SSAO", blur=True), ["gbuffer", "ssao", "blur", "shade"]),
+    (dict(method="POINTAO", levels=1, blur=False), ["gbuffer", "pointao", "shade"]),
+    (dict(method="POINTAO", levels=4), ["gbuffer", "pyramid", "pointao", "blur", "shade"]),
+    (dict(method="POINTAO", strength=0.0), ["gbuffer", "shade"]),
+    (dict(method="POINTAO", radius_scale=0.0), ["gbuffer", "shade"]),
+    (dict(method="SSAO", ssao_strength=0.0), ["gbuffer", "shade"]),
+]
+
+
+@pytest.mark.parametrize("settings,stages", CHAINS)
+def test_the_chain_holds_only_the_stages_the_settings_call_for(settings, stages):
+    chain = build_chain(ChainConfig(**settings).clamped())
+    assert [p.name for p in chain] == stages
+    pyramid = [p for p in chain if p.name == "pyramid"]
+    if pyramid:
+        assert pyramid[0].levels == settings["levels"]  # exactly the levels PointAO reads
+
+
+@pytest.fixture
+def renderer(gpu):
+    r = Renderer()
+    yield r
+    r.free()
+
+
+def scene():
+    rng = np.random.default_rng(8)
+    return np.column_stack([rng.normal(size=(400, 3)), np.full(400, 0.3)])
+
+
+def test_unchanged_redraw_runs_nothing_and_parameter_changes_rerun_from_the_first_affected_stage(renderer):
+    pts = scene()
+    fr = frame(pts)
+    cfg = ChainConfig(method="POINTAO")
+    stages = [n for n, _ in renderer.render(fr, cfg)]
+    assert stages == ["upload", "gbuffer", "pyramid", "pointao", "blur", "shade"]
+    draws = renderer.draw_calls
+    first = renderer.read_passes(fr, ("Combined",))["Combined"]
+
+    assert renderer.render(fr, cfg) == [] and renderer.draw_calls == draws  # nothing to do
+    np.testing.assert_array_equal(renderer.read_passes(fr, ("Combined",))["Combined"], first)
+
+    cfg.strength = 0.7  # shading parameter of the AO stage: the G-buffer and pyramid stay
+    renderer.render(fr, cfg)
+    assert renderer.ran == ["pointao", "blur", "shade"]
+    cfg.light_direction = (0.0, 1.0, 1.0)  # only the shade stage reads the light
+    renderer.render(fr, cfg)
+    assert renderer.ran == ["shade"]
+    cfg.blur = False  # the blur leaves the chain; shade now reads the raw AO
+    renderer.render(fr, cfg)
+    assert renderer.ran == ["shade"]
+
+    moved = frame(pts, eye=(0.5, -6.0, 0.3))  # a camera move of the same geometry ...
+    moved.geometry_key = fr.geometry_key
+    stages = [n for n, _ in renderer.render(moved, cfg)]
+    assert stages == ["gbuffer", "pyramid", "pointao", "shade"]  # ... redraws, no upload
+
+    new_geometry = frame(pts[:200])
+    assert [n for n, _ in renderer.render(new_geometry, cfg)][0] == "upload"
+
+
+def test_reused_output_equals_a_fresh_render(renderer, gpu):
+    fr = frame(scene())
+    cfg = ChainConfig(method="POINTAO", strength=1.0)
+    renderer.render(fr, cfg)
+    cfg.strength = 2.0
+    renderer.render(fr, cfg)  # pointao, blur and shade re-ran on the kept G-buffer
+    cached = renderer.read_passes(fr)
+    fresh = gpu(fr, cfg)
+    for name in ("Combined", "AO", "Depth", "Normal"):
+        np.testing.assert_array_equal(cached[name], fresh[name])
+
+
+def rss_mb():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * 4096 / 2**20
+
+
+def live_gpu_objects(r: Renderer) -> int:
+    objs = [r.points_tex, r.colors_tex, r.surface_batch, r._quad, r._tri, r.frame_ubo, r.kernel_ubo]
+    return sum(o is not None for o in objs) + len(r.shaders) + sum(len(t.textures) + 1 for t in r.targets.values())
+
+
+def test_gpu_objects_and_memory_stay_flat_over_200_redraws_and_renders(gpu):
+    pts = scene()
+    r = Renderer()
+    try:
+        counts, rss = [], []
+        for i in range(200):
+            fr = frame(pts, width=64 + i % 3, height=48)  # sizes change: targets are replaced
+            r.render(fr, ChainConfig(method=("POINTAO", "SSAO")[i % 2], strength=1 + i % 5))
+            counts.append(live_gpu_objects(r))
+            rss.append(rss_mb())
+        assert max(counts[20:]) <= max(counts[:20])  # allocated once per size, then reused
+    finally:
+        r.free()
+    assert live_gpu_objects(r) == 0
+    for _ in range(200):  # fresh renderers, as final renders do
+        gpu(frame(pts), ChainConfig())
+    rss.append(rss_mb())
+    growth = rss[-1] - rss[19]
+    print(f"memory: {rss[19]:.1f} MB after 20 redraws, {rss[-1]:.1f} MB after 400 renders")
+    assert growth < 25, f"process memory grew by {growth:.1f} MB over 380 renders"
+
+
+def test_a_scene_without_points_skips_the_point_draw(renderer):
+    fr = FrameInput(**{k: v for k, v in frame(np.zeros((0, 4))).__dict__.items() if k in (
+        "width", "height", "view", "proj", "near", "far", "ortho")},
+        tri_positions=[[-1, 0, -1], [1, 0, -1], [0, 0, 1]], tri_normals=[[0, -1, 0]] * 3,
+        tri_colors=[[0.5, 0.5, 0.5, 1]] * 3)  # fmt: skip
+    renderer.render(fr, ChainConfig(method="PHONG"))
+    assert renderer.point_count == 0
+    assert renderer.draw_calls == 2  # the surface and the shade pass: no instanced point draw
