@@ -77,6 +77,24 @@ def pack_kernel(config: ChainConfig) -> np.ndarray:
     return out.ravel()
 
 
+class PointBatch:
+    """One group of points on the GPU: xyz + radius and colour textures, local origin."""
+
+    def __init__(self, frame: FrameInput, start: int, end: int):
+        pts = frame.points[start:end]
+        self.count = n = len(pts)
+        self.origin = np.round(0.5 * (pts[:, :3].min(0) + pts[:, :3].max(0)))
+        self.width = width = min(n, POINT_TEX_WIDTH)
+        rows = -(-n // width)
+        data = np.zeros((rows * width, 4), np.float32)
+        data[:n, :3] = pts[:, :3] - self.origin
+        data[:n, 3] = pts[:, 3]
+        cols = np.zeros((rows * width, 4), np.float32)
+        cols[:n] = frame.colors[start:end]
+        self.points = gpu.types.GPUTexture((width, rows), format="RGBA32F", data=float_buffer(data))
+        self.colors = gpu.types.GPUTexture((width, rows), format="RGBA16F", data=float_buffer(cols))
+
+
 class Target:
     """A colour texture with its framebuffer (and optionally a depth texture)."""
 
@@ -130,12 +148,14 @@ class GBufferPass(Pass):
                     sh = ctx.shader("points")
                     sh.bind()
                     ctx.bind_blocks(sh)
-                    sh.uniform_sampler("points_tex", ctx.points_tex)
-                    sh.uniform_sampler("colors_tex", ctx.colors_tex)
-                    sh.uniform_int("tex_width", ctx.points_tex_width)
-                    sh.uniform_int("point_offset", 0)
-                    ctx.quad_batch.draw_instanced(sh, instance_start=0, instance_count=ctx.point_count)
-                    ctx.draw_calls += 1
+                    for b in ctx.point_batches.values():
+                        sh.uniform_sampler("points_tex", b.points)
+                        sh.uniform_sampler("colors_tex", b.colors)
+                        sh.uniform_int("tex_width", b.width)
+                        sh.uniform_int("point_offset", 0)
+                        sh.uniform_float("batch_offset", tuple(b.origin - ctx.origin))
+                        ctx.quad_batch.draw_instanced(sh, instance_start=0, instance_count=b.count)
+                        ctx.draw_calls += 1
                 if ctx.surface_batch is not None:
                     sh = ctx.shader("surface")
                     sh.bind()
@@ -290,9 +310,8 @@ class Renderer:
     def __init__(self):
         self.targets: dict[str, Target] = {}
         self.shaders: dict[str, gpu.types.GPUShader] = {}
-        self.points_tex = None
-        self.colors_tex = None
-        self.points_tex_width = 1
+        self.point_batches: dict[object, PointBatch] = {}
+        self.origin = np.zeros(3)
         self.point_count = 0
         self.surface_batch = None
         self._quad = None
@@ -331,7 +350,7 @@ class Renderer:
                 flat=(("VEC3", "v_center"), ("FLOAT", "v_radius"), ("VEC4", "v_color")),
                 samplers=(("FLOAT_2D", "points_tex"), ("FLOAT_2D", "colors_tex")),
                 outputs=(("VEC4", "out_color"), ("VEC4", "out_geo")),
-                push=(("INT", "tex_width"), ("INT", "point_offset")),
+                push=(("INT", "tex_width"), ("INT", "point_offset"), ("VEC3", "batch_offset")),
                 depth_write=True,
             )  # fmt: skip
         if key == "surface":
@@ -399,26 +418,22 @@ class Renderer:
 
     # -- upload ----------------------------------------------------------------------
     def upload(self, frame: FrameInput):
-        """Scene data to the GPU, relative to the frame's local origin (float64 first)."""
-        origin = frame.origin()
-        n = frame.point_count
-        self.point_count = n
-        self.points_tex = self.colors_tex = None
-        if n:
-            width = min(n, POINT_TEX_WIDTH)
-            rows = -(-n // width)
-            pts = np.zeros((rows * width, 4), np.float32)
-            pts[:n, :3] = frame.points[:, :3] - origin
-            pts[:n, 3] = frame.points[:, 3]
-            cols = np.zeros((rows * width, 4), np.float32)
-            cols[:n] = frame.colors
-            self.points_tex = gpu.types.GPUTexture((width, rows), format="RGBA32F", data=float_buffer(pts))
-            self.colors_tex = gpu.types.GPUTexture((width, rows), format="RGBA16F", data=float_buffer(cols))
-            self.points_tex_width = width
+        """Scene data to the GPU. Each point batch is stored relative to its own rounded
+        origin (subtracted in float64), drawn with its offset to the frame's origin, so a batch
+        whose key did not change is kept as it is even when other batches move the bounds."""
+        self.origin = frame.origin()
+        keep = {}
+        for key, start, end in frame.batch_ranges:
+            if end == start:
+                continue
+            old = self.point_batches.get(key)
+            keep[key] = old if old is not None and old.count == end - start else PointBatch(frame, start, end)
+        self.point_batches = keep  # batches no longer in the frame are released here
+        self.point_count = sum(b.count for b in keep.values())
         self.surface_batch = None
         if len(frame.tri_positions):
             verts = {
-                "pos": np.ascontiguousarray(frame.tri_positions - origin, np.float32),
+                "pos": np.ascontiguousarray(frame.tri_positions - self.origin, np.float32),
                 "nor": np.ascontiguousarray(frame.tri_normals, np.float32),
                 "col": np.ascontiguousarray(frame.tri_colors, np.float32),
             }
@@ -510,7 +525,8 @@ class Renderer:
         self.shaders.clear()
         self.stage_keys.clear()
         self.geometry_key = None
-        self.points_tex = self.colors_tex = None
+        self.point_batches = {}
+        self.point_count = 0
         self.surface_batch = self._quad = self._tri = None
         self.frame_ubo = self.kernel_ubo = None
         self.chain = []

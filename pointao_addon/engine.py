@@ -4,6 +4,7 @@ viewport's Rendered mode, both through the same pass chain."""
 from __future__ import annotations
 
 import time
+import weakref
 
 import bpy
 import gpu
@@ -11,9 +12,11 @@ import numpy as np
 from gpu_extras.batch import batch_for_shader
 
 from .chain import Renderer
-from .scene_data import frame_from_scene, frame_from_view, render_size
+from .frame import preview_config
+from .scene_data import bump_versions, frame_from_scene, frame_from_view, render_size
 
 ENGINE_ID = "POINTAO"
+REFINE_DELAY = 0.25  # seconds the view must be still before the full-quality redraw
 PASSES = (  # name, channels, channel ids, type: sockets of the Render Layers node
     ("AO", 1, "X", "VALUE"),
     ("Depth", 1, "Z", "VALUE"),
@@ -35,14 +38,18 @@ class PointAORenderEngine(bpy.types.RenderEngine):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        self._viewport: Renderer | None = None
+        self._viewport: dict[str, Renderer] = {}  # "full" and "preview" (half size, Draft)
         self._display_batch = None
+        self._parts: dict = {}  # per-instance geometry read from Blender, see scene_data.collect
+        self._versions: dict = {}  # per-object geometry edit counts from view_update
+        self._last_view = None
+        self._moved_at = -1e9
+        self._refine_pending = False
 
     def __del__(self):
-        vp = getattr(self, "_viewport", None)
-        if vp is not None:
+        for renderer in getattr(self, "_viewport", {}).values():
             try:
-                vp.free()
+                renderer.free()
             except Exception:  # GPU objects go with the context anyway
                 pass
 
@@ -110,17 +117,36 @@ class PointAORenderEngine(bpy.types.RenderEngine):
 
     # ------------------------------------------------------------------ viewport
     def view_update(self, context, depsgraph):
-        pass  # view_draw reads the depsgraph each time (issue 6 adds caching)
+        bump_versions(self._versions, depsgraph.updates)
 
     def view_draw(self, context, depsgraph):
+        """Thin shell: the viewport's matrices and size go to the same chain the final render
+        uses. While the view moves: half resolution and the Draft preset; once it has been
+        still for REFINE_DELAY seconds a timer asks for one more draw at full quality. The
+        renderers reuse every stage whose inputs did not change (chain.Renderer.render)."""
         scene = depsgraph.scene
         region, rv3d = context.region, context.region_data
-        frame = frame_from_view(depsgraph, region.width, region.height, rv3d.view_matrix, rv3d.window_matrix,
-                                rv3d.is_perspective)  # fmt: skip
-        if self._viewport is None:
-            self._viewport = Renderer()
-        self._viewport.render(frame, scene.pointao.chain_config(scene))
-        texture = self._viewport.targets["combined"].textures[0]
+        config = scene.pointao.chain_config(scene)
+        view_key = (tuple(map(tuple, rv3d.view_matrix)), tuple(map(tuple, rv3d.window_matrix)), region.width,
+                    region.height)  # fmt: skip
+        now = time.monotonic()
+        if self._last_view is not None and view_key != self._last_view:
+            self._moved_at = now
+        self._last_view = view_key
+        navigating = now - self._moved_at < REFINE_DELAY
+        width, height = region.width, region.height
+        if navigating:
+            width, height = max(1, width // 2), max(1, height // 2)
+            config = preview_config(config)
+            self._schedule_refine()
+        frame = frame_from_view(depsgraph, width, height, rv3d.view_matrix, rv3d.window_matrix, rv3d.is_perspective,
+                                cache=self._parts, versions=self._versions)  # fmt: skip
+        key = "preview" if navigating else "full"
+        renderer = self._viewport.get(key)
+        if renderer is None:
+            renderer = self._viewport[key] = Renderer()
+        renderer.render(frame, config)
+        texture = renderer.targets["combined"].textures[0]
         gpu.state.blend_set("ALPHA_PREMULT")
         self.bind_display_space_shader(scene)
         shader = gpu.shader.from_builtin("IMAGE")
@@ -132,14 +158,32 @@ class PointAORenderEngine(bpy.types.RenderEngine):
         gpu.matrix.push()
         gpu.matrix.load_identity()
         gpu.matrix.push_projection()
-        gpu.matrix.load_projection_matrix(_pixel_projection(frame.width, frame.height))
-        gpu.matrix.scale((frame.width, frame.height))
+        gpu.matrix.load_projection_matrix(_pixel_projection(region.width, region.height))
+        gpu.matrix.scale((region.width, region.height))
         shader.uniform_sampler("image", texture)
         self._display_batch.draw(shader)
         gpu.matrix.pop_projection()
         gpu.matrix.pop()
         self.unbind_display_space_shader()
         gpu.state.blend_set("NONE")
+
+    def _schedule_refine(self):
+        if self._refine_pending:
+            return
+        self._refine_pending = True
+        me = weakref.ref(self)
+
+        def tick():
+            engine = me()
+            if engine is None:
+                return None
+            if time.monotonic() - engine._moved_at < REFINE_DELAY:
+                return 0.05
+            engine._refine_pending = False
+            engine.tag_redraw()
+            return None
+
+        bpy.app.timers.register(tick, first_interval=REFINE_DELAY)
 
 
 def _pixel_projection(width, height):

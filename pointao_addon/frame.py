@@ -61,6 +61,17 @@ class ChainConfig:
         return c
 
 
+PREVIEW_LIMITS = (2, 8)  # levels, samples while the view moves (the Draft preset)
+
+
+def preview_config(config: ChainConfig) -> ChainConfig:
+    """The cheaper settings drawn while the viewport navigates (at half resolution)."""
+    c = ChainConfig(**config.__dict__)
+    c.levels = min(c.levels, PREVIEW_LIMITS[0])
+    c.samples = min(c.samples, PREVIEW_LIMITS[1])
+    return c
+
+
 @dataclass
 class FrameInput:
     width: int
@@ -79,6 +90,9 @@ class FrameInput:
     # identifies the geometry for the GPU upload cache: a new FrameInput is new geometry
     # unless the caller (the viewport, from depsgraph updates) says it is the same
     geometry_key: object = None
+    # points grouped for the upload cache: [(key, count)] in input order (before filtering);
+    # a batch whose key is unchanged is not uploaded again. Default: one batch.
+    point_batches: list | None = None
     _box: tuple | None = field(default=None, repr=False)
 
     def __post_init__(self):
@@ -94,6 +108,16 @@ class FrameInput:
         ok = np.all(np.isfinite(pts), axis=1) & (pts[:, 3] > 0)
         self.skipped += int(np.count_nonzero(~ok))
         self.points = pts[ok]
+        batches = self.point_batches or [(("points", self.geometry_key), len(pts))]
+        if sum(n for _, n in batches) != len(pts):
+            raise ValueError("point_batches counts do not add up to the number of points")
+        kept = np.concatenate([[0], np.cumsum(ok)])
+        ends = np.cumsum([n for _, n in batches])
+        starts = ends - np.array([n for _, n in batches], dtype=ends.dtype)
+        # (key, start, end) into the filtered points
+        self.batch_ranges = [
+            (k, int(kept[s]), int(kept[e])) for (k, _), s, e in zip(batches, starts, ends, strict=True)
+        ]
         cols = np.asarray(self.colors, np.float32).reshape(-1, 4)
         if len(cols) == len(ok):
             cols = cols[ok]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bpy
 import numpy as np
 
 from .frame import FrameInput, clip_from_projection, perspective, three_quarter_view
@@ -73,43 +74,108 @@ def _triangles_of(ob, mesh, matrix):
     return pos, nor.astype(np.float32), col
 
 
-def collect_geometry(depsgraph, default_radius: float):
+class Geometry:
+    """The scene's points (world xyz + radius), colours, surfaces, and the point batches
+    (one per object instance) for the GPU upload cache."""
+
+    def __init__(self):
+        self.points, self.colors, self.tpos, self.tnor, self.tcol = [], [], [], [], []
+        self.batches = []  # [(key, count)]
+
+    def arrays(self):
+        def cat(parts, width, dtype):
+            return np.concatenate(parts).astype(dtype) if parts else np.zeros((0, width), dtype)
+
+        return (
+            cat(self.points, 4, np.float64),
+            cat(self.colors, 4, np.float32),
+            cat(self.tpos, 3, np.float64),
+            cat(self.tnor, 3, np.float32),
+            cat(self.tcol, 4, np.float32),
+        )
+
+    @property
+    def key(self):
+        return (tuple(k for k, _ in self.batches), sum(len(t) for t in self.tpos))
+
+
+def _instance_part(inst, default_radius):
+    ob = inst.object
+    if ob.type == "POINTCLOUD":
+        got = _points_of(ob, ob.data, inst.matrix_world, default_radius)
+        return ("points", got) if got else None
+    if ob.type == "MESH":
+        mesh = ob.data
+        if len(mesh.polygons) == 0:
+            got = _points_of(ob, mesh, inst.matrix_world, default_radius)
+            return ("points", got) if got else None
+        got = _triangles_of(ob, mesh, inst.matrix_world)
+        return ("tris", got) if got else None
+    return None
+
+
+def collect(depsgraph, default_radius: float, cache: dict | None = None, versions: dict | None = None) -> Geometry:
     """Every visible point set and surface of the evaluated scene, in world space.
 
     Mesh objects without faces and point clouds are points; faces of other meshes are
-    surfaces (drawn with Blinn-Phong, taking part in AO both ways)."""
-    points, colors, tpos, tnor, tcol = [], [], [], [], []
+    surfaces (drawn with Blinn-Phong, taking part in AO both ways). With ``cache`` (the
+    viewport's), an instance whose object version (bumped by depsgraph geometry updates),
+    matrix and default radius are unchanged is not read from Blender again."""
+    geo = Geometry()
+    seen = set()
     for inst in depsgraph.object_instances:
         ob = inst.object
-        if ob.type == "POINTCLOUD":
-            got = _points_of(ob, ob.data, inst.matrix_world, default_radius)
-            if got:
-                points.append(got[0])
-                colors.append(got[1])
-        elif ob.type == "MESH":
-            mesh = ob.data
-            if len(mesh.polygons) == 0:
-                got = _points_of(ob, mesh, inst.matrix_world, default_radius)
-                if got:
-                    points.append(got[0])
-                    colors.append(got[1])
-            else:
-                got = _triangles_of(ob, mesh, inst.matrix_world)
-                if got:
-                    tpos.append(got[0])
-                    tnor.append(got[1])
-                    tcol.append(got[2])
+        if ob.type not in ("MESH", "POINTCLOUD"):
+            continue
+        ident = (ob.name, tuple(inst.persistent_id) if inst.is_instance else ())
+        stamp = ((versions or {}).get(ob.name, 0), (versions or {}).get("", 0),
+                 np.array(inst.matrix_world, np.float64).tobytes(), default_radius)  # fmt: skip
+        hit = cache.get(ident) if cache is not None else None
+        if hit is not None and hit[0] == stamp:
+            part = hit[1]
+        else:
+            part = _instance_part(inst, default_radius)
+            if cache is not None:
+                cache[ident] = (stamp, part)
+        seen.add(ident)
+        if part is None:
+            continue
+        kind, data = part
+        if kind == "points":
+            geo.points.append(data[0])
+            geo.colors.append(data[1])
+            geo.batches.append(((ident, stamp), len(data[0])))
+        else:
+            geo.tpos.append(data[0])
+            geo.tnor.append(data[1])
+            geo.tcol.append(data[2])
+    if cache is not None:
+        for ident in set(cache) - seen:
+            del cache[ident]
+    return geo
 
-    def cat(parts, width, dtype):
-        return np.concatenate(parts).astype(dtype) if parts else np.zeros((0, width), dtype)
 
-    return (
-        cat(points, 4, np.float64),
-        cat(colors, 4, np.float32),
-        cat(tpos, 3, np.float64),
-        cat(tnor, 3, np.float32),
-        cat(tcol, 4, np.float32),
-    )
+def bump_versions(versions: dict, updates) -> list[str]:
+    """Count geometry edits per object from depsgraph updates (view_update); transforms are
+    caught by the matrix in the cache stamp. Returns the names bumped."""
+    bumped = []
+    for u in updates:
+        if isinstance(u.id, bpy.types.Object) and u.is_updated_geometry:
+            name = u.id.name
+            versions[name] = versions.get(name, 0) + 1
+            bumped.append(name)
+    return bumped
+
+
+def collect_geometry(depsgraph, default_radius: float):
+    """Points, colours and surface triangles of the scene as arrays (see ``collect``)."""
+    return collect(depsgraph, default_radius).arrays()
+
+
+def _frame(geo: Geometry, width, height, view, proj, near, far, ortho) -> FrameInput:
+    pts, cols, tpos, tnor, tcol = geo.arrays()
+    return FrameInput(width, height, view, proj, near, far, ortho, pts, cols, tpos, tnor, tcol,
+                      geometry_key=geo.key, point_batches=geo.batches)  # fmt: skip
 
 
 def render_size(scene) -> tuple[int, int]:
@@ -123,8 +189,7 @@ def render_size(scene) -> tuple[int, int]:
 def frame_from_scene(depsgraph, width: int, height: int, camera=None) -> FrameInput:
     """A FrameInput for the scene camera (or a three-quarter view framing everything)."""
     scene = depsgraph.scene
-    settings = scene.pointao
-    pts, cols, tpos, tnor, tcol = collect_geometry(depsgraph, settings.default_radius)
+    geo = collect(depsgraph, scene.pointao.default_radius)
     camera = camera or scene.camera
     if camera is not None and camera.type == "CAMERA":
         cam_eval = camera.evaluated_get(depsgraph)
@@ -137,25 +202,20 @@ def frame_from_scene(depsgraph, width: int, height: int, camera=None) -> FrameIn
         )
         view = np.array(cam_eval.matrix_world.inverted(), np.float64)
         data = cam_eval.data
-        return FrameInput(
-            width, height, view, proj, data.clip_start, data.clip_end, data.type == "ORTHO",
-            pts, cols, tpos, tnor, tcol,
-        )  # fmt: skip
-    probe = FrameInput(width, height, np.eye(4), perspective(0.7, width / height, 0.1, 100.0), 0.1, 100.0, False,
-                       pts, cols, tpos, tnor, tcol)  # fmt: skip
+        return _frame(geo, width, height, view, proj, data.clip_start, data.clip_end, data.type == "ORTHO")
+    probe = _frame(geo, width, height, np.eye(4), perspective(0.7, width / height, 0.1, 100.0), 0.1, 100.0, False)
     fov = 0.7
     _, view, near, far = three_quarter_view(*probe.box(), fov, width / height)
-    return FrameInput(width, height, view, perspective(fov, width / height, near, far), near, far, False,
-                      pts, cols, tpos, tnor, tcol)  # fmt: skip
+    return _frame(geo, width, height, view, perspective(fov, width / height, near, far), near, far, False)
 
 
-def frame_from_view(depsgraph, width, height, view_matrix, window_matrix, is_perspective) -> FrameInput:
+def frame_from_view(depsgraph, width, height, view_matrix, window_matrix, is_perspective, cache=None,
+                    versions=None) -> FrameInput:  # fmt: skip
     """A FrameInput from a 3D viewport's matrices and region size (what view_draw gets),
-    handed to the same chain the final render uses."""
-    scene = depsgraph.scene
-    pts, cols, tpos, tnor, tcol = collect_geometry(depsgraph, scene.pointao.default_radius)
+    handed to the same chain the final render uses. ``cache``/``versions``: see ``collect``."""
+    geo = collect(depsgraph, depsgraph.scene.pointao.default_radius, cache, versions)
     view = np.array(view_matrix, np.float64)
     proj = np.array(window_matrix, np.float64)
     ortho = not is_perspective
     near, far = clip_from_projection(proj, ortho)
-    return FrameInput(width, height, view, proj, near, far, ortho, pts, cols, tpos, tnor, tcol)
+    return _frame(geo, width, height, view, proj, near, far, ortho)

@@ -8,7 +8,8 @@ void main()
   ivec2 t = ivec2(id % tex_width, id / tex_width);
   vec4 pr = texelFetch(points_tex, t, 0);
   vec4 col = texelFetch(colors_tex, t, 0);
-  vec3 c = (frame.view * vec4(pr.xyz, 1.0)).xyz;
+  /* batch-local position + the batch origin's offset from the frame's origin */
+  vec3 c = (frame.view * vec4(pr.xyz + batch_offset, 1.0)).xyz;
   float r = pr.w;
   vec3 e1 = vec3(1.0, 0.0, 0.0);
   vec3 e2 = vec3(0.0, 1.0, 0.0);

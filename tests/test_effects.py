@@ -92,8 +92,9 @@ def rss_mb():
 
 
 def live_gpu_objects(r: Renderer) -> int:
-    objs = [r.points_tex, r.colors_tex, r.surface_batch, r._quad, r._tri, r.frame_ubo, r.kernel_ubo]
-    return sum(o is not None for o in objs) + len(r.shaders) + sum(len(t.textures) + 1 for t in r.targets.values())
+    objs = [r.surface_batch, r._quad, r._tri, r.frame_ubo, r.kernel_ubo]
+    return (sum(o is not None for o in objs) + len(r.shaders) + 2 * len(r.point_batches)
+            + sum(len(t.textures) + 1 for t in r.targets.values()))  # fmt: skip
 
 
 def test_gpu_objects_and_memory_stay_flat_over_200_redraws_and_renders(gpu):
@@ -126,3 +127,30 @@ def test_a_scene_without_points_skips_the_point_draw(renderer):
     renderer.render(fr, ChainConfig(method="PHONG"))
     assert renderer.point_count == 0
     assert renderer.draw_calls == 2  # the surface and the shade pass: no instanced point draw
+
+
+def test_an_edit_of_one_object_reuploads_only_that_object(renderer, gpu):
+    a = scene()
+    b = scene()[:150] + (4.0, 0.0, 0.0, 0.0)
+
+    def two(b_pts, b_version):
+        pts = np.vstack([a, b_pts])
+        fr = frame(pts, width=80, height=48, eye=(2.0, -12.0, 0.0), target=(2.0, 0.0, 0.0))
+        fr = FrameInput(fr.width, fr.height, fr.view, fr.proj, fr.near, fr.far, fr.ortho, pts,
+                        point_batches=[("a", len(a)), (("b", b_version), len(b_pts))],
+                        geometry_key=("two", b_version))  # fmt: skip
+        return fr
+
+    f1 = two(b, 1)
+    renderer.render(f1, ChainConfig())
+    batch_a = renderer.point_batches["a"]
+    moved = b + (3.0, 0.0, 1.0, 0.0)  # object b edited: moved far enough to change the bounds
+    f2 = two(moved, 2)
+    renderer.render(f2, ChainConfig())
+    assert renderer.point_batches["a"] is batch_a  # not uploaded again
+    assert ("b", 1) not in renderer.point_batches and ("b", 2) in renderer.point_batches
+    assert not np.allclose(renderer.origin, batch_a.origin)  # drawn with a new offset ...
+    cached = renderer.read_passes(f2, ("Depth", "AO"))
+    fresh = gpu(f2, ChainConfig())
+    np.testing.assert_allclose(cached["Depth"], fresh["Depth"], rtol=1e-6)  # ... and right
+    np.testing.assert_allclose(cached["AO"], fresh["AO"], atol=1e-6)

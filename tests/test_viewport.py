@@ -65,3 +65,52 @@ def test_odd_region_sizes(gpu, size):
     p = gpu(fr, ChainConfig(levels=5))
     assert_finite(p)
     assert p["Combined"].shape == (size[1], size[0], 4)
+
+
+def test_viewport_reads_only_edited_objects_again(blender, clean_scene):
+    """The viewport's geometry cache: depsgraph updates (as view_update receives them) bump
+    an edited object's version; other objects are not read from Blender again."""
+    from pointao.pointao_addon.blender_scene import points_object
+    from pointao.pointao_addon.scene_data import bump_versions, collect
+
+    bpy = blender
+    a = points_object("a", np.random.default_rng(1).normal(size=(100, 3)), 0.1)
+    b = points_object("b", np.random.default_rng(2).normal(size=(50, 3)) + 5, 0.1)
+    versions, cache, bumped = {}, {}, []
+
+    def on_update(scene, depsgraph):
+        bumped.extend(bump_versions(versions, depsgraph.updates))
+
+    bpy.app.handlers.depsgraph_update_post.append(on_update)
+    try:
+        bpy.context.view_layer.update()
+        dg = bpy.context.evaluated_depsgraph_get()
+        g1 = collect(dg, 0.1, cache, versions)
+        parts = {k[0]: v[1] for k, v in cache.items()}
+        bumped.clear()
+        b.data.attributes["position"].data[0].vector = (9.0, 9.0, 9.0)  # edit b's geometry
+        b.data.update()
+        bpy.context.view_layer.update()
+        assert bumped == ["b"]
+        g2 = collect(bpy.context.evaluated_depsgraph_get(), 0.1, cache, versions)
+        again = {k[0]: v[1] for k, v in cache.items()}
+        assert again["a"] is parts["a"]  # not read again
+        assert again["b"] is not parts["b"]
+        world = np.array(b.matrix_world) @ np.array([9.0, 9.0, 9.0, 1.0])  # the vertex is object-local
+        assert g2.arrays()[0][100, :3].tolist() == pytest.approx(world[:3].tolist(), abs=1e-4)
+        assert g1.batches[0][0] == g2.batches[0][0] and g1.batches[1][0] != g2.batches[1][0]
+        a.location.x += 1.0  # a transform is caught by the matrix in the stamp
+        bpy.context.view_layer.update()
+        collect(bpy.context.evaluated_depsgraph_get(), 0.1, cache, versions)
+        assert {k[0]: v[1] for k, v in cache.items()}["a"] is not parts["a"]
+    finally:
+        bpy.app.handlers.depsgraph_update_post.remove(on_update)
+
+
+def test_preview_settings_are_cheaper():
+    from pointao.pointao_addon.frame import preview_config
+
+    full = ChainConfig.from_preset("ULTRA", strength=1.7)
+    p = preview_config(full)
+    assert (p.levels, p.samples, p.strength) == (2, 8, 1.7)
+    assert (full.levels, full.samples) == (5, 32)
