@@ -503,7 +503,7 @@ class Renderer:
         if "Combined" in names:
             out["Combined"] = self.targets["combined"].read(0, 4)
         geo = None
-        if "Depth" in names or "Normal" in names or "AO" in names:
+        if "Depth" in names or "Normal" in names:
             geo = self.targets["gbuffer"].read(1, 4)
         if "AO" in names:
             t = self.ao_target()

@@ -136,6 +136,10 @@ def build_scene(source, args):
             _set_size(scene, args)
         bs.frame_camera(scene, *bs.bounds_of(positions, radii, extra), *view)
     scene.render.engine = "POINTAO"
+    if args.passes or kind != "blend":
+        from .headless import enable_passes
+
+        enable_passes(scene)
     if kind == "blend":
         if args.width or args.height:
             _set_size(scene, args)

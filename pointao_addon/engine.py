@@ -17,11 +17,17 @@ from .scene_data import bump_versions, frame_from_scene, frame_from_view, render
 
 ENGINE_ID = "POINTAO"
 REFINE_DELAY = 0.25  # seconds the view must be still before the full-quality redraw
-PASSES = (  # name, channels, channel ids, type: sockets of the Render Layers node
-    ("AO", 1, "X", "VALUE"),
-    ("Depth", 1, "Z", "VALUE"),
-    ("Normal", 3, "XYZ", "VECTOR"),
+PASSES = (  # name, channels, channel ids, type, the view layer switch that asks for it
+    ("AO", 1, "X", "VALUE", "use_pass_ambient_occlusion"),
+    ("Depth", 1, "Z", "VALUE", "use_pass_z"),
+    ("Normal", 3, "XYZ", "VECTOR", "use_pass_normal"),
 )
+
+
+def wanted_passes(view_layer) -> tuple[str, ...]:
+    """Combined plus the passes the view layer has switched on: nobody reads the others,
+    so they are neither registered nor read back."""
+    return ("Combined",) + tuple(p[0] for p in PASSES if getattr(view_layer, p[4], False))
 
 # Render hooks for the command line, benchmarks and tests: ``repeat`` extra timed frames
 # after the first; with ``capture`` the passes of the last frame are kept in LAST.
@@ -57,8 +63,9 @@ class PointAORenderEngine(bpy.types.RenderEngine):
     def update_render_passes(self, scene=None, renderlayer=None):
         # Called on a throwaway engine by the compositor: keep it stateless.
         self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", "COLOR")
-        for name, channels, chan_id, kind in PASSES:
-            self.register_pass(scene, renderlayer, name, channels, chan_id, kind)
+        for name, channels, chan_id, kind, switch in PASSES:
+            if getattr(renderlayer, switch, False):
+                self.register_pass(scene, renderlayer, name, channels, chan_id, kind)
 
     # ------------------------------------------------------------------ final render
     def render(self, depsgraph):
@@ -73,6 +80,10 @@ class PointAORenderEngine(bpy.types.RenderEngine):
             return
         sync_ms = (time.perf_counter() - t0) * 1e3
         config = scene.pointao.chain_config(scene)
+        wanted = set()
+        for view_layer in scene.view_layers:
+            if view_layer.use:
+                wanted.update(wanted_passes(view_layer))
         renderer = Renderer()
         frames = []
         passes = {}
@@ -83,7 +94,7 @@ class PointAORenderEngine(bpy.types.RenderEngine):
                 t_frame = time.perf_counter()
                 stages = renderer.render(frame, config, timing=bool(HOOKS["timing"]), reuse=False)
                 t_read = time.perf_counter()
-                passes = renderer.read_passes(frame)
+                passes = renderer.read_passes(frame, wanted)
                 stages.append(("readback", (time.perf_counter() - t_read) * 1e3))
                 frames.append({"stages": stages, "ms": (time.perf_counter() - t_frame) * 1e3})
                 self.update_progress((i + 1) / (1 + max(0, int(HOOKS["repeat"]))))
@@ -96,7 +107,7 @@ class PointAORenderEngine(bpy.types.RenderEngine):
         result = self.begin_result(0, 0, width, height)
         try:
             for layer in result.layers:
-                for name in ("Combined",) + tuple(p[0] for p in PASSES):
+                for name in wanted:
                     rp = layer.passes.get(name)
                     if rp is not None:
                         rp.rect.foreach_set(np.ascontiguousarray(passes[name], np.float32).ravel())
@@ -112,7 +123,7 @@ class PointAORenderEngine(bpy.types.RenderEngine):
             LAST.clear()
             LAST.update(
                 passes=passes, frames=frames, sync_ms=sync_ms, points=frame.point_count, skipped=frame.skipped,
-                stages=stage_names, draw_calls=draw_calls, frame=frame, config=config,
+                stages=stage_names, draw_calls=draw_calls, frame=frame, config=config, read=sorted(wanted),
             )  # fmt: skip
 
     # ------------------------------------------------------------------ viewport

@@ -14,7 +14,17 @@ def empty_scene(width: int = 64, height: int = 48):
     scene.camera = cam
     scene.render.engine = "POINTAO"
     scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = width, height, 100
+    enable_passes(scene)
     return scene
+
+
+def enable_passes(scene):
+    """Switch on the AO, Depth and Normal passes of every view layer."""
+    from .engine import PASSES
+
+    for view_layer in scene.view_layers:
+        for *_, switch in PASSES:
+            setattr(view_layer, switch, True)
 
 
 def initialise_gpu():

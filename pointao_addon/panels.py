@@ -47,7 +47,29 @@ class RENDER_PT_pointao(bpy.types.Panel):
         layout.prop(context.scene.render, "film_transparent", text="Transparent Film")
 
 
-classes = (RENDER_PT_pointao,)
+class VIEWLAYER_PT_pointao_passes(bpy.types.Panel):
+    bl_label = "PointAO Passes"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "view_layer"
+    COMPAT_ENGINES = {ENGINE_ID}
+
+    @classmethod
+    def poll(cls, context):
+        return context.engine in cls.COMPAT_ENGINES
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        vl = context.view_layer
+        col = layout.column(heading="Passes")
+        col.prop(vl, "use_pass_ambient_occlusion", text="AO")
+        col.prop(vl, "use_pass_z", text="Depth")
+        col.prop(vl, "use_pass_normal", text="Normal")
+
+
+classes = (RENDER_PT_pointao, VIEWLAYER_PT_pointao_passes)
 
 
 def register():

@@ -36,7 +36,7 @@ def captured():
 def test_passes_are_sockets_of_the_render_layers_node(clean_scene, blender):
     node = render_layers_node(clean_scene)
     sockets = {s.name: s for s in node.outputs if s.enabled}
-    for name, channels, _, _ in engine.PASSES:
+    for name, channels, *_ in engine.PASSES:
         assert name in sockets, f"{name} missing from {list(sockets)}"
         assert SOCKET_CHANNELS[sockets[name].type] == channels
     assert sockets["Image"].type == "RGBA"
@@ -175,3 +175,17 @@ def test_passes_reach_the_compositor(clean_scene, blender, captured, tmp_path, n
     fg = captured["passes"]["Depth"] < 1e9
     assert 0.05 < fg.mean() < 0.95
     np.testing.assert_allclose(got[fg], ref[fg], rtol=1e-5, atol=1e-6)
+
+
+def test_passes_nobody_reads_are_neither_registered_nor_read_back(clean_scene, blender, captured):
+    bpy = blender
+    add_points(bpy, clean_scene, [[0, 0, 0]], radius=1.0)
+    aim_camera(clean_scene)
+    vl = clean_scene.view_layers[0]
+    vl.use_pass_z = vl.use_pass_normal = False
+    node = render_layers_node(clean_scene)
+    enabled = {s.name for s in node.outputs if s.enabled}
+    assert "AO" in enabled and "Depth" not in enabled and "Normal" not in enabled
+    bpy.ops.render.render()
+    assert captured["read"] == ["AO", "Combined"]
+    assert set(captured["passes"]) == {"AO", "Combined"}

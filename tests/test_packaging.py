@@ -68,6 +68,7 @@ scene.camera = cam
 cam.location = (0.5, -6, 0)
 cam.rotation_euler = (1.5708, 0, 0)
 scene.render.engine = "POINTAO"
+scene.view_layers[0].use_pass_z = True
 scene.pointao.default_radius = 0.6
 scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 48, 32, 100
 engine.HOOKS["capture"] = True
