@@ -209,20 +209,44 @@ class PyramidPass(Pass):
         return ctx.targets[f"level{self.levels - 1}"]
 
 
-class PointAOPass(FullscreenPass):
-    name = "pointao"
-    target_key = "ao"
+class OuterLevelsPass(Pass):
+    """PointAO levels 1..L-1 at half resolution (the level-1 grid); see reference.outer_levels."""
+
+    name = "pointao_outer"
 
     def __init__(self, levels):
         self.levels = levels
 
+    def run(self, ctx):
+        t = ctx.target("ao_outer", ctx.sizes[1], ("RGBA32F",))
+        tex = {f"lvl{i}": ctx.targets[f"level{i}"].textures[0] for i in range(1, self.levels)}
+        ctx.draw_fullscreen(t, ctx.shader(f"pointao_outer{self.levels}"), tex)
+
+    def output(self, ctx):
+        return ctx.targets["ao_outer"]
+
+
+class PointAOPass(FullscreenPass):
+    """PointAO at full resolution: every level, or (split) level 0 plus the upsampled outer
+    levels."""
+
+    name = "pointao"
+    target_key = "ao"
+
+    def __init__(self, levels, split=False):
+        self.levels = levels
+        self.split = split and levels > 1
+
     def shader_key(self):
-        return f"pointao{self.levels}"
+        return f"pointao{self.levels}" + ("s" if self.split else "")
 
     def inputs(self, ctx):
-        levels = {"lvl0": ctx.targets["gbuffer"].textures[1]}
-        levels.update({f"lvl{i}": ctx.targets[f"level{i}"].textures[0] for i in range(1, self.levels)})
-        return levels
+        tex = {"lvl0": ctx.targets["gbuffer"].textures[1]}
+        if self.split:
+            tex["outer_tex"] = ctx.targets["ao_outer"].textures[0]
+        else:
+            tex.update({f"lvl{i}": ctx.targets[f"level{i}"].textures[0] for i in range(1, self.levels)})
+        return tex
 
 
 class SSAOPass(FullscreenPass):
@@ -272,8 +296,9 @@ def stage_params(p: Pass, config: ChainConfig) -> tuple:
     """The settings a stage's output depends on (besides its input): its cache key part."""
     if isinstance(p, PyramidPass):
         return (p.levels,)
-    if isinstance(p, PointAOPass):
-        return (config.levels, config.samples, config.r0, config.radius_scale, config.strength, config.falloff)
+    if isinstance(p, (PointAOPass, OuterLevelsPass)):
+        return (config.levels, config.samples, config.r0, config.radius_scale, config.strength, config.falloff,
+                config.half_res_outer)  # fmt: skip
     if isinstance(p, SSAOPass):
         return (config.samples, config.ssao_radius, config.ssao_strength)
     if isinstance(p, ShadePass):
@@ -291,7 +316,9 @@ def build_chain(config: ChainConfig) -> list[Pass]:
     elif config.method == "POINTAO":
         if config.levels > 1:
             chain.append(PyramidPass(config.levels))
-        ao = PointAOPass(config.levels)
+        ao = PointAOPass(config.levels, split=config.half_res_outer)
+        if ao.split:
+            chain.append(OuterLevelsPass(config.levels))
     elif config.method == "SSAO":
         ao = SSAOPass()
     if ao is not None:
@@ -364,14 +391,26 @@ class Renderer:
         if key == "pyramid":
             return shader_lib.build(key, fragment="pyramid_frag.glsl", samplers=(("FLOAT_2D", "src"),),
                                     outputs=(("VEC4", "out_geo"),), **full)  # fmt: skip
-        if key.startswith("pointao"):
-            levels = int(key[len("pointao") :])
+        if key.startswith("pointao_outer"):
+            levels = int(key[len("pointao_outer") :])
             return shader_lib.build(
                 key, fragment="pointao_frag.glsl",
-                samplers=tuple(("FLOAT_2D", f"lvl{i}") for i in range(levels)),
+                samplers=tuple(("FLOAT_2D", f"lvl{i}") for i in range(1, levels)),
                 outputs=(("VEC4", "out_ao"),),
-                defines=(("LEVELS", str(levels)),),
-                frag_prefix=shader_lib.level_calls_source(levels), **full,
+                defines=(("OUTER_LEVELS", "1"),),
+                frag_prefix=shader_lib.level_calls_source(range(1, levels)), **full,
+            )  # fmt: skip
+        if key.startswith("pointao"):
+            split = key.endswith("s")
+            levels = int(key[len("pointao") :].rstrip("s"))
+            samplers = [("FLOAT_2D", "lvl0")]
+            samplers += [("FLOAT_2D", "outer_tex")] if split else [("FLOAT_2D", f"lvl{i}") for i in range(1, levels)]
+            return shader_lib.build(
+                key, fragment="pointao_frag.glsl",
+                samplers=tuple(samplers),
+                outputs=(("VEC4", "out_ao"),),
+                defines=(("SPLIT", "1"),) if split else (),
+                frag_prefix=shader_lib.level_calls_source(range(1 if split else levels)), **full,
             )  # fmt: skip
         if key == "ssao":
             return shader_lib.build(key, fragment="ssao_frag.glsl", samplers=(("FLOAT_2D", "geo0"),),

@@ -29,6 +29,7 @@ def wanted_passes(view_layer) -> tuple[str, ...]:
     so they are neither registered nor read back."""
     return ("Combined",) + tuple(p[0] for p in PASSES if getattr(view_layer, p[4], False))
 
+
 # Render hooks for the command line, benchmarks and tests: ``repeat`` extra timed frames
 # after the first; with ``capture`` the passes of the last frame are kept in LAST.
 HOOKS = {"repeat": 0, "capture": False, "timing": False}

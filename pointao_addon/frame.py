@@ -35,6 +35,7 @@ class ChainConfig:
     strength: float = 1.5  # 1 = physically normalised; 1.5 reads better on sparse points
     falloff: float = 2.0
     blur: bool = True
+    half_res_outer: bool = True  # PointAO levels 1..L-1 at half resolution (chain.OuterLevelsPass)
     ssao_radius: float = 0.03
     ssao_strength: float = 1.0
     light_direction: tuple = (0.35, 0.45, 1.0)

@@ -36,6 +36,7 @@ class RENDER_PT_pointao(bpy.types.Panel):
             col.prop(s, "strength")
             col.prop(s, "falloff")
             col.prop(s, "blur")
+            col.prop(s, "half_res_outer")
         elif s.method == "SSAO":
             col.prop(s, "samples")
             col.prop(s, "ssao_radius")

@@ -58,6 +58,7 @@ REACH_UNIT = 1.0 / 100.0  # u = radius_scale * D * REACH_UNIT
 DEPTH_FACTOR = 0.75  # c in 1 / (1 - c d): radius grows at most 4x from front to back
 DEPTH_BIAS = 2.0e-4  # in units of the scene diameter D
 MAX_LEVELS = 8
+BACKGROUND_Z = 3.0e38  # depth the AO stages write on background (common.glsl)
 COSINE_NORM = 2.0  # 1 / E<w, n> of the kernel
 BLUR_TOLERANCE = 0.01  # in units of D
 MAX_SAMPLES = 64
@@ -247,65 +248,154 @@ def build_pyramid(geo0: np.ndarray, levels: int) -> list[np.ndarray]:
 
 
 # ---------------------------------------------------------------- AO stages
-def pointao(pyramid: list[np.ndarray], p: AOParams) -> np.ndarray:
-    """PointAO on a pyramid; returns AO (H x W) in [0, 1], 1 on background."""
+def level_occlusion(g, lvl, kernel, px, py, z0, n0, zoom, inv_ppu, ca, sa, p: AOParams, size0):
+    """Occlusion of one level (the mean over on-screen samples, in [0, 1] before the cosine
+    normalisation) at the pixel centres (px, py) given in level-0 pixels, and whether the
+    level had any sample on screen. Twin of accumulate_level in pointao_frag.glsl."""
+    w, h = size0
+    lh, lw = g.shape[:2]
+    d_inv = F32(1.0 / p.diameter)
+    sx_scale, sy_scale = F32(lw / w), F32(lh / h)
+    tx = np.minimum((px * sx_scale).astype(np.int64), lw - 1)
+    ty = np.minimum((py * sy_scale).astype(np.int64), lh - 1)
+    own = g[ty, tx]
+    own_ok = own[..., 1] > 0
+    zl = np.where(own_ok, own[..., 0], z0)
+    nl = np.where(own_ok[..., None], oct_decode(own[..., 2:4]), n0)
+    dl = np.clip((zl - F32(p.z_lo)) * d_inv, 0, 1)
+    radius = radius_for_level(lvl + 1, p.r0, zoom, dl)
+    lam = depth_lambda(radius * inv_ppu, p.diameter, p.falloff)
+    acc = np.zeros(px.shape, F32)
+    cnt = np.zeros(px.shape, F32)
+    for i in range(p.samples):
+        k = kernel[lvl, i]
+        wx = ca * k[0] - sa * k[1]
+        wy = sa * k[0] + ca * k[1]
+        wv = np.stack([wx, wy, np.broadcast_to(k[2], wx.shape)], axis=-1).astype(F32)
+        flip = np.sum(wv * nl, axis=-1) < 0
+        wv = np.where(flip[..., None], -wv, wv)
+        sxp = px + radius * wv[..., 0]
+        syp = py + radius * wv[..., 1]
+        on = (sxp >= 0) & (sxp < w) & (syp >= 0) & (syp < h)
+        qx = np.clip((np.where(on, sxp, 0) * sx_scale).astype(np.int64), 0, lw - 1)
+        qy = np.clip((np.where(on, syp, 0) * sy_scale).astype(np.int64), 0, lh - 1)
+        q = g[qy, qx]
+        dz = (zl - q[..., 0]) * d_inv
+        z_s = zl - wv[..., 2] * radius * inv_ppu
+        ahead = (z_s - q[..., 0]) * d_inv > F32(DEPTH_BIAS)
+        occ = (q[..., 1] > 0) & (dz > F32(DEPTH_BIAS)) & ahead
+        gd = 1 - smoothstep(F32(DEPTH_BIAS), lam, dz)
+        klen = F32(np.linalg.norm(k))
+        cos_w = np.sum(wv * nl, axis=-1) / klen
+        acc += np.where(on & occ, gd * cos_w * q[..., 1], 0).astype(F32)
+        cnt += on.astype(F32)
+    has = cnt > 0
+    return np.where(has, acc / np.where(has, cnt, 1), 0).astype(F32), has
+
+
+def _pixel_setup(geo, xx, yy, centres, p: AOParams, height):
+    px, py = centres
+    ang = rotation_angle(xx, yy)
+    z0 = geo[..., 0]
+    n0 = oct_decode(geo[..., 2:4])
+    ppu = pixels_per_unit(z0, p)
+    zoom = zoom_pixels(ppu, p, height)
+    inv_ppu = F32(1) / np.maximum(ppu, F32(1e-30))
+    return dict(px=px, py=py, z0=z0, n0=n0, zoom=zoom, inv_ppu=inv_ppu,
+                ca=np.cos(ang).astype(F32), sa=np.sin(ang).astype(F32))  # fmt: skip
+
+
+def outer_levels(pyramid: list[np.ndarray], p: AOParams) -> np.ndarray:
+    """Levels 1..L-1 evaluated on the level-1 grid (half resolution), as the split chain does.
+    Returns (level-1 h, w, 3): summed occlusion, levels used, and depth (BACKGROUND_Z off the
+    foreground). Twin of the COARSE variant of pointao_frag.glsl."""
+    g1 = pyramid[1]
+    h1, w1 = g1.shape[:2]
+    h, w = pyramid[0].shape[:2]
+    kernel = sample_kernel(len(pyramid), p.samples, p.seed)
+    yy, xx = np.mgrid[0:h1, 0:w1]
+    centres = ((xx.astype(F32) + F32(0.5)) * F32(w / w1), (yy.astype(F32) + F32(0.5)) * F32(h / h1))
+    s = _pixel_setup(g1, xx, yy, centres, p, h)
+    total = np.zeros((h1, w1), F32)
+    used = np.zeros((h1, w1), F32)
+    for lvl in range(1, len(pyramid)):
+        occ, has = level_occlusion(pyramid[lvl], lvl, kernel, size0=(w, h), p=p, **s)
+        total += occ
+        used += has.astype(F32)
+    fg = g1[..., 1] > 0
+    out = np.zeros((h1, w1, 3), F32)
+    out[..., 0] = np.where(fg, total, 0)
+    out[..., 1] = np.where(fg, used, 0)
+    out[..., 2] = np.where(fg, g1[..., 0], F32(BACKGROUND_Z))
+    return out
+
+
+def upsample_outer(outer: np.ndarray, geo0: np.ndarray, p: AOParams):
+    """Joint-bilateral upsampling of the half-resolution sums to full resolution: bilinear
+    weights over the 2 x 2 nearest coarse texels, keeping only those within the blur's depth
+    tolerance (x2, coarse texels are 2 pixels); without any, the closest in depth."""
+    h, w = geo0.shape[:2]
+    h1, w1 = outer.shape[:2]
+    yy, xx = np.mgrid[0:h, 0:w]
+    cx = (xx.astype(F32) + F32(0.5)) * F32(w1 / w) - F32(0.5)
+    cy = (yy.astype(F32) + F32(0.5)) * F32(h1 / h) - F32(0.5)
+    bx, by = np.floor(cx), np.floor(cy)
+    fx, fy = cx - bx, cy - by
+    z0 = geo0[..., 0]
+    lim = F32(BLUR_TOLERANCE * p.diameter) + F32(16) / np.maximum(pixels_per_unit(z0, p), F32(1e-30))
+    wsum = np.zeros((h, w), F32)
+    tsum = np.zeros((h, w), F32)
+    usum = np.zeros((h, w), F32)
+    best = np.full((h, w), np.inf, F32)
+    best_t = np.zeros((h, w), F32)
+    best_u = np.zeros((h, w), F32)
+    for dy in (0, 1):
+        for dx in (0, 1):
+            qx = np.clip(bx.astype(np.int64) + dx, 0, w1 - 1)
+            qy = np.clip(by.astype(np.int64) + dy, 0, h1 - 1)
+            c = outer[qy, qx]
+            wb = (fx if dx else 1 - fx) * (fy if dy else 1 - fy)
+            gap = np.abs(c[..., 2] - z0)
+            fg = c[..., 2] < F32(BACKGROUND_Z)
+            ok = fg & (gap <= lim)
+            wt = np.where(ok, wb + F32(1e-4), 0).astype(F32)
+            wsum += wt
+            tsum += wt * c[..., 0]
+            usum += wt * c[..., 1]
+            closer = fg & (gap < best)
+            best = np.where(closer, gap, best)
+            best_t = np.where(closer, c[..., 0], best_t)
+            best_u = np.where(closer, c[..., 1], best_u)
+    has = wsum > 0
+    total = np.where(has, tsum / np.where(has, wsum, 1), best_t).astype(F32)
+    used = np.where(has, usum / np.where(has, wsum, 1), best_u).astype(F32)
+    return total, used
+
+
+def pointao(pyramid: list[np.ndarray], p: AOParams, split: bool = False) -> np.ndarray:
+    """PointAO on a pyramid; returns AO (H x W) in [0, 1], 1 on background.
+
+    With ``split`` (and L > 1), levels 1..L-1 are evaluated at half resolution and
+    upsampled (outer_levels, upsample_outer): they read the coarse pyramid levels and have
+    radii of several pixels, so their occlusion varies slowly; level 0 keeps full resolution
+    for the crisp contact shadows."""
     geo0 = pyramid[0]
     h, w = geo0.shape[:2]
-    levels = len(pyramid)
-    kernel = sample_kernel(levels, p.samples, p.seed)
+    kernel = sample_kernel(len(pyramid), p.samples, p.seed)
     yy, xx = np.mgrid[0:h, 0:w]
-    px = xx.astype(F32) + F32(0.5)
-    py = yy.astype(F32) + F32(0.5)
-    ang = rotation_angle(xx, yy)
-    ca, sa = np.cos(ang).astype(F32), np.sin(ang).astype(F32)
+    s = _pixel_setup(geo0, xx, yy, (xx.astype(F32) + F32(0.5), yy.astype(F32) + F32(0.5)), p, h)
     fg = geo0[..., 1] > 0
-    z0 = geo0[..., 0]
-    n0 = oct_decode(geo0[..., 2:4])
-    ppu = pixels_per_unit(z0, p)
-    zoom = zoom_pixels(ppu, p, h)
-    inv_ppu = F32(1) / np.maximum(ppu, F32(1e-30))
     total = np.zeros((h, w), F32)
     used = np.zeros((h, w), F32)
-    d_inv = F32(1.0 / p.diameter)
-    for lvl, g in enumerate(pyramid):
-        lh, lw = g.shape[:2]
-        sx_scale, sy_scale = F32(lw / w), F32(lh / h)
-        tx = np.minimum((px * sx_scale).astype(np.int64), lw - 1)
-        ty = np.minimum((py * sy_scale).astype(np.int64), lh - 1)
-        own = g[ty, tx]
-        own_ok = own[..., 1] > 0
-        zl = np.where(own_ok, own[..., 0], z0)
-        nl = np.where(own_ok[..., None], oct_decode(own[..., 2:4]), n0)
-        dl = np.clip((zl - F32(p.z_lo)) * d_inv, 0, 1)
-        radius = radius_for_level(lvl + 1, p.r0, zoom, dl)
-        lam = depth_lambda(radius * inv_ppu, p.diameter, p.falloff)
-        acc = np.zeros((h, w), F32)
-        cnt = np.zeros((h, w), F32)
-        for i in range(p.samples):
-            k = kernel[lvl, i]
-            wx = ca * k[0] - sa * k[1]
-            wy = sa * k[0] + ca * k[1]
-            wv = np.stack([wx, wy, np.broadcast_to(k[2], wx.shape)], axis=-1).astype(F32)
-            flip = np.sum(wv * nl, axis=-1) < 0
-            wv = np.where(flip[..., None], -wv, wv)
-            sxp = px + radius * wv[..., 0]
-            syp = py + radius * wv[..., 1]
-            on = (sxp >= 0) & (sxp < w) & (syp >= 0) & (syp < h)
-            qx = np.clip((np.where(on, sxp, 0) * sx_scale).astype(np.int64), 0, lw - 1)
-            qy = np.clip((np.where(on, syp, 0) * sy_scale).astype(np.int64), 0, lh - 1)
-            q = g[qy, qx]
-            dz = (zl - q[..., 0]) * d_inv
-            z_s = zl - wv[..., 2] * radius * inv_ppu
-            ahead = (z_s - q[..., 0]) * d_inv > F32(DEPTH_BIAS)
-            occ = (q[..., 1] > 0) & (dz > F32(DEPTH_BIAS)) & ahead
-            gd = 1 - smoothstep(F32(DEPTH_BIAS), lam, dz)
-            klen = F32(np.linalg.norm(k))
-            cos_w = np.sum(wv * nl, axis=-1) / klen
-            acc += np.where(on & occ, gd * cos_w * q[..., 1], 0).astype(F32)
-            cnt += on.astype(F32)
-        has = cnt > 0
-        total += np.where(has, acc / np.where(has, cnt, 1), 0).astype(F32)
+    full_levels = 1 if split and len(pyramid) > 1 else len(pyramid)
+    for lvl in range(full_levels):
+        occ, has = level_occlusion(pyramid[lvl], lvl, kernel, size0=(w, h), p=p, **s)
+        total += occ
         used += has.astype(F32)
+    if full_levels < len(pyramid):
+        t_out, u_out = upsample_outer(outer_levels(pyramid, p), geo0, p)
+        total += t_out
+        used += u_out
     ao = 1 - F32(COSINE_NORM * p.strength) * total / np.maximum(used, 1)
     ao = np.where(used > 0, ao, 1)
     return np.where(fg, np.clip(ao, 0, 1), 1).astype(F32)

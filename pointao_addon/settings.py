@@ -55,6 +55,9 @@ class PointAOSettings(bpy.types.PropertyGroup):
     falloff: FloatProperty(name="Depth Falloff", description="Depth gap, in level radii, beyond which "
                            "occluders stop counting", default=2.0, min=0.0, soft_max=8.0)  # fmt: skip
     blur: BoolProperty(name="Blur", description="Depth-aware 4x4 blur of the AO", default=True)
+    half_res_outer: BoolProperty(name="Half-Resolution Outer Levels", description="Evaluate levels 2 and up at "
+                                 "half resolution and upsample them along depth edges (faster; level 1 keeps full "
+                                 "resolution for the contact shadows)", default=True)  # fmt: skip
     ssao_radius: FloatProperty(name="SSAO Radius", description="Crytek SSAO radius, in scene diameters",
                                default=0.03, min=0.0, soft_max=0.3)  # fmt: skip
     ssao_strength: FloatProperty(name="SSAO Strength", default=1.0, min=0.0, max=8.0)
@@ -71,7 +74,7 @@ class PointAOSettings(bpy.types.PropertyGroup):
         return ChainConfig(
             method=self.method, levels=self.levels, samples=self.samples, r0=self.r0,
             radius_scale=self.radius_scale, strength=self.strength, falloff=self.falloff, blur=self.blur,
-            ssao_radius=self.ssao_radius, ssao_strength=self.ssao_strength,
+            half_res_outer=self.half_res_outer, ssao_radius=self.ssao_radius, ssao_strength=self.ssao_strength,
             light_direction=tuple(self.light_direction), ao_only=self.display == "AO",
             transparent=scene.render.film_transparent, background=bg,
         )  # fmt: skip

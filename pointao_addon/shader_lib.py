@@ -15,9 +15,9 @@ def glsl(name: str) -> str:
     return (SHADER_DIR / name).read_text(encoding="utf-8")
 
 
-def level_calls_source(levels: int) -> str:
-    """ACCUMULATE_LEVELS: one accumulate_level() call per pyramid level in use."""
-    calls = " ".join(f"accumulate_level(lvl{i}, {i}, px, total, used);" for i in range(levels))
+def level_calls_source(levels) -> str:
+    """ACCUMULATE_LEVELS: one accumulate_level() call per pyramid level in ``levels``."""
+    calls = " ".join(f"accumulate_level(lvl{i}, {i}, px, total, used);" for i in levels)
     return f"#define ACCUMULATE_LEVELS {calls}\n"
 
 

@@ -64,6 +64,77 @@ void accumulate_level(sampler2D lvl, int l, PixelInfo px, inout float total, ino
   }
 }
 
+void setup_pixel(inout PixelInfo px, vec4 g, ivec2 pattern)
+{
+  px.z0 = g.x;
+  px.n0 = oct_decode(g.zw);
+  /* z(P): pixels per scene unit at this depth times the reach unit; clamped (camera very
+   * close to a point). */
+  float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(px.z0, 1e-20);
+  px.zoom = min(ppu * frame.ao.y, 4.0 * frame.size.y);
+  px.inv_ppu = 1.0 / max(ppu, 1e-30);
+  float ang = rotation_angle(pattern);
+  px.ca = cos(ang);
+  px.sa = sin(ang);
+}
+
+#ifdef OUTER_LEVELS
+/* Levels 1..L-1 on the level-1 grid (half resolution): summed occlusion, levels used, depth.
+ * Twin: reference.outer_levels. */
+void main()
+{
+  ivec2 t = ivec2(gl_FragCoord.xy);
+  vec4 g1 = texelFetch(lvl1, t, 0);
+  if (g1.y <= 0.0) {
+    out_ao = vec4(0.0, 0.0, BACKGROUND_Z, 1.0);
+    return;
+  }
+  PixelInfo px;
+  px.pc = (vec2(t) + 0.5) * (frame.size.xy / frame.level_size[1].xy);
+  setup_pixel(px, g1, t);
+  float total = 0.0;
+  float used = 0.0;
+  ACCUMULATE_LEVELS
+  out_ao = vec4(total, used, g1.x, 1.0);
+}
+#else
+
+#  ifdef SPLIT
+/* Joint-bilateral upsampling of the outer levels' sums (twin: reference.upsample_outer). */
+void add_outer_levels(vec2 pc, float z0, float inv_ppu, inout float total, inout float used)
+{
+  vec2 lsz = frame.level_size[1].xy;
+  vec2 cpos = pc * (lsz / frame.size.xy) - 0.5;
+  vec2 b = floor(cpos);
+  vec2 f = cpos - b;
+  ivec2 lmax = ivec2(lsz) - 1;
+  float lim = frame.shade.z + 16.0 * inv_ppu;
+  float wsum = 0.0, tsum = 0.0, usum = 0.0;
+  float best = 3.4e38, best_t = 0.0, best_u = 0.0;
+  for (int dy = 0; dy < 2; dy++) {
+    for (int dx = 0; dx < 2; dx++) {
+      vec3 c = texelFetch(outer_tex, clamp(ivec2(b) + ivec2(dx, dy), ivec2(0), lmax), 0).xyz;
+      float wb = ((dx == 1) ? f.x : 1.0 - f.x) * ((dy == 1) ? f.y : 1.0 - f.y);
+      float gap = abs(c.z - z0);
+      bool fg = c.z < BACKGROUND_Z;
+      if (fg && gap <= lim) {
+        float wt = wb + 1e-4;
+        wsum += wt;
+        tsum += wt * c.x;
+        usum += wt * c.y;
+      }
+      if (fg && gap < best) {
+        best = gap;
+        best_t = c.x;
+        best_u = c.y;
+      }
+    }
+  }
+  total += (wsum > 0.0) ? tsum / wsum : best_t;
+  used += (wsum > 0.0) ? usum / wsum : best_u;
+}
+#  endif
+
 void main()
 {
   ivec2 pix = ivec2(gl_FragCoord.xy);
@@ -74,20 +145,15 @@ void main()
   }
   PixelInfo px;
   px.pc = vec2(pix) + 0.5;
-  px.z0 = g0.x;
-  px.n0 = oct_decode(g0.zw);
-  /* z(P): pixels per scene unit at this depth times the reach unit; clamped (camera very
-   * close to a point). */
-  float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(px.z0, 1e-20);
-  px.zoom = min(ppu * frame.ao.y, 4.0 * frame.size.y);
-  px.inv_ppu = 1.0 / max(ppu, 1e-30);
-  float ang = rotation_angle(pix);
-  px.ca = cos(ang);
-  px.sa = sin(ang);
+  setup_pixel(px, g0, pix);
   float total = 0.0;
   float used = 0.0;
   ACCUMULATE_LEVELS
+#  ifdef SPLIT
+  add_outer_levels(px.pc, px.z0, px.inv_ppu, total, used);
+#  endif
   /* 2 = 1 / E<w, n> of the kernel (reference.COSINE_NORM) */
   float ao = (used > 0.0) ? clamp(1.0 - 2.0 * frame.ao.z * total / used, 0.0, 1.0) : 1.0;
   out_ao = vec4(ao, px.z0, 0.0, 1.0);
 }
+#endif

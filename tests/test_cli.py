@@ -43,7 +43,7 @@ def test_render_npy_with_passes_and_stats(points_file, tmp_path):
     assert s["frames"] == 2 and s["frame_ms_median"] > 0
     names = [st["name"] for st in s["stages"]]
     # the timed frames reuse the uploaded points: upload ran once, in the warm-up frame
-    assert names == ["gbuffer", "pyramid", "pointao", "blur", "shade", "readback"]
+    assert names == ["gbuffer", "pyramid", "pointao_outer", "pointao", "blur", "shade", "readback"]
     assert s["upload_ms"] > 0
     assert all(st["ms_median"] >= 0 for st in s["stages"])
 

@@ -15,7 +15,7 @@ CHAINS = [
     (dict(method="SSAO", blur=False), ["gbuffer", "ssao", "shade"]),
     (dict(method="SSAO", blur=True), ["gbuffer", "ssao", "blur", "shade"]),
     (dict(method="POINTAO", levels=1, blur=False), ["gbuffer", "pointao", "shade"]),
-    (dict(method="POINTAO", levels=4), ["gbuffer", "pyramid", "pointao", "blur", "shade"]),
+    (dict(method="POINTAO", levels=4), ["gbuffer", "pyramid", "pointao_outer", "pointao", "blur", "shade"]),
     (dict(method="POINTAO", strength=0.0), ["gbuffer", "shade"]),
     (dict(method="POINTAO", radius_scale=0.0), ["gbuffer", "shade"]),
     (dict(method="SSAO", ssao_strength=0.0), ["gbuffer", "shade"]),
@@ -48,7 +48,7 @@ def test_unchanged_redraw_runs_nothing_and_parameter_changes_rerun_from_the_firs
     fr = frame(pts)
     cfg = ChainConfig(method="POINTAO")
     stages = [n for n, _ in renderer.render(fr, cfg)]
-    assert stages == ["upload", "gbuffer", "pyramid", "pointao", "blur", "shade"]
+    assert stages == ["upload", "gbuffer", "pyramid", "pointao_outer", "pointao", "blur", "shade"]
     draws = renderer.draw_calls
     first = renderer.read_passes(fr, ("Combined",))["Combined"]
 
@@ -57,7 +57,7 @@ def test_unchanged_redraw_runs_nothing_and_parameter_changes_rerun_from_the_firs
 
     cfg.strength = 0.7  # shading parameter of the AO stage: the G-buffer and pyramid stay
     renderer.render(fr, cfg)
-    assert renderer.ran == ["pointao", "blur", "shade"]
+    assert renderer.ran == ["pointao_outer", "pointao", "blur", "shade"]
     cfg.light_direction = (0.0, 1.0, 1.0)  # only the shade stage reads the light
     renderer.render(fr, cfg)
     assert renderer.ran == ["shade"]
@@ -68,7 +68,7 @@ def test_unchanged_redraw_runs_nothing_and_parameter_changes_rerun_from_the_firs
     moved = frame(pts, eye=(0.5, -6.0, 0.3))  # a camera move of the same geometry ...
     moved.geometry_key = fr.geometry_key
     stages = [n for n, _ in renderer.render(moved, cfg)]
-    assert stages == ["gbuffer", "pyramid", "pointao", "shade"]  # ... redraws, no upload
+    assert stages == ["gbuffer", "pyramid", "pointao_outer", "pointao", "shade"]  # ... redraws, no upload
 
     new_geometry = frame(pts[:200])
     assert [n for n, _ in renderer.render(new_geometry, cfg)][0] == "upload"

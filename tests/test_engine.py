@@ -51,7 +51,7 @@ def test_final_render_writes_every_pass(clean_scene, blender, captured):
     p = captured["passes"]
     assert p["Combined"].shape == (24, 32, 4)
     assert p["AO"].shape == (24, 32) and p["Depth"].shape == (24, 32) and p["Normal"].shape == (24, 32, 3)
-    assert captured["stages"] == ["gbuffer", "pyramid", "pointao", "blur", "shade"]
+    assert captured["stages"] == ["gbuffer", "pyramid", "pointao_outer", "pointao", "blur", "shade"]
     assert captured["points"] == 2
     fg = p["Depth"] < 1e9
     assert 0.05 < fg.mean() < 0.9

@@ -35,8 +35,9 @@ CASES = [
 
 @pytest.mark.parametrize("width,height,ortho,levels,samples", CASES)
 def test_pointao_matches_reference(gpu, width, height, ortho, levels, samples):
+    """Every level evaluated at full resolution (the paper's chain, half_res_outer off)."""
     fr = argon_frame(width, height, ortho)
-    cfg = ChainConfig(method="POINTAO", levels=levels, samples=samples, blur=False)
+    cfg = ChainConfig(method="POINTAO", levels=levels, samples=samples, blur=False, half_res_outer=False)
     p = gpu(fr, cfg, keep=True)
     renderer = p["_renderer"]
     try:
@@ -50,7 +51,7 @@ def test_pointao_matches_reference(gpu, width, height, ortho, levels, samples):
             fg = pyramid[lvl][..., 1] > 0
             np.testing.assert_allclose(g[..., 0][fg], pyramid[lvl][..., 0][fg], rtol=1e-5)
         params = fr.ao_params(cfg)
-        ref_ao = ref.pointao(pyramid, params)
+        ref_ao = ref.pointao(pyramid, params, split=cfg.half_res_outer)
         ok, share, worst = agree(p["AO"], ref_ao)
         assert ok, f"only {share:.4f} of pixels within 0.02 (worst {worst:.3f})"
         assert 0.2 < (geo0[..., 1] > 0).mean() < 0.9  # the scene really fills the image
@@ -64,7 +65,7 @@ def test_blur_matches_reference(gpu):
     cfg = ChainConfig(method="POINTAO", levels=3, samples=12, blur=True)
     p = gpu(fr, cfg)
     params = fr.ao_params(cfg)
-    raw = ref.pointao(ref.build_pyramid(p["_geo"], 3), params)
+    raw = ref.pointao(ref.build_pyramid(p["_geo"], 3), params, split=cfg.half_res_outer)
     ok, share, worst = agree(p["AO"], ref.blur(raw, p["_geo"], params))
     assert ok, f"only {share:.4f} of pixels within 0.02 (worst {worst:.3f})"
 
@@ -78,3 +79,34 @@ def test_ssao_matches_reference(gpu):
     assert ok, f"only {share:.4f} of pixels within 0.02 (worst {worst:.3f})"
     fg = p["_geo"][..., 1] > 0
     assert 0.3 < ref_ao[fg].mean() < 0.9  # Crytek SSAO: flat parts read about 0.5
+
+
+@pytest.mark.parametrize("width,height,levels", [(96, 72, 3), (123, 77, 4)], ids=["persp-L3", "odd-size-L4"])
+def test_half_resolution_outer_levels_match_reference(gpu, width, height, levels):
+    fr = argon_frame(width, height, ortho=width % 2 == 1)
+    cfg = ChainConfig(method="POINTAO", levels=levels, samples=12, blur=False, half_res_outer=True)
+    p = gpu(fr, cfg, keep=True)
+    renderer = p["_renderer"]
+    try:
+        assert p["_stages"] == ["upload", "gbuffer", "pyramid", "pointao_outer", "pointao", "shade"]
+        pyramid = ref.build_pyramid(p["_geo"], levels)
+        params = fr.ao_params(cfg)
+        outer = renderer.targets["ao_outer"].read(0, 4)[..., :3]
+        want = ref.outer_levels(pyramid, params)
+        fg = want[..., 2] < ref.BACKGROUND_Z
+        assert np.array_equal(outer[..., 2] < ref.BACKGROUND_Z, fg)
+        assert (np.abs(outer[..., 0] - want[..., 0])[fg] <= 0.02).mean() >= 0.99
+        ref_ao = ref.pointao(pyramid, params, split=True)
+        ok, share, worst = agree(p["AO"], ref_ao)
+        assert ok, f"only {share:.4f} of pixels within 0.02 (worst {worst:.3f})"
+        # and the split chain stays close to evaluating every level at full resolution
+        exact = ref.blur(ref.pointao(pyramid, params), p["_geo"], params)
+        split = ref.blur(ref_ao, p["_geo"], params)
+        fgp = p["_geo"][..., 1] > 0
+        d = (split - exact)[fgp]
+        print(
+            f"split vs exact after blur: mean abs {np.abs(d).mean():.4f}, bias {d.mean():+.4f}, p95 {np.percentile(np.abs(d), 95):.4f}"
+        )
+        assert np.abs(d).mean() < 0.03 and abs(d.mean()) < 0.01
+    finally:
+        renderer.free()

@@ -218,7 +218,7 @@ def test_parameter_extremes_gpu_and_reference(gpu, name):
     p = gpu(fr, cfg)
     check_ranges(p, fr)
     c = cfg.clamped()
-    reference = ref.pointao(ref.build_pyramid(p["_geo"], c.levels), fr.ao_params(c))
+    reference = ref.pointao(ref.build_pyramid(p["_geo"], c.levels), fr.ao_params(c), split=c.half_res_outer)
     assert np.all(np.isfinite(reference))
     ok, share = fg_agree(p["AO"], reference, p["Depth"] < 1e9)
     assert ok, share
