@@ -6,18 +6,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import npy
+from . import lammps, npy, ply, text, xyz
 from .pointset import PointSet, ReaderError
 
-READERS = (npy,)
+READERS = (npy, ply, xyz, lammps, text)
 
 
 def reader_for(path):
-    ext = Path(path).suffix.lower()
-    for mod in READERS:
-        if ext in mod.EXTENSIONS:
-            return mod
-    return None
+    """The reader whose longest matching extension ends the file name (``.lammpstrj.gz``)."""
+    name = Path(path).name.lower()
+    best = max(((len(e), mod) for mod in READERS for e in mod.EXTENSIONS if name.endswith(e)), default=None,
+               key=lambda t: t[0])  # fmt: skip
+    return best[1] if best else None
 
 
 def supported_extensions() -> list[str]:

@@ -24,6 +24,9 @@ class PointSet:
     colors: np.ndarray | None = None  # (N, 4) float32, linear RGBA
     attributes: dict = field(default_factory=dict)  # name -> (N,) or (N, k) arrays
     metadata: dict = field(default_factory=dict)
+    frame_count: int = 1
+    # load_frame(i) -> PointSet of frame i, read from disk when asked (time series)
+    load_frame: object = field(default=None, repr=False)
 
     def __post_init__(self):
         self.positions = np.asarray(self.positions, np.float64).reshape(-1, 3)

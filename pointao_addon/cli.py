@@ -45,7 +45,41 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--stats", help="JSON file with frame and stage timings")
     r.add_argument("--repeat", type=int, default=0, help="timed frames after one warm-up frame")
     r.set_defaults(func=cmd_render)
+    i = sub.add_parser("info", help="what a point file holds (no Blender needed)")
+    i.add_argument("input")
+    i.add_argument("--json", action="store_true", help="print one JSON object")
+    i.set_defaults(func=cmd_info)
     return p
+
+
+def cmd_info(args) -> int:
+    """Format, point count, frames, bounds (original coordinates, frame 0) and attributes."""
+    from ..importers import ReaderError, read
+
+    path = Path(args.input)
+    if not path.exists():
+        raise InputError(f"{path}: file not found")
+    try:
+        ps = read(path)
+    except ReaderError as exc:
+        raise InputError(f"{path}: {exc.problem}") from None
+    names = list(ps.attributes)
+    names += [n for n, v in (("radius", ps.radii), ("color", ps.colors)) if v is not None]
+    info = {
+        "format": ps.metadata.get("format", path.suffix.lstrip(".")),
+        "points": ps.count,
+        "frames": ps.frame_count,
+        "bounds": ps.bounds().tolist(),
+        "attributes": names,
+    }
+    if args.json:
+        print(json.dumps(info))
+    else:
+        lo, hi = info["bounds"]
+        print(f"{path}: {info['format']}, {ps.count:,} points, {ps.frame_count} frame(s)")
+        print(f"  bounds {lo} .. {hi}")
+        print(f"  attributes: {', '.join(names) or '(none)'}")
+    return 0
 
 
 def main(argv=None) -> int:

@@ -109,3 +109,17 @@ def test_bad_input_exits_2_with_one_line_naming_the_file(tmp_path):
         assert len(lines) == 1, r.stderr
         assert name in lines[0] and "Traceback" not in r.stderr
         assert not (tmp_path / "o.png").exists()
+
+
+def test_info_json(tmp_path):
+    p = tmp_path / "a.csv"
+    p.write_text("x,y,z,intensity\n0,1,2,7\n3.5,-4.25,5,8\n600000.5,5000000.25,-7,9\n")
+    r = run_cli("info", p, "--json")
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    assert info == {"format": "text", "points": 3, "frames": 1,
+                    "bounds": [[0.0, -4.25, -7.0], [600000.5, 5000000.25, 5.0]], "attributes": ["intensity"]}  # fmt: skip
+    bad = tmp_path / "bad.ply"
+    bad.write_text("not ply")
+    r = run_cli("info", bad, "--json")
+    assert r.returncode == 2 and "bad.ply" in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -1,0 +1,148 @@
+"""LAMMPS text dumps (``dump atom`` / ``dump custom``): several timesteps, coordinates as
+x, xu, xs or xsu (image flags ix iy iz applied to wrapped ones), orthogonal and triclinic boxes
+with the right origin, atoms sorted by id, the atom count may change between frames, extra
+and string columns, plain, .gz or .bz2, LF or CRLF.
+
+Opening indexes the timesteps by byte offset; each frame is parsed when asked for."""
+
+from __future__ import annotations
+
+import bz2
+import gzip
+
+import numpy as np
+
+from .pointset import PointSet, ReaderError
+
+EXTENSIONS = (".lammpstrj", ".dump", ".lammps", ".lammpstrj.gz", ".dump.gz", ".lammpstrj.bz2", ".dump.bz2")
+COORDS = (("x", "y", "z", "wrapped"), ("xu", "yu", "zu", "unwrapped"), ("xs", "ys", "zs", "scaled"),
+          ("xsu", "ysu", "zsu", "scaled unwrapped"))  # fmt: skip
+DEFAULT_RADIUS = 0.5
+
+
+def _open(path):
+    name = str(path).lower()
+    if name.endswith(".gz"):
+        return gzip.open(path, "rb")
+    if name.endswith(".bz2"):
+        return bz2.open(path, "rb")
+    return open(path, "rb")
+
+
+def index_frames(path):
+    """Byte offsets (in the decompressed stream) of every 'ITEM: TIMESTEP' line."""
+    offsets, pos = [], 0
+    try:
+        with _open(path) as f:
+            for line in f:
+                if line.startswith(b"ITEM: TIMESTEP"):
+                    offsets.append(pos)
+                pos += len(line)
+    except (OSError, EOFError) as exc:
+        raise ReaderError(path, f"cannot be read ({exc})") from None
+    if not offsets:
+        raise ReaderError(path, "not a LAMMPS dump (no 'ITEM: TIMESTEP')")
+    return offsets
+
+
+def _box(path, header: str, lines):
+    words = header.split()[3:]
+    tilt = len(words) >= 3 and words[:3] == ["xy", "xz", "yz"]
+    try:
+        vals = [[float(v) for v in ln.split()] for ln in lines]
+    except ValueError:
+        raise ReaderError(path, "box bounds are not numbers") from None
+    if len(vals) != 3 or any(len(v) < (3 if tilt else 2) for v in vals):
+        raise ReaderError(path, "box bounds need three lines of 'lo hi' (and a tilt factor)")
+    if not tilt:
+        lo = np.array([v[0] for v in vals])
+        h = np.diag([v[1] - v[0] for v in vals])
+        return lo, h, False
+    (xlb, xhb, xy), (ylb, yhb, xz), (zlo, zhi, yz) = (v[:3] for v in vals)
+    # the dump holds the bounding box of the tilted cell: take the tilt back out
+    xlo = xlb - min(0.0, xy, xz, xy + xz)
+    xhi = xhb - max(0.0, xy, xz, xy + xz)
+    ylo = ylb - min(0.0, yz)
+    yhi = yhb - max(0.0, yz)
+    h = np.array([[xhi - xlo, xy, xz], [0.0, yhi - ylo, yz], [0.0, 0.0, zhi - zlo]])
+    return np.array([xlo, ylo, zlo]), h, True
+
+
+def read_frame(path, offset: int, index: int) -> PointSet:
+    with _open(path) as f:
+        f.seek(offset)
+        lines = []
+        line = f.readline()
+        lines.append(line)
+        while True:
+            line = f.readline()
+            if not line or line.startswith(b"ITEM: TIMESTEP"):
+                break
+            lines.append(line)
+    text = [ln.decode("utf-8", errors="replace").rstrip("\r\n") for ln in lines]
+    where = f"timestep block {index + 1}"
+    try:
+        i_step = next(i for i, t in enumerate(text) if t.startswith("ITEM: TIMESTEP"))
+        step = int(text[i_step + 1].split()[0])
+        i_n = next(i for i, t in enumerate(text) if t.startswith("ITEM: NUMBER OF ATOMS"))
+        n = int(text[i_n + 1].split()[0])
+        i_box = next(i for i, t in enumerate(text) if t.startswith("ITEM: BOX BOUNDS"))
+        i_atoms = next(i for i, t in enumerate(text) if t.startswith("ITEM: ATOMS"))
+    except (StopIteration, IndexError, ValueError):
+        raise ReaderError(path, f"{where}: missing or malformed ITEM sections") from None
+    origin, h, triclinic = _box(path, text[i_box], text[i_box + 1 : i_box + 4])
+    names = text[i_atoms].split()[2:]
+    rows = [t.split() for t in text[i_atoms + 1 : i_atoms + 1 + n] if t.strip()]
+    if len(rows) < n:
+        raise ReaderError(path, f"{where}: {n} atoms announced, {len(rows)} present (truncated?)")
+    bad = next((k for k, r in enumerate(rows) if len(r) != len(names)), None)
+    if bad is not None:
+        raise ReaderError(path, f"{where}, atom row {bad + 1}: {len(rows[bad])} columns, header names {len(names)}")
+    table = np.array(rows, dtype=object).reshape(n, len(names))
+    cols = {}
+    for k, name in enumerate(names):
+        try:
+            cols[name] = table[:, k].astype(np.float64)
+        except ValueError:
+            cols[name] = table[:, k].astype(str)  # a string column (element names, labels)
+    kind = next((c for c in COORDS if all(a in cols for a in c[:3])), None)
+    if kind is None:
+        raise ReaderError(path, f"{where}: no coordinate columns (x y z, xu yu zu, xs ys zs or xsu ysu zsu) in {names}")
+    r = np.column_stack([cols.pop(a) for a in kind[:3]])
+    if kind[3].startswith("scaled"):
+        r = origin + r @ h.T
+    if kind[3] in ("wrapped", "scaled") and all(a in cols for a in ("ix", "iy", "iz")):
+        images = np.column_stack([cols[a] for a in ("ix", "iy", "iz")])
+        r = r + images @ h.T  # unwrap with the image flags
+    order = np.argsort(cols["id"], kind="stable") if "id" in cols else np.arange(n)
+    r = r[order]
+    attrs, meta = {}, {"format": "lammps dump", "timestep": step, "triclinic": triclinic, "box_origin": origin,
+                       "box_matrix": h, "coordinates": kind[3]}  # fmt: skip
+    for name, v in cols.items():
+        v = v[order]
+        if v.dtype.kind == "U":
+            labels = sorted(set(v.tolist()))
+            attrs[name] = np.searchsorted(labels, v).astype(np.int32)
+            meta[f"{name}_names"] = labels
+        else:
+            attrs[name] = v.astype(np.int64) if name in ("id", "type", "mol", "ix", "iy", "iz") else v
+    radii = None
+    for key in ("radius", "diameter"):
+        if key in attrs:
+            radii = attrs.pop(key) * (0.5 if key == "diameter" else 1.0)
+    return PointSet(r, radii=radii, attributes=attrs, metadata=meta)
+
+
+def read(path) -> PointSet:
+    offsets = index_frames(path)
+    first = read_frame(path, offsets[0], 0)
+    first.metadata["frames"] = len(offsets)
+    first.frame_count = len(offsets)
+
+    def load(i):
+        if not 0 <= i < len(offsets):
+            raise IndexError(f"frame {i} of {len(offsets)}")
+        return read_frame(path, offsets[i], i)
+
+    first.load_frame = load
+    return first

@@ -1,0 +1,139 @@
+"""XYZ and extended XYZ particle files (several frames; ``Properties=`` and ``Lattice=`` in
+the comment line; species that are not chemical elements). A .xyz file that is a plain
+numeric table (LIDaR exports) goes to the text reader instead.
+
+Frames are indexed by byte offset when the file is opened and parsed one at a time, so a
+long trajectory is never in memory at once."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from . import text
+from .elements import element_radius
+from .pointset import PointSet, ReaderError
+
+EXTENSIONS = (".xyz", ".extxyz")
+DEFAULT_RADIUS = 0.5
+KV = re.compile(r'(\w+)\s*=\s*("[^"]*"|\S+)')
+
+
+def is_molecular(first_lines) -> bool:
+    words = [ln.split() for ln in first_lines[:3]]
+    return len(words) >= 3 and len(words[0]) == 1 and words[0][0].isdigit()
+
+
+def index_frames(path, data: bytes):
+    """[(offset of the count line, atom count)] for every frame."""
+    frames, pos, n = [], 0, len(data)
+    while pos < n:
+        end = data.find(b"\n", pos)
+        end = n if end < 0 else end
+        line = data[pos:end].strip()
+        if not line:
+            pos = end + 1
+            continue
+        try:
+            count = int(line)
+        except ValueError:
+            raise ReaderError(path, f"frame {len(frames) + 1}: expected an atom count, got {line[:40]!r}") from None
+        frames.append((pos, count))
+        pos = end + 1
+        for _ in range(count + 1):  # comment line + atoms
+            end = data.find(b"\n", pos)
+            if end < 0:
+                if _ < count or pos >= n:
+                    raise ReaderError(path, f"frame {len(frames)} is truncated ({count} atoms announced)")
+                end = n
+            pos = end + 1
+    if not frames:
+        raise ReaderError(path, "file is empty")
+    return frames
+
+
+def parse_comment(comment: str) -> dict:
+    return {k.lower(): v.strip('"') for k, v in KV.findall(comment)}
+
+
+def parse_properties(spec: str):
+    """'species:S:1:pos:R:3' -> [(name, kind, ncols)]."""
+    parts = spec.split(":")
+    if len(parts) % 3:
+        raise ValueError(f"malformed Properties={spec}")
+    return [(parts[i], parts[i + 1].upper(), int(parts[i + 2])) for i in range(0, len(parts), 3)]
+
+
+def read_frame(path, data: bytes, offset: int, count: int, index: int) -> PointSet:
+    lines = data[offset:].split(b"\n", count + 2)
+    comment = lines[1].decode("utf-8", errors="replace").rstrip("\r")
+    meta = parse_comment(comment)
+    rows = [ln.decode("utf-8", errors="replace").split() for ln in lines[2 : 2 + count]]
+    try:
+        props = parse_properties(meta["properties"]) if "properties" in meta else [("species", "S", 1), ("pos", "R", 3)]
+    except ValueError as exc:
+        raise ReaderError(path, f"frame {index + 1}: {exc}") from None
+    width = sum(p[2] for p in props)
+    bad = next((i for i, r in enumerate(rows) if len(r) < width), None)
+    if bad is not None:
+        raise ReaderError(path, f"frame {index + 1}, atom {bad + 1}: {len(rows[bad])} columns, expected {width}")
+    cols, at = {}, 0
+    for name, kind, n in props:
+        block = [r[at : at + n] for r in rows]
+        at += n
+        if kind == "S":
+            cols[name] = np.array([b[0] if n == 1 else " ".join(b) for b in block], dtype=object)
+        else:
+            try:
+                arr = np.array(block, dtype=np.float64 if kind == "R" else np.int64 if kind == "I" else object)
+            except ValueError:
+                raise ReaderError(
+                    path, f"frame {index + 1}: column {name!r} holds something that is not a number"
+                ) from None
+            if kind == "L":
+                arr = np.isin(np.char.upper(arr.astype(str)), ["T", "TRUE", "1"])
+            cols[name] = arr[:, 0] if n == 1 else arr
+    if "pos" not in cols:
+        raise ReaderError(path, f"frame {index + 1}: no pos column in Properties")
+    species = cols.pop("species", None)
+    radii = None
+    attrs = {}
+    if species is not None:
+        names = sorted(set(species.tolist()))
+        attrs["species"] = np.searchsorted(names, species).astype(np.int32)
+        table = {s: element_radius(s) for s in names}
+        radii = np.array([table[s] if table[s] is not None else DEFAULT_RADIUS for s in species], np.float32)
+        meta["species_names"] = names
+    if "radius" in cols:
+        radii = cols.pop("radius")
+    positions = cols.pop("pos")
+    attrs.update({k: v for k, v in cols.items() if v.dtype != object})
+    if "lattice" in meta:
+        meta["lattice"] = np.array(meta["lattice"].split(), np.float64).reshape(3, 3)
+    meta["format"] = "extxyz" if "properties" in meta or "lattice" in meta else "xyz"
+    meta["comment"] = comment
+    return PointSet(positions, radii=radii, attributes=attrs, metadata=meta)
+
+
+def read(path) -> PointSet:
+    data = open(path, "rb").read()
+    head = data[:4096].decode("utf-8", errors="replace").replace("\r", "").split("\n")
+    head = [ln for ln in head if ln.strip()]
+    if not head:
+        raise ReaderError(path, "file is empty")
+    if not is_molecular(head):
+        return text.read(path)
+    frames = index_frames(path, data.replace(b"\r\n", b"\n"))
+    data = data.replace(b"\r\n", b"\n")
+    first = read_frame(path, data, *frames[0], 0)
+    first.metadata["frames"] = len(frames)
+
+    def load(i):
+        if not 0 <= i < len(frames):
+            raise IndexError(f"frame {i} of {len(frames)}")
+        return read_frame(path, open(path, "rb").read().replace(b"\r\n", b"\n"), *frames[i], i)
+
+    first.frame_count = len(frames)
+    first.load_frame = load
+    return first

@@ -1,0 +1,209 @@
+"""File readers (pure: no bpy): every variant written by the test, and every failure named."""
+
+import numpy as np
+import pytest
+
+from pointao.importers import ReaderError, read
+
+PTS = np.array([[0.0, 1.0, 2.0], [3.5, -4.25, 5.0], [1e3, 2e-3, -7.0]])
+
+
+def ply_header(fmt, n, props, crlf=False, extra=""):
+    lines = ["ply", f"format {fmt} 1.0", "comment written by a test", f"element vertex {n}"]
+    lines += [f"property {t} {name}" for t, name in props] + [extra] * bool(extra) + ["end_header"]
+    nl = "\r\n" if crlf else "\n"
+    return (nl.join(lines) + nl).encode()
+
+
+@pytest.mark.parametrize("fmt", ["ascii", "binary_little_endian", "binary_big_endian"])
+@pytest.mark.parametrize("crlf", [False, True], ids=["lf", "crlf"])
+def test_ply_formats_types_and_colours(tmp_path, fmt, crlf):
+    props = [("float32", "x"), ("float", "y"), ("double", "z"), ("uchar", "red"), ("uint8", "green"),
+             ("uchar", "blue"), ("float", "intensity")]  # fmt: skip
+    rgb = np.array([[255, 0, 0], [0, 128, 0], [10, 20, 30]])
+    inten = np.array([0.5, 1.5, 2.5])
+    head = ply_header(fmt, 3, props, crlf, extra="element face 0\nproperty list uchar int vertex_indices")
+    if fmt == "ascii":
+        rows = "".join(
+            f"{p[0]} {p[1]} {p[2]} {c[0]} {c[1]} {c[2]} {i}\n" for p, c, i in zip(PTS, rgb, inten, strict=True)
+        )
+        body = rows.encode()
+    else:
+        o = "<" if "little" in fmt else ">"
+        dt = np.dtype([("x", o + "f4"), ("y", o + "f4"), ("z", o + "f8"), ("r", "u1"), ("g", "u1"), ("b", "u1"),
+                       ("i", o + "f4")])  # fmt: skip
+        arr = np.zeros(3, dt)
+        arr["x"], arr["y"], arr["z"] = PTS.T
+        arr["r"], arr["g"], arr["b"] = rgb.T
+        arr["i"] = inten
+        body = arr.tobytes()
+    path = tmp_path / "p.ply"
+    path.write_bytes(head + body)
+    ps = read(path)
+    np.testing.assert_allclose(ps.positions, PTS, rtol=1e-6)
+    np.testing.assert_allclose(ps.attributes["intensity"], inten)
+    assert ps.colors.shape == (3, 4)
+    assert ps.colors[0, :3].tolist() == pytest.approx([1, 0, 0])  # sRGB 8-bit -> linear
+    assert ps.colors[1, 1] == pytest.approx(((128 / 255 + 0.055) / 1.055) ** 2.4, rel=1e-5)
+
+
+def test_ply_failures_name_the_problem(tmp_path):
+    cases = {
+        "notply.ply": b"hello\n",
+        "noend.ply": b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n",
+        "noxyz.ply": ply_header("ascii", 1, [("float", "a"), ("float", "b")]) + b"1 2\n",
+        "short.ply": ply_header("binary_little_endian", 10, [("float", "x"), ("float", "y"), ("float", "z")])
+        + b"\0" * 20,
+        "words.ply": ply_header("ascii", 1, [("float", "x"), ("float", "y"), ("float", "z")]) + b"1 two 3\n",
+        "badtype.ply": b"ply\nformat ascii 1.0\nelement vertex 1\nproperty quad x\nend_header\n1\n",
+    }
+    msgs = {"notply.ply": "signature", "noend.ply": "end_header", "noxyz.ply": "no x, y, z",
+            "short.ply": "truncated", "words.ply": "not a number", "badtype.ply": "unknown property type"}  # fmt: skip
+    for name, data in cases.items():
+        p = tmp_path / name
+        p.write_bytes(data)
+        with pytest.raises(ReaderError, match=msgs[name]) as e:
+            read(p)
+        assert name in str(e.value)
+
+
+def test_text_tables_with_and_without_headers(tmp_path):
+    files = {
+        "a.csv": "X,Y,Z,Intensity\n0,1,2,7\n3.5,-4.25,5,8\n1000,0.002,-7,9\n",
+        "b.txt": "# comment\n0 1 2\n3.5   -4.25\t5\n1e3 2e-3 -7\n",
+        "c.pts": "3\n0 1 2 7 255 0 0\n3.5 -4.25 5 8 0 255 0\n1000 0.002 -7 9 0 0 255\n",
+        "d.csv": "x;y;z;radius\r\n0;1;2;0.1\r\n3.5;-4.25;5;0.2\r\n1000;0.002;-7;0.3\r\n",
+        "e.xyz": "0 1 2\n3.5 -4.25 5\n1000 0.002 -7\n",  # a LIDaR .xyz table
+    }
+    for name, body in files.items():
+        (tmp_path / name).write_text(body)
+        ps = read(tmp_path / name)
+        np.testing.assert_allclose(ps.positions, PTS, err_msg=name)
+    assert read(tmp_path / "a.csv").attributes["intensity"].tolist() == [7, 8, 9]
+    assert read(tmp_path / "c.pts").colors[2, :3].tolist() == [0, 0, 1]
+    assert read(tmp_path / "d.csv").radii.tolist() == pytest.approx([0.1, 0.2, 0.3])
+
+
+def test_text_failures(tmp_path):
+    cases = {"empty.csv": ("", "empty"), "ragged.csv": ("x,y,z\n1,2,3\n4,5\n", "row 3 has 2 columns"),
+             "two.txt": ("1 2\n3 4\n", "at least 3 columns"), "names.csv": ("a,b,c\n1,2,3\n", "no x, y, z"),
+             "words.txt": ("1 2 3\n4 five 6\n", "not a number")}  # fmt: skip
+    for name, (body, msg) in cases.items():
+        (tmp_path / name).write_text(body)
+        with pytest.raises(ReaderError, match=msg):
+            read(tmp_path / name)
+
+
+EXTXYZ = """3
+Lattice="10.0 0 0 0 11.0 0 0 0 12.0" Properties=species:S:1:pos:R:3:mass:R:1:fixed:L:1 Time=0.5
+Ar 0.0 1.0 2.0 39.9 T
+Ar 3.5 -4.25 5.0 39.9 F
+X1 1000 0.002 -7 1.0 F
+2
+Lattice="10.0 0 0 0 11.0 0 0 0 12.0" Properties=species:S:1:pos:R:3:mass:R:1:fixed:L:1 Time=1.0
+Ar 0.5 1.5 2.5 39.9 T
+X1 9 9 9 1.0 F
+"""
+
+
+def test_extended_xyz_frames_lattice_properties_and_species(tmp_path):
+    p = tmp_path / "traj.xyz"
+    p.write_bytes(EXTXYZ.replace("\n", "\r\n").encode())
+    ps = read(p)
+    np.testing.assert_allclose(ps.positions, PTS)
+    assert ps.frame_count == 2 and ps.metadata["frames"] == 2
+    np.testing.assert_allclose(ps.metadata["lattice"], np.diag([10.0, 11.0, 12.0]))
+    assert ps.metadata["time"] == "0.5"
+    assert ps.metadata["species_names"] == ["Ar", "X1"]
+    assert ps.attributes["species"].tolist() == [0, 0, 1]
+    assert ps.radii.tolist() == pytest.approx([1.88, 1.88, 0.5])  # van der Waals for Ar, default for X1
+    assert ps.attributes["fixed"].tolist() == [True, False, False]
+    second = ps.load_frame(1)
+    assert second.count == 2  # the atom count changes between frames
+    np.testing.assert_allclose(second.positions[0], [0.5, 1.5, 2.5])
+
+
+def test_plain_xyz_and_failures(tmp_path):
+    (tmp_path / "w.xyz").write_text("2\nwater\nO 0 0 0\nH 0.96 0 0\n")
+    ps = read(tmp_path / "w.xyz")
+    assert ps.count == 2 and ps.radii.tolist() == pytest.approx([1.52, 1.10])
+    (tmp_path / "t.xyz").write_text("3\ncut\nO 0 0 0\n")
+    with pytest.raises(ReaderError, match="truncated"):
+        read(tmp_path / "t.xyz")
+    (tmp_path / "c.xyz").write_text("1\nx\nO 0 zero 0\n")
+    with pytest.raises(ReaderError, match="not a number"):
+        read(tmp_path / "c.xyz")
+
+
+DUMP = """ITEM: TIMESTEP
+100
+ITEM: NUMBER OF ATOMS
+3
+ITEM: BOX BOUNDS pp pp pp
+0.0 10.0
+-5.0 5.0
+0.0 20.0
+ITEM: ATOMS id type x y z ix iy iz element q
+3 2 1.0 2.0 3.0 0 0 1 O -0.8
+1 1 0.5 0.5 0.5 1 0 0 H 0.4
+2 1 9.5 -4.5 19.5 0 -1 0 H 0.4
+ITEM: TIMESTEP
+200
+ITEM: NUMBER OF ATOMS
+2
+ITEM: BOX BOUNDS pp pp pp
+0.0 10.0
+-5.0 5.0
+0.0 20.0
+ITEM: ATOMS id type x y z ix iy iz element q
+2 1 9.0 -4.0 19.0 0 0 0 H 0.4
+1 1 0.6 0.6 0.6 0 0 0 H 0.4
+"""
+
+
+@pytest.mark.parametrize("suffix", [".lammpstrj", ".dump.gz", ".lammpstrj.bz2"])
+def test_lammps_dump_frames_ids_images_strings_and_compression(tmp_path, suffix):
+    import bz2
+    import gzip
+
+    data = DUMP.replace("\n", "\r\n").encode()
+    path = tmp_path / f"run{suffix}"
+    path.write_bytes(
+        gzip.compress(data) if suffix.endswith(".gz") else bz2.compress(data) if suffix.endswith(".bz2") else data
+    )
+    ps = read(path)
+    assert ps.frame_count == 2 and ps.metadata["timestep"] == 100
+    assert ps.attributes["id"].tolist() == [1, 2, 3]  # sorted by id
+    # wrapped coordinates + image flags * box lengths (10, 10, 20)
+    np.testing.assert_allclose(ps.positions, [[10.5, 0.5, 0.5], [9.5, -14.5, 19.5], [1.0, 2.0, 23.0]])
+    assert ps.metadata["element_names"] == ["H", "O"] and ps.attributes["element"].tolist() == [0, 0, 1]
+    np.testing.assert_allclose(ps.attributes["q"], [0.4, 0.4, -0.8])
+    second = ps.load_frame(1)
+    assert second.count == 2 and second.metadata["timestep"] == 200
+    np.testing.assert_allclose(second.positions[0], [0.6, 0.6, 0.6])
+
+
+def test_lammps_triclinic_scaled_coordinates_use_the_true_origin(tmp_path):
+    xy, xz, yz = 1.0, -0.5, 0.25
+    xlo, xhi, ylo, yhi, zlo, zhi = 0.0, 10.0, 0.0, 8.0, -2.0, 4.0
+    bounds = (f"{xlo + min(0, xy, xz, xy + xz)} {xhi + max(0, xy, xz, xy + xz)} {xy}\n"
+              f"{ylo + min(0, yz)} {yhi + max(0, yz)} {xz}\n{zlo} {zhi} {yz}\n")  # fmt: skip
+    body = ("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS xy xz yz pp pp pp\n" + bounds +
+            "ITEM: ATOMS id xs ys zs\n1 0 0 0\n2 1 1 1\n")  # fmt: skip
+    (tmp_path / "tri.dump").write_text(body)
+    ps = read(tmp_path / "tri.dump")
+    np.testing.assert_allclose(ps.positions[0], [xlo, ylo, zlo])
+    np.testing.assert_allclose(ps.positions[1], [xlo + 10 + xy + xz, ylo + 8 + yz, zlo + 6])
+    assert ps.metadata["triclinic"]
+
+
+def test_lammps_failures(tmp_path):
+    cases = {"nots.dump": ("hello\n", "not a LAMMPS dump"),
+             "cut.dump": (DUMP.split("1 1 0.5")[0], "3 atoms announced, 1 present"),
+             "nocoord.dump": ("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\n"
+                              "ITEM: ATOMS id type q\n1 1 0.5\n", "no coordinate columns"),
+             "ragged.dump": (DUMP.replace("1 1 0.5 0.5 0.5 1 0 0 H 0.4", "1 1 0.5 0.5"), "columns")}  # fmt: skip
+    for name, (body, msg) in cases.items():
+        (tmp_path / name).write_text(body)
+        with pytest.raises(ReaderError, match=msg):
+            read(tmp_path / name)
