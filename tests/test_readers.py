@@ -207,3 +207,36 @@ def test_lammps_failures(tmp_path):
         (tmp_path / name).write_text(body)
         with pytest.raises(ReaderError, match=msg):
             read(tmp_path / name)
+
+
+LASPY_DATA = __import__("pathlib").Path(__file__).parent / "data" / "laspy"
+
+
+@pytest.mark.parametrize("name", ["simple.las", "simple.laz", "simple1_4.las", "extrabytes.las", "1_4_w_evlr.laz",
+                                  "plane.laz"])  # fmt: skip
+def test_las_and_laz_from_laspys_own_test_data(name):
+    import laspy
+
+    path = LASPY_DATA / name
+    assert path.exists(), "run tools/fetch_test_data.sh (make test does)"
+    ps = read(path)
+    ref = laspy.read(str(path))  # laspy's own full read, as the reference
+    assert ps.count == len(ref.points)
+    np.testing.assert_array_equal(ps.positions[:, 0], np.asarray(ref.x))
+    np.testing.assert_array_equal(ps.positions[:, 2], np.asarray(ref.z))
+    if "classification" in ref.point_format.dimension_names:
+        np.testing.assert_array_equal(ps.attributes["classification"], np.asarray(ref.classification))
+    assert ps.metadata["format"].startswith(name.split(".")[-1])
+    if name == "extrabytes.las":
+        extra = set(ref.point_format.extra_dimension_names)
+        assert extra and extra <= set(ps.attributes)
+
+
+def test_las_failures(tmp_path):
+    (tmp_path / "x.las").write_bytes(b"NOPE" + b"\0" * 300)
+    with pytest.raises(ReaderError, match="LASF"):
+        read(tmp_path / "x.las")
+    good = (LASPY_DATA / "simple.las").read_bytes()
+    (tmp_path / "cut.las").write_bytes(good[: len(good) // 2])
+    with pytest.raises(ReaderError, match="cut.las"):
+        read(tmp_path / "cut.las")

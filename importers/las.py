@@ -1,0 +1,70 @@
+"""LAS and LAZ point clouds through laspy (+ lazrs for LAZ), read in chunks.
+
+Coordinates come out scaled and offset in float64 (the file's original coordinates); RGB
+(16-bit) becomes linear colour; intensity, classification, returns, GPS time and extra
+bytes become attributes; the header's scales, offsets and CRS record names go to metadata."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .pointset import PointSet, ReaderError
+
+EXTENSIONS = (".las", ".laz")
+CHUNK = 2_000_000
+SKIP = {"X", "Y", "Z", "red", "green", "blue"}
+
+
+def read(path) -> PointSet:
+    with open(path, "rb") as f:
+        if f.read(4) != b"LASF":
+            raise ReaderError(path, "not a LAS/LAZ file (no 'LASF' signature)")
+    try:
+        import laspy
+    except ImportError:
+        raise ReaderError(path, "reading LAS/LAZ needs the laspy package (bundled with the extension)") from None
+    try:
+        with laspy.open(str(path)) as reader:
+            header = reader.header
+            n = int(header.point_count)
+            names = [d for d in header.point_format.dimension_names if d not in SKIP]
+            has_rgb = all(c in header.point_format.dimension_names for c in ("red", "green", "blue"))
+            pos = np.empty((n, 3), np.float64)
+            rgb = np.empty((n, 3), np.float32) if has_rgb else None
+            attrs = {d: None for d in names}
+            at = 0
+            for chunk in reader.chunk_iterator(CHUNK):
+                m = len(chunk)
+                if at + m > n:
+                    raise ReaderError(path, "more points than the header announces")
+                pos[at : at + m, 0] = chunk.x
+                pos[at : at + m, 1] = chunk.y
+                pos[at : at + m, 2] = chunk.z
+                if has_rgb:
+                    rgb[at : at + m] = np.column_stack([chunk.red, chunk.green, chunk.blue]) / 65535.0
+                for d in names:
+                    v = np.asarray(chunk[d])
+                    if attrs[d] is None:
+                        attrs[d] = np.empty((n,) + v.shape[1:], v.dtype)
+                    attrs[d][at : at + m] = v
+                at += m
+    except ReaderError:
+        raise
+    except Exception as exc:  # laspy raises its own errors for broken headers and data
+        raise ReaderError(path, f"cannot be read as LAS/LAZ ({type(exc).__name__}: {exc})") from None
+    if at < n:
+        raise ReaderError(path, f"file is truncated: {n} points announced, {at} present")
+    colors = None
+    if has_rgb:
+        srgb = np.clip(rgb, 0, 1)
+        lin = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+        colors = np.column_stack([lin, np.ones(n, np.float32)])
+    attrs = {k: v for k, v in attrs.items() if v is not None}
+    meta = {
+        "format": f"{'laz' if str(path).lower().endswith('.laz') else 'las'} {header.version}",
+        "point_format": int(header.point_format.id),
+        "scales": np.asarray(header.scales, np.float64).tolist(),
+        "offsets": np.asarray(header.offsets, np.float64).tolist(),
+        "vlrs": [getattr(v, "description", type(v).__name__) for v in header.vlrs],
+    }
+    return PointSet(pos, colors=colors, attributes=attrs, metadata=meta)

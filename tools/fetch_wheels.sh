@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Wheels the extension bundles (listed in blender_manifest.toml): laspy (pure Python) and
+# lazrs (LAZ decompression) for Blender's Python 3.11 (4.2-5.0) and 3.13 (5.1+) on
+# linux-x64, windows-x64, macos-x64 and macos-arm64. Idempotent; pinned versions.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+LASPY=2.7.0
+LAZRS=0.8.2
+PIP="${PIP:-python3 -m pip}"
+mkdir -p wheels
+have() { compgen -G "wheels/$1" >/dev/null; }
+have "laspy-$LASPY-py3-none-any.whl" || $PIP download -q --no-deps --only-binary=:all: -d wheels "laspy==$LASPY"
+for py in 311 313; do
+  for plat in manylinux2014_x86_64 win_amd64 macosx_10_12_x86_64 macosx_11_0_arm64; do
+    case $plat in
+      manylinux*) pat="lazrs-$LAZRS-cp$py-cp$py-manylinux*x86_64.whl" ;;
+      *) pat="lazrs-$LAZRS-cp$py-cp$py-$plat.whl" ;;
+    esac
+    have "$pat" || $PIP download -q --no-deps --only-binary=:all: --python-version "$py" --platform "$plat" \
+      -d wheels "lazrs==$LAZRS"
+  done
+done
