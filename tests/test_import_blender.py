@@ -1,0 +1,140 @@
+"""Importing into Blender: one object with every attribute, spheres for Cycles/EEVEE through
+Mesh to Points, exact origins for huge coordinates, time series, and no trace on failure."""
+
+import numpy as np
+import pytest
+from test_readers import DUMP, EXTXYZ, LASPY_DATA
+
+
+def scene_state(bpy):
+    return {kind: sorted(i.name for i in getattr(bpy.data, kind)) for kind in
+            ("objects", "meshes", "node_groups", "pointclouds", "materials")}  # fmt: skip
+
+
+def run_import(bpy, path, **kw):
+    return bpy.ops.import_scene.pointao_points(filepath=str(path), **kw)
+
+
+def test_import_ply_makes_one_object_with_attributes_and_spheres(blender, clean_scene, tmp_path):
+    bpy = blender
+    n = 500
+    rng = np.random.default_rng(3)
+    xyz = rng.normal(size=(n, 3)).astype(np.float32)
+    head = ("ply\nformat binary_little_endian 1.0\nelement vertex %d\nproperty float x\nproperty float y\n"
+            "property float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\n"
+            "property float intensity\nend_header\n" % n).encode()  # fmt: skip
+    dt = np.dtype([("p", "<f4", 3), ("c", "u1", 3), ("i", "<f4")])
+    arr = np.zeros(n, dt)
+    arr["p"], arr["c"], arr["i"] = xyz, rng.integers(0, 255, (n, 3)), np.arange(n)
+    (tmp_path / "cloud.ply").write_bytes(head + arr.tobytes())
+    assert run_import(bpy, tmp_path / "cloud.ply") == {"FINISHED"}
+    ob = bpy.data.objects["cloud"]
+    names = {a.name for a in ob.data.attributes}
+    assert {"radius", "color", "intensity"} <= names
+    assert ob.modifiers[0].type == "NODES" and ob.modifiers[0].node_group.name == "PointAO Mesh to Points"
+    dg = bpy.context.evaluated_depsgraph_get()
+    clouds = [i.object for i in dg.object_instances if i.object.type == "POINTCLOUD" and i.object.name == "cloud"]
+    assert clouds and len(clouds[0].data.points) == n  # Cycles and EEVEE see spheres
+    r = np.empty(n, np.float32)
+    clouds[0].data.attributes["radius"].data.foreach_get("value", r)
+    assert np.all(r > 0) and np.allclose(r, r[0])  # automatic radius: half the mean spacing
+
+
+def test_huge_coordinates_keep_sub_millimetre_precision(blender, clean_scene, tmp_path):
+    bpy = blender
+    base = np.array([612_345.678, 5_123_456.789, 120.0])
+    offsets = np.array([[0, 0, 0], [0.0005, 0, 0], [0, 0.0007, 0.0003], [3.0, -2.0, 1.0]])
+    np.save(tmp_path / "utm.npy", np.column_stack([base + offsets, np.full(4, 0.1)]))
+    run_import(bpy, tmp_path / "utm.npy")
+    ob = bpy.data.objects["utm"]
+    origin = np.array(ob["pointao_origin"])
+    np.testing.assert_array_equal(np.array(ob.location, np.float64), origin)  # float32-exact
+    local = np.empty(12, np.float32)
+    ob.data.attributes["position"].data.foreach_get("vector", local)
+    recovered = local.reshape(4, 3).astype(np.float64) + origin
+    assert np.abs(recovered - (base + offsets)).max() < 5e-4 / 10  # well below a millimetre
+    rel = recovered - recovered[0]
+    np.testing.assert_allclose(rel, offsets, atol=1e-5)
+
+
+def test_options_radius_colour_subsample_crop(blender, clean_scene, tmp_path):
+    bpy = blender
+    rows = "\n".join(f"{i},{i % 7},{-i},{0.1 * (1 + i % 3)},{i % 4}" for i in range(100))
+    (tmp_path / "t.csv").write_text("x,y,z,size,class\n" + rows + "\n")
+    run_import(bpy, tmp_path / "t.csv", radius_mode="ATTRIBUTE", radius_attribute="size", radius_scale=2.0,
+               color_mode="ATTRIBUTE", color_attribute="class", colormap="categorical", every_nth=2,
+               use_crop=True, crop_min=(10, -1, -1e9), crop_max=(59, 100, 1e9))  # fmt: skip
+    ob = bpy.data.objects["t"]
+    n = len(ob.data.vertices)
+    assert n == 25  # x in [10, 59], every second
+    r = np.empty(n, np.float32)
+    ob.data.attributes["radius"].data.foreach_get("value", r)
+    assert set(np.round(r.astype(float), 4).tolist()) <= {0.2, 0.4, 0.6}
+    cols = np.empty(n * 4, np.float32)
+    ob.data.attributes["color"].data.foreach_get("color", cols)
+    assert len({tuple(c) for c in cols.reshape(-1, 4).round(4)}) == 2  # even rows keep classes 0 and 2
+
+
+def test_time_series_follows_the_scene_frame(blender, clean_scene, tmp_path):
+    bpy = blender
+    (tmp_path / "run.lammpstrj").write_text(DUMP)
+    (tmp_path / "traj.xyz").write_text(EXTXYZ)
+    run_import(bpy, tmp_path / "run.lammpstrj")
+    run_import(bpy, tmp_path / "traj.xyz")
+    scene = clean_scene
+    ob = bpy.data.objects["run"]
+    assert ob["pointao_frames"] == 2 and len(ob.data.vertices) == 3
+    scene.frame_set(scene.frame_start + 1)
+    assert len(ob.data.vertices) == 2  # frame 2 has two atoms
+    pos = np.empty(6, np.float32)
+    ob.data.attributes["position"].data.foreach_get("vector", pos)
+    world = pos.reshape(2, 3) + np.array(ob["pointao_origin"])
+    np.testing.assert_allclose(world[0], [0.6, 0.6, 0.6], atol=1e-5)
+    assert len(bpy.data.objects["traj"].data.vertices) == 2
+    scene.frame_set(scene.frame_start)
+    assert len(ob.data.vertices) == 3
+
+
+def test_las_import_carries_classification(blender, clean_scene):
+    bpy = blender
+    run_import(bpy, LASPY_DATA / "simple.laz")
+    ob = bpy.data.objects["simple"]
+    assert "classification" in ob.data.attributes and "intensity" in ob.data.attributes
+    assert len(ob.data.vertices) == 1065
+
+
+BAD = {
+    "empty.csv": b"",
+    "truncated.ply": b"ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\nproperty float y\n"
+                     b"property float z\nend_header\n" + b"\0" * 40,
+    "wrong.las": b"PK\x03\x04 this is a zip",
+    "nocoords.csv": b"a,b,c\n1,2,3\n",
+    "mismatch.csv": b"x,y,z\n1,2,3\n4,5\n",
+    "allnan.csv": b"x,y,z\nnan,1,2\ninf,2,3\n",
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", BAD)
+def test_bad_input_reports_the_file_and_leaves_the_scene_as_it_was(blender, clean_scene, tmp_path, name):
+    bpy = blender
+    (tmp_path / name).write_bytes(BAD[name])
+    before = scene_state(bpy)
+    with pytest.raises(RuntimeError, match=name):
+        run_import(bpy, tmp_path / name)
+    assert scene_state(bpy) == before
+
+
+def test_non_finite_points_are_dropped_and_counted(blender, clean_scene, tmp_path, capsys):
+    bpy = blender
+    (tmp_path / "some.csv").write_text("x,y,z\n1,2,3\nnan,1,1\n4,5,6\n7,inf,9\n")
+    assert run_import(bpy, tmp_path / "some.csv") == {"FINISHED"}
+    assert len(bpy.data.objects["some"].data.vertices) == 2
+    assert "dropped 2 non-finite points" in capsys.readouterr().out
+
+
+def test_file_handler_and_menu_are_registered(blender):
+    bpy = blender
+    fh = bpy.types.POINTAO_FH_import
+    assert fh.bl_import_operator == "import_scene.pointao_points"
+    for ext in (".ply", ".las", ".laz", ".xyz", ".csv", ".lammpstrj"):
+        assert ext in fh.bl_file_extensions
