@@ -20,9 +20,9 @@ def test_import_ply_makes_one_object_with_attributes_and_spheres(blender, clean_
     n = 500
     rng = np.random.default_rng(3)
     xyz = rng.normal(size=(n, 3)).astype(np.float32)
-    head = ("ply\nformat binary_little_endian 1.0\nelement vertex %d\nproperty float x\nproperty float y\n"
+    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty float x\nproperty float y\n"
             "property float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\n"
-            "property float intensity\nend_header\n" % n).encode()  # fmt: skip
+            "property float intensity\nend_header\n").encode()  # fmt: skip
     dt = np.dtype([("p", "<f4", 3), ("c", "u1", 3), ("i", "<f4")])
     arr = np.zeros(n, dt)
     arr["p"], arr["c"], arr["i"] = xyz, rng.integers(0, 255, (n, 3)), np.arange(n)
