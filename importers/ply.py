@@ -79,6 +79,7 @@ def read(path) -> PointSet:
                 except ValueError:
                     raise ReaderError(path, "vertex rows hold something that is not a number") from None
                 vertex = {p[0]: table[:, i] for i, p in enumerate(props)}
+                raw_kinds = {p[0]: p[1] for p in props}
                 break
             at += n
     else:
@@ -96,32 +97,52 @@ def read(path) -> PointSet:
                     raise ReaderError(path, f"file is truncated: {count} vertices announced, "
                                             f"{(len(data) - pos) // max(dtype.itemsize, 1)} present")  # fmt: skip
                 table = np.frombuffer(data, dtype=dtype, count=count, offset=pos)
-                vertex = {p[0]: table[p[0]].astype(np.float64) for p in props}
+                vertex = {p[0]: table[p[0]] for p in props}  # views; converted where used
+                raw_kinds = {p[0]: p[1] for p in props}
                 break
             pos += size
     if vertex is None:
         raise ReaderError(path, "no vertex element")
     if not all(k in vertex for k in "xyz"):
         raise ReaderError(path, f"vertex element has no x, y, z (it has {', '.join(vertex) or 'nothing'})")
-    positions = np.column_stack([vertex["x"], vertex["y"], vertex["z"]])
+    n = len(vertex["x"])
+    positions = np.empty((n, 3), np.float64)
+    for i, k in enumerate("xyz"):
+        positions[:, i] = vertex[k]
     colors = None
     for names in COLOR_NAMES:
         if all(n in vertex for n in names):
-            rgb = np.column_stack([vertex[n] for n in names])
-            kinds = {p[0]: p[1] for e in elements if e[0] == "vertex" for p in e[2] if len(p) == 2}
-            scale = 255.0 if kinds.get(names[0], "f4")[0] in "iu" or rgb.max(initial=0) > 1 else 1.0
-            if kinds.get(names[0]) == "u2":
-                scale = 65535.0
-            srgb = np.clip(rgb / scale, 0, 1)
-            lin = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
-            alpha = np.clip(vertex["alpha"] / scale, 0, 1) if "alpha" in vertex else np.ones(len(lin))
-            colors = np.column_stack([lin, alpha]).astype(np.float32)
+            colors = np.empty((len(positions), 4), np.float32)
+            for i, name in enumerate(names + (("alpha",) if "alpha" in vertex else ())):
+                colors[:, i] = channel_to_linear(vertex[name], raw_kinds.get(name, "f4"), alpha=i == 3)
+            if "alpha" not in vertex:
+                colors[:, 3] = 1.0
             break
     radii = next((vertex[n] for n in RADIUS_NAMES if n in vertex), None)
     used = {"x", "y", "z", "alpha", *sum(COLOR_NAMES, ()), *RADIUS_NAMES}
-    attributes = {k: v for k, v in vertex.items() if k not in used}
+    attributes = {k: np.ascontiguousarray(v) for k, v in vertex.items() if k not in used}
     return PointSet(positions, radii=radii, colors=colors, attributes=attributes,
                     metadata={"format": f"ply ({fmt})"})  # fmt: skip
+
+
+_SRGB8 = None
+
+
+def channel_to_linear(values, kind: str, alpha=False) -> np.ndarray:
+    """A colour channel (uchar 0-255, ushort 0-65535 or float 0-1) to linear float32; 8-bit
+    channels go through a 256-entry table."""
+    global _SRGB8
+    v = np.asarray(values)
+    if kind == "u1" and v.dtype == np.uint8:
+        if alpha:
+            return v.astype(np.float32) / 255
+        if _SRGB8 is None:
+            c = np.arange(256) / 255.0
+            _SRGB8 = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+        return _SRGB8[v]
+    scale = 65535.0 if kind == "u2" else 255.0 if kind[0] in "iu" or np.nanmax(v, initial=0) > 1 else 1.0
+    c = np.clip(v.astype(np.float64) / scale, 0, 1)
+    return (c if alpha else np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)).astype(np.float32)
 
 
 def _skip_lists(path, data, pos, count, props, order):

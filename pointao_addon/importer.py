@@ -40,13 +40,11 @@ def select(ps, every_nth=1, fraction=1.0, max_count=0, crop=None, seed=0):
     return idx, int(np.count_nonzero(~finite))
 
 
-def exact_origin(positions: np.ndarray) -> np.ndarray:
-    """Rounded centre of the points, representable in float32, so that the object's location
-    (float32) holds it exactly and local + location gives back the original coordinates."""
-    p = positions[np.all(np.isfinite(positions), axis=1)]
-    if len(p) == 0:
-        return np.zeros(3)
-    return np.round(0.5 * (p.min(0) + p.max(0))).astype(np.float32).astype(np.float64)
+def exact_origin(lo, hi) -> np.ndarray:
+    """Rounded centre of the bounds [lo, hi], representable in float32, so that the object's
+    location (float32) holds it exactly and local + location gives back the original
+    coordinates."""
+    return np.round(0.5 * (np.asarray(lo, np.float64) + np.asarray(hi, np.float64))).astype(np.float32).astype(np.float64)
 
 
 # ------------------------------------------------------------------ Blender data
@@ -123,31 +121,35 @@ class Options:
         self.crop = kw.get("crop")
 
 
-def spacing_radius(positions) -> float:
+def spacing_radius(lo, hi, count) -> float:
     """Half the mean point spacing in the bounding box: a radius for files without one."""
-    if len(positions) < 2:
+    if count < 2:
         return 0.5
-    ext = np.ptp(positions, axis=0)
+    ext = np.asarray(hi, np.float64) - np.asarray(lo, np.float64)
     ext = ext[ext > 0]
     if len(ext) == 0:
         return 0.5
-    return float(0.5 * (np.prod(ext) / len(positions)) ** (1.0 / len(ext)))
+    return float(0.5 * (np.prod(ext) / count) ** (1.0 / len(ext)))
 
 
 def point_values(ps, idx, opt: Options, path):
     """Radii, colours and attributes of the kept points, by the options."""
+    if len(idx) == ps.count:
+        idx = slice(None)  # everything kept: views, not copies (a LIDaR tile is gigabytes)
     attrs = {k: np.asarray(v)[idx] for k, v in ps.attributes.items() if len(v) == ps.count}
     pos = ps.positions[idx]
+    count = len(pos)
+    lo, hi = pos.min(0), pos.max(0)  # the kept points are finite
     if opt.radius_mode == "ATTRIBUTE":
         if opt.radius_attribute not in ps.attributes:
             raise ReaderError(path, f"no attribute {opt.radius_attribute!r} for the radius "
                                     f"(there are: {', '.join(ps.attributes) or 'none'})")  # fmt: skip
         radii = np.asarray(ps.attributes[opt.radius_attribute], np.float64)[idx]
     elif opt.radius_mode == "CONSTANT" or ps.radii is None:
-        radii = np.full(len(idx), opt.radius if opt.radius > 0 else spacing_radius(pos))
+        radii = np.full(count, opt.radius if opt.radius > 0 else spacing_radius(lo, hi, count), np.float32)
     else:
-        radii = ps.radii[idx].astype(np.float64)
-    radii = radii * opt.radius_scale
+        radii = ps.radii[idx]
+    radii = np.asarray(radii, np.float32) * np.float32(opt.radius_scale)
     colors = None
     if opt.color_mode == "ATTRIBUTE":
         if opt.color_attribute not in attrs:
@@ -161,17 +163,19 @@ def point_values(ps, idx, opt: Options, path):
         elif "species" in attrs or "type" in attrs or "classification" in attrs:
             key = next(k for k in ("species", "type", "classification") if k in attrs)
             colors = colormaps.apply(attrs[key], "categorical")
-    return pos, radii, colors, attrs
+    return pos, radii, colors, attrs, (lo, hi)
 
 
-def build_object(context, name, pos, radii, colors, attrs, collection=None):
+def build_object(context, name, pos, radii, colors, attrs, bounds, collection=None):
     """Mesh object + Mesh to Points modifier; removes everything it made if anything fails."""
     made_mesh = made_ob = None
     made_group = False
     try:
-        origin = exact_origin(pos)
+        origin = exact_origin(*bounds)
         made_mesh = bpy.data.meshes.new(name)
-        write_points(made_mesh, pos - origin, radii, colors, attrs)
+        local = np.empty(pos.shape, np.float32)
+        np.subtract(pos, origin, out=local, casting="same_kind")  # float64 difference, then float32
+        write_points(made_mesh, local, radii, colors, attrs)
         made_ob = bpy.data.objects.new(name, made_mesh)
         made_ob.location = origin
         made_ob["pointao_origin"] = [float(v) for v in origin]
@@ -204,11 +208,11 @@ def import_points(context, filepath, opt: Options | None = None):
         idx, nonfinite = select(ps, opt.every_nth, opt.fraction, opt.max_count, opt.crop)
         if len(idx) == 0:
             raise ReaderError(path, "no points left to import" + (f" ({nonfinite} not finite)" if nonfinite else ""))
-        pos, radii, colors, attrs = point_values(ps, idx, opt, path)
+        pos, radii, colors, attrs, bounds = point_values(ps, idx, opt, path)
         bad_r = ~(np.isfinite(radii) & (radii > 0))
         if bad_r.all():
             raise ReaderError(path, "no point has a finite radius > 0")
-        ob = build_object(context, path.stem, pos, radii, colors, attrs)
+        ob = build_object(context, path.stem, pos, radii, colors, attrs, bounds)
         wm.progress_update(90)
         if ps.frame_count > 1:
             ob["pointao_source"] = str(path.resolve())

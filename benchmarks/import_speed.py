@@ -1,0 +1,144 @@
+"""Import throughput into Blender: PointAO's importer against Blender's own PLY importer.
+
+    .venv/bin/python benchmarks/import_speed.py [--sizes 1000000,10000000] [--lidar 14614901]
+
+Writes the test files once (binary PLY, LAS, LAZ with xyz + RGB + intensity), then times
+each import in a fresh Blender process (median of 3), with the process's peak memory. The
+PLY file is also imported with bpy.ops.wm.ply_import, side by side. Writes
+docs/benchmarks/import.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+CACHE = ROOT / "out" / "bench_import"
+
+WORKER = r"""
+import json, resource, sys, time
+import bpy
+import pointao.pointao_addon as addon
+kind, path = sys.argv[-2], sys.argv[-1]
+addon.register()
+try:
+    bpy.ops.wm.read_homefile(use_empty=True)
+    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    t = time.perf_counter()
+    if kind == "pointao":
+        bpy.ops.import_scene.pointao_points(filepath=path)
+    else:
+        bpy.ops.wm.ply_import(filepath=path)
+    dt = time.perf_counter() - t
+    n = sum(len(o.data.vertices) for o in bpy.data.objects if o.type == "MESH")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print("RESULT" + json.dumps({"seconds": dt, "points": n, "peak_mb": peak, "base_mb": base}))
+finally:
+    addon.unregister()
+"""
+
+
+def make_cloud(n, seed=0):
+    rng = np.random.default_rng(seed)
+    xyz = np.column_stack([rng.uniform(0, 1000, n), rng.uniform(0, 1000, n), rng.normal(50, 5, n)])
+    xyz += (600_000.0, 5_000_000.0, 0.0)  # UTM-like magnitudes
+    rgb = rng.integers(0, 65535, (n, 3), dtype=np.uint16)
+    inten = rng.integers(0, 4096, n, dtype=np.uint16)
+    return xyz, rgb, inten
+
+
+def write_files(n):
+    CACHE.mkdir(parents=True, exist_ok=True)
+    paths = {k: CACHE / f"cloud_{n}.{k}" for k in ("ply", "las", "laz")}
+    if all(p.exists() for p in paths.values()):
+        return paths
+    import laspy
+
+    xyz, rgb, inten = make_cloud(n)
+    header = laspy.LasHeader(point_format=3, version="1.2")
+    header.offsets = xyz.min(0)
+    header.scales = [0.001, 0.001, 0.001]
+    las = laspy.LasData(header)
+    las.x, las.y, las.z = xyz.T
+    las.red, las.green, las.blue = rgb.T
+    las.intensity = inten
+    las.write(str(paths["las"]))
+    las.write(str(paths["laz"]))
+    # binary PLY with the same points, local float32 coordinates as most tools write them
+    local = (xyz - xyz.min(0)).astype("<f4")
+    dt = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1")])
+    arr = np.empty(n, dt)
+    arr["x"], arr["y"], arr["z"] = local.T
+    c8 = (rgb >> 8).astype(np.uint8)
+    arr["red"], arr["green"], arr["blue"] = c8.T
+    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty float x\nproperty float y\n"
+            "property float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n")  # fmt: skip
+    with open(paths["ply"], "wb") as f:
+        f.write(head.encode())
+        f.write(arr.tobytes())
+    return paths
+
+
+def run(kind, path):
+    r = subprocess.run([sys.executable, "-c", WORKER, kind, str(path)], capture_output=True, text=True, timeout=1800)
+    line = next((x for x in r.stdout.splitlines() if x.startswith("RESULT")), None)
+    if line is None:
+        raise RuntimeError(f"{kind} {path}: {r.stdout[-1500:]} {r.stderr[-1500:]}")
+    return json.loads(line[len("RESULT") :])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", default="1000000,10000000")
+    ap.add_argument("--lidar", type=int, default=14_614_901, help="the paper's Golden Gate point count (0: skip)")
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args(argv)
+    rows = []
+    for n in [int(s) for s in args.sizes.split(",") if s]:
+        paths = write_files(n)
+        for label, kind, fmt in [("PointAO", "pointao", "ply"), ("Blender ply_import", "blender", "ply"),
+                                 ("PointAO", "pointao", "las"), ("PointAO", "pointao", "laz")]:  # fmt: skip
+            res = [run(kind, paths[fmt]) for _ in range(args.repeat)]
+            sec = statistics.median(r["seconds"] for r in res)
+            rows.append(dict(n=n, fmt=fmt, who=label, seconds=sec, mpts=n / sec / 1e6,
+                             peak=max(r["peak_mb"] for r in res), base=res[0]["base_mb"]))  # fmt: skip
+            print(rows[-1], flush=True)
+    if args.lidar:
+        paths = write_files(args.lidar)
+        res = run("pointao", paths["laz"])
+        rows.append(dict(n=args.lidar, fmt="laz", who="PointAO (paper's LIDaR size)", seconds=res["seconds"],
+                         mpts=args.lidar / res["seconds"] / 1e6, peak=res["peak_mb"], base=res["base_mb"]))  # fmt: skip
+        print(rows[-1], flush=True)
+    lines = ["# Import speed", "",
+             f"Command: `.venv/bin/python benchmarks/import_speed.py --sizes {args.sizes} --lidar {args.lidar}` "
+             f"({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, 2 cores).", "",
+             "Each import runs in a fresh bpy process; the time is the import call alone (median of "
+             f"{args.repeat}); peak is the process's peak resident memory, of which about 'base' is Blender "
+             "itself before the import. Points carry xyz (UTM-like magnitudes in LAS/LAZ), RGB and, in LAS/LAZ, "
+             "intensity.", "",
+             "| points | format | importer | seconds | M points/s | peak MB | base MB |", "|---:|---|---|---:|---:|---:|---:|"]  # fmt: skip
+    lines += [f"| {r['n']:,} | {r['fmt']} | {r['who']} | {r['seconds']:.2f} | {r['mpts']:.1f} | {r['peak']:.0f} | "
+              f"{r['base']:.0f} |" for r in rows]  # fmt: skip
+    ratios = []
+    for n in {r["n"] for r in rows}:
+        ours = [r for r in rows if r["n"] == n and r["fmt"] == "ply" and r["who"] == "PointAO"]
+        theirs = [r for r in rows if r["n"] == n and r["who"].startswith("Blender")]
+        if ours and theirs:
+            ratios.append((n, ours[0]["mpts"] / theirs[0]["mpts"]))
+    lines += ["", "Binary PLY, PointAO against Blender's importer (target >= 5x): " +
+              ", ".join(f"{n:,} points: {x:.1f}x" for n, x in sorted(ratios))]  # fmt: skip
+    out = ROOT / "docs" / "benchmarks" / "import.md"
+    out.write_text("\n".join(lines) + "\n")
+    print("wrote", out)
+
+
+if __name__ == "__main__":
+    main()
