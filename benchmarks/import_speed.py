@@ -24,14 +24,21 @@ ROOT = Path(__file__).resolve().parent.parent
 CACHE = ROOT / "out" / "bench_import"
 
 WORKER = r"""
-import json, resource, sys, time
+import json, sys, time
 import bpy
 import pointao.pointao_addon as addon
 kind, path = sys.argv[-2], sys.argv[-1]
+
+
+def hwm_mb():  # this process's peak RSS (VmHWM restarts at exec, unlike ru_maxrss after fork)
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+
 addon.register()
 try:
     bpy.ops.wm.read_homefile(use_empty=True)
-    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    base = hwm_mb()
     t = time.perf_counter()
     if kind == "pointao":
         bpy.ops.import_scene.pointao_points(filepath=path)
@@ -39,7 +46,7 @@ try:
         bpy.ops.wm.ply_import(filepath=path)
     dt = time.perf_counter() - t
     n = sum(len(o.data.vertices) for o in bpy.data.objects if o.type == "MESH")
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    peak = hwm_mb()
     print("RESULT" + json.dumps({"seconds": dt, "points": n, "peak_mb": peak, "base_mb": base}))
 finally:
     addon.unregister()
