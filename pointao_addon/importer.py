@@ -44,7 +44,9 @@ def exact_origin(lo, hi) -> np.ndarray:
     """Rounded centre of the bounds [lo, hi], representable in float32, so that the object's
     location (float32) holds it exactly and local + location gives back the original
     coordinates."""
-    return np.round(0.5 * (np.asarray(lo, np.float64) + np.asarray(hi, np.float64))).astype(np.float32).astype(np.float64)
+    return (
+        np.round(0.5 * (np.asarray(lo, np.float64) + np.asarray(hi, np.float64))).astype(np.float32).astype(np.float64)
+    )
 
 
 # ------------------------------------------------------------------ Blender data

@@ -240,3 +240,66 @@ def test_las_failures(tmp_path):
     (tmp_path / "cut.las").write_bytes(good[: len(good) // 2])
     with pytest.raises(ReaderError, match="cut.las"):
         read(tmp_path / "cut.las")
+
+
+def lzf_compress_literal(raw: bytes) -> bytes:
+    """The simplest valid LZF stream: literal runs of at most 32 bytes, plus one back
+    reference so the test covers both codes."""
+    out = bytearray()
+    for i in range(0, len(raw), 32):
+        chunk = raw[i : i + 32]
+        out.append(len(chunk) - 1)
+        out += chunk
+    return bytes(out)
+
+
+def test_lzf_back_references_overlap():
+    # literal "ab", then a back reference of length 6 at distance 2: "abababab"
+    src = bytes([1]) + b"ab" + bytes([(4 << 5) | 0, 1])
+    from pointao.importers.pcd import lzf_decompress
+
+    assert lzf_decompress(src, 8) == b"abababab"
+
+
+@pytest.mark.parametrize("mode", ["ascii", "binary", "binary_compressed"])
+def test_pcd_modes_packed_rgb_count_and_organized(tmp_path, mode):
+    n = 4  # an organized 2 x 2 cloud with one NaN hole
+    xyz = np.array([[0, 1, 2], [3.5, -4.25, 5], [np.nan, np.nan, np.nan], [1000, 0.002, -7]], np.float32)
+    rgb = np.array([0xFF0000, 0x00FF00, 0, 0x0000FF], np.uint32)
+    normal = np.arange(12, dtype=np.float32).reshape(4, 3)
+    head = ("# .PCD v0.7\nVERSION 0.7\nFIELDS x y z rgb normal\nSIZE 4 4 4 4 4\nTYPE F F F F F\n"
+            f"COUNT 1 1 1 1 3\nWIDTH 2\nHEIGHT 2\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA {mode}\n").encode()  # fmt: skip
+    rgbf = rgb.view(np.float32)
+    if mode == "ascii":
+        body = "".join(
+            f"{p[0]} {p[1]} {p[2]} {np.format_float_scientific(c, unique=True)} {v[0]} {v[1]} {v[2]}\n"
+            for p, c, v in zip(xyz, rgbf, normal, strict=True)
+        ).encode()
+    elif mode == "binary":
+        body = np.column_stack([xyz, rgbf[:, None], normal]).astype("<f4").tobytes()
+    else:
+        raw = (
+            b"".join(a.astype("<f4").tobytes() for a in (xyz[:, 0], xyz[:, 1], xyz[:, 2], rgbf))
+            + normal.astype("<f4").tobytes()
+        )
+        comp = lzf_compress_literal(raw)
+        body = np.array([len(comp), len(raw)], "<u4").tobytes() + comp
+    (tmp_path / "c.pcd").write_bytes(head + body)
+    ps = read(tmp_path / "c.pcd")
+    assert ps.count == 4 and (ps.metadata["width"], ps.metadata["height"]) == (2, 2)
+    np.testing.assert_allclose(ps.positions[[0, 1, 3]], xyz[[0, 1, 3]], rtol=1e-6)
+    assert np.isnan(ps.positions[2]).all()  # the hole stays a hole (the importer drops it)
+    np.testing.assert_allclose(ps.colors[[0, 1, 3], :3], np.eye(3), atol=1e-6)
+    np.testing.assert_allclose(ps.attributes["normal"], normal)
+
+
+def test_pcd_failures(tmp_path):
+    cases = {"nodata.pcd": (b"FIELDS x y z\nSIZE 4 4 4\n", "DATA"),
+             "cut.pcd": (b"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 10\nDATA binary\n" + b"\0" * 12, "truncated"),
+             "lzf.pcd": (b"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 1\nDATA binary_compressed\n"
+                         + np.array([3, 12], "<u4").tobytes() + b"\x40\x05\x01", "damaged"),
+             "noxyz.pcd": (b"FIELDS a b c\nSIZE 4 4 4\nTYPE F F F\nPOINTS 1\nDATA ascii\n1 2 3\n", "no x, y, z")}  # fmt: skip
+    for name, (body, msg) in cases.items():
+        (tmp_path / name).write_bytes(body)
+        with pytest.raises(ReaderError, match=msg):
+            read(tmp_path / name)

@@ -1,0 +1,137 @@
+"""Point Cloud Library PCD files: DATA ascii, binary and binary_compressed (LZF), FIELDS with
+SIZE/TYPE/COUNT (COUNT > 1 gives vector attributes), packed ``rgb``/``rgba`` colours,
+organized clouds (WIDTH x HEIGHT, NaN holes dropped later by the importer). NumPy plus a
+small LZF decoder."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .pointset import PointSet, ReaderError
+
+EXTENSIONS = (".pcd",)
+KINDS = {("F", 4): "f4", ("F", 8): "f8", ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4", ("I", 8): "i8",
+         ("U", 1): "u1", ("U", 2): "u2", ("U", 4): "u4", ("U", 8): "u8"}  # fmt: skip
+
+
+def lzf_decompress(src: bytes, size: int) -> bytes:
+    """LZF (liblzf's format): literal runs (ctrl < 32: ctrl + 1 bytes) and back references
+    (length ctrl >> 5, 7 meaning one more length byte; offset from the low 5 bits + 1 byte)."""
+    out = bytearray(size)
+    i = o = 0
+    n = len(src)
+    while i < n:
+        ctrl = src[i]
+        i += 1
+        if ctrl < 32:
+            run = ctrl + 1
+            if o + run > size or i + run > n:
+                raise ValueError("LZF literal run past the end")
+            out[o : o + run] = src[i : i + run]
+            i += run
+            o += run
+        else:
+            length = ctrl >> 5
+            if length == 7:
+                length += src[i]
+                i += 1
+            ref = o - ((ctrl & 0x1F) << 8) - src[i] - 1
+            i += 1
+            length += 2
+            if ref < 0 or o + length > size:
+                raise ValueError("LZF back reference out of range")
+            for k in range(length):  # may overlap itself: copy byte by byte
+                out[o + k] = out[ref + k]
+            o += length
+    if o != size:
+        raise ValueError(f"LZF data gave {o} bytes, header says {size}")
+    return bytes(out)
+
+
+def read(path) -> PointSet:
+    data = open(path, "rb").read()
+    header, pos = {}, 0
+    while True:
+        end = data.find(b"\n", pos)
+        if end < 0:
+            raise ReaderError(path, "PCD header has no DATA line")
+        line = data[pos:end].decode("ascii", errors="replace").strip()
+        pos = end + 1
+        if not line or line.startswith("#"):
+            continue
+        key, *vals = line.split()
+        header[key.upper()] = vals
+        if key.upper() == "DATA":
+            break
+    try:
+        fields = header["FIELDS"]
+        sizes = [int(v) for v in header["SIZE"]]
+        types = [t.upper() for t in header["TYPE"]]
+        counts = [int(v) for v in header.get("COUNT", ["1"] * len(fields))]
+        n = int(header["POINTS"][0]) if "POINTS" in header else int(header["WIDTH"][0]) * int(header["HEIGHT"][0])
+        mode = header["DATA"][0].lower()
+    except (KeyError, ValueError, IndexError):
+        raise ReaderError(path, "PCD header lacks FIELDS, SIZE, TYPE, POINTS or DATA") from None
+    if not (len(fields) == len(sizes) == len(types) == len(counts)):
+        raise ReaderError(path, "FIELDS, SIZE, TYPE and COUNT have different lengths")
+    try:
+        kinds = [KINDS[(t, s)] for t, s in zip(types, sizes, strict=True)]
+    except KeyError:
+        raise ReaderError(path, "unsupported TYPE/SIZE combination") from None
+    cols = {}
+    if mode == "ascii":
+        rows = data[pos:].split()
+        width = sum(counts)
+        if len(rows) < n * width:
+            raise ReaderError(path, f"file is truncated: {n} points announced")
+        try:
+            table = np.array(rows[: n * width], dtype=np.float64).reshape(n, width)
+        except ValueError:
+            raise ReaderError(path, "a data row holds something that is not a number") from None
+        at = 0
+        for f, k, c in zip(fields, kinds, counts, strict=True):
+            block = table[:, at : at + c]
+            at += c
+            if f in ("rgb", "rgba"):  # packed colour written as a float in ascii files
+                block = block.astype(np.float32).view(np.uint32) if k == "f4" else block.astype(np.uint32)
+            cols[f] = block[:, 0] if c == 1 else block
+    elif mode == "binary":
+        dt = np.dtype(
+            [(f, "<" + k, (c,)) if c > 1 else (f, "<" + k) for f, k, c in zip(fields, kinds, counts, strict=True)]
+        )
+        if pos + dt.itemsize * n > len(data):
+            raise ReaderError(path, f"file is truncated: {n} points of {dt.itemsize} bytes announced")
+        rec = np.frombuffer(data, dt, n, pos)
+        cols = {f: rec[f] for f in fields}
+    elif mode == "binary_compressed":
+        if pos + 8 > len(data):
+            raise ReaderError(path, "file is truncated before the compressed sizes")
+        csize, usize = np.frombuffer(data, "<u4", 2, pos)
+        try:
+            raw = lzf_decompress(data[pos + 8 : pos + 8 + int(csize)], int(usize))
+        except (ValueError, IndexError) as exc:
+            raise ReaderError(path, f"compressed data is damaged ({exc})") from None
+        at = 0  # column-major: every field's values for all points, one field after another
+        for f, k, c in zip(fields, kinds, counts, strict=True):
+            nbytes = np.dtype(k).itemsize * c * n
+            block = np.frombuffer(raw, "<" + k, c * n, at).reshape(n, c)
+            at += nbytes
+            cols[f] = block[:, 0] if c == 1 else block
+    else:
+        raise ReaderError(path, f"unknown DATA mode {mode!r}")
+    if not all(k in cols for k in "xyz"):
+        raise ReaderError(path, f"no x, y, z fields (fields: {', '.join(fields)})")
+    positions = np.column_stack([np.asarray(cols.pop(k), np.float64) for k in "xyz"])
+    colors = None
+    for key in ("rgb", "rgba"):
+        if key in cols:
+            packed = np.asarray(cols.pop(key))
+            packed = packed.view(np.uint32) if packed.dtype == np.float32 else packed.astype(np.uint32)
+            rgb = np.column_stack([(packed >> 16) & 255, (packed >> 8) & 255, packed & 255]) / 255.0
+            lin = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+            alpha = ((packed >> 24) & 255) / 255.0 if key == "rgba" else np.ones(n)
+            colors = np.column_stack([lin, alpha]).astype(np.float32)
+    meta = {"format": f"pcd ({mode})", "width": int(header.get("WIDTH", [n])[0]),
+            "height": int(header.get("HEIGHT", [1])[0]), "viewpoint": header.get("VIEWPOINT")}  # fmt: skip
+    attrs = {k: np.ascontiguousarray(v) for k, v in cols.items() if k != "_"}
+    return PointSet(positions, colors=colors, attributes=attrs, metadata=meta)
