@@ -6,10 +6,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import lammps, las, npy, pcd, ply, text, xyz
+from . import gsd, lammps, las, npy, pcd, ply, text, xyz
 from .pointset import PointSet, ReaderError
 
-READERS = (npy, las, ply, pcd, xyz, lammps, text)
+READERS = (npy, las, ply, pcd, xyz, lammps, gsd, text)
 
 
 def reader_for(path):

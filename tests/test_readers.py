@@ -303,3 +303,40 @@ def test_pcd_failures(tmp_path):
         (tmp_path / name).write_bytes(body)
         with pytest.raises(ReaderError, match=msg):
             read(tmp_path / name)
+
+
+def test_gsd_written_by_the_gsd_package(tmp_path):
+    """Files written by HOOMD's own gsd package: frames, types, defaults from frame 0."""
+    gsd_hoomd = pytest.importorskip("gsd.hoomd")
+    path = tmp_path / "run.gsd"
+    with gsd_hoomd.open(str(path), "w") as traj:
+        f = gsd_hoomd.Frame()
+        f.particles.N = 3
+        f.particles.position = PTS.astype(np.float32)
+        f.particles.types = ["Ar", "bead"]
+        f.particles.typeid = [0, 1, 1]
+        f.configuration.box = [10, 11, 12, 0, 0, 0]
+        traj.append(f)
+        g = gsd_hoomd.Frame()
+        g.particles.N = 2
+        g.particles.position = np.array([[1, 1, 1], [2, 2, 2]], np.float32)
+        g.particles.diameter = [0.4, 0.6]
+        g.configuration.step = 50
+        traj.append(g)
+    ps = read(path)
+    np.testing.assert_allclose(ps.positions, PTS, rtol=1e-6)
+    assert ps.frame_count == 2 and ps.metadata["type_names"] == ["Ar", "bead"]
+    assert ps.radii.tolist() == pytest.approx([1.88, 0.5, 0.5])  # van der Waals for Ar, 0.5 default
+    assert ps.metadata["box"][:3] == [10, 11, 12]
+    second = ps.load_frame(1)
+    assert second.count == 2 and second.metadata["step"] == 50
+    assert second.radii.tolist() == pytest.approx([0.2, 0.3])
+
+
+def test_gsd_failures(tmp_path):
+    (tmp_path / "x.gsd").write_bytes(b"\0" * 300)
+    with pytest.raises(ReaderError, match="magic"):
+        read(tmp_path / "x.gsd")
+    (tmp_path / "y.gsd").write_bytes(b"\1" * 10)
+    with pytest.raises(ReaderError, match="too short"):
+        read(tmp_path / "y.gsd")

@@ -1,0 +1,123 @@
+"""HOOMD-blue GSD files (the ``hoomd`` schema), read with NumPy from the published GSD 2
+layout: a 256-byte header, an index of 32-byte entries (frame, N, location, M, id, type,
+flags) and a namelist of null-terminated chunk names. A chunk a frame does not hold takes its value
+from frame 0, as the schema says. Frames are read one at a time."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .elements import element_radius
+from .pointset import PointSet, ReaderError
+
+EXTENSIONS = (".gsd",)
+MAGIC = 0x65DF65DF65DF65DF
+TYPES = {1: "u1", 2: "u2", 3: "u4", 4: "u8", 5: "i1", 6: "i2", 7: "i4", 8: "i8", 9: "f4", 10: "f8", 11: "S1"}
+INDEX = np.dtype([("frame", "<u8"), ("N", "<u8"), ("location", "<i8"), ("M", "<u4"), ("id", "<u2"),
+                  ("type", "u1"), ("flags", "u1")])  # fmt: skip
+HEADER = np.dtype([("magic", "<u8"), ("index_location", "<u8"), ("index_allocated", "<u8"),
+                   ("namelist_location", "<u8"), ("namelist_allocated", "<u8"), ("schema_version", "<u4"),
+                   ("gsd_version", "<u4"), ("application", "S64"), ("schema", "S64")])  # fmt: skip
+
+
+class GSDFile:
+    def __init__(self, path):
+        self.path = path
+        with open(path, "rb") as f:
+            head = f.read(HEADER.itemsize)
+            if len(head) < HEADER.itemsize:
+                raise ReaderError(path, "not a GSD file (too short)")
+            h = np.frombuffer(head, HEADER, 1)[0]
+            if int(h["magic"]) != MAGIC:
+                raise ReaderError(path, "not a GSD file (wrong magic number)")
+            if int(h["gsd_version"]) >> 16 < 2:
+                raise ReaderError(path, "GSD files older than version 2 are not supported")
+            schema = bytes(h["schema"]).split(b"\0")[0].decode("ascii", "replace")
+            if schema != "hoomd":
+                raise ReaderError(path, f"schema {schema!r} is not hoomd")
+            f.seek(int(h["index_location"]))
+            raw = f.read(int(h["index_allocated"]) * INDEX.itemsize)
+            f.seek(int(h["namelist_location"]))
+            names = f.read(int(h["namelist_allocated"]) * 64)
+        if len(raw) < int(h["index_allocated"]) * INDEX.itemsize:
+            raise ReaderError(path, "file is truncated inside the index")
+        index = np.frombuffer(raw, INDEX)
+        self.index = index[index["location"] > 0]
+        # GSD 2: the namelist is a buffer of null-terminated names, in id order
+        self.names = []
+        for name in names.split(b"\0"):
+            if not name:
+                break
+            self.names.append(name.decode("ascii", "replace"))
+        self.frames = int(self.index["frame"].max()) + 1 if len(self.index) else 0
+        if self.frames == 0:
+            raise ReaderError(path, "GSD file holds no frames")
+
+    def chunk(self, frame: int, name: str):
+        if name not in self.names:
+            return None
+        cid = self.names.index(name)
+        for fr in (frame, 0):
+            hit = self.index[(self.index["id"] == cid) & (self.index["frame"] == fr)]
+            if len(hit):
+                e = hit[0]
+                break
+        else:
+            return None
+        dt = np.dtype(TYPES.get(int(e["type"]), "u1"))
+        count = int(e["N"]) * int(e["M"])
+        with open(self.path, "rb") as f:
+            f.seek(int(e["location"]))
+            buf = f.read(count * dt.itemsize)
+        if len(buf) < count * dt.itemsize:
+            raise ReaderError(self.path, f"file is truncated inside chunk {name!r}")
+        arr = np.frombuffer(buf, dt, count).reshape(int(e["N"]), int(e["M"]))
+        return arr
+
+
+def read_frame(g: GSDFile, i: int) -> PointSet:
+    n_chunk = g.chunk(i, "particles/N")
+    n = int(n_chunk[0, 0]) if n_chunk is not None else 0
+    pos = g.chunk(i, "particles/position")
+    if pos is None or len(pos) != n or pos.shape[1] != 3:
+        raise ReaderError(g.path, f"frame {i}: no particles/position for {n} particles")
+    attrs, meta = {}, {"format": "gsd (hoomd)", "frame": i}
+    types = g.chunk(i, "particles/types")
+    names = [bytes(r).split(b"\0")[0].decode() for r in types] if types is not None else ["A"]
+    typeid = g.chunk(i, "particles/typeid")
+    typeid = typeid[:, 0].astype(np.int32) if typeid is not None and len(typeid) == n else np.zeros(n, np.int32)
+    attrs["typeid"] = typeid
+    meta["type_names"] = names
+    diam = g.chunk(i, "particles/diameter")
+    if diam is not None and len(diam) == n:
+        radii = diam[:, 0] * 0.5
+    else:  # the schema's default diameter is 1; element names get van der Waals radii
+        table = np.array([element_radius(t) or 0.5 for t in names], np.float32)
+        radii = table[np.clip(typeid, 0, len(table) - 1)]
+    for name, key in (("velocity", "particles/velocity"), ("mass", "particles/mass"),
+                      ("charge", "particles/charge"), ("image", "particles/image")):  # fmt: skip
+        v = g.chunk(i, key)
+        if v is not None and len(v) == n:
+            attrs[name] = v[:, 0] if v.shape[1] == 1 else v
+    box = g.chunk(i, "configuration/box")
+    if box is not None:
+        meta["box"] = box.ravel().astype(float).tolist()
+    step = g.chunk(i, "configuration/step")
+    if step is not None:
+        meta["step"] = int(step[0, 0])
+    return PointSet(pos.astype(np.float64), radii=radii, attributes=attrs, metadata=meta)
+
+
+def read(path) -> PointSet:
+    g = GSDFile(path)
+    first = read_frame(g, 0)
+    first.frame_count = g.frames
+    first.metadata["frames"] = g.frames
+
+    def load(i):
+        if not 0 <= i < g.frames:
+            raise IndexError(f"frame {i} of {g.frames}")
+        return read_frame(g, i)
+
+    first.load_frame = load
+    return first
