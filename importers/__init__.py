@@ -6,10 +6,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import gsd, lammps, las, npy, pcd, ply, text, xyz
+from . import e57, gsd, lammps, las, npy, pcd, ply, text, xyz
 from .pointset import PointSet, ReaderError
 
-READERS = (npy, las, ply, pcd, xyz, lammps, gsd, text)
+READERS = (npy, las, ply, pcd, e57, xyz, lammps, gsd, text)
 
 
 def reader_for(path):

@@ -340,3 +340,26 @@ def test_gsd_failures(tmp_path):
     (tmp_path / "y.gsd").write_bytes(b"\1" * 10)
     with pytest.raises(ReaderError, match="too short"):
         read(tmp_path / "y.gsd")
+
+
+def test_e57_scans_with_poses_and_invalid_points(tmp_path):
+    pye57 = pytest.importorskip("pye57")
+    path = tmp_path / "two.e57"
+    e = pye57.E57(str(path), mode="w")
+    n = 5
+    data = {"cartesianX": np.arange(n, dtype=float), "cartesianY": np.zeros(n), "cartesianZ": np.ones(n),
+            "cartesianInvalidState": np.array([0, 0, 2, 0, 0], np.int8)}  # fmt: skip
+    e.write_scan_raw(
+        data, name="a", rotation=np.array([0.7071068, 0, 0, 0.7071068]), translation=np.array([10.0, 0, 0])
+    )
+    e.write_scan_raw({k: v.copy() for k, v in data.items()}, name="b", rotation=np.array([1.0, 0, 0, 0]),
+                     translation=np.zeros(3))  # fmt: skip
+    e.close()
+    ps = read(path)
+    assert ps.count == 8 and ps.metadata["scans"] == 2  # one invalid point dropped per scan
+    np.testing.assert_allclose(ps.positions[:4], [[10, 0, 1], [10, 1, 1], [10, 3, 1], [10, 4, 1]], atol=1e-5)
+    np.testing.assert_allclose(ps.positions[4:, 0], [0, 1, 3, 4])
+    assert ps.attributes["scan"].tolist() == [0] * 4 + [1] * 4
+    (tmp_path / "bad.e57").write_bytes(b"ASTM-E57" + b"\0" * 100)
+    with pytest.raises(ReaderError, match="bad.e57"):
+        read(tmp_path / "bad.e57")
