@@ -35,4 +35,15 @@ def read(path) -> PointSet:
     return mod.read(path)
 
 
-__all__ = ["PointSet", "ReaderError", "read", "reader_for", "supported_extensions"]
+def read_steps(path):
+    """Generator: yields fractions read (chunked where the format allows it: LAS/LAZ),
+    returns the PointSet. Closing it early stops the read."""
+    path = Path(path)
+    mod = reader_for(path)
+    if mod is not None and hasattr(mod, "read_steps") and path.is_file():
+        return (yield from mod.read_steps(path))
+    yield 0.0
+    return read(path)
+
+
+__all__ = ["PointSet", "ReaderError", "read", "read_steps", "reader_for", "supported_extensions"]

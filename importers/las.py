@@ -16,6 +16,17 @@ SKIP = {"X", "Y", "Z", "red", "green", "blue"}
 
 
 def read(path) -> PointSet:
+    steps = read_steps(path)
+    while True:
+        try:
+            next(steps)
+        except StopIteration as done:
+            return done.value
+
+
+def read_steps(path):
+    """Generator: yields the fraction read after every chunk, returns the PointSet (so a
+    modal operator can show progress and stop between chunks)."""
     with open(path, "rb") as f:
         if f.read(4) != b"LASF":
             raise ReaderError(path, "not a LAS/LAZ file (no 'LASF' signature)")
@@ -48,6 +59,7 @@ def read(path) -> PointSet:
                         attrs[d] = np.empty((n,) + v.shape[1:], v.dtype)
                     attrs[d][at : at + m] = v
                 at += m
+                yield at / max(n, 1)
     except ReaderError:
         raise
     except Exception as exc:  # laspy raises its own errors for broken headers and data

@@ -13,7 +13,7 @@ import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
-from ..importers import ReaderError, read, supported_extensions
+from ..importers import ReaderError, read, read_steps, supported_extensions
 from . import colormaps
 
 GN_GROUP = "PointAO Mesh to Points"
@@ -203,42 +203,59 @@ def build_object(context, name, pos, radii, colors, attrs, bounds, collection=No
         raise
 
 
-def import_points(context, filepath, opt: Options | None = None):
-    """Read a file and make its object. Returns (object, message). Raises ReaderError with a
-    message naming the file; the scene is then exactly as before."""
+def import_steps(context, filepath, opt: Options | None = None):
+    """Generator: yields progress fractions while reading (between chunks), then makes the
+    object and returns (object, message). Nothing is added to the scene before the last
+    step, so closing the generator early (ESC) leaves the scene as it was. Raises
+    ReaderError with a message naming the file; the scene is then exactly as before."""
     opt = opt or Options()
     path = Path(filepath)
-    wm = context.window_manager
     t0 = time.perf_counter()
-    wm.progress_begin(0, 100)
-    try:
-        ps = read(path)
-        wm.progress_update(50)
-        idx, nonfinite = select(ps, opt.every_nth, opt.fraction, opt.max_count, opt.crop)
-        kept = ps.count if idx is None else len(idx)
-        if kept == 0:
-            raise ReaderError(path, "no points left to import" + (f" ({nonfinite} not finite)" if nonfinite else ""))
-        pos, radii, colors, attrs, bounds = point_values(ps, idx, opt, path)
-        bad_r = ~(np.isfinite(radii) & (radii > 0))
-        if bad_r.all():
-            raise ReaderError(path, "no point has a finite radius > 0")
-        ob = build_object(context, path.stem, pos, radii, colors, attrs, bounds)
-        wm.progress_update(90)
-        if ps.frame_count > 1:
-            ob["pointao_source"] = str(path.resolve())
-            ob["pointao_frames"] = ps.frame_count
-            ob["pointao_frame_start"] = context.scene.frame_start
-            ob["pointao_frame_loaded"] = 0
-            _SERIES[str(path.resolve())] = ps
-            ensure_frame_handler()
-    finally:
-        wm.progress_end()
+    reading = read_steps(path)
+    while True:
+        try:
+            fraction = next(reading)
+        except StopIteration as done:
+            ps = done.value
+            break
+        yield 0.8 * fraction
+    idx, nonfinite = select(ps, opt.every_nth, opt.fraction, opt.max_count, opt.crop)
+    kept = ps.count if idx is None else len(idx)
+    if kept == 0:
+        raise ReaderError(path, "no points left to import" + (f" ({nonfinite} not finite)" if nonfinite else ""))
+    pos, radii, colors, attrs, bounds = point_values(ps, idx, opt, path)
+    if not np.any(np.isfinite(radii) & (radii > 0)):
+        raise ReaderError(path, "no point has a finite radius > 0")
+    yield 0.9
+    ob = build_object(context, path.stem, pos, radii, colors, attrs, bounds)
+    if ps.frame_count > 1:
+        ob["pointao_source"] = str(path.resolve())
+        ob["pointao_frames"] = ps.frame_count
+        ob["pointao_frame_start"] = context.scene.frame_start
+        ob["pointao_frame_loaded"] = 0
+        _SERIES[str(path.resolve())] = ps
+        ensure_frame_handler()
     msg = f"Imported {kept:,} points from {path.name} in {time.perf_counter() - t0:.2f} s"
     if nonfinite:
         msg += f"; dropped {nonfinite:,} non-finite points"
     if ps.frame_count > 1:
         msg += f"; {ps.frame_count} frames follow the scene frame"
     return ob, msg
+
+
+def import_points(context, filepath, opt: Options | None = None):
+    """The whole import at once, with the window manager's progress indicator."""
+    wm = context.window_manager
+    wm.progress_begin(0, 100)
+    steps = import_steps(context, filepath, opt)
+    try:
+        while True:
+            try:
+                wm.progress_update(int(100 * next(steps)))
+            except StopIteration as done:
+                return done.value
+    finally:
+        wm.progress_end()
 
 
 # ------------------------------------------------------------------ time series
@@ -322,21 +339,26 @@ class IMPORT_SCENE_OT_pointao_points(bpy.types.Operator, ImportHelper):
     crop_min: FloatVectorProperty(name="Crop Min", size=3, default=(-1e9, -1e9, -1e9))
     crop_max: FloatVectorProperty(name="Crop Max", size=3, default=(1e9, 1e9, 1e9))
 
-    def execute(self, context):
-        opt = Options(
+    def import_options(self) -> Options:
+        return Options(
             radius_mode=self.radius_mode, radius=self.radius, radius_attribute=self.radius_attribute,
             radius_scale=self.radius_scale, color_mode=self.color_mode, color_attribute=self.color_attribute,
             colormap=self.colormap, every_nth=self.every_nth, fraction=self.fraction, max_count=self.max_count,
             crop=(tuple(self.crop_min), tuple(self.crop_max)) if self.use_crop else None,
         )  # fmt: skip
+
+    def execute(self, context):
         try:
-            ob, msg = import_points(context, self.filepath, opt)
+            ob, msg = import_points(context, self.filepath, self.import_options())
         except ReaderError as exc:
             self.report({"ERROR"}, f"PointAO import: {exc}")
             return {"CANCELLED"}
         except (OSError, MemoryError) as exc:
             self.report({"ERROR"}, f"PointAO import: {Path(self.filepath).name}: {exc}")
             return {"CANCELLED"}
+        return self.done(context, ob, msg)
+
+    def done(self, context, ob, msg):
         for other in context.view_layer.objects:
             other.select_set(False)
         ob.select_set(True)
@@ -346,8 +368,41 @@ class IMPORT_SCENE_OT_pointao_points(bpy.types.Operator, ImportHelper):
 
     def invoke(self, context, event):
         if self.filepath:  # dropped on the viewport: the FileHandler gives the path
-            return self.execute(context)
+            return self.start_modal(context)
         return ImportHelper.invoke(self, context, event)
+
+    # The file browser calls execute(); a drop calls invoke(). Both run in the UI, where a
+    # long read should not freeze Blender: the modal path reads chunk by chunk on a timer and
+    # ESC stops it (nothing is in the scene until the last step).
+    def start_modal(self, context):
+        self._steps = import_steps(context, self.filepath, self.import_options())
+        self._timer = context.window_manager.event_timer_add(0.01, window=context.window)
+        context.window_manager.progress_begin(0, 100)
+        context.window_manager.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._steps.close()
+            self.finish(context)
+            self.report({"WARNING"}, f"PointAO import of {Path(self.filepath).name} cancelled")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        try:
+            context.window_manager.progress_update(int(100 * next(self._steps)))
+            return {"RUNNING_MODAL"}
+        except StopIteration as done:
+            self.finish(context)
+            return self.done(context, *done.value)
+        except (ReaderError, OSError, MemoryError) as exc:
+            self.finish(context)
+            self.report({"ERROR"}, f"PointAO import: {exc}")
+            return {"CANCELLED"}
+
+    def finish(self, context):
+        context.window_manager.event_timer_remove(self._timer)
+        context.window_manager.progress_end()
 
 
 class POINTAO_FH_import(bpy.types.FileHandler):

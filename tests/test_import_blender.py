@@ -138,3 +138,29 @@ def test_file_handler_and_menu_are_registered(blender):
     assert fh.bl_import_operator == "import_scene.pointao_points"
     for ext in (".ply", ".las", ".laz", ".xyz", ".csv", ".lammpstrj"):
         assert ext in fh.bl_file_extensions
+
+
+def test_stopping_a_chunked_import_leaves_the_scene_as_it_was(blender, clean_scene, monkeypatch):
+    """The modal path (ESC) stops between chunks: close the step generator half-way."""
+    bpy = blender
+    from pointao.importers import las
+    from pointao.pointao_addon.importer import import_steps
+
+    monkeypatch.setattr(las, "CHUNK", 100)  # simple.laz has 1065 points: 11 chunks
+    before = scene_state(bpy)
+    steps = import_steps(bpy.context, LASPY_DATA / "simple.laz")
+    fractions = [next(steps) for _ in range(5)]
+    assert fractions == sorted(fractions) and 0 < fractions[-1] < 0.8
+    steps.close()
+    assert scene_state(bpy) == before
+    # run to the end: the object appears only with the last step
+    steps = import_steps(bpy.context, LASPY_DATA / "simple.laz")
+    seen = []
+    while True:
+        try:
+            seen.append(next(steps))
+            assert scene_state(bpy) == before
+        except StopIteration as done:
+            ob, msg = done.value
+            break
+    assert len(seen) >= 11 and ob.name == "simple" and "1,065 points" in msg
