@@ -363,3 +363,22 @@ def test_e57_scans_with_poses_and_invalid_points(tmp_path):
     (tmp_path / "bad.e57").write_bytes(b"ASTM-E57" + b"\0" * 100)
     with pytest.raises(ReaderError, match="bad.e57"):
         read(tmp_path / "bad.e57")
+
+
+@pytest.mark.parametrize("text_mode,byte_order", [(True, "="), (False, "<"), (False, ">")],
+                         ids=["ascii", "binary-le", "binary-be"])  # fmt: skip
+def test_ply_written_by_the_plyfile_package(tmp_path, text_mode, byte_order):
+    plyfile = pytest.importorskip("plyfile")
+    vertex = np.array([(0.0, 1.0, 2.0, 10, 20, 30, 0.5), (3.5, -4.25, 5.0, 40, 50, 60, 1.5),
+                       (1000.0, 0.002, -7.0, 70, 80, 90, 2.5)],
+                      dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
+                             ("quality", "f4")])  # fmt: skip
+    face = np.array([([0, 1, 2],)], dtype=[("vertex_indices", "i4", (3,))])
+    el = plyfile.PlyElement.describe(vertex, "vertex")
+    fe = plyfile.PlyElement.describe(face, "face")
+    path = tmp_path / "third_party.ply"
+    plyfile.PlyData([el, fe], text=text_mode, byte_order=byte_order, comments=["from plyfile"]).write(str(path))
+    ps = read(path)
+    np.testing.assert_allclose(ps.positions, PTS)
+    np.testing.assert_allclose(ps.attributes["quality"], [0.5, 1.5, 2.5])
+    assert ps.colors.shape == (3, 4)
