@@ -416,8 +416,22 @@ class POINTAO_FH_import(bpy.types.FileHandler):
         return context.area is not None and context.area.type == "VIEW_3D"
 
 
+MENU_FORMATS = (  # File > Import entries: label, file filter
+    ("LIDaR LAS/LAZ (PointAO)", "*.las;*.laz"),
+    ("Point Cloud PLY (PointAO)", "*.ply"),
+    ("Point Cloud PCD (PointAO)", "*.pcd"),
+    ("Point Cloud E57 (PointAO)", "*.e57"),
+    ("Point Table XYZ/PTS/TXT/CSV (PointAO)", "*.xyz;*.pts;*.txt;*.csv"),
+    ("Particles LAMMPS Dump (PointAO)", "*.lammpstrj;*.dump;*.lammps;*.gz;*.bz2"),
+    ("Particles XYZ/Extended XYZ (PointAO)", "*.xyz;*.extxyz"),
+    ("Particles HOOMD GSD (PointAO)", "*.gsd"),
+    ("Points NumPy (PointAO)", "*.npy"),
+)
+
+
 def menu_import(self, context):
-    self.layout.operator(IMPORT_SCENE_OT_pointao_points.bl_idname, text="Points (PointAO)")
+    for label, glob in MENU_FORMATS:
+        self.layout.operator(IMPORT_SCENE_OT_pointao_points.bl_idname, text=label).filter_glob = glob
 
 
 classes = (IMPORT_SCENE_OT_pointao_points, POINTAO_FH_import)

@@ -123,3 +123,12 @@ def test_info_json(tmp_path):
     bad.write_text("not ply")
     r = run_cli("info", bad, "--json")
     assert r.returncode == 2 and "bad.ply" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_render_accepts_reader_formats(tmp_path):
+    rows = "\n".join(f"{x},{y},{(x * y) % 3}" for x in range(20) for y in range(20))
+    (tmp_path / "grid.csv").write_text("x,y,z\n" + rows + "\n")
+    stats = tmp_path / "s.json"
+    r = run_cli("render", tmp_path / "grid.csv", "-o", tmp_path / "g.png", "--width", 48, "--stats", stats)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(stats.read_text())["points"] == 400
