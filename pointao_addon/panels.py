@@ -7,21 +7,30 @@ import bpy
 from .engine import ENGINE_ID
 
 
-class RENDER_PT_pointao(bpy.types.Panel):
-    bl_label = "PointAO"
+class PointAOPanel:
+    """Properties-editor panel shown only while PointAO is the render engine."""
+
     bl_space_type = "PROPERTIES"
     bl_region_type = "WINDOW"
-    bl_context = "render"
     COMPAT_ENGINES = {ENGINE_ID}
 
     @classmethod
     def poll(cls, context):
         return context.engine in cls.COMPAT_ENGINES
 
-    def draw(self, context):
+    def split_layout(self):
         layout = self.layout
         layout.use_property_split = True
         layout.use_property_decorate = False
+        return layout
+
+
+class RENDER_PT_pointao(PointAOPanel, bpy.types.Panel):
+    bl_label = "PointAO"
+    bl_context = "render"
+
+    def draw(self, context):
+        layout = self.split_layout()
         s = context.scene.pointao
         layout.prop(s, "method")
         layout.prop(s, "display")
@@ -48,21 +57,12 @@ class RENDER_PT_pointao(bpy.types.Panel):
         layout.prop(context.scene.render, "film_transparent", text="Transparent Film")
 
 
-class VIEWLAYER_PT_pointao_passes(bpy.types.Panel):
+class VIEWLAYER_PT_pointao_passes(PointAOPanel, bpy.types.Panel):
     bl_label = "PointAO Passes"
-    bl_space_type = "PROPERTIES"
-    bl_region_type = "WINDOW"
     bl_context = "view_layer"
-    COMPAT_ENGINES = {ENGINE_ID}
-
-    @classmethod
-    def poll(cls, context):
-        return context.engine in cls.COMPAT_ENGINES
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.split_layout()
         vl = context.view_layer
         col = layout.column(heading="Passes")
         col.prop(vl, "use_pass_ambient_occlusion", text="AO")
