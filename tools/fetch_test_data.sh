@@ -4,7 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DEST=tests/data/laspy
-FILES="simple.las simple.laz simple1_4.las extrabytes.las 1_4_w_evlr.laz plane.laz"
+FILES="simple.las simple.laz simple1_4.las extrabytes.las 1_4_w_evlr.laz plane.laz autzen_trim.laz"
 ok=1
 for f in $FILES; do [ -s "$DEST/$f" ] || ok=0; done
 [ "$ok" = 1 ] && exit 0
