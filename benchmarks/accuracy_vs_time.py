@@ -155,13 +155,13 @@ def run_methods(frame, methods, frames=5):
     return out
 
 
-def study(scenes, width, height, ref_spp, spp_list, tune, sizes, frames=5):
+def study(scenes, width, height, ref_spp, spp_list, tune, sizes, frames=5, out=OUT):
     import bpy
 
     from pointao.pointao_addon.frame import PRESETS, ChainConfig
     from pointao.pointao_addon.scene_data import frame_from_scene
 
-    tmp = OUT / "_tmp"
+    tmp = Path(out) / "_tmp"
     tmp.mkdir(parents=True, exist_ok=True)
     results = {}
     best = {"pointao": None, "ssao": None}
@@ -241,13 +241,14 @@ def pareto(rows):
     return out
 
 
-def write_report(results, best, args):
+def write_report(results, best, args, out=OUT, presets_path=ROOT / "pointao_addon" / "measured_presets.json"):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    OUT.mkdir(parents=True, exist_ok=True)
+    OUT_ = Path(out)
+    OUT_.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(1, len(results), figsize=(4.2 * len(results), 3.8), dpi=110, squeeze=False)
     colors = {"Phong": "k", "SSAO": "tab:orange", "PointAO presets": "tab:blue", "PointAO L x S": "tab:cyan",
               "Cycles": "tab:red"}  # fmt: skip
@@ -297,7 +298,7 @@ def write_report(results, best, args):
         summary.append(txt)
         lines.append("")
     fig.tight_layout()
-    fig.savefig(OUT / "pareto.png")
+    fig.savefig(OUT_ / "pareto.png")
     plt.close(fig)
     # image grid: reference, methods, error of PointAO Medium
     names = list(results)
@@ -319,14 +320,14 @@ def write_report(results, best, args):
         for a in axes[i]:
             a.set_axis_off()
     fig.tight_layout()
-    fig.savefig(OUT / "grid.png")
+    fig.savefig(OUT_ / "grid.png")
     plt.close(fig)
     head = (
         ["", "## Summary", ""]
         + [f"- {s}" for s in summary]
         + ["", "![pareto](pareto.png)", "", "![grid](grid.png)", ""]
     )
-    (OUT / "README.md").write_text("\n".join(lines[:9] + head + lines[9:]))
+    (OUT_ / "README.md").write_text("\n".join(lines[:9] + head + lines[9:]))
     # measured cost and error class per preset, for the panel (first scene)
     first = results[names[0]]
     npx = args.width * args.height
@@ -336,7 +337,7 @@ def write_report(results, best, args):
             key = r["label"].split()[-1].upper()
             table[key] = {"ms_per_megapixel": r["ms"] / npx * 1e6, "rmse": r["rmse"],
                           "points": first["points"], "scene": names[0]}  # fmt: skip
-    (ROOT / "pointao_addon" / "measured_presets.json").write_text(json.dumps(table, indent=2))
+    Path(presets_path).write_text(json.dumps(table, indent=2))
     return summary
 
 

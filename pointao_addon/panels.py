@@ -2,9 +2,36 @@
 
 from __future__ import annotations
 
+import json
+from functools import lru_cache
+from pathlib import Path
+
 import bpy
 
 from .engine import ENGINE_ID
+
+MEASURED = Path(__file__).with_name("measured_presets.json")
+
+
+@lru_cache(maxsize=1)
+def measured_presets() -> dict:
+    """Frame cost and error of each preset, measured by benchmarks/accuracy_vs_time.py."""
+    try:
+        return json.loads(MEASURED.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def preset_note(preset: str, width: int, height: int) -> str | None:
+    """'~120 ms at 1920 x 1080, error low (RMSE 0.08)': the measured trade-off, scaled to the
+    image size (the AO stages cost per pixel)."""
+    m = measured_presets().get(preset)
+    if not m:
+        return None
+    ms = m["ms_per_megapixel"] * width * height / 1e6
+    rmse = m["rmse"]
+    grade = "low" if rmse < 0.1 else "medium" if rmse < 0.2 else "high"
+    return f"~{ms:.0f} ms at {width} x {height} (llvmpipe), error {grade} (RMSE {rmse:.2f} vs Cycles AO)"
 
 
 class PointAOPanel:
@@ -37,6 +64,11 @@ class RENDER_PT_pointao(PointAOPanel, bpy.types.Panel):
         col = layout.column()
         if s.method == "POINTAO":
             col.prop(s, "preset")
+            r = context.scene.render
+            note = preset_note(s.preset, int(r.resolution_x * r.resolution_percentage / 100),
+                               int(r.resolution_y * r.resolution_percentage / 100))  # fmt: skip
+            if note:
+                col.label(text=note, icon="INFO")
             sub = col.column(align=True)
             sub.prop(s, "levels")
             sub.prop(s, "samples")
