@@ -12,7 +12,8 @@ target for every screen-space method; each method gets its best parameters by a 
 search on the first scene and keeps them on the others.
 
 Methods: Phong (AO = 1), Crytek SSAO at a few radii, PointAO presets and an L x S sweep,
-and Cycles AO at 1, 4, 16, 64 samples per pixel. Metrics on foreground pixels: RMSE, MAE and
+EEVEE's AO pass at 1, 4 and 16 samples (same distance; its first render, which compiles the
+shaders, is not timed), and Cycles AO at 1, 4, 16, 64 samples per pixel. Metrics on foreground pixels: RMSE, MAE and
 SSIM of the AO buffer; time per frame (median of 5 warm frames; Cycles: wall time of a render).
 Writes docs/accuracy/README.md, pareto.png, grid.png and pointao_addon/measured_presets.json.
 """
@@ -131,6 +132,17 @@ def cycles_ao(bpy, scene, spp, distance, tmp):
     return read_pass_exr(bpy, scene, "AO", tmp / f"cycles_{spp}.exr")
 
 
+def eevee_ao(bpy, scene, samples, distance, tmp):
+    """EEVEE's AO pass (what a Blender user would pick), same AO distance; the engine name is
+    chosen by what this Blender offers (BLENDER_EEVEE_NEXT in 4.2-4.5, BLENDER_EEVEE in 5.0)."""
+    names = [e.identifier for e in bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items]
+    scene.render.engine = next(n for n in ("BLENDER_EEVEE_NEXT", "BLENDER_EEVEE") if n in names)
+    scene.eevee.gtao_distance = distance
+    scene.eevee.taa_render_samples = samples
+    scene.view_layers[0].use_pass_ambient_occlusion = True
+    return read_pass_exr(bpy, scene, "AO", tmp / f"eevee_{samples}.exr")
+
+
 # ------------------------------------------------------------------ the study
 def run_methods(frame, methods, frames=5):
     """AO and median chain time (ms) of each (label, ChainConfig) on a FrameInput."""
@@ -155,7 +167,7 @@ def run_methods(frame, methods, frames=5):
     return out
 
 
-def study(scenes, width, height, ref_spp, spp_list, tune, sizes, frames=5, out=OUT):
+def study(scenes, width, height, ref_spp, spp_list, tune, sizes, frames=5, out=OUT, eevee_samples=()):
     import bpy
 
     from pointao.pointao_addon.frame import PRESETS, ChainConfig
@@ -209,6 +221,11 @@ def study(scenes, width, height, ref_spp, spp_list, tune, sizes, frames=5, out=O
             ao, s = cycles_ao(bpy, scene, spp, reach, tmp)
             cyc[spp] = ao
             rows.append(dict(family="Cycles", label=f"Cycles {spp} spp", ms=s * 1e3, **metrics(ao, ref, fg)))
+        if eevee_samples:
+            eevee_ao(bpy, scene, 1, reach, tmp)  # warm-up: EEVEE compiles its shaders on the first render
+        for smp in eevee_samples:
+            ao, s = eevee_ao(bpy, scene, smp, reach, tmp)
+            rows.append(dict(family="EEVEE", label=f"EEVEE AO {smp} samples", ms=s * 1e3, **metrics(ao, ref, fg)))
         results[name] = dict(rows=rows, ref=ref, fg=fg, reach=reach, diameter=diameter, ref_seconds=ref_s,
                              points=frame.point_count, images={k: res[k][0] for k in ("Phong", "SSAO radius x1.0",
                              "PointAO Medium")}, cycles16=cyc.get(16))  # fmt: skip
@@ -251,7 +268,7 @@ def write_report(results, best, args, out=OUT, presets_path=ROOT / "pointao_addo
     OUT_.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(1, len(results), figsize=(4.2 * len(results), 3.8), dpi=110, squeeze=False)
     colors = {"Phong": "k", "SSAO": "tab:orange", "PointAO presets": "tab:blue", "PointAO L x S": "tab:cyan",
-              "Cycles": "tab:red"}  # fmt: skip
+              "Cycles": "tab:red", "EEVEE": "tab:green"}  # fmt: skip
     summary = []
     lines = ["# Accuracy against time", "", f"Command: `.venv/bin/python benchmarks/accuracy_vs_time.py "
              f"--width {args.width} --height {args.height}` ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; "
@@ -288,10 +305,20 @@ def write_report(results, best, args, out=OUT, presets_path=ROOT / "pointao_addo
         c16 = next((r for r in rows if r["label"] == "Cycles 16 spp"), None)
         ss = [r for r in rows if r["family"] == "SSAO"]
         ss_best = min(ss, key=lambda r: r["rmse"])
-        below = all(min((p["rmse"] for p in rows if p["family"].startswith("PointAO") and p["ms"] <= s["ms"] * 1.05),
-                        default=np.inf) <= s["rmse"] for s in ss)  # fmt: skip
+
+        def below(family, rows=rows):
+            rivals = [r for r in rows if r["family"] == family]
+            return bool(rivals) and all(
+                min((p["rmse"] for p in rows if p["family"].startswith("PointAO") and p["ms"] <= s["ms"] * 1.05),
+                    default=np.inf) <= s["rmse"] for s in rivals)  # fmt: skip
+
         txt = (f"{name}: PointAO Medium RMSE {med['rmse']:.4f} in {med['ms']:.0f} ms; best SSAO {ss_best['rmse']:.4f}; "
-               f"PointAO at or below SSAO at equal time: {'yes' if below else 'no'}")  # fmt: skip
+               f"PointAO at or below SSAO at equal time: {'yes' if below('SSAO') else 'no'}")  # fmt: skip
+        ee = [r for r in rows if r["family"] == "EEVEE"]
+        if ee:
+            eb = min(ee, key=lambda r: r["rmse"])
+            txt += (f"; best EEVEE AO {eb['rmse']:.4f} in {eb['ms']:.0f} ms, PointAO at or below EEVEE at equal "
+                    f"time: {'yes' if below('EEVEE') else 'no'}")  # fmt: skip
         if c16:
             txt += (f"; Cycles 16 spp RMSE {c16['rmse']:.4f} in {c16['ms']:.0f} ms (PointAO Medium takes "
                     f"{med['ms'] / c16['ms']:.3f} of its time)")  # fmt: skip
@@ -360,7 +387,8 @@ def main(argv=None):
         spp = [1, 4, 16, 64]
         if args.quick:
             scenes, args.ref_spp, spp = scenes[:2], 64, [1, 4]
-        results, best = study(scenes, args.width, args.height, args.ref_spp, spp, True, sizes)
+        results, best = study(scenes, args.width, args.height, args.ref_spp, spp, True, sizes,
+                              eevee_samples=() if args.quick else (1, 4, 16))  # fmt: skip
         summary = write_report(results, best, args)
     finally:
         addon.unregister()
