@@ -12,26 +12,19 @@ from .frame import three_quarter_view
 
 
 def points_object(name, positions, radii=None, colors=None, collection=None):
-    """A mesh object whose vertices are the points, with 'radius' and 'color' point
-    attributes. Coordinates are made local to a rounded origin in float64 first; the origin
-    goes to the object's location and, exactly, to the custom property 'pointao_origin'."""
+    """A plain mesh object whose vertices are the points (no modifier, as a user's own point
+    mesh would be), with 'radius' and 'color' point attributes when given. The same origin
+    rule and attribute writer as the importer (importer.exact_origin, importer.write_points)."""
+    from .importer import exact_origin, write_points
+
     pos = np.asarray(positions, np.float64).reshape(-1, 3)
     finite = pos[np.all(np.isfinite(pos), axis=1)]
-    origin = np.round(0.5 * (finite.min(0) + finite.max(0))) if len(finite) else np.zeros(3)
-    local = np.ascontiguousarray(pos - origin, np.float32)
+    origin = exact_origin(finite.min(0), finite.max(0)) if len(finite) else np.zeros(3)
+    n = len(pos)
     mesh = bpy.data.meshes.new(name)
     try:
-        mesh.vertices.add(len(local))
-        mesh.attributes["position"].data.foreach_set("vector", local.ravel())
-        if radii is not None:
-            a = mesh.attributes.new("radius", "FLOAT", "POINT")
-            a.data.foreach_set("value", np.ascontiguousarray(np.broadcast_to(radii, len(local)), np.float32))
-        if colors is not None:
-            c = mesh.attributes.new("color", "FLOAT_COLOR", "POINT")
-            c.data.foreach_set(
-                "color", np.ascontiguousarray(np.broadcast_to(colors, (len(local), 4)), np.float32).ravel()
-            )
-        mesh.update()
+        write_points(mesh, pos - origin, None if radii is None else np.broadcast_to(radii, n),
+                     None if colors is None else np.broadcast_to(colors, (n, 4)), {})  # fmt: skip
         ob = bpy.data.objects.new(name, mesh)
     except Exception:
         bpy.data.meshes.remove(mesh)

@@ -85,8 +85,9 @@ def write_points(mesh, local, radii, colors, attributes):
     n = len(local)
     mesh.vertices.add(n)
     mesh.attributes["position"].data.foreach_set("vector", np.ascontiguousarray(local, np.float32).ravel())
-    r = mesh.attributes.new("radius", "FLOAT", "POINT")
-    r.data.foreach_set("value", np.ascontiguousarray(radii, np.float32))
+    if radii is not None:
+        r = mesh.attributes.new("radius", "FLOAT", "POINT")
+        r.data.foreach_set("value", np.ascontiguousarray(radii, np.float32))
     if colors is not None:
         c = mesh.attributes.new("color", "FLOAT_COLOR", "POINT")
         c.data.foreach_set("color", np.ascontiguousarray(colors, np.float32).ravel())
