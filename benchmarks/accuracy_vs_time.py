@@ -102,7 +102,10 @@ def read_pass_exr(bpy, scene, pass_name, path):
         )
         if not tree.interface.items_tree:
             tree.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
-    tree.links.new(rl.outputs[pass_name], out.inputs[0])
+    # Blender 5.0 names Cycles' and EEVEE's AO socket "Ambient Occlusion" (4.x: "AO")
+    names = [pass_name] + (["Ambient Occlusion"] if pass_name == "AO" else [])
+    socket = next(rl.outputs[n] for n in names if n in rl.outputs and rl.outputs[n].enabled)
+    tree.links.new(socket, out.inputs[0])
     st = scene.render.image_settings
     st.file_format, st.color_depth, st.exr_codec = "OPEN_EXR", "32", "NONE"
     scene.render.filepath, scene.render.use_file_extension = str(path), False
