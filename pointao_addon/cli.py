@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import statistics
 import sys
 from pathlib import Path
@@ -44,6 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--passes", help="folder for Combined/AO/Depth/Normal .npy and .png")
     r.add_argument("--stats", help="JSON file with frame and stage timings")
     r.add_argument("--repeat", type=int, default=0, help="timed frames after one warm-up frame")
+    r.add_argument("--frames", help="A-B or A: render these scene frames (time series follow them); '#' in "
+                   "--output become the zero-padded frame number")  # fmt: skip
     r.set_defaults(func=cmd_render)
     i = sub.add_parser("info", help="what a point file holds (no Blender needed)")
     i.add_argument("input")
@@ -154,17 +157,20 @@ def build_scene(source, args):
             bs.set_world_color(scene, d.background)
             view = (d.azimuth, d.elevation)
             positions, radii = d.positions, d.radii
-        else:
-            ps = source[1]
-            radius = None
-            if ps.radii is None:
-                radius = _default_radius(ps.positions)
-            ob = bs.points_object(Path(args.input).stem, ps.positions, ps.radii if ps.radii is not None else radius,
-                                  ps.colors)  # fmt: skip
+        else:  # a point file: through the importer, so time series follow the frame
+            from ..importers import ReaderError
+            from .importer import import_points
+
+            try:
+                ob, _ = import_points(bpy.context, args.input)
+            except ReaderError as exc:
+                raise InputError(f"{args.input}: {exc.problem}") from None
             bs.set_world_color(scene, (0.9, 0.9, 0.9))
             view, extra = (-50.0, 28.0), []
-            positions, radii = ps.positions, ps.radii if ps.radii is not None else np.array([radius])
-        del ob
+            ps = source[1]
+            r = np.empty(len(ob.data.vertices), np.float32)
+            ob.data.attributes["radius"].data.foreach_get("value", r)
+            positions, radii = ps.positions, r
         scene.view_settings.view_transform = "Standard"
         if args.width or args.height:
             _set_size(scene, args)
@@ -200,25 +206,13 @@ def _set_size(scene, args):
     r.resolution_x, r.resolution_y, r.resolution_percentage = w, h, 100
 
 
-def _default_radius(positions) -> float:
-    """Half the mean spacing of the points in their bounding box, for files without radii."""
-    p = positions[np.all(np.isfinite(positions), axis=1)]
-    if len(p) < 2:
-        return 0.5
-    ext = np.ptp(p, axis=0)
-    ext = ext[ext > 0]
-    if len(ext) == 0:
-        return 0.5
-    spacing = (np.prod(ext) / len(p)) ** (1.0 / len(ext))
-    return float(0.5 * spacing)
-
-
 # --------------------------------------------------------------------------- render
 def cmd_render(args) -> int:
     source = load_input(args)
     out = Path(args.output)
-    if out.suffix.lower() != ".png":
-        raise InputError(f"{out}: --output must be a .png file")
+    if out.suffix.lower() not in (".png", ".exr"):
+        raise InputError(f"{out}: --output must be a .png or .exr (multilayer, every pass) file")
+    frames = parse_frames(args.frames)
     out.parent.mkdir(parents=True, exist_ok=True)
 
     import bpy
@@ -230,12 +224,16 @@ def cmd_render(args) -> int:
     try:
         scene = build_scene(source, args)
         engine.HOOKS.update(capture=True, repeat=args.repeat, timing=bool(args.stats))
-        scene.render.image_settings.file_format = "PNG"
-        scene.render.image_settings.color_mode = "RGBA" if scene.render.film_transparent else "RGB"
-        scene.render.filepath = str(out.resolve())
+        set_output_format(scene, out.suffix.lower())
         scene.render.use_file_extension = False
-        engine.LAST.clear()
-        bpy.ops.render.render(write_still=True)
+        for f in frames or [scene.frame_current]:
+            if frames:
+                scene.frame_set(f)
+            scene.render.filepath = str(frame_path(out, f) if frames else out.resolve())
+            engine.LAST.clear()
+            bpy.ops.render.render(write_still=True)
+            if frames:
+                print(f"pointao: frame {f} -> {scene.render.filepath}")
         last = dict(engine.LAST)
         engine.LAST.clear()
         if not last:
@@ -251,6 +249,51 @@ def cmd_render(args) -> int:
         engine.HOOKS.update(capture=False, repeat=0, timing=False)
         addon.unregister()
     return 0
+
+
+def parse_frames(text):
+    """'3-7' -> [3, 4, 5, 6, 7]; '5' -> [5]; None -> None."""
+    if not text:
+        return None
+    try:
+        a, _, b = text.partition("-")
+        lo, hi = int(a), int(b or a)
+    except ValueError:
+        raise InputError(f"--frames must be A-B or A, got {text!r}") from None
+    if hi < lo:
+        raise InputError(f"--frames {text}: the end comes before the start")
+    return list(range(lo, hi + 1))
+
+
+def frame_path(out: Path, frame: int) -> Path:
+    """OUT with its run of '#' replaced by the zero-padded frame (or _NNNN added)."""
+    name = out.name
+    run = max((len(m) for m in re.findall(r"#+", name)), default=0)
+    if run:
+        name = name.replace("#" * run, f"{frame:0{run}d}", 1)
+    else:
+        name = f"{out.stem}_{frame:04d}{out.suffix}"
+    return (out.parent / name).resolve()
+
+
+def set_output_format(scene, suffix: str):
+    """PNG (RGB, or RGBA with transparent film) or multilayer OpenEXR with every pass,
+    through Blender's own image settings (so colour management applies as usual)."""
+    st = scene.render.image_settings
+    if suffix == ".exr":
+        if hasattr(st, "media_type"):  # 5.0: the multilayer choice moved to media_type
+            st.media_type = "MULTI_LAYER_IMAGE"
+        else:
+            st.file_format = "OPEN_EXR_MULTILAYER"
+        st.color_depth = "32"
+        from .headless import enable_passes
+
+        enable_passes(scene)
+    else:
+        if hasattr(st, "media_type"):
+            st.media_type = "IMAGE"
+        st.file_format = "PNG"
+        st.color_mode = "RGBA" if scene.render.film_transparent else "RGB"
 
 
 def write_passes(folder: Path, passes: dict):

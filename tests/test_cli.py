@@ -132,3 +132,48 @@ def test_render_accepts_reader_formats(tmp_path):
     r = run_cli("render", tmp_path / "grid.csv", "-o", tmp_path / "g.png", "--width", 48, "--stats", stats)
     assert r.returncode == 0, r.stderr
     assert json.loads(stats.read_text())["points"] == 400
+
+
+def exr_channels(path):
+    """Channel names in an OpenEXR header (every part), read without an EXR library."""
+    import struct
+
+    data = open(path, "rb").read()
+    assert data[:4] == b"\x76\x2f\x31\x01", f"{path}: not OpenEXR"
+    multipart = bool(struct.unpack("<I", data[4:8])[0] & 0x1000)
+    pos, names = 8, []
+    while True:
+        if data[pos] == 0:  # end of a header
+            pos += 1
+            if not multipart or data[pos] == 0:
+                break
+            continue
+        name_end = data.index(b"\0", pos)
+        type_end = data.index(b"\0", name_end + 1)
+        attr, kind = data[pos:name_end], data[name_end + 1 : type_end]
+        (size,) = struct.unpack("<i", data[type_end + 1 : type_end + 5])
+        value = data[type_end + 5 : type_end + 5 + size]
+        if attr == b"channels" and kind == b"chlist":
+            at = 0
+            while value[at] != 0:
+                end = value.index(b"\0", at)
+                names.append(value[at:end].decode())
+                at = end + 1 + 16
+        pos = type_end + 5 + size
+    return names
+
+
+def test_frames_of_a_time_series_and_multilayer_exr(tmp_path):
+    from test_readers import DUMP
+
+    (tmp_path / "run.lammpstrj").write_text(DUMP)
+    r = run_cli("render", tmp_path / "run.lammpstrj", "--frames", "1-2", "-o", tmp_path / "f_####.png", "--width", 64)
+    assert r.returncode == 0, r.stderr
+    a, b = read_png(tmp_path / "f_0001.png"), read_png(tmp_path / "f_0002.png")
+    assert a.shape == b.shape and np.abs(a.astype(int) - b.astype(int)).max() > 50  # frame 2 has other atoms
+    r = run_cli("render", tmp_path / "run.lammpstrj", "-o", tmp_path / "all.exr", "--width", 48)
+    assert r.returncode == 0, r.stderr
+    names = exr_channels(tmp_path / "all.exr")
+    for want in ("Combined.R", "Combined.A", "AO.X", "Depth.Z", "Normal.X", "Normal.Z"):
+        assert any(n.endswith(want) for n in names), (want, names)
+    assert run_cli("render", "--demo", "argon", "--frames", "3-1", "-o", tmp_path / "x.png").returncode == 2

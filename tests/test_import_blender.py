@@ -164,3 +164,21 @@ def test_stopping_a_chunked_import_leaves_the_scene_as_it_was(blender, clean_sce
             ob, msg = done.value
             break
     assert len(seen) >= 11 and ob.name == "simple" and "1,065 points" in msg
+
+
+def test_animation_render_follows_the_time_series(blender, clean_scene, tmp_path):
+    """What `blender -b file.blend -a` runs: every frame loads its own data from disk."""
+    bpy = blender
+    from pointao.pointao_addon.blender_scene import frame_camera
+    from pointao.pointao_addon.images import read_png
+
+    (tmp_path / "run.lammpstrj").write_text(DUMP)
+    run_import(bpy, tmp_path / "run.lammpstrj")
+    scene = clean_scene
+    frame_camera(scene, (-2, -18, -2), (14, 8, 26))
+    scene.frame_start, scene.frame_end = 1, 2
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.filepath = str(tmp_path / "anim_####")
+    bpy.ops.render.render(animation=True)
+    a, b = read_png(tmp_path / "anim_0001.png"), read_png(tmp_path / "anim_0002.png")
+    assert np.abs(a.astype(int) - b.astype(int)).max() > 50

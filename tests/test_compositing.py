@@ -1,0 +1,61 @@
+"""PointAO's AO onto a Cycles render of the same view, through the 'PointAO Combine' group."""
+
+import numpy as np
+
+
+def load_exr(bpy, path):
+    img = bpy.data.images.load(str(path))
+    try:
+        w, h = img.size
+        px = np.empty(w * h * 4, np.float32)
+        img.pixels.foreach_get(px)
+    finally:
+        bpy.data.images.remove(img)
+    return px.reshape(h, w, 4)
+
+
+def test_ao_composited_over_cycles_lines_up_and_multiplies(blender, clean_scene, tmp_path):
+    bpy = blender
+    from pointao.pointao_addon import compositor, importer
+    from pointao.pointao_addon.blender_scene import frame_camera
+
+    rng = np.random.default_rng(4)
+    pts = rng.normal(size=(300, 3)) * (1.5, 1.5, 0.6)
+    importer.build_object(bpy.context, "blob", pts, np.full(300, 0.3, np.float32), None, {}, (pts.min(0), pts.max(0)))
+    scene = clean_scene
+    scene.render.resolution_x, scene.render.resolution_y = 96, 64
+    frame_camera(scene, pts.min(0) - 0.3, pts.max(0) + 0.3)
+    scene.render.film_transparent = True
+    ao_img = compositor.render_ao_image(scene)  # PointAO, same camera and size
+    ao = np.empty(96 * 64 * 4, np.float32)
+    ao_img.pixels.foreach_get(ao)
+    ao = ao.reshape(64, 96, 4)[..., 0]
+    from pointao.pointao_addon import engine
+
+    engine.HOOKS["capture"] = True
+    scene.render.engine = "POINTAO"
+    bpy.ops.render.render()
+    fg_pointao = engine.LAST["passes"]["Depth"] < 1e9
+    engine.HOOKS["capture"] = False
+    engine.LAST.clear()
+
+    scene.render.engine = "CYCLES"
+    scene.cycles.samples, scene.cycles.use_denoising, scene.cycles.device = 8, False, "CPU"
+    group = compositor.composite_ao_over_render(scene, ao_img, strength=1.0)
+    st = scene.render.image_settings
+    st.file_format, st.color_depth, st.exr_codec, st.color_mode = "OPEN_EXR", "32", "NONE", "RGBA"
+    scene.render.use_file_extension = False
+    scene.render.filepath = str(tmp_path / "with_ao.exr")
+    bpy.ops.render.render(write_still=True)
+    group.inputs["Strength"].default_value = 0.0
+    scene.render.filepath = str(tmp_path / "plain.exr")
+    bpy.ops.render.render(write_still=True)
+    with_ao, plain = load_exr(bpy, tmp_path / "with_ao.exr"), load_exr(bpy, tmp_path / "plain.exr")
+
+    # edges at the same pixels: Cycles' coverage against PointAO's
+    fg_cycles = plain[..., 3] > 0.5
+    inter, union = (fg_cycles & fg_pointao).sum(), (fg_cycles | fg_pointao).sum()
+    assert union > 300 and inter / union > 0.93
+    # the composite is the Cycles image times the AO, pixel for pixel
+    np.testing.assert_allclose(with_ao[..., :3], plain[..., :3] * ao[..., None], atol=2e-3)
+    assert ao[fg_pointao].min() < 0.95  # there is AO to see
