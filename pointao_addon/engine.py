@@ -80,6 +80,13 @@ class PointAORenderEngine(bpy.types.RenderEngine):
             self.report({"ERROR"}, f"PointAO: {exc}")
             return
         sync_ms = (time.perf_counter() - t0) * 1e3
+        limit = gpu.capabilities.max_texture_size_get()
+        if max(width, height) > limit:
+            msg = (f"PointAO: {width} x {height} is larger than this GPU's largest texture ({limit}); "
+                   "tiled rendering is not implemented yet")  # fmt: skip
+            self.error_set(msg)
+            self.report({"ERROR"}, msg)
+            return
         config = scene.pointao.chain_config(scene)
         wanted = set()
         for view_layer in scene.view_layers:

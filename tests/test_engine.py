@@ -189,3 +189,29 @@ def test_passes_nobody_reads_are_neither_registered_nor_read_back(clean_scene, b
     bpy.ops.render.render()
     assert captured["read"] == ["AO", "Combined"]
     assert set(captured["passes"]) == {"AO", "Combined"}
+
+
+def test_output_goes_through_blenders_image_settings(clean_scene, blender, tmp_path):
+    """16-bit PNG and the view transform come from Blender's own output settings."""
+    import struct
+
+    from pointao.pointao_addon.images import read_png
+
+    bpy = blender
+    add_points(bpy, clean_scene, [[0, 0, 0], [1, 0, 0.5]], radius=0.8)
+    aim_camera(clean_scene)
+    st = clean_scene.render.image_settings
+    st.file_format, st.color_mode, st.color_depth = "PNG", "RGB", "16"
+    clean_scene.render.filepath = str(tmp_path / "deep.png")
+    clean_scene.render.use_file_extension = False
+    bpy.ops.render.render(write_still=True)
+    head = (tmp_path / "deep.png").read_bytes()[:33]
+    assert struct.unpack(">B", head[24:25])[0] == 16  # IHDR bit depth
+    looks = {}
+    st.color_depth = "8"
+    for view in ("Standard", "AgX"):
+        clean_scene.view_settings.view_transform = view
+        clean_scene.render.filepath = str(tmp_path / f"{view}.png")
+        bpy.ops.render.render(write_still=True)
+        looks[view] = read_png(tmp_path / f"{view}.png").astype(int)
+    assert np.abs(looks["Standard"] - looks["AgX"]).max() > 10  # colour management applied
