@@ -569,3 +569,49 @@ class Renderer:
         self.surface_batch = self._quad = self._tri = None
         self.frame_ubo = self.kernel_ubo = None
         self.chain = []
+
+
+# ----------------------------------------------------------------------------- tiles
+TILE_ALIGN = 128  # tile origins on multiples of this: the 4x4 rotation tile and every pyramid level line up
+
+
+def tile_frame(frame: FrameInput, x0: int, y0: int, x1: int, y1: int) -> FrameInput:
+    """The sub-frame of pixels [x0, x1) x [y0, y1) (row 0 = bottom): the same camera with the
+    projection narrowed to that rectangle. Pixels per scene unit, hence z(P), stay those of
+    the whole image, so AO reach does not change with the tiling."""
+    w, h = frame.width, frame.height
+    sx, sy = (x1 - x0) / w, (y1 - y0) / h
+    cx, cy = (x0 + x1) / w - 1.0, (y0 + y1) / h - 1.0
+    m = np.array([[1 / sx, 0, 0, -cx / sx], [0, 1 / sy, 0, -cy / sy], [0, 0, 1, 0], [0, 0, 0, 1]])
+    sub = FrameInput.__new__(FrameInput)
+    sub.__dict__.update(frame.__dict__)
+    sub.width, sub.height = x1 - x0, y1 - y0
+    sub.proj = m @ frame.proj
+    return sub
+
+
+def render_tiled(renderer: Renderer, frame: FrameInput, config: ChainConfig, names, limit: int, margin: int = 256):
+    """Render an image larger than the GPU's largest texture in tiles of at most ``limit``
+    pixels a side, each with ``margin`` extra pixels around it so AO samples near a tile's
+    edge see the same neighbours as in one big image; the margins are cut away. Returns the
+    passes at full size (row 0 = bottom)."""
+    margin = max(0, min(margin, (limit - TILE_ALIGN) // 2))
+    step = max(TILE_ALIGN, (limit - 2 * margin) // TILE_ALIGN * TILE_ALIGN)
+    w, h = frame.width, frame.height
+    out: dict = {}
+    for y in range(0, h, step):
+        for x in range(0, w, step):
+            ex0 = max(0, (x - margin) // TILE_ALIGN * TILE_ALIGN)
+            ey0 = max(0, (y - margin) // TILE_ALIGN * TILE_ALIGN)
+            ex1, ey1 = min(w, x + step + margin, ex0 + limit), min(h, y + step + margin, ey0 + limit)
+            sub = tile_frame(frame, ex0, ey0, ex1, ey1)
+            renderer.render(sub, config, reuse=False)
+            part = renderer.read_passes(sub, names)
+            for name, arr in part.items():
+                if name.startswith("_"):
+                    continue
+                if name not in out:
+                    out[name] = np.zeros((h, w) + arr.shape[2:], np.float32)
+                xe, ye = min(x + step, w), min(y + step, h)
+                out[name][y:ye, x:xe] = arr[y - ey0 : ye - ey0, x - ex0 : xe - ex0]
+    return out

@@ -11,7 +11,7 @@ import gpu
 import numpy as np
 from gpu_extras.batch import batch_for_shader
 
-from .chain import Renderer
+from .chain import Renderer, render_tiled
 from .frame import preview_config
 from .scene_data import bump_versions, frame_from_scene, frame_from_view, render_size
 
@@ -32,7 +32,7 @@ def wanted_passes(view_layer) -> tuple[str, ...]:
 
 # Render hooks for the command line, benchmarks and tests: ``repeat`` extra timed frames
 # after the first; with ``capture`` the passes of the last frame are kept in LAST.
-HOOKS = {"repeat": 0, "capture": False, "timing": False}
+HOOKS = {"repeat": 0, "capture": False, "timing": False, "tile_limit": None}
 LAST: dict = {}
 
 
@@ -80,13 +80,7 @@ class PointAORenderEngine(bpy.types.RenderEngine):
             self.report({"ERROR"}, f"PointAO: {exc}")
             return
         sync_ms = (time.perf_counter() - t0) * 1e3
-        limit = gpu.capabilities.max_texture_size_get()
-        if max(width, height) > limit:
-            msg = (f"PointAO: {width} x {height} is larger than this GPU's largest texture ({limit}); "
-                   "tiled rendering is not implemented yet")  # fmt: skip
-            self.error_set(msg)
-            self.report({"ERROR"}, msg)
-            return
+        limit = min(gpu.capabilities.max_texture_size_get(), int(HOOKS.get("tile_limit") or 1 << 30))
         config = scene.pointao.chain_config(scene)
         wanted = set()
         for view_layer in scene.view_layers:
@@ -100,10 +94,14 @@ class PointAORenderEngine(bpy.types.RenderEngine):
                 if self.test_break():
                     break
                 t_frame = time.perf_counter()
-                stages = renderer.render(frame, config, timing=bool(HOOKS["timing"]), reuse=False)
-                t_read = time.perf_counter()
-                passes = renderer.read_passes(frame, wanted)
-                stages.append(("readback", (time.perf_counter() - t_read) * 1e3))
+                if max(width, height) > limit:  # larger than the GPU's largest texture: tiles
+                    passes = render_tiled(renderer, frame, config, wanted, limit)
+                    stages = [("tiles", (time.perf_counter() - t_frame) * 1e3)]
+                else:
+                    stages = renderer.render(frame, config, timing=bool(HOOKS["timing"]), reuse=False)
+                    t_read = time.perf_counter()
+                    passes = renderer.read_passes(frame, wanted)
+                    stages.append(("readback", (time.perf_counter() - t_read) * 1e3))
                 frames.append({"stages": stages, "ms": (time.perf_counter() - t_frame) * 1e3})
                 self.update_progress((i + 1) / (1 + max(0, int(HOOKS["repeat"]))))
             stage_names = [p.name for p in renderer.chain]

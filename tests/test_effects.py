@@ -154,3 +154,29 @@ def test_an_edit_of_one_object_reuploads_only_that_object(renderer, gpu):
     fresh = gpu(f2, ChainConfig())
     np.testing.assert_allclose(cached["Depth"], fresh["Depth"], rtol=1e-6)  # ... and right
     np.testing.assert_allclose(cached["AO"], fresh["AO"], atol=1e-6)
+
+
+def test_tiled_render_matches_one_big_image(gpu):
+    """Above the GPU's largest texture the image is rendered in tiles with margins; forced
+    here with a 512-pixel limit on a 1100 x 300 image (margins of 192 pixels cover the AO
+    radii of this scene, which reach about 150 pixels)."""
+    from pointao.pointao_addon.chain import render_tiled
+
+    rng = np.random.default_rng(2)
+    pts = np.column_stack([rng.uniform(-3, 3, (3000, 2)), rng.normal(0, 0.3, 3000), np.full(3000, 0.08)])
+    pts = pts[:, [0, 2, 1, 3]]  # a slab facing the camera
+    fr = frame(pts, width=1100, height=300, eye=(0.0, -9.0, 0.0), fov=0.5)
+    cfg = ChainConfig(method="POINTAO", radius_scale=0.5)
+    whole = gpu(fr, cfg)
+    r = Renderer()
+    try:
+        tiled = render_tiled(r, fr, cfg, ("Combined", "AO", "Depth", "Normal"), limit=512, margin=192)
+    finally:
+        r.free()
+    fg = whole["Depth"] < 1e9
+    assert fg.mean() > 0.25
+    assert np.count_nonzero((tiled["Depth"] < 1e9) != fg) <= 1e-4 * fg.size  # a silhouette pixel may round
+    fg &= tiled["Depth"] < 1e9
+    np.testing.assert_allclose(tiled["Depth"][fg], whole["Depth"][fg], rtol=1e-5)
+    close = np.abs(tiled["AO"] - whole["AO"])[fg] <= 0.02
+    assert close.mean() >= 0.99, close.mean()

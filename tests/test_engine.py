@@ -215,3 +215,19 @@ def test_output_goes_through_blenders_image_settings(clean_scene, blender, tmp_p
         bpy.ops.render.render(write_still=True)
         looks[view] = read_png(tmp_path / f"{view}.png").astype(int)
     assert np.abs(looks["Standard"] - looks["AgX"]).max() > 10  # colour management applied
+
+
+def test_engine_tiles_images_above_the_texture_limit(clean_scene, blender, captured):
+    bpy = blender
+    add_points(bpy, clean_scene, np.random.default_rng(0).normal(size=(200, 3)), radius=0.3)
+    aim_camera(clean_scene, eye=(0.0, -12.0, 0.0))
+    clean_scene.render.resolution_x, clean_scene.render.resolution_y = 300, 200
+    engine.HOOKS["tile_limit"] = 256
+    try:
+        bpy.ops.render.render()
+    finally:
+        engine.HOOKS["tile_limit"] = None
+    assert captured["frames"][0]["stages"][0][0] == "tiles"
+    p = captured["passes"]
+    assert p["Combined"].shape == (200, 300, 4) and np.isfinite(p["AO"]).all()
+    assert 0.02 < (p["Depth"] < 1e9).mean() < 0.9
