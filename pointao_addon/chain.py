@@ -283,6 +283,21 @@ class ShadePass(FullscreenPass):
         return tex
 
 
+class FurniturePass(Pass):
+    """Scale bar and colour-map legend, drawn over the shaded image (furniture.py)."""
+
+    name = "furniture"
+
+    def run(self, ctx):
+        from . import furniture
+
+        furniture.draw(ctx.targets["combined"], ctx.frame, ctx.config)
+        ctx.draw_calls += 1
+
+    def output(self, ctx):
+        return ctx.targets["combined"]
+
+
 def ao_is_visible(config: ChainConfig) -> bool:
     """False when the AO term is 1 everywhere by construction (Phong, strength 0, radius 0)."""
     if config.method == "POINTAO":
@@ -303,6 +318,8 @@ def stage_params(p: Pass, config: ChainConfig) -> tuple:
         return (config.samples, config.ssao_radius, config.ssao_strength)
     if isinstance(p, ShadePass):
         return (tuple(config.light_direction), config.ao_only, config.transparent, tuple(config.background))
+    if isinstance(p, FurniturePass):
+        return (config.scale_bar, config.legend, config.units, tuple(config.furniture_color))
     return ()
 
 
@@ -327,6 +344,8 @@ def build_chain(config: ChainConfig) -> list[Pass]:
             ao = BlurPass()
             chain.append(ao)
     chain.append(ShadePass(ao))
+    if config.scale_bar or config.legend:
+        chain.append(FurniturePass())
     return chain
 
 
@@ -509,6 +528,7 @@ class Renderer:
             self.geometry_key = frame.geometry_key
             stages.append(("upload", (time.perf_counter() - t0) * 1e3))
         self.chain = build_chain(config)
+        self.frame, self.config = frame, config
         self.ran = []
         key: object = (self.geometry_key, frame.view_key())
         fresh = False

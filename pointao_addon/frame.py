@@ -40,6 +40,10 @@ class ChainConfig:
     ssao_strength: float = 1.0
     light_direction: tuple = (0.35, 0.45, 1.0)
     ao_only: bool = False
+    scale_bar: bool = False
+    legend: tuple | None = None  # (colour map, min, max, title) for the colour-map legend
+    units: str = ""  # appended to the scale bar's length
+    furniture_color: tuple = (1.0, 1.0, 1.0)
     transparent: bool = False
     background: tuple = (0.05, 0.05, 0.05)
 

@@ -166,7 +166,11 @@ def point_values(ps, idx, opt: Options, path):
             raise ReaderError(path, f"no attribute {opt.color_attribute!r} to colour by "
                                     f"(there are: {', '.join(attrs) or 'none'})")  # fmt: skip
         v = attrs[opt.color_attribute]
-        colors = colormaps.apply(v if v.ndim == 1 else np.linalg.norm(v, axis=1), opt.colormap)
+        v = v if v.ndim == 1 else np.linalg.norm(v, axis=1)
+        colors = colormaps.apply(v, opt.colormap)
+        finite = np.asarray(v, np.float64)[np.isfinite(v)]
+        opt.legend = (opt.colormap, float(finite.min()) if len(finite) else 0.0,
+                      float(finite.max()) if len(finite) else 1.0, opt.color_attribute)  # fmt: skip
     elif opt.color_mode == "AUTO":
         if ps.colors is not None:
             colors = ps.colors[idx]
@@ -229,6 +233,9 @@ def import_steps(context, filepath, opt: Options | None = None):
         raise ReaderError(path, "no point has a finite radius > 0")
     yield 0.9
     ob = build_object(context, path.stem, pos, radii, colors, attrs, bounds)
+    if getattr(opt, "legend", None):  # what the colour legend shows
+        ob["pointao_colormap"], lo, hi, ob["pointao_color_attribute"] = opt.legend
+        ob["pointao_color_range"] = [lo, hi]
     if ps.frame_count > 1:
         ob["pointao_source"] = str(path.resolve())
         ob["pointao_frames"] = ps.frame_count

@@ -87,6 +87,9 @@ class RENDER_PT_pointao(PointAOPanel, bpy.types.Panel):
         layout.prop(s, "default_radius")
         layout.prop(s, "light_direction")
         layout.prop(context.scene.render, "film_transparent", text="Transparent Film")
+        col = layout.column(heading="Figure")
+        col.prop(s, "show_scale_bar")
+        col.prop(s, "show_legend")
 
 
 class VIEWLAYER_PT_pointao_passes(PointAOPanel, bpy.types.Panel):

@@ -67,16 +67,32 @@ class PointAOSettings(bpy.types.PropertyGroup):
                                          "space (x right, y up, z towards the viewer)", size=3,
                                          default=(0.35, 0.45, 1.0), subtype="DIRECTION")  # fmt: skip
     display: EnumProperty(name="Display", items=DISPLAY_ITEMS, default="COMBINED")
+    show_scale_bar: BoolProperty(name="Scale Bar", description="Draw a scale bar into the Combined pass",
+                                 default=False)  # fmt: skip
+    show_legend: BoolProperty(name="Colour Legend", description="Draw the legend of an object coloured by an "
+                              "attribute (set at import) into the Combined pass", default=False)  # fmt: skip
+
+    def legend(self, scene):
+        """(colour map, min, max, title) of the first visible object coloured by an attribute."""
+        for ob in scene.objects:
+            if "pointao_colormap" in ob and ob.visible_get():
+                lo, hi = ob.get("pointao_color_range", (0.0, 1.0))
+                return (str(ob["pointao_colormap"]), float(lo), float(hi), str(ob.get("pointao_color_attribute", "")))
+        return None
 
     def chain_config(self, scene) -> ChainConfig:
         world = scene.world
         bg = tuple(world.color) if world is not None else (0.05, 0.05, 0.05)
+        light_bg = (0.2126 * bg[0] + 0.7152 * bg[1] + 0.0722 * bg[2]) > 0.4 and not scene.render.film_transparent
         return ChainConfig(
             method=self.method, levels=self.levels, samples=self.samples, r0=self.r0,
             radius_scale=self.radius_scale, strength=self.strength, falloff=self.falloff, blur=self.blur,
             half_res_outer=self.half_res_outer, ssao_radius=self.ssao_radius, ssao_strength=self.ssao_strength,
             light_direction=tuple(self.light_direction), ao_only=self.display == "AO",
             transparent=scene.render.film_transparent, background=bg,
+            scale_bar=self.show_scale_bar, legend=self.legend(scene) if self.show_legend else None,
+            units=" m" if scene.unit_settings.system == "METRIC" else "",
+            furniture_color=(0.0, 0.0, 0.0) if light_bg else (1.0, 1.0, 1.0),
         )  # fmt: skip
 
 

@@ -231,3 +231,35 @@ def test_engine_tiles_images_above_the_texture_limit(clean_scene, blender, captu
     p = captured["passes"]
     assert p["Combined"].shape == (200, 300, 4) and np.isfinite(p["AO"]).all()
     assert 0.02 < (p["Depth"] < 1e9).mean() < 0.9
+
+
+def test_scale_bar_and_legend_are_drawn_into_combined_only_when_asked(clean_scene, blender, captured, tmp_path):
+    bpy = blender
+    rows = "\n".join(f"{x},{y},0,{x + y}" for x in range(-10, 11) for y in range(-10, 11))
+    (tmp_path / "v.csv").write_text("x,y,z,value\n" + rows + "\n")
+    bpy.ops.import_scene.pointao_points(filepath=str(tmp_path / "v.csv"), color_mode="ATTRIBUTE",
+                                        color_attribute="value", colormap="viridis")  # fmt: skip
+    ob = bpy.data.objects["v"]
+    assert ob["pointao_colormap"] == "viridis" and list(ob["pointao_color_range"]) == [-20.0, 20.0]
+    from pointao.pointao_addon.blender_scene import frame_camera
+
+    clean_scene.render.resolution_x, clean_scene.render.resolution_y = 240, 135
+    frame_camera(clean_scene, (-11, -11, -1), (11, 11, 1), 0.0, 60.0)
+    bpy.ops.render.render()
+    plain = captured["passes"]["Combined"].copy()
+    assert "furniture" not in captured["stages"]
+    s = clean_scene.pointao
+    s.show_scale_bar = s.show_legend = True
+    bpy.ops.render.render()
+    fancy = captured["passes"]["Combined"]
+    assert captured["stages"][-1] == "furniture"
+    changed = np.abs(fancy - plain).max(axis=2) > 0.05
+    h, w = changed.shape
+    assert changed[: h // 3, : w // 3].any()  # the scale bar, bottom left (row 0 = bottom)
+    assert changed[:, -w // 8 :].sum() > 100  # the legend ramp on the right
+    from pointao.pointao_addon import colormaps
+
+    top = colormaps.apply([1.0], "viridis", 0, 1)[0, :3]  # the ramp's top colour appears
+    bottom = colormaps.apply([0.0], "viridis", 0, 1)[0, :3]  # linear colours, as the map gives them
+    ramp = fancy[:, -w // 8 :, :3]
+    assert (np.abs(ramp - top).max(axis=2) < 0.1).any() and (np.abs(ramp - bottom).max(axis=2) < 0.03).any()
