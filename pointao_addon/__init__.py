@@ -1,7 +1,7 @@
 """Blender-facing side of PointAO. Nothing here imports bpy at import time, so the pure
 modules (reference, frame, demos, colour maps) can be used and tested without Blender."""
 
-_MODULES = ("settings", "engine", "panels", "importer")
+_MODULES = ("settings", "engine", "operators", "panels", "importer")
 
 
 def _modules():

@@ -105,7 +105,24 @@ class VIEWLAYER_PT_pointao_passes(PointAOPanel, bpy.types.Panel):
         col.prop(vl, "use_pass_normal", text="Normal")
 
 
-classes = (RENDER_PT_pointao, VIEWLAYER_PT_pointao_passes)
+class RENDER_PT_pointao_compositing(bpy.types.Panel):
+    """Shown with every engine: PointAO's AO over a Cycles or EEVEE render."""
+
+    bl_label = "PointAO AO for Compositing"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "render"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return context.engine != ENGINE_ID
+
+    def draw(self, context):
+        self.layout.operator("scene.pointao_composite_ao")
+
+
+classes = (RENDER_PT_pointao, VIEWLAYER_PT_pointao_passes, RENDER_PT_pointao_compositing)
 
 
 def register():

@@ -41,7 +41,9 @@ def test_ao_composited_over_cycles_lines_up_and_multiplies(blender, clean_scene,
 
     scene.render.engine = "CYCLES"
     scene.cycles.samples, scene.cycles.use_denoising, scene.cycles.device = 8, False, "CPU"
-    group = compositor.composite_ao_over_render(scene, ao_img, strength=1.0)
+    assert bpy.ops.scene.pointao_composite_ao(strength=1.0) == {"FINISHED"}  # what the button does
+    group = next(n for n in compositor.compositor_tree(scene).nodes if n.bl_idname == "CompositorNodeGroup")
+    assert group.node_tree.name == "PointAO Combine"
     st = scene.render.image_settings
     st.file_format, st.color_depth, st.exr_codec, st.color_mode = "OPEN_EXR", "32", "NONE", "RGBA"
     scene.render.use_file_extension = False
