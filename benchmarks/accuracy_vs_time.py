@@ -112,14 +112,9 @@ def read_pass_exr(bpy, scene, pass_name, path):
     t = time.perf_counter()
     bpy.ops.render.render(write_still=True)
     seconds = time.perf_counter() - t
-    img = bpy.data.images.load(str(path))
-    try:
-        w, h = img.size
-        px = np.empty(w * h * 4, np.float32)
-        img.pixels.foreach_get(px)
-    finally:
-        bpy.data.images.remove(img)
-    return px.reshape(h, w, 4)[..., 0], seconds
+    from pointao.pointao_addon.headless import read_image
+
+    return read_image(path)[..., 0], seconds
 
 
 def cycles_ao(bpy, scene, spp, distance, tmp):

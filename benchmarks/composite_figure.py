@@ -8,8 +8,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -19,7 +17,7 @@ def main():
 
     import pointao.pointao_addon as addon
     from pointao.pointao_addon import compositor
-    from pointao.pointao_addon.headless import initialise_gpu
+    from pointao.pointao_addon.headless import initialise_gpu, read_image
     from pointao.pointao_addon.images import side_by_side, to_uint8, write_png
 
     addon.register()
@@ -46,12 +44,7 @@ def main():
             path.parent.mkdir(exist_ok=True)
             scene.render.filepath = str(path)
             bpy.ops.render.render(write_still=True)
-            img = bpy.data.images.load(str(path))
-            w, h = img.size
-            px = np.empty(w * h * 4, np.float32)
-            img.pixels.foreach_get(px)
-            bpy.data.images.remove(img)
-            shots.append(to_uint8(px.reshape(h, w, 4)[::-1, :, :3]))
+            shots.append(to_uint8(read_image(path)[::-1, :, :3]))
         out = ROOT / "docs" / "images" / "composite.png"
         write_png(out, side_by_side(shots))
         print("wrote", out)

@@ -34,3 +34,19 @@ def initialise_gpu():
 
     empty_scene(4, 4)
     bpy.ops.render.render()
+
+
+def read_image(path):
+    """Pixels of an image file Blender can read (EXR, PNG, ...), as float32 (H, W, 4) with
+    row 0 at the bottom (Blender's order). The image datablock is removed again."""
+    import bpy
+    import numpy as np
+
+    img = bpy.data.images.load(str(path))
+    try:
+        w, h = img.size
+        px = np.empty(w * h * 4, np.float32)
+        img.pixels.foreach_get(px)
+    finally:
+        bpy.data.images.remove(img)
+    return px.reshape(h, w, 4)

@@ -36,12 +36,4 @@ class SCENE_OT_pointao_composite_ao(bpy.types.Operator):
 
 classes = (SCENE_OT_pointao_composite_ao,)
 
-
-def register():
-    for c in classes:
-        bpy.utils.register_class(c)
-
-
-def unregister():
-    for c in reversed(classes):
-        bpy.utils.unregister_class(c)
+register, unregister = bpy.utils.register_classes_factory(classes)

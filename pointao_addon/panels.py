@@ -124,12 +124,4 @@ class RENDER_PT_pointao_compositing(bpy.types.Panel):
 
 classes = (RENDER_PT_pointao, VIEWLAYER_PT_pointao_passes, RENDER_PT_pointao_compositing)
 
-
-def register():
-    for c in classes:
-        bpy.utils.register_class(c)
-
-
-def unregister():
-    for c in reversed(classes):
-        bpy.utils.unregister_class(c)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -3,17 +3,6 @@
 import numpy as np
 
 
-def load_exr(bpy, path):
-    img = bpy.data.images.load(str(path))
-    try:
-        w, h = img.size
-        px = np.empty(w * h * 4, np.float32)
-        img.pixels.foreach_get(px)
-    finally:
-        bpy.data.images.remove(img)
-    return px.reshape(h, w, 4)
-
-
 def test_ao_composited_over_cycles_lines_up_and_multiplies(blender, clean_scene, tmp_path):
     bpy = blender
     from pointao.pointao_addon import compositor, importer
@@ -52,7 +41,9 @@ def test_ao_composited_over_cycles_lines_up_and_multiplies(blender, clean_scene,
     group.inputs["Strength"].default_value = 0.0
     scene.render.filepath = str(tmp_path / "plain.exr")
     bpy.ops.render.render(write_still=True)
-    with_ao, plain = load_exr(bpy, tmp_path / "with_ao.exr"), load_exr(bpy, tmp_path / "plain.exr")
+    from pointao.pointao_addon.headless import read_image
+
+    with_ao, plain = read_image(tmp_path / "with_ao.exr"), read_image(tmp_path / "plain.exr")
 
     # edges at the same pixels: Cycles' coverage against PointAO's
     fg_cycles = plain[..., 3] > 0.5

@@ -162,14 +162,9 @@ def test_passes_reach_the_compositor(clean_scene, blender, captured, tmp_path, n
     clean_scene.render.filepath = str(tmp_path / f"{name}.exr")
     clean_scene.render.use_file_extension = False
     bpy.ops.render.render(write_still=True)
-    img = bpy.data.images.load(str(tmp_path / f"{name}.exr"))
-    try:
-        w, h = img.size
-        px = np.empty(w * h * 4, np.float32)
-        img.pixels.foreach_get(px)
-    finally:
-        bpy.data.images.remove(img)
-    px = px.reshape(h, w, 4)
+    from pointao.pointao_addon.headless import read_image
+
+    px = read_image(tmp_path / f"{name}.exr")
     ref = captured["passes"][name]
     got = px[..., :3] if name == "Normal" else px[..., 0]
     fg = captured["passes"]["Depth"] < 1e9
