@@ -29,7 +29,7 @@ bench: $(STAMP)
 
 zip: $(STAMP)
 	mkdir -p dist
-	$(BIN)/python $$($(BIN)/python -c "import bpy, pathlib; print(next(pathlib.Path(bpy.__file__).parent.glob('*/scripts/addons_core/bl_pkg/cli/blender_ext.py')))") build --source-dir . --output-dir dist
+	$(BIN)/python $$($(BIN)/python -c "import importlib.util as u, pathlib; print(sorted(pathlib.Path(u.find_spec('bpy').origin).parent.glob('*/scripts/addons_core/bl_pkg/cli/blender_ext.py'))[-1])") build --source-dir . --output-dir dist
 
 system-deps:
 	@bash tools/system_deps.sh
