@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .pointset import PointSet, ReaderError
+from .pointset import PointSet, ReaderError, srgb_to_linear
 
 EXTENSIONS = (".e57",)
 
@@ -44,8 +44,7 @@ def read(path) -> PointSet:
     positions = np.concatenate(parts)
     colors = None
     if len(cols) == len(parts):
-        srgb = np.clip(np.concatenate(cols), 0, 1)
-        lin = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+        lin = srgb_to_linear(np.concatenate(cols))
         colors = np.column_stack([lin, np.ones(len(lin))])
     attrs = {"scan": np.concatenate(scan)}
     intensity = np.concatenate(inten)

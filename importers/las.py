@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .pointset import PointSet, ReaderError
+from .pointset import PointSet, ReaderError, srgb_to_linear
 
 EXTENSIONS = (".las", ".laz")
 CHUNK = 2_000_000
@@ -68,8 +68,7 @@ def read_steps(path):
         raise ReaderError(path, f"file is truncated: {n} points announced, {at} present")
     colors = None
     if has_rgb:
-        srgb = np.clip(rgb, 0, 1)
-        lin = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+        lin = srgb_to_linear(rgb)
         colors = np.column_stack([lin, np.ones(n, np.float32)])
     attrs = {k: v for k, v in attrs.items() if v is not None}
     meta = {

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .pointset import PointSet, ReaderError
+from .pointset import PointSet, ReaderError, srgb_to_linear
 
 EXTENSIONS = (".pcd",)
 KINDS = {("F", 4): "f4", ("F", 8): "f8", ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4", ("I", 8): "i8",
@@ -128,7 +128,7 @@ def read(path) -> PointSet:
             packed = np.asarray(cols.pop(key))
             packed = packed.view(np.uint32) if packed.dtype == np.float32 else packed.astype(np.uint32)
             rgb = np.column_stack([(packed >> 16) & 255, (packed >> 8) & 255, packed & 255]) / 255.0
-            lin = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+            lin = srgb_to_linear(rgb)
             alpha = ((packed >> 24) & 255) / 255.0 if key == "rgba" else np.ones(n)
             colors = np.column_stack([lin, alpha]).astype(np.float32)
     meta = {"format": f"pcd ({mode})", "width": int(header.get("WIDTH", [n])[0]),

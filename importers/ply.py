@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .pointset import PointSet, ReaderError
+from .pointset import PointSet, ReaderError, srgb_to_linear
 
 EXTENSIONS = (".ply",)
 
@@ -137,12 +137,11 @@ def channel_to_linear(values, kind: str, alpha=False) -> np.ndarray:
         if alpha:
             return v.astype(np.float32) / 255
         if _SRGB8 is None:
-            c = np.arange(256) / 255.0
-            _SRGB8 = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+            _SRGB8 = srgb_to_linear(np.arange(256) / 255.0).astype(np.float32)
         return _SRGB8[v]
     scale = 65535.0 if kind == "u2" else 255.0 if kind[0] in "iu" or np.nanmax(v, initial=0) > 1 else 1.0
-    c = np.clip(v.astype(np.float64) / scale, 0, 1)
-    return (c if alpha else np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)).astype(np.float32)
+    c = v.astype(np.float64) / scale
+    return (np.clip(c, 0, 1) if alpha else srgb_to_linear(c)).astype(np.float32)
 
 
 def _skip_lists(path, data, pos, count, props, order):

@@ -8,6 +8,13 @@ from pathlib import Path
 import numpy as np
 
 
+def srgb_to_linear(c) -> np.ndarray:
+    """sRGB-encoded values in [0, 1] (clipped) to linear, the space Blender's colour
+    attributes hold (IEC 61966-2-1)."""
+    c = np.clip(np.asarray(c, np.float64), 0, 1)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
 class ReaderError(ValueError):
     """A file could not be read; the message names the file and the problem."""
 

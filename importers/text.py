@@ -11,7 +11,7 @@ import re
 
 import numpy as np
 
-from .pointset import PointSet, ReaderError
+from .pointset import PointSet, ReaderError, srgb_to_linear
 
 EXTENSIONS = (".pts", ".txt", ".csv")  # .xyz: see xyz.py, which hands numeric tables here
 NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$|^[+-]?(nan|inf)$", re.IGNORECASE)
@@ -79,8 +79,7 @@ def read(path) -> PointSet:
     for names_rgb in (("r", "g", "b"), ("red", "green", "blue")):
         if all(n in cols for n in names_rgb):
             rgb = np.column_stack([cols[n] for n in names_rgb])
-            srgb = np.clip(rgb / (255.0 if np.nanmax(rgb, initial=0) > 1 else 1.0), 0, 1)
-            lin = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+            lin = srgb_to_linear(rgb / (255.0 if np.nanmax(rgb, initial=0) > 1 else 1.0))
             colors = np.column_stack([lin, np.ones(len(lin))])
             break
     used = {"x", "y", "z", "r", "g", "b", "red", "green", "blue", "radius"}

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..importers.pointset import srgb_to_linear
+
 ANCHORS = {  # sRGB hex at evenly spaced positions 0..1
     "viridis": ["440154", "46327e", "365c8d", "277f8e", "1fa187", "4ac16d", "a0da39", "fde725"],
     "cividis": ["00204d", "233e6c", "4c556c", "6c6e72", "8d8b77", "b1a770", "d7c55d", "ffea46"],
@@ -19,11 +21,6 @@ NAMES = tuple(ANCHORS) + ("categorical",)
 
 def _srgb(hexes) -> np.ndarray:
     return np.array([[int(h[i : i + 2], 16) / 255.0 for i in (0, 2, 4)] for h in hexes])
-
-
-def srgb_to_linear(c):
-    c = np.clip(np.asarray(c, np.float64), 0, 1)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
 def apply(values, name: str = "viridis", vmin=None, vmax=None) -> np.ndarray:
