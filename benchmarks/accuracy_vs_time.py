@@ -74,7 +74,7 @@ def build_scene(name, width, height, size=None):
 
         ps = read(ROOT / "tests" / "data" / "laspy" / "autzen_trim.laz")
         idx, _ = importer.select(ps)
-        pos, radii, colors, attrs, bounds = importer.point_values(ps, idx, importer.Options(), "autzen")
+        pos, radii, colors, attrs, bounds, _ = importer.point_values(ps, idx, importer.Options(), "autzen")
         importer.build_object(bpy.context, "autzen", pos, radii, colors, {}, bounds)
         surfaces, view = [], (-35.0, 35.0)
     else:

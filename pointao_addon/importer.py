@@ -141,7 +141,8 @@ def spacing_radius(lo, hi, count) -> float:
 
 
 def point_values(ps, idx, opt: Options, path):
-    """Radii, colours and attributes of the kept points, by the options."""
+    """Radii, colours and attributes of the kept points, by the options; plus their bounds
+    and, when coloured by an attribute, the legend (colour map, min, max, attribute)."""
     if idx is None or len(idx) == ps.count:
         idx = slice(None)  # everything kept: views, not copies (a LIDaR tile is gigabytes)
     attrs = {k: np.asarray(v)[idx] for k, v in ps.attributes.items() if len(v) == ps.count}
@@ -160,7 +161,7 @@ def point_values(ps, idx, opt: Options, path):
     else:
         radii = ps.radii[idx]
     radii = np.asarray(radii, np.float32) * np.float32(opt.radius_scale)
-    colors = None
+    colors = legend = None
     if opt.color_mode == "ATTRIBUTE":
         if opt.color_attribute not in attrs:
             raise ReaderError(path, f"no attribute {opt.color_attribute!r} to colour by "
@@ -169,7 +170,7 @@ def point_values(ps, idx, opt: Options, path):
         v = v if v.ndim == 1 else np.linalg.norm(v, axis=1)
         colors = colormaps.apply(v, opt.colormap)
         finite = np.asarray(v, np.float64)[np.isfinite(v)]
-        opt.legend = (opt.colormap, float(finite.min()) if len(finite) else 0.0,
+        legend = (opt.colormap, float(finite.min()) if len(finite) else 0.0,
                       float(finite.max()) if len(finite) else 1.0, opt.color_attribute)  # fmt: skip
     elif opt.color_mode == "AUTO":
         if ps.colors is not None:
@@ -177,7 +178,7 @@ def point_values(ps, idx, opt: Options, path):
         elif "species" in attrs or "type" in attrs or "classification" in attrs:
             key = next(k for k in ("species", "type", "classification") if k in attrs)
             colors = colormaps.apply(attrs[key], "categorical")
-    return pos, radii, colors, attrs, (lo, hi)
+    return pos, radii, colors, attrs, (lo, hi), legend
 
 
 def build_object(context, name, pos, radii, colors, attrs, bounds, collection=None):
@@ -228,13 +229,13 @@ def import_steps(context, filepath, opt: Options | None = None):
     kept = ps.count if idx is None else len(idx)
     if kept == 0:
         raise ReaderError(path, "no points left to import" + (f" ({nonfinite} not finite)" if nonfinite else ""))
-    pos, radii, colors, attrs, bounds = point_values(ps, idx, opt, path)
+    pos, radii, colors, attrs, bounds, legend = point_values(ps, idx, opt, path)
     if not np.any(np.isfinite(radii) & (radii > 0)):
         raise ReaderError(path, "no point has a finite radius > 0")
     yield 0.9
     ob = build_object(context, path.stem, pos, radii, colors, attrs, bounds)
-    if getattr(opt, "legend", None):  # what the colour legend shows
-        ob["pointao_colormap"], lo, hi, ob["pointao_color_attribute"] = opt.legend
+    if legend:  # what the colour legend shows
+        ob["pointao_colormap"], lo, hi, ob["pointao_color_attribute"] = legend
         ob["pointao_color_range"] = [lo, hi]
     if ps.frame_count > 1:
         ob["pointao_source"] = str(path.resolve())
