@@ -162,7 +162,7 @@ def build_scene(source, args):
             from .importer import import_points
 
             try:
-                ob, _ = import_points(bpy.context, args.input)
+                ob, _ = import_points(bpy.context, args.input, pointset=source[1])  # read once, in load_input
             except ReaderError as exc:
                 raise InputError(f"{args.input}: {exc.problem}") from None
             bs.set_world_color(scene, (0.9, 0.9, 0.9))

@@ -209,22 +209,25 @@ def build_object(context, name, pos, radii, colors, attrs, bounds, collection=No
         raise
 
 
-def import_steps(context, filepath, opt: Options | None = None):
+def import_steps(context, filepath, opt: Options | None = None, pointset=None):
     """Generator: yields progress fractions while reading (between chunks), then makes the
     object and returns (object, message). Nothing is added to the scene before the last
     step, so closing the generator early (ESC) leaves the scene as it was. Raises
-    ReaderError with a message naming the file; the scene is then exactly as before."""
+    ReaderError with a message naming the file; the scene is then exactly as before.
+    ``pointset``: the file already read (the command line checks it before Blender starts)."""
     opt = opt or Options()
     path = Path(filepath)
     t0 = time.perf_counter()
-    reading = read_steps(path)
-    while True:
-        try:
-            fraction = next(reading)
-        except StopIteration as done:
-            ps = done.value
-            break
-        yield 0.8 * fraction
+    ps = pointset
+    if ps is None:
+        reading = read_steps(path)
+        while True:
+            try:
+                fraction = next(reading)
+            except StopIteration as done:
+                ps = done.value
+                break
+            yield 0.8 * fraction
     idx, nonfinite = select(ps, opt.every_nth, opt.fraction, opt.max_count, opt.crop)
     kept = ps.count if idx is None else len(idx)
     if kept == 0:
@@ -252,11 +255,11 @@ def import_steps(context, filepath, opt: Options | None = None):
     return ob, msg
 
 
-def import_points(context, filepath, opt: Options | None = None):
+def import_points(context, filepath, opt: Options | None = None, pointset=None):
     """The whole import at once, with the window manager's progress indicator."""
     wm = context.window_manager
     wm.progress_begin(0, 100)
-    steps = import_steps(context, filepath, opt)
+    steps = import_steps(context, filepath, opt, pointset)
     try:
         while True:
             try:
