@@ -152,7 +152,6 @@ class GBufferPass(Pass):
                         sh.uniform_sampler("points_tex", b.points)
                         sh.uniform_sampler("colors_tex", b.colors)
                         sh.uniform_int("tex_width", b.width)
-                        sh.uniform_int("point_offset", 0)
                         sh.uniform_float("batch_offset", tuple(b.origin - ctx.origin))
                         ctx.quad_batch.draw_instanced(sh, instance_start=0, instance_count=b.count)
                         ctx.draw_calls += 1
@@ -396,7 +395,7 @@ class Renderer:
                 flat=(("VEC3", "v_center"), ("FLOAT", "v_radius"), ("VEC4", "v_color")),
                 samplers=(("FLOAT_2D", "points_tex"), ("FLOAT_2D", "colors_tex")),
                 outputs=(("VEC4", "out_color"), ("VEC4", "out_geo")),
-                push=(("INT", "tex_width"), ("INT", "point_offset"), ("VEC3", "batch_offset")),
+                push=(("INT", "tex_width"), ("VEC3", "batch_offset")),
                 depth_write=True,
             )  # fmt: skip
         if key == "surface":
