@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/import_speed.py [--sizes 1000000,10000000] [--lidar 14614901]
 
 Writes the test files once (binary PLY, LAS, LAZ with xyz + RGB + intensity), then times
-each import in a fresh Blender process (median of 3), with the process's peak memory. The
+each import in a fresh Blender process (median of 5, interleaved), with the process's peak memory. The
 PLY file is also imported with bpy.ops.wm.ply_import, side by side. Writes
 docs/benchmarks/import.md.
 """
@@ -42,8 +42,21 @@ try:
     t = time.perf_counter()
     if kind == "pointao":
         bpy.ops.import_scene.pointao_points(filepath=path)
-    else:
+    elif kind == "blender":
         bpy.ops.wm.ply_import(filepath=path)
+    else:  # "floor": Blender's part of our import alone, from arrays already in memory
+        from pointao.pointao_addon import importer
+        from pointao.importers import read
+        ps = read(path)
+        pos, radii, colors, attrs, bounds, _ = importer.point_values(ps, None, importer.Options(), path)
+        local = importer.local_coordinates(pos, importer.exact_origin(*bounds))
+        t = time.perf_counter()
+        mesh = bpy.data.meshes.new("floor")
+        importer.write_points(mesh, local, radii, colors, attrs)
+        ob = bpy.data.objects.new("floor", mesh)
+        ob.modifiers.new("PointAO Points", "NODES").node_group = importer.mesh_to_points_group()[0]
+        bpy.context.scene.collection.objects.link(ob)
+        bpy.context.view_layer.update()
     dt = time.perf_counter() - t
     n = sum(len(o.data.vertices) for o in bpy.data.objects if o.type == "MESH")
     peak = hwm_mb()
@@ -106,14 +119,20 @@ def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", default="1000000,10000000")
     ap.add_argument("--lidar", type=int, default=14_614_901, help="the paper's Golden Gate point count (0: skip)")
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args(argv)
-    rows = []
+    rows, paired_runs = [], {}
     for n in [int(s) for s in args.sizes.split(",") if s]:
         paths = write_files(n)
-        for label, kind, fmt in [("PointAO", "pointao", "ply"), ("Blender ply_import", "blender", "ply"),
-                                 ("PointAO", "pointao", "las"), ("PointAO", "pointao", "laz")]:  # fmt: skip
-            res = [run(kind, paths[fmt]) for _ in range(args.repeat)]
+        runs = [("PointAO", "pointao", "ply"), ("Blender ply_import", "blender", "ply"),
+                ("Blender's part of PointAO's import (floor)", "floor", "ply"),
+                ("PointAO", "pointao", "las"), ("PointAO", "pointao", "laz")]  # fmt: skip
+        results = {r: [] for r in runs}
+        for _ in range(args.repeat):  # interleaved, so a noisy minute hits every importer alike
+            for r in runs:
+                results[r].append(run(r[1], paths[r[2]]))
+        paired_runs[n] = {r[1]: results[r] for r in runs if r[2] == "ply"}
+        for (label, _, fmt), res in results.items():
             sec = statistics.median(r["seconds"] for r in res)
             rows.append(dict(n=n, fmt=fmt, who=label, seconds=sec, mpts=n / sec / 1e6,
                              peak=max(r["peak_mb"] for r in res), base=res[0]["base_mb"]))  # fmt: skip
@@ -134,14 +153,19 @@ def main(argv=None):
              "| points | format | importer | seconds | M points/s | peak MB | base MB |", "|---:|---|---|---:|---:|---:|---:|"]  # fmt: skip
     lines += [f"| {r['n']:,} | {r['fmt']} | {r['who']} | {r['seconds']:.2f} | {r['mpts']:.1f} | {r['peak']:.0f} | "
               f"{r['base']:.0f} |" for r in rows]  # fmt: skip
-    ratios = []
-    for n in {r["n"] for r in rows}:
-        ours = [r for r in rows if r["n"] == n and r["fmt"] == "ply" and r["who"] == "PointAO"]
-        theirs = [r for r in rows if r["n"] == n and r["who"].startswith("Blender")]
-        if ours and theirs:
-            ratios.append((n, ours[0]["mpts"] / theirs[0]["mpts"]))
-    lines += ["", "Binary PLY, PointAO against Blender's importer (target >= 5x): " +
-              ", ".join(f"{n:,} points: {x:.1f}x" for n, x in sorted(ratios))]  # fmt: skip
+
+    def paired(n, a, b):  # median over repeats of time(b) / time(a), each pair run back to back
+        return statistics.median(
+            y["seconds"] / x["seconds"] for x, y in zip(paired_runs[n][a], paired_runs[n][b], strict=True)
+        )
+
+    lines += ["", "Ratios, the median over the repeats of each back-to-back pair:", ""]
+    for n in sorted(paired_runs):
+        ours = paired(n, "pointao", "blender")
+        floor = paired(n, "floor", "blender")
+        lines.append(f"- {n:,} points, binary PLY: PointAO imports {ours:.1f}x as fast as Blender's importer (target >= 5x); "
+                     f"Blender's part of that import alone (making the mesh, its attributes and the Mesh to Points "
+                     f"modifier, and evaluating it) is {floor:.1f}x as fast, the most any reader could give.")  # fmt: skip
     out = ROOT / "docs" / "benchmarks" / "import.md"
     out.write_text("\n".join(lines) + "\n")
     print("wrote", out)

@@ -3,9 +3,11 @@ elements are skipped. A NumPy parser (no plyfile dependency)."""
 
 from __future__ import annotations
 
+import mmap
+
 import numpy as np
 
-from .pointset import PointSet, ReaderError, srgb_to_linear
+from .pointset import PointSet, ReaderError, rgb8_to_linear, srgb_to_linear
 
 EXTENSIONS = (".ply",)
 
@@ -55,74 +57,134 @@ def _header(path, data: bytes):
     return fmt, elements, body
 
 
+HEAD_CHUNK = 1 << 16
+
+
 def read(path) -> PointSet:
-    data = open(path, "rb").read()
+    with open(path, "rb") as f:
+        data = f.read(HEAD_CHUNK)
+        if b"end_header" not in data and len(data) == HEAD_CHUNK:
+            data += f.read()
     fmt, elements, pos = _header(path, data)
-    vertex = None
     if fmt == "ascii":
-        tokens = data[pos:].split()
-        at = 0
-        for name, count, props in elements:
-            if any(len(p) == 4 for p in props):
-                if name == "vertex":
-                    raise ReaderError(path, "list properties in the vertex element are not supported")
-                for _ in range(count):  # skip rows; a list property is [n, v1 .. vn]
-                    for p in props:
-                        at += 1 + int(tokens[at]) if len(p) == 4 else 1
-                continue
-            n = count * len(props)
-            if name == "vertex":
-                if at + n > len(tokens):
-                    raise ReaderError(path, f"file is truncated: {count} vertices announced")
-                try:
-                    table = np.array(tokens[at : at + n], dtype=np.float64).reshape(count, len(props))
-                except ValueError:
-                    raise ReaderError(path, "vertex rows hold something that is not a number") from None
-                vertex = {p[0]: table[:, i] for i, p in enumerate(props)}
-                raw_kinds = {p[0]: p[1] for p in props}
-                break
-            at += n
-    else:
-        order = "<" if fmt == "binary_little_endian" else ">"
-        for name, count, props in elements:
-            if any(len(p) == 4 for p in props):
-                if name == "vertex":
-                    raise ReaderError(path, "list properties in the vertex element are not supported")
-                pos = _skip_lists(path, data, pos, count, props, order)
-                continue
-            dtype = np.dtype([(p[0], order + p[1]) for p in props])
-            size = dtype.itemsize * count
-            if name == "vertex":
-                if pos + size > len(data):
-                    raise ReaderError(path, f"file is truncated: {count} vertices announced, "
-                                            f"{(len(data) - pos) // max(dtype.itemsize, 1)} present")  # fmt: skip
-                table = np.frombuffer(data, dtype=dtype, count=count, offset=pos)
-                vertex = {p[0]: table[p[0]] for p in props}  # views; converted where used
-                raw_kinds = {p[0]: p[1] for p in props}
-                break
+        return _read_ascii(path, elements, pos)
+    # binary: memory-mapped, so the records are read from the page cache without a copy of
+    # the file in memory; everything the PointSet keeps is copied out before the map closes
+    with open(path, "rb") as f:
+        mm = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+    try:
+        return _read_binary(path, mm, fmt, elements, pos)
+    finally:
+        try:
+            mm.close()
+        except BufferError:  # a view is still alive (an exception's traceback): closed when collected
+            pass
+
+
+def _read_ascii(path, elements, pos) -> PointSet:
+    # one row per line, as every writer does it; an element with list properties is walked
+    # row by row, the others are parsed as one block of numbers
+    lines = [ln for ln in open(path, "rb").read()[pos:].split(b"\n") if ln.strip()]
+    at = 0
+    for name, count, props in elements:
+        rows = lines[at : at + count]
+        at += count
+        if name != "vertex":
+            continue
+        if len(rows) < count:
+            raise ReaderError(path, f"file is truncated: {count} vertices announced, {len(rows)} present")
+        kinds = {p[0]: p[1] for p in props if len(p) != 4}
+        if any(len(p) == 4 for p in props):
+            vertex = _ascii_rows_with_lists(path, rows, props)
+        else:
+            tokens = b" ".join(rows).split()
+            if len(tokens) != count * len(props):
+                raise ReaderError(path, f"vertex rows hold {len(tokens)} values, {count} x {len(props)} announced")
+            try:
+                table = np.array(tokens, dtype=np.float64).reshape(count, len(props))
+            except ValueError:
+                raise ReaderError(path, "vertex rows hold something that is not a number") from None
+            vertex = {p[0]: table[:, i] for i, p in enumerate(props)}
+        return _pointset(path, "ascii", vertex, kinds, _positions(path, vertex))
+    raise ReaderError(path, "no vertex element")
+
+
+def _read_binary(path, mm, fmt, elements, pos) -> PointSet:
+    order = "<" if fmt == "binary_little_endian" else ">"
+    for name, count, props in elements:
+        if any(len(p) == 4 for p in props):
+            if name == "vertex":  # rows of varying length: walked one by one (rare, and slow)
+                vertex = _binary_rows_with_lists(path, mm, pos, count, props, order)
+                kinds = {p[0]: p[1] for p in props if len(p) != 4}
+                return _pointset(path, fmt, vertex, kinds, _positions(path, vertex))
+            pos = _skip_lists(path, mm, pos, count, props, order)
+            continue
+        dtype = np.dtype([(p[0], order + p[1]) for p in props])
+        size = dtype.itemsize * count
+        if name != "vertex":
             pos += size
-    if vertex is None:
-        raise ReaderError(path, "no vertex element")
-    if not all(k in vertex for k in "xyz"):
-        raise ReaderError(path, f"vertex element has no x, y, z (it has {', '.join(vertex) or 'nothing'})")
-    n = len(vertex["x"])
-    positions = np.empty((n, 3), np.float64)
-    for i, k in enumerate("xyz"):
-        positions[:, i] = vertex[k]
+            continue
+        if pos + size > len(mm):
+            raise ReaderError(path, f"file is truncated: {count} vertices announced, "
+                                    f"{(len(mm) - pos) // max(dtype.itemsize, 1)} present")  # fmt: skip
+        raw = np.frombuffer(mm, np.uint8, count=size, offset=pos)
+        table = raw.view(dtype)
+        vertex = {p[0]: table[p[0]] for p in props}  # views into the map; copied where kept
+        positions = _packed_positions(raw, dtype, order) if "x" in vertex else None
+        if positions is None:
+            positions = _positions(path, vertex)
+        return _pointset(path, fmt, vertex, {p[0]: p[1] for p in props}, positions)
+    raise ReaderError(path, "no vertex element")
+
+
+def _pointset(path, fmt, vertex, raw_kinds, positions) -> PointSet:
+    """The PointSet of a vertex table: colours, radii, attributes; every array it keeps is
+    its own (none is a view of the file's bytes)."""
     colors = None
     for names in COLOR_NAMES:
         if all(n in vertex for n in names):
+            names_a = names + (("alpha",) if "alpha" in vertex else ())
+            chans = [vertex[n] for n in names_a]
+            if all(raw_kinds.get(n) == "u1" and c.dtype == np.uint8 for n, c in zip(names_a, chans, strict=True)):
+                colors = rgb8_to_linear(*chans)
+                break
             colors = np.empty((len(positions), 4), np.float32)
-            for i, name in enumerate(names + (("alpha",) if "alpha" in vertex else ())):
+            for i, name in enumerate(names_a):
                 colors[:, i] = channel_to_linear(vertex[name], raw_kinds.get(name, "f4"), alpha=i == 3)
             if "alpha" not in vertex:
                 colors[:, 3] = 1.0
             break
-    radii = next((vertex[n] for n in RADIUS_NAMES if n in vertex), None)
+    radii = next((np.array(vertex[n], np.float32) for n in RADIUS_NAMES if n in vertex), None)
     used = {"x", "y", "z", "alpha", *sum(COLOR_NAMES, ()), *RADIUS_NAMES}
-    attributes = {k: np.ascontiguousarray(v) for k, v in vertex.items() if k not in used}
+    attributes = {k: np.array(v, v.dtype.newbyteorder("=")) for k, v in vertex.items() if k not in used}
     return PointSet(positions, radii=radii, colors=colors, attributes=attributes,
                     metadata={"format": f"ply ({fmt})"})  # fmt: skip
+
+
+def _positions(path, vertex) -> np.ndarray:
+    if not all(k in vertex for k in "xyz"):
+        raise ReaderError(path, f"vertex element has no x, y, z (it has {', '.join(vertex) or 'nothing'})")
+    n = len(vertex["x"])
+    kind = np.float32 if all(vertex[k].dtype == np.float32 for k in "xyz") else np.float64
+    positions = np.empty((n, 3), kind)
+    for i, k in enumerate("xyz"):
+        positions[:, i] = vertex[k]
+    return positions
+
+
+def _packed_positions(raw, dtype, order):
+    """x, y, z stored next to each other as float or double (the common layout): copied out
+    of the records as one block per point, then viewed as (N, 3). None for other layouts."""
+    fields = dtype.fields
+    if not all(k in fields for k in "xyz"):
+        return None
+    (tx, ox), (ty, oy), (tz, oz) = (fields[k][:2] for k in "xyz")
+    if not (tx == ty == tz and tx.kind == "f" and oy == ox + tx.itemsize and oz == oy + tx.itemsize):
+        return None
+    block = np.dtype({"names": ["p"], "formats": [f"V{3 * tx.itemsize}"], "offsets": [ox],
+                      "itemsize": dtype.itemsize})  # fmt: skip
+    xyz = raw.view(block)["p"].copy().view(order + tx.str[1:]).reshape(-1, 3)
+    return xyz if xyz.dtype.isnative else xyz.astype(xyz.dtype.newbyteorder("="))
 
 
 _SRGB8 = None
@@ -158,3 +220,42 @@ def _skip_lists(path, data, pos, count, props, order):
             else:
                 pos += np.dtype(order + p[1]).itemsize
     return pos
+
+
+def _ascii_rows_with_lists(path, rows, props):
+    """The scalar columns of ASCII vertex rows that also hold lists (a list is its length,
+    then that many values). A row that ends before a list has it empty, as some writers do."""
+    cols = {p[0]: np.empty(len(rows)) for p in props if len(p) != 4}
+    for i, row in enumerate(rows):
+        words, at = row.split(), 0
+        try:
+            for p in props:
+                if len(p) == 4:
+                    at += 1 + int(words[at]) if at < len(words) else 0
+                else:
+                    cols[p[0]][i] = float(words[at])
+                    at += 1
+        except IndexError:
+            raise ReaderError(path, f"vertex row {i + 1} has too few values") from None
+        except ValueError:
+            raise ReaderError(path, f"vertex row {i + 1} holds something that is not a number") from None
+    return cols
+
+
+def _binary_rows_with_lists(path, data, pos, count, props, order):
+    """The scalar columns of a binary vertex element that also has list properties."""
+    cols = {p[0]: np.empty(count) for p in props if len(p) != 4}
+    for i in range(count):
+        for p in props:
+            if len(p) == 4:
+                ct, it = np.dtype(order + TYPES[p[2]]), np.dtype(order + TYPES[p[3]])
+                if pos + ct.itemsize > len(data):
+                    raise ReaderError(path, "file is truncated inside the vertex element")
+                pos += ct.itemsize + int(np.frombuffer(data, ct, 1, pos)[0]) * it.itemsize
+            else:
+                dt = np.dtype(order + p[1])
+                if pos + dt.itemsize > len(data):
+                    raise ReaderError(path, "file is truncated inside the vertex element")
+                cols[p[0]][i] = np.frombuffer(data, dt, 1, pos)[0]
+                pos += dt.itemsize
+    return cols

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +14,76 @@ def srgb_to_linear(c) -> np.ndarray:
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
+COMPRESSION = (".gz", ".bz2", ".xz")
+
+
+def open_binary(path):
+    """The file for reading bytes, decompressed on the fly when it ends in .gz, .bz2 or .xz."""
+    name = str(path).lower()
+    if name.endswith(".gz"):
+        import gzip
+
+        return gzip.open(path, "rb")
+    if name.endswith(".bz2"):
+        import bz2
+
+        return bz2.open(path, "rb")
+    if name.endswith(".xz"):
+        import lzma
+
+        return lzma.open(path, "rb")
+    return open(path, "rb")
+
+
+def read_bytes(path) -> bytes:
+    """All of a file's bytes, decompressed (see ``open_binary``); a broken compressed stream
+    is a ReaderError."""
+    try:
+        with open_binary(path) as f:
+            return f.read()
+    except (OSError, EOFError, ValueError) as exc:  # gzip/bz2/lzma report damage as these
+        raise ReaderError(path, f"cannot be decompressed ({exc})") from None
+
+
+_PAIR_TABLES: dict = {}
+
+
+def _pair_tables():
+    """sRGB byte -> linear float32 for two channels per lookup: index (c0 << 8) | c1 gives
+    the two floats (as one uint64); a second table for one channel followed by 1.0."""
+    if not _PAIR_TABLES:
+        one = srgb_to_linear(np.arange(256) / 255.0).astype(np.float32)
+        pair = np.empty((256, 256, 2), np.float32)
+        pair[..., 0], pair[..., 1] = one[:, None], one[None, :]
+        lin_alpha = np.empty((256, 256, 2), np.float32)  # (sRGB channel, linear alpha)
+        lin_alpha[..., 0], lin_alpha[..., 1] = one[:, None], (np.arange(256) / 255.0).astype(np.float32)[None, :]
+        opaque = np.empty((256, 2), np.float32)
+        opaque[:, 0], opaque[:, 1] = one, 1.0
+        _PAIR_TABLES.update(pair=pair.reshape(-1, 2).view(np.uint64).ravel(),
+                            lin_alpha=lin_alpha.reshape(-1, 2).view(np.uint64).ravel(),
+                            opaque=opaque.view(np.uint64).ravel())  # fmt: skip
+    return _PAIR_TABLES
+
+
+def rgb8_to_linear(r, g, b, a=None) -> np.ndarray:
+    """8-bit sRGB channels (and optional 8-bit alpha) to linear RGBA float32 (N, 4), two
+    channels per table lookup (the costly part of importing coloured clouds)."""
+    t = _pair_tables()
+    n = len(r)
+    out = np.empty((n, 4), np.float32)
+    packed = out.view(np.uint64)  # (N, 2): (r, g) and (b, a) as one 8-byte value each
+    index = np.asarray(r).astype(np.uint16) << 8
+    index |= np.asarray(g, np.uint8)
+    packed[:, 0] = t["pair"][index]
+    if a is None:
+        packed[:, 1] = t["opaque"][np.asarray(b, np.uint8)]
+    else:
+        index = np.asarray(b).astype(np.uint16) << 8
+        index |= np.asarray(a, np.uint8)
+        packed[:, 1] = t["lin_alpha"][index]
+    return out
+
+
 class ReaderError(ValueError):
     """A file could not be read; the message names the file and the problem."""
 
@@ -24,32 +93,84 @@ class ReaderError(ValueError):
         super().__init__(f"{Path(path).name}: {problem}")
 
 
-@dataclass
 class PointSet:
-    positions: np.ndarray  # (N, 3) float64, original coordinates
-    radii: np.ndarray | None = None  # (N,) float32
-    colors: np.ndarray | None = None  # (N, 4) float32, linear RGBA
-    attributes: dict = field(default_factory=dict)  # name -> (N,) or (N, k) arrays
-    metadata: dict = field(default_factory=dict)
-    frame_count: int = 1
-    # load_frame(i) -> PointSet of frame i, read from disk when asked (time series)
-    load_frame: object = field(default=None, repr=False)
+    """What every reader returns: points in the file's original coordinates.
 
-    def __post_init__(self):
-        self.positions = np.asarray(self.positions, np.float64).reshape(-1, 3)
-        n = len(self.positions)
-        if self.radii is not None:
-            self.radii = np.asarray(self.radii, np.float32).reshape(n)
-        if self.colors is not None:
-            self.colors = np.asarray(self.colors, np.float32).reshape(n, 4)
+    ``positions`` is (N, 3) float64. A reader whose file stores float32 coordinates may hand
+    them over as float32: they are kept as they are (``stored_positions``) and widened to
+    float64 the first time ``positions`` is asked for, with exactly the same values. The
+    importer works from ``stored_positions`` and so never pays for the float64 copy."""
+
+    def __init__(self, positions, radii=None, colors=None, attributes=None, metadata=None, frame_count=1,
+                 load_frame=None):  # fmt: skip
+        p = np.asarray(positions)
+        if p.dtype != np.float32:
+            p = np.asarray(p, np.float64)
+        self._stored = p.reshape(-1, 3)
+        self._wide = self._stored if p.dtype == np.float64 else None
+        self._column_bounds = None
+        n = len(self._stored)
+        self.radii = None if radii is None else np.asarray(radii, np.float32).reshape(n)
+        self.colors = None if colors is None else np.asarray(colors, np.float32).reshape(n, 4)
+        self.attributes = {} if attributes is None else attributes  # name -> (N,) or (N, k) arrays
+        self.metadata = {} if metadata is None else metadata
+        self.frame_count = frame_count
+        # load_frame(i) -> PointSet of frame i, read from disk when asked (time series)
+        self.load_frame = load_frame
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(N, 3) float64, original coordinates."""
+        if self._wide is None:
+            self._wide = self._stored.astype(np.float64)
+        return self._wide
+
+    @property
+    def stored_positions(self) -> np.ndarray:
+        """The positions as the reader holds them: float64, or float32 where the file stores
+        float32 (the same values as ``positions``)."""
+        return self._stored
 
     @property
     def count(self) -> int:
-        return len(self.positions)
+        return len(self._stored)
+
+    def __repr__(self):
+        return f"PointSet({self.count} points, frames={self.frame_count}, metadata={self.metadata!r})"
+
+    def column_bounds(self):
+        """(lo, hi) per column of the stored positions, NaN for a column holding NaN
+        (computed once: the importer asks for it twice)."""
+        if self._column_bounds is None:
+            self._column_bounds = column_bounds(self._stored)
+        return self._column_bounds
 
     def bounds(self) -> np.ndarray:
         """[[xmin, ymin, zmin], [xmax, ymax, zmax]] over finite points."""
-        p = self.positions[np.all(np.isfinite(self.positions), axis=1)]
+        lo, hi = self.column_bounds()
+        if np.isfinite(lo).all() and np.isfinite(hi).all():
+            return np.array([lo, hi], np.float64)
+        p = self._stored[np.all(np.isfinite(self._stored), axis=1)]
         if len(p) == 0:
             return np.zeros((2, 3))
-        return np.array([p.min(0), p.max(0)])
+        return np.array([p.min(0), p.max(0)], np.float64)
+
+
+def column_bounds(a):
+    """Per-column minimum and maximum of an (N, 3) array. NaN anywhere in a column makes
+    that column's bounds NaN and an infinity shows up as one, so finite bounds also prove
+    every value finite. A C-contiguous array is reduced as rows of 1,024 points (3,072
+    values wide, which NumPy vectorises; a strided column reduction it does not)."""
+    a = np.asarray(a)
+    n = len(a)
+    if n == 0:
+        return np.full(3, np.nan), np.full(3, np.nan)
+    k = n // 1024 * 1024 if a.flags.c_contiguous else 0
+    out = []
+    for op in (np.minimum, np.maximum):
+        parts = [op.reduce(a[:, i], axis=0) for i in range(3)] if k == 0 else \
+            op.reduce(op.reduce(a[:k].reshape(-1, 3072), axis=0).reshape(1024, 3), axis=0)  # fmt: skip
+        if 0 < k < n:
+            parts = op(parts, op.reduce(a[k:], axis=0))
+        out.append(np.asarray(parts, np.float64))
+    return out[0], out[1]

@@ -14,6 +14,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProp
 from bpy_extras.io_utils import ImportHelper
 
 from ..importers import ReaderError, read, read_steps, supported_extensions
+from ..importers.pointset import column_bounds
 from . import colormaps
 
 GN_GROUP = "PointAO Mesh to Points"
@@ -26,14 +27,17 @@ def select(ps, every_nth=1, fraction=1.0, max_count=0, crop=None, seed=0):
     every Nth, a random fraction, at most max_count. Returns (indices, non-finite count);
     indices is None when every point is kept (no index array, no copies)."""
     n = ps.count
+    pts = ps.stored_positions  # float32 where the file is (same values, no float64 copy)
     everything = crop is None and every_nth <= 1 and fraction >= 1.0 and not (max_count and n > max_count)
-    if everything and np.isfinite(ps.positions).all():
-        return None, 0
-    finite = np.all(np.isfinite(ps.positions), axis=1)
+    if everything:
+        lo, hi = ps.column_bounds()  # finite bounds: every coordinate is finite
+        if np.isfinite(lo).all() and np.isfinite(hi).all():
+            return None, 0
+    finite = np.all(np.isfinite(pts), axis=1)
     keep = finite.copy()
     if crop is not None:
         lo, hi = np.asarray(crop[0], float), np.asarray(crop[1], float)
-        keep &= np.all((ps.positions >= lo) & (ps.positions <= hi), axis=1)
+        keep &= np.all((pts >= lo) & (pts <= hi), axis=1)
     idx = np.flatnonzero(keep)
     if every_nth > 1:
         idx = idx[:: int(every_nth)]
@@ -52,6 +56,29 @@ def exact_origin(lo, hi) -> np.ndarray:
     return (
         np.round(0.5 * (np.asarray(lo, np.float64) + np.asarray(hi, np.float64))).astype(np.float32).astype(np.float64)
     )
+
+
+def local_coordinates(pos, origin, in_place=False) -> np.ndarray:
+    """float32 (N, 3) positions relative to ``origin`` (float32-exact). float64 input: the
+    difference is taken in float64, then rounded once. float32 input: float32 subtraction
+    rounds the exact difference once too, so both give the correctly rounded local value.
+    Contiguous input is subtracted as rows of 1,024 points (a 3,072-wide broadcast, which
+    NumPy vectorises; a 3-wide one it does not). ``in_place``: a float32 ``pos`` that the
+    caller will not use again becomes the result (no second copy of a big cloud)."""
+    pos = np.asarray(pos)
+    own = in_place and pos.dtype == np.float32 and pos.flags.writeable and pos.flags.c_contiguous
+    local = pos if own else np.empty(pos.shape, np.float32)
+    origin = np.asarray(origin, np.float32 if pos.dtype == np.float32 else np.float64)
+    n = len(pos)
+    rows = n // 1024
+    if pos.flags.c_contiguous and rows:
+        wide = np.tile(origin, 1024)
+        np.subtract(pos[: rows * 1024].reshape(rows, 3072), wide, out=local[: rows * 1024].reshape(rows, 3072),
+                    casting="same_kind")  # fmt: skip
+        np.subtract(pos[rows * 1024 :], origin, out=local[rows * 1024 :], casting="same_kind")
+    else:
+        np.subtract(pos, origin, out=local, casting="same_kind")
+    return local
 
 
 # ------------------------------------------------------------------ Blender data
@@ -146,11 +173,9 @@ def point_values(ps, idx, opt: Options, path):
     if idx is None or len(idx) == ps.count:
         idx = slice(None)  # everything kept: views, not copies (a LIDaR tile is gigabytes)
     attrs = {k: np.asarray(v)[idx] for k, v in ps.attributes.items() if len(v) == ps.count}
-    pos = ps.positions[idx]
+    pos = ps.stored_positions[idx]
     count = len(pos)
-    # the kept points are finite; per column is 4x faster than min(axis=0) on an (N, 3) array
-    lo = np.array([pos[:, i].min() for i in range(3)])
-    hi = np.array([pos[:, i].max() for i in range(3)])
+    lo, hi = ps.column_bounds() if isinstance(idx, slice) else column_bounds(pos)  # the kept points are finite
     if opt.radius_mode == "ATTRIBUTE":
         if opt.radius_attribute not in ps.attributes:
             raise ReaderError(path, f"no attribute {opt.radius_attribute!r} for the radius "
@@ -181,15 +206,15 @@ def point_values(ps, idx, opt: Options, path):
     return pos, radii, colors, attrs, (lo, hi), legend
 
 
-def build_object(context, name, pos, radii, colors, attrs, bounds, collection=None):
-    """Mesh object + Mesh to Points modifier; removes everything it made if anything fails."""
+def build_object(context, name, pos, radii, colors, attrs, bounds, collection=None, consume=False):
+    """Mesh object + Mesh to Points modifier; removes everything it made if anything fails.
+    ``consume``: ``pos`` is not used again by the caller and may be overwritten."""
     made_mesh = made_ob = None
     made_group = False
     try:
         origin = exact_origin(*bounds)
         made_mesh = bpy.data.meshes.new(name)
-        local = np.empty(pos.shape, np.float32)
-        np.subtract(pos, origin, out=local, casting="same_kind")  # float64 difference, then float32
+        local = local_coordinates(pos, origin, in_place=consume)
         write_points(made_mesh, local, radii, colors, attrs)
         made_ob = bpy.data.objects.new(name, made_mesh)
         made_ob.location = origin
@@ -236,7 +261,10 @@ def import_steps(context, filepath, opt: Options | None = None, pointset=None):
     if not np.any(np.isfinite(radii) & (radii > 0)):
         raise ReaderError(path, "no point has a finite radius > 0")
     yield 0.9
-    ob = build_object(context, path.stem, pos, radii, colors, attrs, bounds)
+    # a file this import read itself and does not keep (not a time series): its float32
+    # positions become the local coordinates in place
+    consume = pointset is None and ps.frame_count == 1
+    ob = build_object(context, path.stem, pos, radii, colors, attrs, bounds, consume=consume)
     if legend:  # what the colour legend shows
         ob["pointao_colormap"], lo, hi, ob["pointao_color_attribute"] = legend
         ob["pointao_color_range"] = [lo, hi]
@@ -278,7 +306,8 @@ def load_frame(ob, index: int):
     if first is None:
         first = _SERIES[src] = read(src)
     ps = first if index == 0 else first.load_frame(index)
-    finite = np.all(np.isfinite(ps.positions), axis=1)
+    pts = ps.stored_positions
+    finite = np.all(np.isfinite(pts), axis=1)
     origin = np.array(ob["pointao_origin"], np.float64)
     mesh = ob.data
     radius = mesh.attributes["radius"].data[0].value if len(mesh.vertices) else 0.5
@@ -293,7 +322,7 @@ def load_frame(ob, index: int):
     mesh.clear_geometry()
     for a in [a.name for a in mesh.attributes if not a.name.startswith(".") and a.name != "position"]:
         mesh.attributes.remove(mesh.attributes[a])
-    write_points(mesh, ps.positions[finite] - origin, radii, keep_colors, attrs)
+    write_points(mesh, local_coordinates(pts[finite], origin), radii, keep_colors, attrs)
     ob["pointao_frame_loaded"] = index
 
 
@@ -433,9 +462,9 @@ MENU_FORMATS = (  # File > Import entries: label, file filter
     ("Point Cloud PLY (PointAO)", "*.ply"),
     ("Point Cloud PCD (PointAO)", "*.pcd"),
     ("Point Cloud E57 (PointAO)", "*.e57"),
-    ("Point Table XYZ/PTS/TXT/CSV (PointAO)", "*.xyz;*.pts;*.txt;*.csv"),
-    ("Particles LAMMPS Dump (PointAO)", "*.lammpstrj;*.dump;*.lammps;*.gz;*.bz2"),
-    ("Particles XYZ/Extended XYZ (PointAO)", "*.xyz;*.extxyz"),
+    ("Point Table XYZ/PTS/TXT/CSV (PointAO)", "*.xyz;*.pts;*.txt;*.csv;*.gz;*.bz2;*.xz"),
+    ("Particles LAMMPS Dump (PointAO)", "*.lammpstrj;*.dump;*.lammps;*.gz;*.bz2;*.xz"),
+    ("Particles XYZ/Extended XYZ (PointAO)", "*.xyz;*.extxyz;*.gz;*.bz2;*.xz"),
     ("Particles HOOMD GSD (PointAO)", "*.gsd"),
     ("Points NumPy (PointAO)", "*.npy"),
 )
