@@ -7,32 +7,54 @@ from __future__ import annotations
 from pathlib import Path
 
 from . import e57, gsd, lammps, las, npy, pcd, ply, text, xyz
-from .pointset import PointSet, ReaderError
+from .pointset import COMPRESSION, PointSet, ReaderError
 
 READERS = (npy, las, ply, pcd, e57, xyz, lammps, gsd, text)
+
+
+def _extensions(mod):
+    """A reader's extensions, with .gz/.bz2/.xz variants for the text formats that take them."""
+    return list(mod.EXTENSIONS) + ([e + c for e in mod.EXTENSIONS for c in COMPRESSION]
+                                   if getattr(mod, "COMPRESSED", False) else [])  # fmt: skip
 
 
 def reader_for(path):
     """The reader whose longest matching extension ends the file name (``.lammpstrj.gz``)."""
     name = Path(path).name.lower()
-    best = max(((len(e), mod) for mod in READERS for e in mod.EXTENSIONS if name.endswith(e)), default=None,
+    best = max(((len(e), mod) for mod in READERS for e in _extensions(mod) if name.endswith(e)), default=None,
                key=lambda t: t[0])  # fmt: skip
     return best[1] if best else None
 
 
 def supported_extensions() -> list[str]:
-    return [e for mod in READERS for e in mod.EXTENSIONS]
+    return [e for mod in READERS for e in _extensions(mod)]
 
 
 def read(path) -> PointSet:
     path = Path(path)
     mod = reader_for(path)
     if mod is None:
-        raise ReaderError(path, f"unsupported format {path.suffix or '(no extension)'!r}; "
-                                f"supported: .blend, {', '.join(supported_extensions())}")  # fmt: skip
+        base = [e for m in READERS for e in m.EXTENSIONS]
+        raise ReaderError(path, f"unsupported format {path.suffix or '(no extension)'!r}; supported: .blend, "
+                                f"{', '.join(base)} (text formats also .gz, .bz2, .xz)")  # fmt: skip
     if not path.is_file():
         raise ReaderError(path, "file not found")
-    return mod.read(path)
+    if path.stat().st_size == 0:
+        raise ReaderError(path, "file is empty (0 bytes)")
+    try:
+        return mod.read(path)
+    except ReaderError:
+        raise
+    except Exception as exc:
+        raise _unforeseen(path, mod, exc) from exc
+
+
+def _unforeseen(path, mod, exc) -> ReaderError:
+    """A reader bug or an input nobody foresaw still ends as one clear message."""
+    if isinstance(exc, MemoryError):
+        return ReaderError(path, "not enough memory to read it")
+    kind = mod.__name__.rsplit(".", 1)[-1].upper()
+    return ReaderError(path, f"could not be read as {kind} ({type(exc).__name__}: {exc})")
 
 
 def read_steps(path):
@@ -40,8 +62,13 @@ def read_steps(path):
     returns the PointSet. Closing it early stops the read."""
     path = Path(path)
     mod = reader_for(path)
-    if mod is not None and hasattr(mod, "read_steps") and path.is_file():
-        return (yield from mod.read_steps(path))
+    if mod is not None and hasattr(mod, "read_steps") and path.is_file() and path.stat().st_size:
+        try:
+            return (yield from mod.read_steps(path))
+        except ReaderError:
+            raise
+        except Exception as exc:
+            raise _unforeseen(path, mod, exc) from exc
     yield 0.0
     return read(path)
 

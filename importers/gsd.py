@@ -1,6 +1,6 @@
-"""HOOMD-blue GSD files (the ``hoomd`` schema), read with NumPy from the published GSD 2
-layout: a 256-byte header, an index of 32-byte entries (frame, N, location, M, id, type,
-flags) and a namelist of null-terminated chunk names. A chunk a frame does not hold takes its value
+"""HOOMD-blue GSD files (the ``hoomd`` schema), read with NumPy from the published GSD 1 and
+2 layouts: a 256-byte header, an index of 32-byte entries (frame, N, location, M, id, type,
+flags) and a namelist of chunk names (GSD 2: null-terminated; GSD 1: 64-byte entries). A chunk a frame does not hold takes its value
 from frame 0, as the schema says. Frames are read one at a time."""
 
 from __future__ import annotations
@@ -30,8 +30,9 @@ class GSDFile:
             h = np.frombuffer(head, HEADER, 1)[0]
             if int(h["magic"]) != MAGIC:
                 raise ReaderError(path, "not a GSD file (wrong magic number)")
-            if int(h["gsd_version"]) >> 16 < 2:
-                raise ReaderError(path, "GSD files older than version 2 are not supported")
+            self.version = int(h["gsd_version"]) >> 16
+            if self.version not in (1, 2):
+                raise ReaderError(path, f"GSD file version {self.version} is not supported (1 and 2 are)")
             schema = bytes(h["schema"]).split(b"\0")[0].decode("ascii", "replace")
             if schema != "hoomd":
                 raise ReaderError(path, f"schema {schema!r} is not hoomd")
@@ -43,9 +44,12 @@ class GSDFile:
             raise ReaderError(path, "file is truncated inside the index")
         index = np.frombuffer(raw, INDEX)
         self.index = index[index["location"] > 0]
-        # GSD 2: the namelist is a buffer of null-terminated names, in id order
+        # GSD 2: a buffer of null-terminated names; GSD 1: fixed 64-byte entries. Both in id
+        # order, ending at the first empty name
+        parts = names.split(b"\0") if self.version >= 2 else [names[k : k + 64].split(b"\0")[0]
+                                                               for k in range(0, len(names), 64)]  # fmt: skip
         self.names = []
-        for name in names.split(b"\0"):
+        for name in parts:
             if not name:
                 break
             self.names.append(name.decode("ascii", "replace"))

@@ -1,39 +1,28 @@
 """LAMMPS text dumps (``dump atom`` / ``dump custom``): several timesteps, coordinates as
 x, xu, xs or xsu (image flags ix iy iz applied to wrapped ones), orthogonal and triclinic boxes
 with the right origin, atoms sorted by id, the atom count may change between frames, extra
-and string columns, plain, .gz or .bz2, LF or CRLF.
+and string columns, plain, .gz, .bz2 or .xz, LF or CRLF.
 
 Opening indexes the timesteps by byte offset; each frame is parsed when asked for."""
 
 from __future__ import annotations
 
-import bz2
-import gzip
-
 import numpy as np
 
-from .pointset import PointSet, ReaderError
+from .pointset import PointSet, ReaderError, open_binary
 
-EXTENSIONS = (".lammpstrj", ".dump", ".lammps", ".lammpstrj.gz", ".dump.gz", ".lammpstrj.bz2", ".dump.bz2")
+EXTENSIONS = (".lammpstrj", ".dump", ".lammps")
+COMPRESSED = True  # also .gz, .bz2, .xz
 COORDS = (("x", "y", "z", "wrapped"), ("xu", "yu", "zu", "unwrapped"), ("xs", "ys", "zs", "scaled"),
           ("xsu", "ysu", "zsu", "scaled unwrapped"))  # fmt: skip
 DEFAULT_RADIUS = 0.5
-
-
-def _open(path):
-    name = str(path).lower()
-    if name.endswith(".gz"):
-        return gzip.open(path, "rb")
-    if name.endswith(".bz2"):
-        return bz2.open(path, "rb")
-    return open(path, "rb")
 
 
 def index_frames(path):
     """Byte offsets (in the decompressed stream) of every 'ITEM: TIMESTEP' line."""
     offsets, pos = [], 0
     try:
-        with _open(path) as f:
+        with open_binary(path) as f:
             for line in f:
                 if line.startswith(b"ITEM: TIMESTEP"):
                     offsets.append(pos)
@@ -69,7 +58,7 @@ def _box(path, header: str, lines):
 
 
 def read_frame(path, offset: int, index: int) -> PointSet:
-    with _open(path) as f:
+    with open_binary(path) as f:
         f.seek(offset)
         lines = []
         line = f.readline()
@@ -92,6 +81,9 @@ def read_frame(path, offset: int, index: int) -> PointSet:
         raise ReaderError(path, f"{where}: missing or malformed ITEM sections") from None
     origin, h, triclinic = _box(path, text[i_box], text[i_box + 1 : i_box + 4])
     names = text[i_atoms].split()[2:]
+    kind = next((c for c in COORDS if all(a in names for a in c[:3])), None)
+    if kind is None:
+        raise ReaderError(path, f"{where}: no coordinate columns (x y z, xu yu zu, xs ys zs or xsu ysu zsu) in {names}")
     rows = [t.split() for t in text[i_atoms + 1 : i_atoms + 1 + n] if t.strip()]
     if len(rows) < n:
         raise ReaderError(path, f"{where}: {n} atoms announced, {len(rows)} present (truncated?)")
@@ -105,9 +97,6 @@ def read_frame(path, offset: int, index: int) -> PointSet:
             cols[name] = table[:, k].astype(np.float64)
         except ValueError:
             cols[name] = table[:, k].astype(str)  # a string column (element names, labels)
-    kind = next((c for c in COORDS if all(a in cols for a in c[:3])), None)
-    if kind is None:
-        raise ReaderError(path, f"{where}: no coordinate columns (x y z, xu yu zu, xs ys zs or xsu ysu zsu) in {names}")
     r = np.column_stack([cols.pop(a) for a in kind[:3]])
     if kind[3].startswith("scaled"):
         r = origin + r @ h.T

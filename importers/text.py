@@ -11,14 +11,15 @@ import re
 
 import numpy as np
 
-from .pointset import PointSet, ReaderError, srgb_to_linear
+from .pointset import PointSet, ReaderError, read_bytes, srgb_to_linear
 
 EXTENSIONS = (".pts", ".txt", ".csv")  # .xyz: see xyz.py, which hands numeric tables here
+COMPRESSED = True  # also .gz, .bz2, .xz
 NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$|^[+-]?(nan|inf)$", re.IGNORECASE)
 
 
 def _open_text(path):
-    raw = open(path, "rb").read()
+    raw = read_bytes(path)
     if b"\x00" in raw[:4096]:
         raise ReaderError(path, "binary data in a text point file")
     return raw.decode("utf-8", errors="replace")

@@ -13,9 +13,10 @@ import numpy as np
 
 from . import text
 from .elements import element_radius
-from .pointset import PointSet, ReaderError
+from .pointset import PointSet, ReaderError, open_binary, read_bytes
 
 EXTENSIONS = (".xyz", ".extxyz")
+COMPRESSED = True  # also .gz, .bz2, .xz
 DEFAULT_RADIUS = 0.5
 KV = re.compile(r'(\w+)\s*=\s*("[^"]*"|\S+)')
 
@@ -108,31 +109,49 @@ def read_frame(path, data: bytes, offset: int, count: int, index: int) -> PointS
     if "radius" in cols:
         radii = cols.pop("radius")
     positions = cols.pop("pos")
-    attrs.update({k: v for k, v in cols.items() if v.dtype != object})
-    if "lattice" in meta:
-        meta["lattice"] = np.array(meta["lattice"].split(), np.float64).reshape(3, 3)
+    for name, v in cols.items():
+        if v.dtype == object and v.ndim == 1:  # a string column (labels): category codes + names
+            labels = sorted(set(v.tolist()))
+            attrs[name] = np.searchsorted(labels, v.astype(str)).astype(np.int32)
+            meta[f"{name}_names"] = labels
+        elif v.dtype != object:
+            attrs[name] = v
+    if "lattice" in meta:  # nine numbers, space or comma separated (both are written)
+        try:
+            meta["lattice"] = np.array(re.split(r"[\s,]+", meta["lattice"].strip()), np.float64).reshape(3, 3)
+        except ValueError:
+            raise ReaderError(path, f"frame {index + 1}: Lattice= does not hold nine numbers") from None
     meta["format"] = "extxyz" if "properties" in meta or "lattice" in meta else "xyz"
     meta["comment"] = comment
     return PointSet(positions, radii=radii, attributes=attrs, metadata=meta)
 
 
 def read(path) -> PointSet:
-    data = open(path, "rb").read()
+    data = read_bytes(path)
     head = data[:4096].decode("utf-8", errors="replace").replace("\r", "").split("\n")
     head = [ln for ln in head if ln.strip()]
     if not head:
         raise ReaderError(path, "file is empty")
     if not is_molecular(head):
         return text.read(path)
-    frames = index_frames(path, data.replace(b"\r\n", b"\n"))
-    data = data.replace(b"\r\n", b"\n")
-    first = read_frame(path, data, *frames[0], 0)
+    frames = index_frames(path, data)  # offsets into the file as it is (LF or CRLF)
+    ends = [off for off, _ in frames[1:]] + [len(data)]
+
+    def frame_bytes(i, whole=None):
+        off = frames[i][0]
+        if whole is None:
+            with open_binary(path) as f:  # only this frame's bytes (a seek in compressed files)
+                f.seek(off)
+                whole, off = f.read(ends[i] - off), 0
+        return whole[off : off + ends[i] - frames[i][0]].replace(b"\r\n", b"\n")
+
+    first = read_frame(path, frame_bytes(0, data), 0, frames[0][1], 0)
     first.metadata["frames"] = len(frames)
 
     def load(i):
         if not 0 <= i < len(frames):
             raise IndexError(f"frame {i} of {len(frames)}")
-        return read_frame(path, open(path, "rb").read().replace(b"\r\n", b"\n"), *frames[i], i)
+        return read_frame(path, frame_bytes(i), 0, frames[i][1], i)
 
     first.frame_count = len(frames)
     first.load_frame = load
