@@ -124,6 +124,44 @@ def test_bad_input_reports_the_file_and_leaves_the_scene_as_it_was(blender, clea
     assert scene_state(bpy) == before
 
 
+REAL_BAD = {  # other projects' broken test files (tools/fetch_test_data.py): source, file, the problem
+    "pond.0.ply": ("assimp", "truncated"), "empty.ply": ("assimp", "empty"),
+    "spce_no_coords.lammpstrj.bz2": ("mdanalysis", "no coordinate columns"),
+    "ascii_invalid_header.pcd": ("pypcd4", "DATA"), "ascii_with_empty_points.pcd": ("pypcd4", "no points left"),
+    "test_gsd_v1.gsd": ("gsd", "not hoomd"), "invalid.e57": ("e57", "E57"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", REAL_BAD)
+def test_real_broken_files_leave_the_scene_as_it_was(blender, clean_scene, name):
+    from test_real_files import data
+
+    bpy = blender
+    source, problem = REAL_BAD[name]
+    path = data(source, name)
+    before = scene_state(bpy)
+    with pytest.raises(RuntimeError, match=f"{name.replace('.', '[.]')}.*{problem}"):
+        run_import(bpy, path)
+    assert scene_state(bpy) == before
+
+
+@pytest.mark.parametrize("source,name,count", [("mdanalysis", "example_longer.gsd", 5832),
+                                               ("mdanalysis", "albite_triclinic.dump", 17),
+                                               ("pypcd4", "binary_compressed.pcd", 213),
+                                               ("assimp", "issue623.ply", 24),
+                                               ("ase", "opls_structure_ext.xyz", 3)])  # fmt: skip
+def test_real_files_import_as_one_object(blender, clean_scene, source, name, count):
+    from test_real_files import data
+
+    bpy = blender
+    assert run_import(bpy, data(source, name)) == {"FINISHED"}
+    made = [o for o in bpy.data.objects if o.type == "MESH"]
+    assert len(made) == 1 and len(made[0].data.vertices) == count
+    r = np.empty(count, np.float32)
+    made[0].data.attributes["radius"].data.foreach_get("value", r)
+    assert np.all(np.isfinite(r)) and np.all(r > 0)
+
+
 def test_non_finite_points_are_dropped_and_counted(blender, clean_scene, tmp_path, capsys):
     bpy = blender
     (tmp_path / "some.csv").write_text("x,y,z\n1,2,3\nnan,1,1\n4,5,6\n7,inf,9\n")
