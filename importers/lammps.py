@@ -7,6 +7,8 @@ Opening indexes the timesteps by byte offset; each frame is parsed when asked fo
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
 
 from .pointset import PointSet, ReaderError, open_binary
@@ -57,18 +59,32 @@ def _box(path, header: str, lines):
     return np.array([xlo, ylo, zlo]), h, True
 
 
-def read_frame(path, offset: int, index: int) -> PointSet:
+def _numeric_table(rows: list[bytes], n: int, names) -> dict | None:
+    """All-numeric atom rows parsed in one go by NumPy's C text parser (several times faster
+    than splitting rows in Python); None when the rows are not n complete numeric rows."""
+    if len(rows) != n or not names:
+        return None
+    try:
+        table = np.loadtxt(io.BytesIO(b"".join(rows)), dtype=np.float64, ndmin=2, comments=None)
+    except ValueError:  # a string column or a ragged row
+        return None
+    if table.shape != (n, len(names)):
+        return None
+    return {name: table[:, k].copy() for k, name in enumerate(names)}
+
+
+def read_frame(path, offset: int, index: int, end: int | None = None) -> PointSet:
+    """Timestep block ``index``, from byte ``offset`` to ``end`` (the next block) of the
+    decompressed stream."""
     with open_binary(path) as f:
         f.seek(offset)
-        lines = []
-        line = f.readline()
-        lines.append(line)
-        while True:
-            line = f.readline()
-            if not line or line.startswith(b"ITEM: TIMESTEP"):
-                break
-            lines.append(line)
-    text = [ln.decode("utf-8", errors="replace").rstrip("\r\n") for ln in lines]
+        lines = (f.read(end - offset) if end is not None else f.read()).split(b"\n")
+    lines = [ln + b"\n" for ln in lines[:-1]] + ([lines[-1]] if lines[-1] else [])
+    if end is None:  # the last block may be followed by nothing else; cut at a next one anyway
+        nxt = next((k for k, ln in enumerate(lines[1:], 1) if ln.startswith(b"ITEM: TIMESTEP")), None)
+        lines = lines[:nxt] if nxt else lines
+    head = next((k for k, ln in enumerate(lines) if ln.startswith(b"ITEM: ATOMS")), len(lines) - 1) + 1
+    text = [ln.decode("utf-8", errors="replace").rstrip("\r\n") for ln in lines[:head]]
     where = f"timestep block {index + 1}"
     try:
         i_step = next(i for i, t in enumerate(text) if t.startswith("ITEM: TIMESTEP"))
@@ -84,19 +100,21 @@ def read_frame(path, offset: int, index: int) -> PointSet:
     kind = next((c for c in COORDS if all(a in names for a in c[:3])), None)
     if kind is None:
         raise ReaderError(path, f"{where}: no coordinate columns (x y z, xu yu zu, xs ys zs or xsu ysu zsu) in {names}")
-    rows = [t.split() for t in text[i_atoms + 1 : i_atoms + 1 + n] if t.strip()]
-    if len(rows) < n:
-        raise ReaderError(path, f"{where}: {n} atoms announced, {len(rows)} present (truncated?)")
-    bad = next((k for k, r in enumerate(rows) if len(r) != len(names)), None)
-    if bad is not None:
-        raise ReaderError(path, f"{where}, atom row {bad + 1}: {len(rows[bad])} columns, header names {len(names)}")
-    table = np.array(rows, dtype=object).reshape(n, len(names))
-    cols = {}
-    for k, name in enumerate(names):
-        try:
-            cols[name] = table[:, k].astype(np.float64)
-        except ValueError:
-            cols[name] = table[:, k].astype(str)  # a string column (element names, labels)
+    cols = _numeric_table(lines[i_atoms + 1 : i_atoms + 1 + n], n, names)
+    if cols is None:  # string columns, or something wrong: row by row, to say what
+        rows = [t.decode("utf-8", errors="replace").split() for t in lines[i_atoms + 1 : i_atoms + 1 + n] if t.strip()]
+        if len(rows) < n:
+            raise ReaderError(path, f"{where}: {n} atoms announced, {len(rows)} present (truncated?)")
+        bad = next((k for k, r in enumerate(rows) if len(r) != len(names)), None)
+        if bad is not None:
+            raise ReaderError(path, f"{where}, atom row {bad + 1}: {len(rows[bad])} columns, header names {len(names)}")
+        table = np.array(rows, dtype=object).reshape(n, len(names))
+        cols = {}
+        for k, name in enumerate(names):
+            try:
+                cols[name] = table[:, k].astype(np.float64)
+            except ValueError:
+                cols[name] = table[:, k].astype(str)  # a string column (element names, labels)
     r = np.column_stack([cols.pop(a) for a in kind[:3]])
     if kind[3].startswith("scaled"):
         r = origin + r @ h.T
@@ -124,14 +142,15 @@ def read_frame(path, offset: int, index: int) -> PointSet:
 
 def read(path) -> PointSet:
     offsets = index_frames(path)
-    first = read_frame(path, offsets[0], 0)
+    ends = offsets[1:] + [None]
+    first = read_frame(path, offsets[0], 0, ends[0])
     first.metadata["frames"] = len(offsets)
     first.frame_count = len(offsets)
 
     def load(i):
         if not 0 <= i < len(offsets):
             raise IndexError(f"frame {i} of {len(offsets)}")
-        return read_frame(path, offsets[i], i)
+        return read_frame(path, offsets[i], i, ends[i])
 
     first.load_frame = load
     return first
