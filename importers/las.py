@@ -15,6 +15,18 @@ CHUNK = 2_000_000
 SKIP = {"X", "Y", "Z", "red", "green", "blue"}
 
 
+def rgb16_to_linear(rgb) -> np.ndarray:
+    """LAS colour channels (uint16, sRGB-encoded) to linear RGBA float32 through a 65,536-entry
+    table. The standard scales them to 0-65535, but many writers store 8-bit values in the
+    16-bit fields; a file whose channels never exceed 255 is read as 8-bit."""
+    bits8 = len(rgb) == 0 or int(rgb.max()) <= 255
+    table = srgb_to_linear(np.arange(65536) / (255.0 if bits8 else 65535.0)).astype(np.float32)
+    out = np.empty((len(rgb), 4), np.float32)
+    out[:, :3] = table[rgb]
+    out[:, 3] = 1.0
+    return out
+
+
 def read(path) -> PointSet:
     steps = read_steps(path)
     while True:
@@ -41,7 +53,7 @@ def read_steps(path):
             names = [d for d in header.point_format.dimension_names if d not in SKIP]
             has_rgb = all(c in header.point_format.dimension_names for c in ("red", "green", "blue"))
             pos = np.empty((n, 3), np.float64)
-            rgb = np.empty((n, 3), np.float32) if has_rgb else None
+            rgb = np.empty((n, 3), np.uint16) if has_rgb else None
             attrs = {d: None for d in names}
             at = 0
             for chunk in reader.chunk_iterator(CHUNK):
@@ -52,7 +64,8 @@ def read_steps(path):
                 pos[at : at + m, 1] = chunk.y
                 pos[at : at + m, 2] = chunk.z
                 if has_rgb:
-                    rgb[at : at + m] = np.column_stack([chunk.red, chunk.green, chunk.blue]) / 65535.0
+                    for k, c in enumerate(("red", "green", "blue")):
+                        rgb[at : at + m, k] = chunk[c]
                 for d in names:
                     v = np.asarray(chunk[d])
                     if attrs[d] is None:
@@ -68,8 +81,7 @@ def read_steps(path):
         raise ReaderError(path, f"file is truncated: {n} points announced, {at} present")
     colors = None
     if has_rgb:
-        lin = srgb_to_linear(rgb)
-        colors = np.column_stack([lin, np.ones(n, np.float32)])
+        colors = rgb16_to_linear(rgb)
     attrs = {k: v for k, v in attrs.items() if v is not None}
     meta = {
         "format": f"{'laz' if str(path).lower().endswith('.laz') else 'las'} {header.version}",

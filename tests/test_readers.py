@@ -218,7 +218,7 @@ def test_las_and_laz_from_laspys_own_test_data(name):
     import laspy
 
     path = LASPY_DATA / name
-    assert path.exists(), "run tools/fetch_test_data.sh (make test does)"
+    assert path.exists(), "run tools/fetch_test_data.py (make test does)"
     ps = read(path)
     ref = laspy.read(str(path))  # laspy's own full read, as the reference
     assert ps.count == len(ref.points)
@@ -230,6 +230,28 @@ def test_las_and_laz_from_laspys_own_test_data(name):
     if name == "extrabytes.las":
         extra = set(ref.point_format.extra_dimension_names)
         assert extra and extra <= set(ps.attributes)
+
+
+def test_las_colours_16_bit_and_8_bit_in_16_bit_fields(tmp_path):
+    import laspy
+
+    from pointao.importers.pointset import srgb_to_linear
+
+    # laspy's own simple.las stores 8-bit values (at most 249) in the 16-bit fields, as many
+    # writers do: read as 8-bit, not as near-black 16-bit
+    ref = laspy.read(str(LASPY_DATA / "simple.las"))
+    ps = read(LASPY_DATA / "simple.las")
+    assert int(np.max(ref.red)) <= 255
+    np.testing.assert_allclose(ps.colors[:, 0], srgb_to_linear(np.asarray(ref.red) / 255.0), rtol=1e-6)
+    assert ps.colors[:, :3].mean() > 0.1 and np.all(ps.colors[:, 3] == 1)
+    header = laspy.LasHeader(point_format=3, version="1.2")
+    las = laspy.LasData(header)
+    las.x, las.y, las.z = np.zeros(3), np.arange(3.0), np.ones(3)
+    las.red, las.green, las.blue = [65535, 32768, 0], [0, 65535, 256], [300, 0, 65535]
+    las.write(str(tmp_path / "c16.las"))
+    c = read(tmp_path / "c16.las").colors
+    np.testing.assert_allclose(c[:, :3], srgb_to_linear(np.array([[65535, 0, 300], [32768, 65535, 0],
+                                                                  [0, 256, 65535]]) / 65535.0), rtol=1e-6)  # fmt: skip
 
 
 def test_las_failures(tmp_path):

@@ -51,6 +51,28 @@ def test_lammps_wrapped_coordinates_match_the_files_scaled_and_unwrapped_columns
         assert np.all(np.diff(a["id"]) > 0)  # sorted by atom id
 
 
+@pytest.mark.parametrize("kind,cols,unwrapped", [("xs", ("xs", "ys", "zs"), False), ("xu", ("xu", "yu", "zu"), True),
+                                                   ("xsu", ("xsu", "ysu", "zsu"), True)])  # fmt: skip
+def test_lammps_each_coordinate_kind_of_a_real_dump_gives_the_same_atoms(tmp_path, kind, cols, unwrapped):
+    """The real dump cut down to one coordinate kind (the test writes the cut file): scaled
+    coordinates go through the box, unwrapped ones keep the periodic images."""
+    import bz2
+
+    src = data("mdanalysis", "spce_all_coords.lammpstrj.bz2")
+    full = read(src)
+    lines = bz2.open(src, "rt").read().splitlines()
+    names = lines[8].split()[2:]
+    keep = [names.index(c) for c in ("id", "type", *cols)]
+    out = lines[:8] + ["ITEM: ATOMS id type " + " ".join(cols)]
+    out += [" ".join(line.split()[k] for k in keep) for line in lines[9 : 9 + full.count]]
+    (tmp_path / "cut.lammpstrj").write_text("\n".join(out) + "\n")
+    cut = read(tmp_path / "cut.lammpstrj")
+    assert cut.metadata["coordinates"] == {"xs": "scaled", "xu": "unwrapped", "xsu": "scaled unwrapped"}[kind]
+    a = full.attributes
+    expected = np.column_stack([a["xu"], a["yu"], a["zu"]]) if unwrapped else full.positions
+    np.testing.assert_allclose(cut.positions, expected, atol=3e-4)  # 6 digits in the dump
+
+
 def test_lammps_image_flags_unwrap_and_extra_columns_are_kept():
     path = data("mdanalysis", "image_vf.lammpstrj")
     frames = all_frames(read(path))
