@@ -11,6 +11,7 @@ import io
 
 import numpy as np
 
+from .elements import element_radius
 from .pointset import PointSet, ReaderError, open_binary
 
 EXTENSIONS = (".lammpstrj", ".dump", ".lammps")
@@ -137,6 +138,10 @@ def read_frame(path, offset: int, index: int, end: int | None = None) -> PointSe
     for key in ("radius", "diameter"):
         if key in attrs:
             radii = attrs.pop(key) * (0.5 if key == "diameter" else 1.0)
+    named = next((k for k in ("element", "species") if f"{k}_names" in meta), None)
+    if radii is None and named:  # dump_modify element ...: van der Waals radii by element
+        table = np.array([element_radius(e) or DEFAULT_RADIUS for e in meta[f"{named}_names"]], np.float32)
+        radii = table[attrs[named]]
     return PointSet(r, radii=radii, attributes=attrs, metadata=meta)
 
 

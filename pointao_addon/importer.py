@@ -5,6 +5,7 @@ when something goes wrong."""
 
 from __future__ import annotations
 
+import re
 import time
 from pathlib import Path
 
@@ -143,10 +144,11 @@ class Options:
     """Import options (the operator's properties, or keyword arguments from scripts)."""
 
     def __init__(self, **kw):
-        self.radius_mode = kw.get("radius_mode", "AUTO")  # AUTO | CONSTANT | ATTRIBUTE
+        self.radius_mode = kw.get("radius_mode", "AUTO")  # AUTO | CONSTANT | ATTRIBUTE | TYPES
         self.radius = kw.get("radius", 0.0)  # 0 = from the point spacing
         self.radius_attribute = kw.get("radius_attribute", "")
         self.radius_scale = kw.get("radius_scale", 1.0)
+        self.type_radii = kw.get("type_radii", "")  # TYPES: "label=radius, ..."
         self.color_mode = kw.get("color_mode", "AUTO")  # AUTO | ATTRIBUTE | NONE
         self.color_attribute = kw.get("color_attribute", "")
         self.colormap = kw.get("colormap", "viridis")
@@ -167,6 +169,37 @@ def spacing_radius(lo, hi, count) -> float:
     return float(0.5 * (np.prod(ext) / count) ** (1.0 / len(ext)))
 
 
+CATEGORY_KEYS = ("species", "element", "type", "typeid", "classification")
+
+
+def type_radii(ps, attrs, radii, spec: str, path):
+    """Radii with some species/types set by 'label=radius' pairs. A label is a category's
+    name (the reader's ``<key>_names``, e.g. 'O') or its number (a LAMMPS type, a LAS class)."""
+    key = next((k for k in CATEGORY_KEYS if k in attrs), None)
+    if key is None:
+        raise ReaderError(path, "no species, element, type or classification column for per-type radii")
+    codes = np.asarray(attrs[key])
+    names = ps.metadata.get(f"{key}_names") or ps.metadata.get("type_names" if key == "typeid" else "")
+    out = np.array(radii, np.float32, copy=True)
+    for pair in [w for w in re.split(r"[,;\s]+", spec.strip()) if w]:
+        label, _, value = pair.partition("=")
+        try:
+            r = float(value)
+        except ValueError:
+            raise ReaderError(path, f"per-type radius {pair!r} is not 'label=radius'") from None
+        if names and label in names:
+            hit = codes == names.index(label)
+        elif label.lstrip("-").isdigit() and not names:
+            hit = codes == int(label)
+        else:
+            have = names or sorted({int(c) for c in np.unique(codes)})
+            raise ReaderError(
+                path, f"no {key} {label!r} for a per-type radius (there are: {', '.join(map(str, have))})"
+            )
+        out[hit] = r
+    return out
+
+
 def point_values(ps, idx, opt: Options, path):
     """Radii, colours and attributes of the kept points, by the options; plus their bounds
     and, when coloured by an attribute, the legend (colour map, min, max, attribute)."""
@@ -185,6 +218,8 @@ def point_values(ps, idx, opt: Options, path):
         radii = np.full(count, opt.radius if opt.radius > 0 else spacing_radius(lo, hi, count), np.float32)
     else:
         radii = ps.radii[idx]
+    if opt.radius_mode == "TYPES":
+        radii = type_radii(ps, attrs, radii, opt.type_radii, path)
     radii = np.asarray(radii, np.float32) * np.float32(opt.radius_scale)
     colors = legend = None
     if opt.color_mode == "ATTRIBUTE":
@@ -350,6 +385,7 @@ RADIUS_ITEMS = (
     ("AUTO", "Automatic", "From the file (radius column, van der Waals radius of the element), else constant"),
     ("CONSTANT", "Constant", "The same radius for every point (0: half the mean point spacing)"),
     ("ATTRIBUTE", "Attribute", "Take the radius from a named column"),
+    ("TYPES", "Per Type", "Radii per species or type ('O=1.52, H=1.2' or '1=0.5 2=0.3'); other types automatic"),
 )
 COLOR_ITEMS = (
     ("AUTO", "Automatic", "The file's colours, else categories by species/type/classification"),
@@ -370,6 +406,9 @@ class IMPORT_SCENE_OT_pointao_points(bpy.types.Operator, ImportHelper):
     radius: FloatProperty(name="Constant Radius", default=0.0, min=0.0, soft_max=10.0)
     radius_attribute: StringProperty(name="Radius Attribute", default="radius")
     radius_scale: FloatProperty(name="Radius Scale", default=1.0, min=0.0, soft_max=10.0)
+    type_radii: StringProperty(name="Type Radii", default="",
+                               description="label=radius pairs for the Per Type radius, such as 'O=1.52, H=1.2' "
+                                           "or '1=0.5 2=0.3' (species, type, element or classification)")  # fmt: skip
     color_mode: EnumProperty(name="Colour", items=COLOR_ITEMS, default="AUTO")
     color_attribute: StringProperty(name="Colour Attribute", default="intensity")
     colormap: EnumProperty(name="Colour Map", items=[(n, n.title(), "") for n in colormaps.NAMES], default="viridis")
@@ -383,7 +422,7 @@ class IMPORT_SCENE_OT_pointao_points(bpy.types.Operator, ImportHelper):
     def import_options(self) -> Options:
         return Options(
             radius_mode=self.radius_mode, radius=self.radius, radius_attribute=self.radius_attribute,
-            radius_scale=self.radius_scale, color_mode=self.color_mode, color_attribute=self.color_attribute,
+            radius_scale=self.radius_scale, type_radii=self.type_radii, color_mode=self.color_mode, color_attribute=self.color_attribute,
             colormap=self.colormap, every_nth=self.every_nth, fraction=self.fraction, max_count=self.max_count,
             crop=(tuple(self.crop_min), tuple(self.crop_max)) if self.use_crop else None,
         )  # fmt: skip

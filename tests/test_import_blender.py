@@ -75,6 +75,31 @@ def test_options_radius_colour_subsample_crop(blender, clean_scene, tmp_path):
     assert len({tuple(c) for c in cols.reshape(-1, 4).round(4)}) == 2  # even rows keep classes 0 and 2
 
 
+def test_per_type_radii_by_name_and_by_number(blender, clean_scene, tmp_path):
+    bpy = blender
+    (tmp_path / "w.dump").write_text(DUMP)
+    run_import(bpy, tmp_path / "w.dump", radius_mode="TYPES", type_radii="O=2.5")  # by element name
+    r = np.empty(3, np.float32)
+    bpy.data.objects["w"].data.attributes["radius"].data.foreach_get("value", r)
+    np.testing.assert_allclose(r, [1.10, 1.10, 2.5], atol=0.01)  # H keeps its van der Waals radius
+    run_import(bpy, LASPY_DATA / "simple.las", radius_mode="TYPES", type_radii="2=0.9")  # by class number
+    mesh = bpy.data.objects["simple"].data
+    n = len(mesh.vertices)
+    r, cls = np.empty(n, np.float32), np.empty(n, np.int32)
+    mesh.attributes["radius"].data.foreach_get("value", r)
+    mesh.attributes["classification"].data.foreach_get("value", cls)
+    assert (cls == 2).any() and (cls != 2).any()
+    np.testing.assert_allclose(r[cls == 2], 0.9)
+    assert np.all(r[cls != 2] != np.float32(0.9)) and np.ptp(r[cls != 2]) == 0  # the others: automatic
+    np.save(tmp_path / "n.npy", np.column_stack([np.arange(4.0), np.zeros(4), np.zeros(4)]))
+    before = scene_state(bpy)
+    with pytest.raises(RuntimeError, match="no species, element, type"):
+        run_import(bpy, tmp_path / "n.npy", radius_mode="TYPES", type_radii="1=0.3")
+    with pytest.raises(RuntimeError, match=r"no element 'C'.*there are: H, O"):
+        run_import(bpy, tmp_path / "w.dump", radius_mode="TYPES", type_radii="C=1")
+    assert scene_state(bpy) == before
+
+
 def test_time_series_follows_the_scene_frame(blender, clean_scene, tmp_path):
     bpy = blender
     (tmp_path / "run.lammpstrj").write_text(DUMP)

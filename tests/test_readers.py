@@ -232,6 +232,14 @@ def test_las_and_laz_from_laspys_own_test_data(name):
         assert extra and extra <= set(ps.attributes)
 
 
+def test_lammps_element_column_gives_van_der_waals_radii(tmp_path):
+    (tmp_path / "e.dump").write_text(DUMP)
+    ps = read(tmp_path / "e.dump")
+    element = [ps.metadata["element_names"][c] for c in ps.attributes["element"]]
+    assert element == ["H", "H", "O"]  # sorted by id
+    np.testing.assert_allclose(ps.radii, [1.10, 1.10, 1.52], atol=0.01)  # Bondi; H by Rowland & Taylor
+
+
 def test_las_colours_16_bit_and_8_bit_in_16_bit_fields(tmp_path):
     import laspy
 
