@@ -125,6 +125,23 @@ def test_info_json(tmp_path):
     assert r.returncode == 2 and "bad.ply" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
+def test_info_json_on_real_files():
+    from test_real_files import data
+
+    traj = data("mdanalysis", "2r9r-1b.xyz.bz2")  # compressed, ten frames
+    info = json.loads(run_cli("info", traj, "--json").stdout)
+    assert (info["format"], info["points"], info["frames"]) == ("xyz", 1284, 10)
+    assert "species" in info["attributes"]
+    gsd1 = json.loads(run_cli("info", data("mdanalysis", "example_longer.gsd"), "--json").stdout)
+    assert (gsd1["points"], gsd1["frames"]) == (5832, 8)
+    lo, hi = np.array(gsd1["bounds"])
+    assert np.all(lo >= -10.8) and np.all(hi <= 10.8) and np.all(hi - lo > 18)  # a lattice filling its 21.6 box
+    pond = data("assimp", "pond.0.ply")  # truncated
+    r = run_cli("info", pond, "--json")
+    assert r.returncode == 2
+    assert r.stderr.strip() == f"pointao: {pond}: file is truncated: 70051 vertices announced, 70048 present"
+
+
 def test_render_accepts_reader_formats(tmp_path):
     rows = "\n".join(f"{x},{y},{(x * y) % 3}" for x in range(20) for y in range(20))
     (tmp_path / "grid.csv").write_text("x,y,z\n" + rows + "\n")
