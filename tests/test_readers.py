@@ -412,3 +412,30 @@ def test_ply_written_by_the_plyfile_package(tmp_path, text_mode, byte_order):
     np.testing.assert_allclose(ps.positions, PTS)
     np.testing.assert_allclose(ps.attributes["quality"], [0.5, 1.5, 2.5])
     assert ps.colors.shape == (3, 4)
+
+
+@pytest.mark.parametrize("byte_order", ["<", ">"])
+def test_ply_float32_fast_path_keeps_the_stored_values(tmp_path, byte_order):
+    plyfile = pytest.importorskip("plyfile")
+    n = 5003  # not a multiple of the 1,024-point rows the bounds and offsets work in
+    rng = np.random.default_rng(7)
+    v = np.empty(n, [("x", "f4"), ("y", "f4"), ("z", "f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
+                     ("alpha", "u1"), ("temperature", "f4")])  # fmt: skip
+    xyz = (rng.normal(size=(n, 3)) * [1000, 1, 1e-3] + [6e5, 0, 0]).astype(np.float32)
+    v["x"], v["y"], v["z"] = xyz.T
+    rgba = rng.integers(0, 256, (n, 4)).astype(np.uint8)
+    v["red"], v["green"], v["blue"], v["alpha"] = rgba.T
+    v["temperature"] = np.arange(n)
+    plyfile.PlyData([plyfile.PlyElement.describe(v, "vertex")], byte_order=byte_order).write(str(tmp_path / "f.ply"))
+    ps = read(tmp_path / "f.ply")
+    assert ps.stored_positions.dtype == np.float32 and ps.stored_positions.flags.c_contiguous
+    np.testing.assert_array_equal(ps.stored_positions, xyz)
+    np.testing.assert_array_equal(ps.positions, xyz.astype(np.float64))  # widened on demand, same values
+    from pointao.importers.pointset import column_bounds, srgb_to_linear
+
+    lo, hi = column_bounds(ps.stored_positions)
+    np.testing.assert_array_equal(lo, xyz.min(0))
+    np.testing.assert_array_equal(hi, xyz.max(0))
+    np.testing.assert_allclose(ps.colors[:, :3], srgb_to_linear(rgba[:, :3] / 255.0), rtol=1e-6)
+    np.testing.assert_allclose(ps.colors[:, 3], rgba[:, 3] / 255.0, rtol=1e-6)  # alpha is linear
+    np.testing.assert_array_equal(ps.attributes["temperature"], np.arange(n, dtype=np.float32))
