@@ -57,6 +57,25 @@ def test_huge_coordinates_keep_sub_millimetre_precision(blender, clean_scene, tm
     np.testing.assert_allclose(rel, offsets, atol=1e-5)
 
 
+def test_float32_ply_at_utm_magnitudes_round_trips_through_the_fast_path(blender, clean_scene, tmp_path):
+    bpy = blender
+    n = 3000
+    rng = np.random.default_rng(11)
+    xyz = (np.array([612_345.0, 5_123_456.0, 80.0]) + rng.uniform(-50, 50, (n, 3))).astype(np.float32)
+    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty float x\nproperty float y\n"
+            "property float z\nend_header\n").encode()  # fmt: skip
+    (tmp_path / "utm32.ply").write_bytes(head + xyz.astype("<f4").tobytes())
+    run_import(bpy, tmp_path / "utm32.ply")
+    ob = bpy.data.objects["utm32"]
+    local = np.empty(3 * n, np.float32)
+    ob.data.attributes["position"].data.foreach_get("vector", local)
+    local = local.reshape(n, 3)
+    assert np.abs(local).max() < 100  # relative to the rounded centre, not at UTM magnitude
+    recovered = local.astype(np.float64) + np.array(ob["pointao_origin"])
+    # the local value is the float32 rounding of the exact difference: within half its ulp
+    assert np.all(np.abs(recovered - xyz.astype(np.float64)) <= np.spacing(np.abs(local)) / 2)
+
+
 def test_options_radius_colour_subsample_crop(blender, clean_scene, tmp_path):
     bpy = blender
     rows = "\n".join(f"{i},{i % 7},{-i},{0.1 * (1 + i % 3)},{i % 4}" for i in range(100))
