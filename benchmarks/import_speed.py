@@ -166,6 +166,14 @@ def main(argv=None):
         lines.append(f"- {n:,} points, binary PLY: PointAO imports {ours:.1f}x as fast as Blender's importer (target >= 5x); "
                      f"Blender's part of that import alone (making the mesh, its attributes and the Mesh to Points "
                      f"modifier, and evaluating it) is {floor:.1f}x as fast, the most any reader could give.")  # fmt: skip
+    lines += ["", "The floor is why the 5x target is out of reach here: making the mesh, its position, radius "
+              "and colour attributes, adding the Mesh to Points modifier and the operator's own view-layer update "
+              "(which evaluates that modifier) is already most of what Blender's importer costs, and a reader that "
+              "took no time at all could not be faster than the floor. What PointAO adds on top is the reading "
+              "itself: the memory-mapped records copied to float32 positions, sRGB tables for the colours, the "
+              "bounds and the local offset, all in NumPy. On this machine a large allocation is several times "
+              "slower the first time a process touches it than afterwards, which every importer pays alike; hence "
+              "the interleaved runs and paired ratios."]  # fmt: skip
     out = ROOT / "docs" / "benchmarks" / "import.md"
     out.write_text("\n".join(lines) + "\n")
     print("wrote", out)

@@ -114,10 +114,10 @@ def _read_binary(path, mm, fmt, elements, pos) -> PointSet:
     for name, count, props in elements:
         if any(len(p) == 4 for p in props):
             if name == "vertex":  # rows of varying length: walked one by one (rare, and slow)
-                vertex = _binary_rows_with_lists(path, mm, pos, count, props, order)
+                vertex, _ = _binary_rows(path, mm, pos, count, props, order)
                 kinds = {p[0]: p[1] for p in props if len(p) != 4}
                 return _pointset(path, fmt, vertex, kinds, _positions(path, vertex))
-            pos = _skip_lists(path, mm, pos, count, props, order)
+            _, pos = _binary_rows(path, mm, pos, count, props, order, keep=False)
             continue
         dtype = np.dtype([(p[0], order + p[1]) for p in props])
         size = dtype.itemsize * count
@@ -206,22 +206,6 @@ def channel_to_linear(values, kind: str, alpha=False) -> np.ndarray:
     return (np.clip(c, 0, 1) if alpha else srgb_to_linear(c)).astype(np.float32)
 
 
-def _skip_lists(path, data, pos, count, props, order):
-    """Advance past ``count`` rows of an element with list properties (binary)."""
-    for _ in range(count):
-        for p in props:
-            if len(p) == 4:
-                ct = np.dtype(order + TYPES[p[2]])
-                it = np.dtype(order + TYPES[p[3]])
-                if pos + ct.itemsize > len(data):
-                    raise ReaderError(path, "file is truncated inside a list element")
-                n = int(np.frombuffer(data, ct, 1, pos)[0])
-                pos += ct.itemsize + n * it.itemsize
-            else:
-                pos += np.dtype(order + p[1]).itemsize
-    return pos
-
-
 def _ascii_rows_with_lists(path, rows, props):
     """The scalar columns of ASCII vertex rows that also hold lists (a list is its length,
     then that many values). A row that ends before a list has it empty, as some writers do."""
@@ -242,20 +226,22 @@ def _ascii_rows_with_lists(path, rows, props):
     return cols
 
 
-def _binary_rows_with_lists(path, data, pos, count, props, order):
-    """The scalar columns of a binary vertex element that also has list properties."""
-    cols = {p[0]: np.empty(count) for p in props if len(p) != 4}
+def _binary_rows(path, data, pos, count, props, order, keep=True):
+    """Walk ``count`` binary rows of an element with list properties from byte ``pos``:
+    (the scalar columns, or None without ``keep``; the position after the rows)."""
+    cols = {p[0]: np.empty(count) for p in props if len(p) != 4} if keep else None
     for i in range(count):
         for p in props:
             if len(p) == 4:
                 ct, it = np.dtype(order + TYPES[p[2]]), np.dtype(order + TYPES[p[3]])
                 if pos + ct.itemsize > len(data):
-                    raise ReaderError(path, "file is truncated inside the vertex element")
+                    raise ReaderError(path, "file is truncated inside an element with lists")
                 pos += ct.itemsize + int(np.frombuffer(data, ct, 1, pos)[0]) * it.itemsize
             else:
                 dt = np.dtype(order + p[1])
-                if pos + dt.itemsize > len(data):
-                    raise ReaderError(path, "file is truncated inside the vertex element")
-                cols[p[0]][i] = np.frombuffer(data, dt, 1, pos)[0]
+                if keep:
+                    if pos + dt.itemsize > len(data):
+                        raise ReaderError(path, "file is truncated inside the vertex element")
+                    cols[p[0]][i] = np.frombuffer(data, dt, 1, pos)[0]
                 pos += dt.itemsize
-    return cols
+    return cols, pos
