@@ -139,6 +139,26 @@ def test_time_series_follows_the_scene_frame(blender, clean_scene, tmp_path):
     assert len(ob.data.vertices) == 3
 
 
+def test_compressed_real_trajectory_follows_the_scene_frame(blender, clean_scene):
+    from test_real_files import data
+
+    from pointao.importers import read
+
+    bpy = blender
+    path = data("mdanalysis", "2r9r-1b.xyz.bz2")  # ten frames, read one at a time from the bz2 stream
+    run_import(bpy, path)
+    ob = bpy.data.objects["2r9r-1b.xyz"]
+    scene = clean_scene
+    ref = read(path)
+    for i in (7, 2):
+        scene.frame_set(scene.frame_start + i)
+        assert ob["pointao_frame_loaded"] == i
+        pos = np.empty(3 * ref.count, np.float32)
+        ob.data.attributes["position"].data.foreach_get("vector", pos)
+        world = pos.reshape(-1, 3).astype(np.float64) + np.array(ob["pointao_origin"])
+        np.testing.assert_allclose(world, ref.load_frame(i).positions, atol=1e-5)
+
+
 def test_las_import_carries_classification(blender, clean_scene):
     bpy = blender
     run_import(bpy, LASPY_DATA / "simple.laz")
