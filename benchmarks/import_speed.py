@@ -42,6 +42,8 @@ try:
     t = time.perf_counter()
     if kind == "pointao":
         bpy.ops.import_scene.pointao_points(filepath=path)
+    elif kind == "pointao_every10":  # thinned while reading: memory follows the points kept
+        bpy.ops.import_scene.pointao_points(filepath=path, every_nth=10)
     elif kind == "blender":
         bpy.ops.wm.ply_import(filepath=path)
     else:  # "floor": Blender's part of our import alone, from arrays already in memory
@@ -139,10 +141,14 @@ def main(argv=None):
             print(rows[-1], flush=True)
     if args.lidar:
         paths = write_files(args.lidar)
-        res = run("pointao", paths["laz"])
-        rows.append(dict(n=args.lidar, fmt="laz", who="PointAO (paper's LIDaR size)", seconds=res["seconds"],
-                         mpts=args.lidar / res["seconds"] / 1e6, peak=res["peak_mb"], base=res["base_mb"]))  # fmt: skip
-        print(rows[-1], flush=True)
+        for kind, who in (
+            ("pointao", "PointAO (paper's LIDaR size)"),
+            ("pointao_every10", "PointAO, every 10th point"),
+        ):
+            res = run(kind, paths["laz"])
+            rows.append(dict(n=args.lidar, fmt="laz", who=who, seconds=res["seconds"],
+                             mpts=args.lidar / res["seconds"] / 1e6, peak=res["peak_mb"], base=res["base_mb"]))  # fmt: skip
+            print(rows[-1], flush=True)
     lines = ["# Import speed", "",
              f"Command: `.venv/bin/python benchmarks/import_speed.py --sizes {args.sizes} --lidar {args.lidar}` "
              f"({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, 2 cores).", "",

@@ -57,14 +57,16 @@ def _unforeseen(path, mod, exc) -> ReaderError:
     return ReaderError(path, f"could not be read as {kind} ({type(exc).__name__}: {exc})")
 
 
-def read_steps(path):
+def read_steps(path, every_nth=1, crop=None):
     """Generator: yields fractions read (chunked where the format allows it: LAS/LAZ),
-    returns the PointSet. Closing it early stops the read."""
+    returns the PointSet. Closing it early stops the read. A chunked reader also keeps only
+    every Nth point inside ``crop`` as it reads (metadata 'thinned' then says so); the
+    others return every point and leave that to the caller."""
     path = Path(path)
     mod = reader_for(path)
     if mod is not None and hasattr(mod, "read_steps") and path.is_file() and path.stat().st_size:
         try:
-            return (yield from mod.read_steps(path))
+            return (yield from mod.read_steps(path, every_nth, crop))
         except ReaderError:
             raise
         except Exception as exc:

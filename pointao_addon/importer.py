@@ -280,7 +280,7 @@ def import_steps(context, filepath, opt: Options | None = None, pointset=None):
     t0 = time.perf_counter()
     ps = pointset
     if ps is None:
-        reading = read_steps(path)
+        reading = read_steps(path, opt.every_nth, opt.crop)  # LAS/LAZ thin and crop as they read
         while True:
             try:
                 fraction = next(reading)
@@ -288,7 +288,9 @@ def import_steps(context, filepath, opt: Options | None = None, pointset=None):
                 ps = done.value
                 break
             yield 0.8 * fraction
-    idx, nonfinite = select(ps, opt.every_nth, opt.fraction, opt.max_count, opt.crop)
+    thinned = "thinned" in ps.metadata  # every Nth and the crop already applied by the reader
+    idx, nonfinite = select(ps, 1 if thinned else opt.every_nth, opt.fraction, opt.max_count,
+                            None if thinned else opt.crop)  # fmt: skip
     kept = ps.count if idx is None else len(idx)
     if kept == 0:
         raise ReaderError(path, "no points left to import" + (f" ({nonfinite} not finite)" if nonfinite else ""))

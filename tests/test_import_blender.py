@@ -167,6 +167,23 @@ def test_las_import_carries_classification(blender, clean_scene):
     assert len(ob.data.vertices) == 1065
 
 
+def test_las_every_nth_and_crop_are_applied_while_reading(blender, clean_scene):
+    from pointao.importers import read
+
+    bpy = blender
+    lo, hi = (637_000, 849_000, 400), (638_500, 851_000, 600)
+    full = read(LASPY_DATA / "simple.las")
+    inside = np.flatnonzero(np.all((full.positions >= lo) & (full.positions <= hi), axis=1))
+    run_import(bpy, LASPY_DATA / "simple.las", every_nth=2, use_crop=True, crop_min=lo, crop_max=hi)
+    ob = bpy.data.objects["simple"]
+    n = len(ob.data.vertices)
+    assert n == len(inside[::2])  # the stride and the crop once, not twice
+    pos = np.empty(3 * n, np.float32)
+    ob.data.attributes["position"].data.foreach_get("vector", pos)
+    world = pos.reshape(n, 3).astype(np.float64) + np.array(ob["pointao_origin"])
+    np.testing.assert_allclose(world, full.positions[inside[::2]], atol=1e-3)
+
+
 BAD = {
     "empty.csv": b"",
     "truncated.ply": b"ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\nproperty float y\n"

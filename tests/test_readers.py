@@ -262,6 +262,36 @@ def test_las_colours_16_bit_and_8_bit_in_16_bit_fields(tmp_path):
                                                                   [0, 256, 65535]]) / 65535.0), rtol=1e-6)  # fmt: skip
 
 
+@pytest.mark.parametrize("every_nth,crop", [(3, None), (1, ((637_000, 849_000, 400), (638_500, 851_000, 600))),
+                                             (7, ((637_000, 849_000, 400), (638_500, 851_000, 600)))])  # fmt: skip
+def test_las_thinning_while_reading_matches_thinning_afterwards(monkeypatch, every_nth, crop):
+    """Every Nth point inside the crop, taken chunk by chunk (small chunks here, so the stride
+    has to carry over chunk boundaries), is exactly the selection made on the whole file."""
+    from pointao.importers import las, read_steps
+
+    monkeypatch.setattr(las, "CHUNK", 97)
+    full = read(LASPY_DATA / "simple.las")
+    inside = np.ones(full.count, bool)
+    if crop is not None:
+        inside = np.all((full.positions >= crop[0]) & (full.positions <= crop[1]), axis=1)
+    expected = np.flatnonzero(inside)[::every_nth]
+    assert 0 < len(expected) < full.count
+    steps = read_steps(LASPY_DATA / "simple.las", every_nth, crop)
+    fractions = []
+    while True:
+        try:
+            fractions.append(next(steps))
+        except StopIteration as done:
+            thin = done.value
+            break
+    assert len(fractions) == -(-full.count // 97) and fractions[-1] == 1.0  # one step per chunk
+    assert thin.metadata["thinned"]["points_in_file"] == full.count
+    np.testing.assert_array_equal(thin.positions, full.positions[expected])
+    np.testing.assert_array_equal(thin.colors, full.colors[expected])
+    for k, v in full.attributes.items():
+        np.testing.assert_array_equal(thin.attributes[k], v[expected])
+
+
 def test_las_failures(tmp_path):
     (tmp_path / "x.las").write_bytes(b"NOPE" + b"\0" * 300)
     with pytest.raises(ReaderError, match="LASF"):
