@@ -235,8 +235,8 @@ def point_values(ps, idx, opt: Options, path):
     elif opt.color_mode == "AUTO":
         if ps.colors is not None:
             colors = ps.colors[idx]
-        elif "species" in attrs or "type" in attrs or "classification" in attrs:
-            key = next(k for k in ("species", "type", "classification") if k in attrs)
+        elif any(k in attrs for k in CATEGORY_KEYS):  # species, element, type, GSD typeid, LAS class
+            key = next(k for k in CATEGORY_KEYS if k in attrs)
             colors = colormaps.apply(attrs[key], "categorical")
     return pos, radii, colors, attrs, (lo, hi), legend
 

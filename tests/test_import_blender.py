@@ -241,6 +241,10 @@ def test_real_files_import_as_one_object(blender, clean_scene, source, name, cou
     r = np.empty(count, np.float32)
     made[0].data.attributes["radius"].data.foreach_get("value", r)
     assert np.all(np.isfinite(r)) and np.all(r > 0)
+    if name.endswith((".gsd", ".dump", ".xyz")):  # particle types/species get categorical colours
+        c = np.empty(4 * count, np.float32)
+        made[0].data.attributes["color"].data.foreach_get("color", c)
+        assert len(np.unique(c.reshape(-1, 4), axis=0)) >= 2
 
 
 def test_non_finite_points_are_dropped_and_counted(blender, clean_scene, tmp_path, capsys):
