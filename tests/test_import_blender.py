@@ -241,7 +241,7 @@ def test_real_files_import_as_one_object(blender, clean_scene, source, name, cou
     r = np.empty(count, np.float32)
     made[0].data.attributes["radius"].data.foreach_get("value", r)
     assert np.all(np.isfinite(r)) and np.all(r > 0)
-    if name.endswith((".gsd", ".dump", ".xyz")):  # particle types/species get categorical colours
+    if name.endswith((".gsd", ".xyz")):  # particle types/species get categorical colours (the dump has one type)
         c = np.empty(4 * count, np.float32)
         made[0].data.attributes["color"].data.foreach_get("color", c)
         assert len(np.unique(c.reshape(-1, 4), axis=0)) >= 2
