@@ -183,6 +183,20 @@ def test_lammps_dump_frames_ids_images_strings_and_compression(tmp_path, suffix)
     np.testing.assert_allclose(second.positions[0], [0.6, 0.6, 0.6])
 
 
+@pytest.mark.parametrize("block", [5, 14, 15, 16, 1 << 24])
+@pytest.mark.parametrize("crlf", [False, True])
+def test_lammps_frame_index_is_the_same_whatever_the_block_boundaries(tmp_path, monkeypatch, block, crlf):
+    from pointao.importers import lammps
+
+    text = (DUMP * 3).replace("\n", "\r\n") if crlf else DUMP * 3
+    (tmp_path / "d.dump").write_bytes(text.encode())
+    line_starts = [0] + [i + 1 for i, c in enumerate(text) if c == "\n"]
+    expected = [i for i in line_starts if text.startswith("ITEM: TIMESTEP", i)]
+    assert len(expected) == 6
+    monkeypatch.setattr(lammps, "INDEX_BLOCK", block)  # markers split across block boundaries
+    assert lammps.index_frames(tmp_path / "d.dump") == expected
+
+
 def test_lammps_triclinic_scaled_coordinates_use_the_true_origin(tmp_path):
     xy, xz, yz = 1.0, -0.5, 0.25
     xlo, xhi, ylo, yhi, zlo, zhi = 0.0, 10.0, 0.0, 8.0, -2.0, 4.0
