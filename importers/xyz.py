@@ -13,7 +13,7 @@ import numpy as np
 
 from . import text
 from .elements import element_radius
-from .pointset import PointSet, ReaderError, open_binary, read_bytes
+from .pointset import PointSet, ReaderError, open_binary
 
 EXTENSIONS = (".xyz", ".extxyz")
 COMPRESSED = True  # also .gz, .bz2, .xz
@@ -26,32 +26,65 @@ def is_molecular(first_lines) -> bool:
     return len(words) >= 3 and len(words[0]) == 1 and words[0][0].isdigit()
 
 
-def index_frames(path, data: bytes):
-    """[(offset of the count line, atom count)] for every frame."""
-    frames, pos, n = [], 0, len(data)
-    while pos < n:
-        end = data.find(b"\n", pos)
-        end = n if end < 0 else end
-        line = data[pos:end].strip()
-        if not line:
-            pos = end + 1
-            continue
-        try:
-            count = int(line)
-        except ValueError:
-            raise ReaderError(path, f"frame {len(frames) + 1}: expected an atom count, got {line[:40]!r}") from None
-        frames.append((pos, count))
-        pos = end + 1
-        for _ in range(count + 1):  # comment line + atoms
-            end = data.find(b"\n", pos)
-            if end < 0:
-                if _ < count or pos >= n:
+INDEX_BLOCK = 1 << 24
+
+
+def index_frames(path):
+    """[(offset of the count line, atom count)] for every frame, and the stream's length.
+    The file is streamed in 16 MB blocks holding only that block's newline positions (found
+    by NumPy), so indexing a long trajectory takes little memory and skips a frame's lines
+    by index arithmetic, never line by line in Python."""
+    frames = []
+    with open_binary(path) as f:
+        state = {"buf": b"", "base": 0, "nls": np.zeros(0, np.int64), "eof": False}
+        at = k = 0  # start of the current line in buf; index in nls of the first newline >= at
+
+        def refill(at, k):
+            """Drop what is before ``at``, read a block; returns the shifted (at, k) or None."""
+            more = b"" if state["eof"] else f.read(INDEX_BLOCK)
+            if not more:
+                state["eof"] = True
+                return None
+            state["buf"], state["base"] = state["buf"][at:] + more, state["base"] + at
+            state["nls"] = np.flatnonzero(np.frombuffer(state["buf"], np.uint8) == 10)
+            return 0, 0
+
+        while True:
+            while k >= len(state["nls"]) and (moved := refill(at, k)) is not None:
+                at, k = moved
+            buf, nls = state["buf"], state["nls"]
+            if at >= len(buf):
+                break
+            end = int(nls[k]) if k < len(nls) else len(buf)
+            line = buf[at:end].strip()
+            start, at, k = state["base"] + at, end + 1, k + 1
+            if not line:
+                continue
+            try:
+                count = int(line)
+            except ValueError:
+                raise ReaderError(path, f"frame {len(frames) + 1}: expected an atom count, got {line[:40]!r}") from None
+            if count < 0:
+                raise ReaderError(path, f"frame {len(frames) + 1}: negative atom count {count}")
+            frames.append((start, count))
+            skip = count + 1  # the comment line and the atom lines
+            while k + skip > len(state["nls"]):  # the frame goes on past this block
+                skip -= len(state["nls"]) - k
+                at, k = (int(state["nls"][-1]) + 1, len(state["nls"])) if len(state["nls"]) > k else (at, k)
+                moved = refill(at, k)
+                if moved is None:  # the end: complete only if just the last line lacks its newline
+                    if skip == 1 and at < len(state["buf"]):
+                        at, k, skip = len(state["buf"]), len(state["nls"]), 0
+                        break
                     raise ReaderError(path, f"frame {len(frames)} is truncated ({count} atoms announced)")
-                end = n
-            pos = end + 1
+                at, k = moved
+            if skip:
+                k += skip
+                at = int(state["nls"][k - 1]) + 1
+        total = state["base"] + len(state["buf"])
     if not frames:
         raise ReaderError(path, "file is empty")
-    return frames
+    return frames, total
 
 
 def parse_comment(comment: str) -> dict:
@@ -127,31 +160,29 @@ def read_frame(path, data: bytes, offset: int, count: int, index: int) -> PointS
 
 
 def read(path) -> PointSet:
-    data = read_bytes(path)
-    head = data[:4096].decode("utf-8", errors="replace").replace("\r", "").split("\n")
+    with open_binary(path) as f:
+        head = f.read(4096).decode("utf-8", errors="replace").replace("\r", "").split("\n")
     head = [ln for ln in head if ln.strip()]
     if not head:
         raise ReaderError(path, "file is empty")
     if not is_molecular(head):
         return text.read(path)
-    frames = index_frames(path, data)  # offsets into the file as it is (LF or CRLF)
-    ends = [off for off, _ in frames[1:]] + [len(data)]
+    frames, total = index_frames(path)  # offsets into the stream as it is (LF or CRLF)
+    ends = [off for off, _ in frames[1:]] + [total]
 
-    def frame_bytes(i, whole=None):
-        off = frames[i][0]
-        if whole is None:
-            with open_binary(path) as f:  # only this frame's bytes (a seek in compressed files)
-                f.seek(off)
-                whole, off = f.read(ends[i] - off), 0
-        return whole[off : off + ends[i] - frames[i][0]].replace(b"\r\n", b"\n")
+    def frame(i):
+        with open_binary(path) as f:  # only this frame's bytes (a seek in compressed files)
+            f.seek(frames[i][0])
+            data = f.read(ends[i] - frames[i][0]).replace(b"\r\n", b"\n")
+        return read_frame(path, data, 0, frames[i][1], i)
 
-    first = read_frame(path, frame_bytes(0, data), 0, frames[0][1], 0)
+    first = frame(0)
     first.metadata["frames"] = len(frames)
 
     def load(i):
         if not 0 <= i < len(frames):
             raise IndexError(f"frame {i} of {len(frames)}")
-        return read_frame(path, frame_bytes(i), 0, frames[i][1], i)
+        return frame(i)
 
     first.frame_count = len(frames)
     first.load_frame = load

@@ -106,6 +106,54 @@ X1 9 9 9 1.0 F
 """
 
 
+def _xyz_index_by_lines(text: bytes):
+    """The frame index the plain way, line by line: the reference for the streaming one."""
+    lines, pos, frames = text.split(b"\n"), 0, []
+    i = 0
+    while i < len(lines):
+        line = lines[i]
+        if line.strip():
+            count = int(line)
+            if i + 1 + count >= len(lines) or (i + 1 + count == len(lines) - 1 and not lines[-1]):
+                return frames, "truncated"
+            frames.append((pos, count))
+            for j in range(i, i + count + 2):
+                pos += len(lines[j]) + 1
+            i += count + 2
+            continue
+        pos += len(line) + 1
+        i += 1
+    return frames, None
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_xyz_streaming_index_matches_the_line_by_line_one(tmp_path, monkeypatch, seed):
+    from pointao.importers import xyz
+
+    rng = np.random.default_rng(seed)
+    nl = b"\r\n" if seed % 3 == 0 else b"\n"
+    parts = []
+    for _ in range(int(rng.integers(1, 6))):
+        n = int(rng.integers(0, 7))
+        parts.append(nl * int(rng.integers(0, 3)) + f"{n}".encode() + nl + b"frame" + nl)
+        parts += [f"Ar {rng.normal():.3f} {rng.normal():.3f} {rng.normal():.3f}".encode() + nl for _ in range(n)]
+    text = b"".join(parts)
+    if seed % 4 == 1:
+        text = text.rstrip(b"\r\n")  # the last line without its newline
+    if seed % 5 == 2:
+        text = text[: int(len(text) * 0.8)].rsplit(b"\n", 1)[0] + b"\n"  # cut inside a frame
+    expected, problem = _xyz_index_by_lines(text)
+    (tmp_path / "t.xyz").write_bytes(text)
+    for block in (1, 2, 3, 7, 64, 1 << 24):  # frames and lines split across block boundaries
+        monkeypatch.setattr(xyz, "INDEX_BLOCK", block)
+        if problem:
+            with pytest.raises(ReaderError, match="truncated"):
+                xyz.index_frames(tmp_path / "t.xyz")
+        else:
+            frames, total = xyz.index_frames(tmp_path / "t.xyz")
+            assert frames == expected and total == len(text), block
+
+
 def test_extended_xyz_frames_lattice_properties_and_species(tmp_path):
     p = tmp_path / "traj.xyz"
     p.write_bytes(EXTXYZ.replace("\n", "\r\n").encode())
