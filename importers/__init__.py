@@ -42,11 +42,26 @@ def read(path) -> PointSet:
     if path.stat().st_size == 0:
         raise ReaderError(path, "file is empty (0 bytes)")
     try:
-        return mod.read(path)
+        ps = mod.read(path)
     except ReaderError:
         raise
     except Exception as exc:
         raise _unforeseen(path, mod, exc) from exc
+    if ps.load_frame is not None:  # later frames are read when shown: the same one kind of error
+        ps.load_frame = _guarded(path, mod, ps.load_frame)
+    return ps
+
+
+def _guarded(path, mod, load_frame):
+    def load(i):
+        try:
+            return load_frame(i)
+        except (ReaderError, IndexError):
+            raise
+        except Exception as exc:
+            raise _unforeseen(path, mod, exc) from exc
+
+    return load
 
 
 def _unforeseen(path, mod, exc) -> ReaderError:

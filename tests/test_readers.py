@@ -245,6 +245,25 @@ def test_lammps_frame_index_is_the_same_whatever_the_block_boundaries(tmp_path, 
     assert lammps.index_frames(tmp_path / "d.dump") == expected
 
 
+def test_an_unforeseen_error_in_a_later_frame_is_still_one_reader_error(tmp_path, monkeypatch):
+    from pointao.importers import lammps
+
+    (tmp_path / "two.dump").write_text(DUMP)
+    ps = read(tmp_path / "two.dump")
+    real = lammps.read_frame
+
+    def broken(path, offset, index, end=None):
+        if index == 1:
+            raise ValueError("a reader bug")
+        return real(path, offset, index, end)
+
+    monkeypatch.setattr(lammps, "read_frame", broken)
+    with pytest.raises(ReaderError, match=r"two.dump: could not be read as LAMMPS \(ValueError: a reader bug\)"):
+        ps.load_frame(1)
+    with pytest.raises(IndexError):
+        ps.load_frame(5)
+
+
 def test_lammps_triclinic_scaled_coordinates_use_the_true_origin(tmp_path):
     xy, xz, yz = 1.0, -0.5, 0.25
     xlo, xhi, ylo, yhi, zlo, zhi = 0.0, 10.0, 0.0, 8.0, -2.0, 4.0
