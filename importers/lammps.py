@@ -86,6 +86,14 @@ def _numeric_table(rows: list[bytes], n: int, names) -> dict | None:
     return {name: table[:, k].copy() for k, name in enumerate(names)}
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def read_frame(path, offset: int, index: int, end: int | None = None) -> PointSet:
     """Timestep block ``index``, from byte ``offset`` to ``end`` (the next block) of the
     decompressed stream."""
@@ -128,6 +136,11 @@ def read_frame(path, offset: int, index: int, end: int | None = None) -> PointSe
                 cols[name] = table[:, k].astype(np.float64)
             except ValueError:
                 cols[name] = table[:, k].astype(str)  # a string column (element names, labels)
+    numeric = (*kind[:3], "id", "type", "mol", "ix", "iy", "iz", "radius", "diameter")
+    bad = next((a for a in numeric if a in cols and cols[a].dtype.kind == "U"), None)
+    if bad is not None:
+        row = next(i for i, v in enumerate(cols[bad]) if not _is_number(v))
+        raise ReaderError(path, f"{where}, atom row {row + 1}: column {bad!r} holds {cols[bad][row]!r}, not a number")
     r = np.column_stack([cols.pop(a) for a in kind[:3]])
     if kind[3].startswith("scaled"):
         r = origin + r @ h.T

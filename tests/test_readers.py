@@ -283,7 +283,9 @@ def test_lammps_failures(tmp_path):
              "cut.dump": (DUMP.split("1 1 0.5")[0], "3 atoms announced, 1 present"),
              "nocoord.dump": ("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\n"
                               "ITEM: ATOMS id type q\n1 1 0.5\n", "no coordinate columns"),
-             "ragged.dump": (DUMP.replace("1 1 0.5 0.5 0.5 1 0 0 H 0.4", "1 1 0.5 0.5"), "columns")}  # fmt: skip
+             "ragged.dump": (DUMP.replace("1 1 0.5 0.5 0.5 1 0 0 H 0.4", "1 1 0.5 0.5"), "columns"),
+             "garbled.dump": (DUMP.replace("9.5 -4.5 19.5", "9.5 -4.5 1\x01.5"),
+                              "atom row 3: column 'z' holds '1.x01.5', not a number")}  # fmt: skip
     for name, (body, msg) in cases.items():
         (tmp_path / name).write_text(body)
         with pytest.raises(ReaderError, match=msg):
