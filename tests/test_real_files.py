@@ -257,3 +257,35 @@ def test_e57_scans_read_with_their_fields():
 def test_e57_broken_files_are_named(name):
     with pytest.raises(ReaderError, match=name.replace(".", r"\.")):
         read(data("e57", name))
+
+
+# ------------------------------------------------------------------ damaged copies
+def test_damaged_real_files_give_a_reader_error_or_points(tmp_path):
+    """Real files cut short and with bytes overwritten (fixed seed): every reader either
+    returns points or raises the one ReaderError naming the file, for every frame."""
+    import random
+
+    sources = sorted(p for p in DATA.glob("*/*") if p.is_file() and 0 < p.stat().st_size < 1_000_000)
+    if len(sources) < 20:
+        pytest.skip("run tools/fetch_test_data.py (CI fetches it)")
+    rng = random.Random(20261214)
+    outcomes = {"points": 0, "error": 0}
+    for trial in range(120):
+        src = sources[trial % len(sources)]
+        data = bytearray(src.read_bytes())
+        if trial % 3 != 1:
+            data = data[: rng.randrange(1, len(data))]
+        if trial % 3 != 0:
+            for _ in range(rng.randrange(1, 12)):
+                data[rng.randrange(len(data))] = rng.randrange(256)
+        path = tmp_path / f"{trial}_{src.name}"
+        path.write_bytes(bytes(data))
+        try:
+            ps = read(path)
+            for i in range(1, ps.frame_count):
+                ps.load_frame(i)
+            outcomes["points"] += 1
+        except ReaderError as exc:
+            assert path.name in str(exc)
+            outcomes["error"] += 1
+    assert outcomes["points"] > 10 and outcomes["error"] > 10  # both kinds of damage happen
