@@ -6,6 +6,9 @@ bytes become attributes; the header's scales, offsets and CRS record names go to
 
 from __future__ import annotations
 
+import struct
+from pathlib import Path
+
 import numpy as np
 
 from .pointset import PointSet, ReaderError, srgb_to_linear
@@ -55,6 +58,26 @@ def rgb16_to_linear(rgb) -> np.ndarray:
     return out
 
 
+HEADER_MIN = 227  # the LAS 1.0-1.2 public header; 1.3 and 1.4 are longer
+VLR_HEADER = 54
+
+
+def check_header(path, head: bytes, size: int):
+    """The public header's sizes, checked before laspy sees the file: a damaged count of
+    variable-length records (a single flipped byte) makes laspy build millions of empty
+    records for minutes."""
+    if len(head) < HEADER_MIN:
+        raise ReaderError(path, f"file is truncated inside the LAS header ({len(head)} of {HEADER_MIN} bytes)")
+    header_size, to_points, n_vlrs = struct.unpack_from("<HII", head, 94)
+    if header_size < HEADER_MIN or to_points < header_size or to_points > size:
+        raise ReaderError(path, f"LAS header is damaged (header size {header_size}, points at byte {to_points}, "
+                                f"file {size} bytes)")  # fmt: skip
+    if n_vlrs * VLR_HEADER > to_points - header_size:
+        raise ReaderError(path, f"LAS header announces {n_vlrs} variable-length records, but the "
+                                f"{to_points - header_size} bytes before the points hold at most "
+                                f"{(to_points - header_size) // VLR_HEADER}")  # fmt: skip
+
+
 def read(path) -> PointSet:
     steps = read_steps(path)
     while True:
@@ -70,8 +93,10 @@ def read_steps(path, every_nth=1, crop=None):
     (original coordinates) are applied chunk by chunk as the file is read, so memory follows
     the points kept, not the file; the PointSet's metadata says so ('thinned')."""
     with open(path, "rb") as f:
-        if f.read(4) != b"LASF":
-            raise ReaderError(path, "not a LAS/LAZ file (no 'LASF' signature)")
+        head = f.read(HEADER_MIN)
+    if head[:4] != b"LASF":
+        raise ReaderError(path, "not a LAS/LAZ file (no 'LASF' signature)")
+    check_header(path, head, Path(path).stat().st_size)
     try:
         import laspy
     except ImportError:

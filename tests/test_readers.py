@@ -383,6 +383,16 @@ def test_las_failures(tmp_path):
     (tmp_path / "cut.las").write_bytes(good[: len(good) // 2])
     with pytest.raises(ReaderError, match="cut.las"):
         read(tmp_path / "cut.las")
+    (tmp_path / "head.las").write_bytes(good[:200])
+    with pytest.raises(ReaderError, match="truncated inside the LAS header"):
+        read(tmp_path / "head.las")
+    import struct
+
+    damaged = bytearray(good)
+    struct.pack_into("<I", damaged, 100, 14_309_380)  # one flipped byte's worth of VLR count
+    (tmp_path / "vlrs.las").write_bytes(bytes(damaged))
+    with pytest.raises(ReaderError, match="vlrs.las: LAS header announces 14309380 variable-length records"):
+        read(tmp_path / "vlrs.las")  # refused at once (laspy alone spends minutes building them)
 
 
 def lzf_compress_literal(raw: bytes) -> bytes:
