@@ -34,12 +34,14 @@ zip: $(STAMP)
 system-deps:
 	@bash tools/system_deps.sh
 
-$(STAMP): pyproject.toml requirements-test.txt tools/system_deps.sh tools/fetch_wheels.sh tools/fetch_test_data.py
+$(STAMP): Makefile pyproject.toml requirements-test.txt tools/system_deps.sh tools/fetch_wheels.sh tools/fetch_test_data.py
 	@bash tools/system_deps.sh
 	@command -v $(PYTHON) >/dev/null || { echo "$(PYTHON) is needed (bpy $(BPY) ships cp311 wheels only)"; exit 1; }
 	@[ -x $(BIN)/python ] || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --disable-pip-version-check bpy==$(BPY) -r requirements-test.txt
 	$(BIN)/python -m pip install -q --disable-pip-version-check --no-deps -e .
+	# e57 declares numpy>=2 but runs on Blender's numpy 1.26 (tested); the extension bundles it the same way
+	$(BIN)/python -m pip install -q --disable-pip-version-check --no-deps e57==0.2.3
 	PIP="$(BIN)/python -m pip" bash tools/fetch_wheels.sh
 	$(BIN)/python tools/fetch_test_data.py
 	@rm -f $(VENV)/.installed-bpy-*

@@ -44,6 +44,12 @@ def test_zip_holds_the_extension_and_nothing_else(built_zip):
         assert need in names
     assert not any(n.startswith(("tests/", "benchmarks/", "docs/", ".venv", "out/")) for n in names)
     assert not any("__pycache__" in n for n in names)
+    wheels = {n.rsplit("/", 1)[-1] for n in names if n.endswith(".whl")}
+    for tag in ("cp311-cp311-manylinux", "cp311-cp311-win_amd64", "cp311-cp311-macosx_11_0_arm64",
+                "cp313-cp313-manylinux", "cp313-cp313-win_amd64", "cp313-cp313-macosx_11_0_arm64"):  # fmt: skip
+        for package in ("lazrs-0.8.2", "e57-0.2.3"):
+            assert any(w.startswith(f"{package}-{tag}") for w in wheels), (package, tag)
+    assert "laspy-2.7.0-py3-none-any.whl" in wheels
 
 
 INSTALL_AND_RENDER = r"""
@@ -75,6 +81,9 @@ engine.HOOKS["capture"] = True
 bpy.ops.render.render()
 depth = engine.LAST["passes"]["Depth"]
 print("RENDERED", engine.LAST["points"], int((depth < 1e9).sum()))
+import glob, os
+print("WHEELS", " ".join(sorted({os.path.basename(p).split("-")[0] for p in glob.glob(
+    os.path.join(bpy.utils.user_resource("EXTENSIONS"), ".local", "lib", "python*", "site-packages", "*.dist-info"))})))
 engine.HOOKS["capture"] = False
 engine.LAST.clear()
 bpy.ops.preferences.addon_disable(module=mod)
@@ -94,4 +103,6 @@ def test_built_zip_installs_and_renders(built_zip, tmp_path):
     assert line, r.stdout[-2000:] + r.stderr[-2000:]
     _, points, covered = line[0].split()
     assert int(points) == 2 and int(covered) > 50
+    installed = [x for x in r.stdout.splitlines() if x.startswith("WHEELS")][0].split()[1:]
+    assert {"laspy", "lazrs", "e57"} <= set(installed), installed  # Blender installed the bundled readers
     assert (tmp_path / "user" / "extensions" / "user_default" / "pointao" / "blender_manifest.toml").exists()

@@ -253,6 +253,38 @@ def test_e57_scans_read_with_their_fields():
     np.testing.assert_allclose(ps.attributes["intensity"], raw["intensity"])
 
 
+@pytest.mark.parametrize("name", ["bunnyFloat.e57", "pipeSpherical.e57"])
+def test_e57_bundled_reader_agrees_with_libe57format(name, monkeypatch):
+    """The e57 package (the Rust e57 crate, bundled) against pye57 (libE57Format, the reference):
+    two independent implementations, the same points, colours and intensity."""
+    pytest.importorskip("pye57")
+    pytest.importorskip("e57")
+    path = data("e57", name)
+    reference = read(path)
+    monkeypatch.setitem(__import__("sys").modules, "pye57", None)  # as in Blender, where only e57 is bundled
+    bundled = read(path)
+    assert (reference.metadata["reader"], bundled.metadata["reader"]) == ("pye57", "e57")
+    np.testing.assert_array_equal(bundled.positions, reference.positions)
+    assert (bundled.colors is None) == (reference.colors is None)
+    if bundled.colors is not None:
+        np.testing.assert_allclose(bundled.colors, reference.colors, atol=1e-6)
+        np.testing.assert_allclose(bundled.attributes["intensity"], reference.attributes["intensity"], rtol=1e-6)
+
+
+def test_e57_bundled_reader_on_files_without_scans_and_damaged_ones(tmp_path, monkeypatch):
+    pye57 = pytest.importorskip("pye57")
+    pytest.importorskip("e57")
+    empty = pye57.E57(str(tmp_path / "noscans.e57"), mode="w")  # a valid file that holds no scan
+    empty.close()
+    good = data("e57", "bunnyFloat.e57").read_bytes()
+    (tmp_path / "cut.e57").write_bytes(good[: len(good) // 3])
+    monkeypatch.setitem(__import__("sys").modules, "pye57", None)
+    with pytest.raises(ReaderError, match="noscans.e57: E57 file holds no scans"):
+        read(tmp_path / "noscans.e57")  # not the Rust panic read_points would raise
+    with pytest.raises(ReaderError, match="cut.e57: cannot be read as E57"):
+        read(tmp_path / "cut.e57")
+
+
 @pytest.mark.parametrize("name", ["empty.e57", "invalid.e57", "justxml.e57"])
 def test_e57_broken_files_are_named(name):
     with pytest.raises(ReaderError, match=name.replace(".", r"\.")):

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Wheels the extension bundles (listed in blender_manifest.toml): laspy (pure Python) and
-# lazrs (LAZ decompression) for Blender's Python 3.11 (4.2-5.0) and 3.13 (5.1+) on
-# linux-x64, windows-x64, macos-x64 and macos-arm64. Idempotent; pinned versions.
+# Wheels the extension bundles (listed in blender_manifest.toml): laspy (pure Python),
+# lazrs (LAZ decompression) and e57 (E57; no macOS x86_64 wheel exists) for Blender's
+# Python 3.11 (4.2-5.0) and 3.13 (5.1+) on linux-x64, windows-x64, macos-x64 and
+# macos-arm64. Idempotent; pinned versions.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 LASPY=2.7.0
@@ -18,5 +19,17 @@ for py in 311 313; do
     esac
     have "$pat" || $PIP download -q --no-deps --only-binary=:all: --python-version "$py" --platform "$plat" \
       -d wheels "lazrs==$LAZRS"
+  done
+done
+# E57 reading: the e57 package (Rust, about 0.4 MB a wheel); no macOS x86_64 wheel is published
+E57=0.2.3
+for py in 311 313; do
+  for plat in manylinux2014_x86_64 win_amd64 macosx_11_0_arm64; do
+    case $plat in
+      manylinux*) pat="e57-$E57-cp$py-cp$py-manylinux*x86_64.whl" ;;
+      *) pat="e57-$E57-cp$py-cp$py-$plat.whl" ;;
+    esac
+    have "$pat" || $PIP download -q --no-deps --only-binary=:all: --python-version "$py" --platform "$plat" \
+      -d wheels "e57==$E57"
   done
 done
