@@ -5,9 +5,11 @@ small LZF decoder."""
 
 from __future__ import annotations
 
+import mmap
+
 import numpy as np
 
-from .pointset import PointSet, ReaderError, srgb_to_linear
+from .pointset import PointSet, ReaderError, rgb8_to_linear
 
 EXTENSIONS = (".pcd",)
 KINDS = {("F", 4): "f4", ("F", 8): "f8", ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4", ("I", 8): "i8",
@@ -49,7 +51,20 @@ def lzf_decompress(src: bytes, size: int) -> bytes:
 
 
 def read(path) -> PointSet:
-    data = open(path, "rb").read()
+    # memory-mapped: binary records are read from the page cache, not copied whole into memory;
+    # everything the PointSet keeps is copied out before the map closes
+    with open(path, "rb") as f:
+        mm = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+    try:
+        return _read(path, mm)
+    finally:
+        try:
+            mm.close()
+        except BufferError:  # a view is still alive (an exception's traceback): closed when collected
+            pass
+
+
+def _read(path, data) -> PointSet:
     header, pos = {}, 0
     while True:
         end = data.find(b"\n", pos)
@@ -121,17 +136,20 @@ def read(path) -> PointSet:
         raise ReaderError(path, f"unknown DATA mode {mode!r}")
     if not all(k in cols for k in "xyz"):
         raise ReaderError(path, f"no x, y, z fields (fields: {', '.join(fields)})")
-    positions = np.column_stack([np.asarray(cols.pop(k), np.float64) for k in "xyz"])
+    xyz = [np.asarray(cols.pop(k)) for k in "xyz"]
+    # float32 fields stay float32 (PointSet widens them on demand, with the same values)
+    wide = np.float32 if all(c.dtype == np.float32 for c in xyz) else np.float64
+    positions = np.empty((n, 3), wide)
+    for i, c in enumerate(xyz):
+        positions[:, i] = c
     colors = None
     for key in ("rgb", "rgba"):
         if key in cols:
             packed = np.asarray(cols.pop(key))
             packed = packed.view(np.uint32) if packed.dtype == np.float32 else packed.astype(np.uint32)
-            rgb = np.column_stack([(packed >> 16) & 255, (packed >> 8) & 255, packed & 255]) / 255.0
-            lin = srgb_to_linear(rgb)
-            alpha = ((packed >> 24) & 255) / 255.0 if key == "rgba" else np.ones(n)
-            colors = np.column_stack([lin, alpha]).astype(np.float32)
+            channels = [((packed >> shift) & 255).astype(np.uint8) for shift in (16, 8, 0)]
+            colors = rgb8_to_linear(*channels, ((packed >> 24) & 255).astype(np.uint8) if key == "rgba" else None)
     meta = {"format": f"pcd ({mode})", "width": int(header.get("WIDTH", [n])[0]),
             "height": int(header.get("HEIGHT", [1])[0]), "viewpoint": header.get("VIEWPOINT")}  # fmt: skip
-    attrs = {k: np.ascontiguousarray(v) for k, v in cols.items() if k != "_"}
+    attrs = {k: np.array(v) for k, v in cols.items() if k != "_"}  # copies: nothing may point into the map
     return PointSet(positions, colors=colors, attributes=attrs, metadata=meta)
