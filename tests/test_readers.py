@@ -446,6 +446,25 @@ def test_pcd_modes_packed_rgb_count_and_organized(tmp_path, mode):
     np.testing.assert_allclose(ps.attributes["normal"], normal)
 
 
+def test_pcd_packed_rgba_as_unsigned_fields(tmp_path):
+    from pointao.importers.pointset import srgb_to_linear
+
+    n = 3000
+    rng = np.random.default_rng(5)
+    rgba = rng.integers(0, 256, (n, 4)).astype(np.uint32)
+    packed = (rgba[:, 3] << 24) | (rgba[:, 0] << 16) | (rgba[:, 1] << 8) | rgba[:, 2]
+    rec = np.empty(n, [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("rgba", "<u4")])
+    rec["x"], rec["y"], rec["z"], rec["rgba"] = *rng.normal(size=(3, n)).astype(np.float32), packed
+    head = ("VERSION 0.7\nFIELDS x y z rgba\nSIZE 4 4 4 4\nTYPE F F F U\nCOUNT 1 1 1 1\n"
+            f"WIDTH {n}\nHEIGHT 1\nPOINTS {n}\nDATA binary\n").encode()  # fmt: skip
+    (tmp_path / "a.pcd").write_bytes(head + rec.tobytes())
+    ps = read(tmp_path / "a.pcd")
+    assert ps.stored_positions.dtype == np.float32  # float32 fields stay float32
+    np.testing.assert_array_equal(ps.stored_positions[:, 1], rec["y"])
+    np.testing.assert_allclose(ps.colors[:, :3], srgb_to_linear(rgba[:, :3] / 255.0), rtol=1e-6)
+    np.testing.assert_allclose(ps.colors[:, 3], rgba[:, 3] / 255.0, rtol=1e-6)
+
+
 def test_pcd_failures(tmp_path):
     cases = {"nodata.pcd": (b"FIELDS x y z\nSIZE 4 4 4\n", "DATA"),
              "cut.pcd": (b"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 10\nDATA binary\n" + b"\0" * 12, "truncated"),
