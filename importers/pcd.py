@@ -5,11 +5,9 @@ small LZF decoder."""
 
 from __future__ import annotations
 
-import mmap
-
 import numpy as np
 
-from .pointset import PointSet, ReaderError, rgb8_to_linear
+from .pointset import PointSet, ReaderError, read_mapped, rgb8_to_linear
 
 EXTENSIONS = (".pcd",)
 KINDS = {("F", 4): "f4", ("F", 8): "f8", ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4", ("I", 8): "i8",
@@ -51,17 +49,7 @@ def lzf_decompress(src: bytes, size: int) -> bytes:
 
 
 def read(path) -> PointSet:
-    # memory-mapped: binary records are read from the page cache, not copied whole into memory;
-    # everything the PointSet keeps is copied out before the map closes
-    with open(path, "rb") as f:
-        mm = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
-    try:
-        return _read(path, mm)
-    finally:
-        try:
-            mm.close()
-        except BufferError:  # a view is still alive (an exception's traceback): closed when collected
-            pass
+    return read_mapped(path, _read)
 
 
 def _read(path, data) -> PointSet:

@@ -3,11 +3,9 @@ elements are skipped. A NumPy parser (no plyfile dependency)."""
 
 from __future__ import annotations
 
-import mmap
-
 import numpy as np
 
-from .pointset import PointSet, ReaderError, rgb8_to_linear, srgb_to_linear
+from .pointset import PointSet, ReaderError, read_mapped, rgb8_to_linear, srgb_to_linear
 
 EXTENSIONS = (".ply",)
 
@@ -68,17 +66,8 @@ def read(path) -> PointSet:
     fmt, elements, pos = _header(path, data)
     if fmt == "ascii":
         return _read_ascii(path, elements, pos)
-    # binary: memory-mapped, so the records are read from the page cache without a copy of
-    # the file in memory; everything the PointSet keeps is copied out before the map closes
-    with open(path, "rb") as f:
-        mm = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
-    try:
-        return _read_binary(path, mm, fmt, elements, pos)
-    finally:
-        try:
-            mm.close()
-        except BufferError:  # a view is still alive (an exception's traceback): closed when collected
-            pass
+    # binary: memory-mapped, the records read from the page cache without a copy of the file
+    return read_mapped(path, lambda path, mm: _read_binary(path, mm, fmt, elements, pos))
 
 
 def _read_ascii(path, elements, pos) -> PointSet:

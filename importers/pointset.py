@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mmap
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +44,22 @@ def read_bytes(path) -> bytes:
             return f.read()
     except (OSError, EOFError, ValueError) as exc:  # gzip/bz2/lzma report damage as these
         raise ReaderError(path, f"cannot be decompressed ({exc})") from None
+
+
+def read_mapped(path, parse):
+    """``parse(path, data)`` on the file memory-mapped (read-only): records are read from the
+    page cache, not copied whole into memory. ``parse`` must copy out all it keeps; the map is
+    closed when it returns (or, if an exception's traceback still holds a view, when that is
+    collected)."""
+    with open(path, "rb") as f:
+        mm = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+    try:
+        return parse(path, mm)
+    finally:
+        try:
+            mm.close()
+        except BufferError:
+            pass
 
 
 _PAIR_TABLES: dict = {}
