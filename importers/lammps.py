@@ -95,15 +95,12 @@ def _is_number(text: str) -> bool:
 
 
 def read_frame(path, offset: int, index: int, end: int | None = None) -> PointSet:
-    """Timestep block ``index``, from byte ``offset`` to ``end`` (the next block) of the
-    decompressed stream."""
+    """Timestep block ``index``, from byte ``offset`` to ``end`` (the next block; None for the
+    last, which the frame index guarantees holds no other) of the decompressed stream."""
     with open_binary(path) as f:
         f.seek(offset)
         lines = (f.read(end - offset) if end is not None else f.read()).split(b"\n")
     lines = [ln + b"\n" for ln in lines[:-1]] + ([lines[-1]] if lines[-1] else [])
-    if end is None:  # the last block may be followed by nothing else; cut at a next one anyway
-        nxt = next((k for k, ln in enumerate(lines[1:], 1) if ln.startswith(b"ITEM: TIMESTEP")), None)
-        lines = lines[:nxt] if nxt else lines
     head = next((k for k, ln in enumerate(lines) if ln.startswith(b"ITEM: ATOMS")), len(lines) - 1) + 1
     text = [ln.decode("utf-8", errors="replace").rstrip("\r\n") for ln in lines[:head]]
     where = f"timestep block {index + 1}"
