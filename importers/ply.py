@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .pointset import PointSet, ReaderError, read_mapped, rgb8_to_linear, srgb_to_linear
+from .pointset import PointSet, ReaderError, read_mapped, rgb8_to_linear, srgb8_tables, srgb_to_linear
 
 EXTENSIONS = (".ply",)
 
@@ -176,20 +176,14 @@ def _packed_positions(raw, dtype, order):
     return xyz if xyz.dtype.isnative else xyz.astype(xyz.dtype.newbyteorder("="))
 
 
-_SRGB8 = None
-
-
 def channel_to_linear(values, kind: str, alpha=False) -> np.ndarray:
     """A colour channel (uchar 0-255, ushort 0-65535 or float 0-1) to linear float32; 8-bit
     channels go through a 256-entry table."""
-    global _SRGB8
     v = np.asarray(values)
     if kind == "u1" and v.dtype == np.uint8:
         if alpha:
             return v.astype(np.float32) / 255
-        if _SRGB8 is None:
-            _SRGB8 = srgb_to_linear(np.arange(256) / 255.0).astype(np.float32)
-        return _SRGB8[v]
+        return srgb8_tables()["one"][v]
     scale = 65535.0 if kind == "u2" else 255.0 if kind[0] in "iu" or np.nanmax(v, initial=0) > 1 else 1.0
     c = v.astype(np.float64) / scale
     return (np.clip(c, 0, 1) if alpha else srgb_to_linear(c)).astype(np.float32)

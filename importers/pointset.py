@@ -65,9 +65,10 @@ def read_mapped(path, parse):
 _PAIR_TABLES: dict = {}
 
 
-def _pair_tables():
-    """sRGB byte -> linear float32 for two channels per lookup: index (c0 << 8) | c1 gives
-    the two floats (as one uint64); a second table for one channel followed by 1.0."""
+def srgb8_tables() -> dict:
+    """sRGB byte -> linear float32 tables: 'one' (256 entries), and two channels per lookup:
+    'pair' (index (c0 << 8) | c1 gives the two floats as one uint64), 'opaque' (a channel,
+    then 1.0) and 'lin_alpha' (a channel, then a linear alpha)."""
     if not _PAIR_TABLES:
         one = srgb_to_linear(np.arange(256) / 255.0).astype(np.float32)
         pair = np.empty((256, 256, 2), np.float32)
@@ -76,7 +77,7 @@ def _pair_tables():
         lin_alpha[..., 0], lin_alpha[..., 1] = one[:, None], (np.arange(256) / 255.0).astype(np.float32)[None, :]
         opaque = np.empty((256, 2), np.float32)
         opaque[:, 0], opaque[:, 1] = one, 1.0
-        _PAIR_TABLES.update(pair=pair.reshape(-1, 2).view(np.uint64).ravel(),
+        _PAIR_TABLES.update(one=one, pair=pair.reshape(-1, 2).view(np.uint64).ravel(),
                             lin_alpha=lin_alpha.reshape(-1, 2).view(np.uint64).ravel(),
                             opaque=opaque.view(np.uint64).ravel())  # fmt: skip
     return _PAIR_TABLES
@@ -85,7 +86,7 @@ def _pair_tables():
 def rgb8_to_linear(r, g, b, a=None) -> np.ndarray:
     """8-bit sRGB channels (and optional 8-bit alpha) to linear RGBA float32 (N, 4), two
     channels per table lookup (the costly part of importing coloured clouds)."""
-    t = _pair_tables()
+    t = srgb8_tables()
     n = len(r)
     out = np.empty((n, 4), np.float32)
     packed = out.view(np.uint64)  # (N, 2): (r, g) and (b, a) as one 8-byte value each
