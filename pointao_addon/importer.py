@@ -15,10 +15,14 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProp
 from bpy_extras.io_utils import ImportHelper
 
 from ..importers import ReaderError, read, read_steps, supported_extensions
-from ..importers.pointset import column_bounds
+from ..importers.elements import element_color
+from ..importers.pointset import column_bounds, srgb_to_linear
+from ..importers.spacing import automatic_radius
 from . import colormaps
 
 GN_GROUP = "PointAO Mesh to Points"
+MATERIAL = "PointAO Point Colour"
+RENDER_COLOR = "pointao_color"  # the copy of 'color' on the point cloud that the material reads
 _SERIES: dict = {}  # source path -> PointSet of frame 0 (holds the frame index, not the frames)
 
 
@@ -84,7 +88,8 @@ def local_coordinates(pos, origin, in_place=False) -> np.ndarray:
 
 # ------------------------------------------------------------------ Blender data
 def mesh_to_points_group():
-    """The shared node group: Mesh to Points with the 'radius' attribute as radius."""
+    """The shared node group: Mesh to Points with the 'radius' attribute as radius, 'color'
+    copied to RENDER_COLOR for the material, and the colour material set."""
     ng = bpy.data.node_groups.get(GN_GROUP)
     if ng is not None:
         return ng, False
@@ -96,10 +101,23 @@ def mesh_to_points_group():
     na = ng.nodes.new("GeometryNodeInputNamedAttribute")
     na.data_type = "FLOAT"
     na.inputs["Name"].default_value = "radius"
+    col = ng.nodes.new("GeometryNodeInputNamedAttribute")
+    col.data_type = "FLOAT_COLOR"
+    col.inputs["Name"].default_value = "color"
+    store = ng.nodes.new("GeometryNodeStoreNamedAttribute")
+    store.data_type, store.domain = "FLOAT_COLOR", "POINT"
+    store.inputs["Name"].default_value = RENDER_COLOR
+    setmat = ng.nodes.new("GeometryNodeSetMaterial")
+    setmat.inputs["Material"].default_value = point_material()[0]
     ng.links.new(gi.outputs[0], m2p.inputs["Mesh"])
     ng.links.new(na.outputs["Attribute"], m2p.inputs["Radius"])
-    ng.links.new(m2p.outputs["Points"], go.inputs[0])
-    gi.location, na.location, m2p.location, go.location = (-400, 0), (-400, -150), (-150, 0), (100, 0)
+    ng.links.new(m2p.outputs["Points"], store.inputs["Geometry"])
+    ng.links.new(col.outputs["Attribute"], store.inputs["Value"])
+    ng.links.new(store.outputs["Geometry"], setmat.inputs["Geometry"])
+    ng.links.new(setmat.outputs["Geometry"], go.inputs[0])
+    for node, xy in ((gi, (-500, 0)), (na, (-500, -150)), (col, (-250, -200)), (m2p, (-250, 0)), (store, (0, 0)),
+                     (setmat, (200, 0)), (go, (400, 0))):  # fmt: skip
+        node.location = xy
     return ng, True
 
 
@@ -140,8 +158,14 @@ def write_points(mesh, local, radii, colors, attributes):
     mesh.update()
 
 
+OPTION_FIELDS = ("radius_mode", "radius", "radius_attribute", "radius_scale", "type_radii", "color_mode",
+                 "color_attribute", "colormap", "every_nth", "fraction", "max_count")  # fmt: skip
+
+
 class Options:
-    """Import options (the operator's properties, or keyword arguments from scripts)."""
+    """Import options (the operator's properties, an object's import settings, or keyword
+    arguments from scripts). ``color_range``: the user's (min, max) for colour by attribute,
+    None for frame 0's range."""
 
     def __init__(self, **kw):
         self.radius_mode = kw.get("radius_mode", "AUTO")  # AUTO | CONSTANT | ATTRIBUTE | TYPES
@@ -149,27 +173,49 @@ class Options:
         self.radius_attribute = kw.get("radius_attribute", "")
         self.radius_scale = kw.get("radius_scale", 1.0)
         self.type_radii = kw.get("type_radii", "")  # TYPES: "label=radius, ..."
-        self.color_mode = kw.get("color_mode", "AUTO")  # AUTO | ATTRIBUTE | NONE
+        self.color_mode = kw.get("color_mode", "AUTO")  # AUTO | ATTRIBUTE | ELEVATION | NONE
         self.color_attribute = kw.get("color_attribute", "")
         self.colormap = kw.get("colormap", "viridis")
         self.every_nth = kw.get("every_nth", 1)
         self.fraction = kw.get("fraction", 1.0)
         self.max_count = kw.get("max_count", 0)
         self.crop = kw.get("crop")
+        self.color_range = kw.get("color_range")
+
+    @classmethod
+    def from_settings(cls, st) -> Options:
+        """The options an object's import settings (``ob.pointao_import``) hold."""
+        kw = {f: getattr(st, f) for f in OPTION_FIELDS}
+        kw["crop"] = (tuple(st.crop_min), tuple(st.crop_max)) if st.use_crop else None
+        kw["color_range"] = (st.color_min, st.color_max) if st.color_range_user else None
+        return cls(**kw)
+
+    def store(self, st):
+        """Write these options into an object's import settings."""
+        for f in OPTION_FIELDS:
+            setattr(st, f, getattr(self, f))
+        st.use_crop = self.crop is not None
+        if self.crop is not None:
+            st.crop_min, st.crop_max = self.crop
+        st.color_range_user = self.color_range is not None
+        if self.color_range is not None:
+            st.color_min, st.color_max = self.color_range
 
 
-def spacing_radius(lo, hi, count) -> float:
-    """Half the mean point spacing in the bounding box: a radius for files without one."""
-    if count < 2:
-        return 0.5
-    ext = np.asarray(hi, np.float64) - np.asarray(lo, np.float64)
-    ext = ext[ext > 0]
-    if len(ext) == 0:
-        return 0.5
-    return float(0.5 * (np.prod(ext) / count) ** (1.0 / len(ext)))
+def spacing_radius(points) -> float:
+    """The automatic radius of points without one: from their nearest-neighbour spacing
+    (importers.spacing; 0.5 when there is no spacing, such as a single point)."""
+    r = automatic_radius(points)
+    return 0.5 if r is None or not np.isfinite(r) or r <= 0 else r
 
 
 CATEGORY_KEYS = ("species", "element", "type", "typeid", "classification")
+POSITION_COLUMNS = {"x": 0, "y": 1, "z": 2, "elevation": 2}  # colour by a coordinate (original coordinates)
+LIDAR_FORMATS = ("las", "laz", "e57")
+
+
+def category_names(ps, key):
+    return ps.metadata.get(f"{key}_names") or (ps.metadata.get("type_names") if key == "typeid" else None)
 
 
 def type_radii(ps, attrs, radii, spec: str, path):
@@ -179,7 +225,7 @@ def type_radii(ps, attrs, radii, spec: str, path):
     if key is None:
         raise ReaderError(path, "no species, element, type or classification column for per-type radii")
     codes = np.asarray(attrs[key])
-    names = ps.metadata.get(f"{key}_names") or ps.metadata.get("type_names" if key == "typeid" else "")
+    names = category_names(ps, key)
     out = np.array(radii, np.float32, copy=True)
     for pair in [w for w in re.split(r"[,;\s]+", spec.strip()) if w]:
         label, _, value = pair.partition("=")
@@ -200,65 +246,162 @@ def type_radii(ps, attrs, radii, spec: str, path):
     return out
 
 
-def point_values(ps, idx, opt: Options, path):
+def color_source(ps, attrs, pos, opt: Options, path):
+    """What the points are coloured by: ('rgb', colours) | ('map', values, attribute name) |
+    ('cpk', colours) | ('categories', codes) | None (the object colour)."""
+    if opt.color_mode == "NONE":
+        return None
+    name = "z" if opt.color_mode == "ELEVATION" else opt.color_attribute
+    if opt.color_mode in ("ATTRIBUTE", "ELEVATION"):
+        if name in attrs:
+            v = attrs[name]
+            return "map", (v if v.ndim == 1 else np.linalg.norm(v, axis=1)), name
+        if name.lower() in POSITION_COLUMNS:
+            return "map", pos[:, POSITION_COLUMNS[name.lower()]], name
+        raise ReaderError(path, f"no attribute {name!r} to colour by (there are: "
+                                f"{', '.join(list(attrs) + ['x', 'y', 'z'])})")  # fmt: skip
+    # AUTO: the file's colours unless they are all black (unset RGB), then CPK colours for
+    # elements, elevation for LIDaR, categories for species/types/classes
+    if ps.colors is not None:
+        c = ps.colors if len(ps.colors) == len(pos) else None
+        if c is not None and np.any(c[:, :3] > 0):
+            return "rgb", c
+    key = next((k for k in CATEGORY_KEYS if k in attrs), None)
+    names = category_names(ps, key) if key else None
+    if names and all(element_color(n) is not None for n in names):
+        table = np.ones((len(names), 4), np.float32)
+        table[:, :3] = srgb_to_linear([element_color(n) for n in names])
+        return "cpk", table[np.asarray(attrs[key], np.int64)]
+    if str(ps.metadata.get("format", "")).split(" ")[0] in LIDAR_FORMATS:
+        return "map", pos[:, 2], "z"
+    if key is not None:
+        return "categories", attrs[key]
+    return None
+
+
+def _finite_range(v):
+    f = np.asarray(v, np.float64)
+    f = f[np.isfinite(f)]
+    return (float(f.min()), float(f.max())) if len(f) else (0.0, 1.0)
+
+
+def point_values(ps, idx, opt: Options, path, auto_radius=None, color_range=None):
     """Radii, colours and attributes of the kept points, by the options; plus their bounds
-    and, when coloured by an attribute, the legend (colour map, min, max, attribute)."""
+    and the values every later frame keeps: the automatic radius and the colour range (both
+    computed here when not given, i.e. on frame 0). Returns (pos, radii, colors, attrs,
+    bounds, fixed) with fixed = {'auto_radius', 'legend': (map, lo, hi, attribute) or None}."""
     if idx is None or len(idx) == ps.count:
         idx = slice(None)  # everything kept: views, not copies (a LIDaR tile is gigabytes)
     attrs = {k: np.asarray(v)[idx] for k, v in ps.attributes.items() if len(v) == ps.count}
     pos = ps.stored_positions[idx]
     count = len(pos)
     lo, hi = ps.column_bounds() if isinstance(idx, slice) else column_bounds(pos)  # the kept points are finite
+    if opt.radius_mode == "CONSTANT":
+        needs_auto = not opt.radius > 0
+    else:
+        needs_auto = opt.radius_mode != "ATTRIBUTE" and ps.radii is None
+    if needs_auto and not auto_radius:
+        auto_radius = spacing_radius(pos)
     if opt.radius_mode == "ATTRIBUTE":
         if opt.radius_attribute not in ps.attributes:
             raise ReaderError(path, f"no attribute {opt.radius_attribute!r} for the radius "
                                     f"(there are: {', '.join(ps.attributes) or 'none'})")  # fmt: skip
         radii = np.asarray(ps.attributes[opt.radius_attribute], np.float64)[idx]
     elif opt.radius_mode == "CONSTANT" or ps.radii is None:
-        radii = np.full(count, opt.radius if opt.radius > 0 else spacing_radius(lo, hi, count), np.float32)
+        radii = np.full(count, opt.radius if opt.radius > 0 and opt.radius_mode == "CONSTANT" else auto_radius,
+                        np.float32)  # fmt: skip
     else:
         radii = ps.radii[idx]
     if opt.radius_mode == "TYPES":
         radii = type_radii(ps, attrs, radii, opt.type_radii, path)
     radii = np.asarray(radii, np.float32) * np.float32(opt.radius_scale)
     colors = legend = None
-    if opt.color_mode == "ATTRIBUTE":
-        if opt.color_attribute not in attrs:
-            raise ReaderError(path, f"no attribute {opt.color_attribute!r} to colour by "
-                                    f"(there are: {', '.join(attrs) or 'none'})")  # fmt: skip
-        v = attrs[opt.color_attribute]
-        v = v if v.ndim == 1 else np.linalg.norm(v, axis=1)
-        colors = colormaps.apply(v, opt.colormap)
-        finite = np.asarray(v, np.float64)[np.isfinite(v)]
-        legend = (opt.colormap, float(finite.min()) if len(finite) else 0.0,
-                      float(finite.max()) if len(finite) else 1.0, opt.color_attribute)  # fmt: skip
-    elif opt.color_mode == "AUTO":
-        if ps.colors is not None:
-            colors = ps.colors[idx]
-        elif any(k in attrs for k in CATEGORY_KEYS):  # species, element, type, GSD typeid, LAS class
-            key = next(k for k in CATEGORY_KEYS if k in attrs)
-            colors = colormaps.apply(attrs[key], "categorical")
-    return pos, radii, colors, attrs, (lo, hi), legend
+    source = color_source(ps, attrs, pos, opt, path)
+    if source is not None:
+        kind = source[0]
+        if kind in ("rgb", "cpk"):
+            colors = source[1]
+        elif kind == "categories":
+            colors = colormaps.apply(source[1], "categorical")
+        else:  # a colour map over a range fixed across frames: the user's, else frame 0's
+            cmap = opt.colormap if opt.colormap != "categorical" or opt.color_mode == "ATTRIBUTE" else "viridis"
+            rng = opt.color_range or color_range or _finite_range(source[1])
+            colors = colormaps.apply(source[1], cmap, *(rng if cmap != "categorical" else (None, None)))
+            legend = (cmap, float(rng[0]), float(rng[1]), source[2])
+    return pos, radii, colors, attrs, (lo, hi), {"auto_radius": auto_radius, "legend": legend}
+
+
+# Georeference: the convention of BlenderGIS, the GIS add-on Blender users know. The scene's
+# custom properties "crs x" and "crs y" hold where the world origin lies in the data's
+# coordinate reference system (float64, exact); world = data - ("crs x", "crs y", z). BlenderGIS
+# keeps elevations as they are; "pointao crs z" (0 unless the data lie further than
+# GEOREF_DISTANCE from z = 0, as earth-centred ECEF coordinates do) extends it to z.
+# Data further than GEOREF_DISTANCE from the origin (beyond it float32 steps exceed a
+# millimetre) are moved by the scene's offset, set by the first such import; data near the
+# origin (particle boxes, models) keep their coordinates.
+GEOREF_DISTANCE = 1.0e4
+GEOREF_KEYS = ("crs x", "crs y", "pointao crs z")
+
+
+def scene_offset(scene, origin):
+    """(offset, new): the scene's georeference offset for data whose rounded centre is
+    ``origin`` (float64, exact); ``new`` when this import sets it (see GEOREF_DISTANCE)."""
+    origin = np.asarray(origin, np.float64)
+    if "crs x" in scene and "crs y" in scene:
+        off = np.array([scene["crs x"], scene["crs y"], scene.get("pointao crs z", 0.0)], np.float64)
+        return (off, False) if np.abs(origin).max() >= GEOREF_DISTANCE else (np.zeros(3), False)
+    if np.abs(origin).max() < GEOREF_DISTANCE:
+        return np.zeros(3), False
+    z = origin[2] if abs(origin[2]) >= GEOREF_DISTANCE else 0.0
+    return np.array([origin[0], origin[1], z], np.float64), True
+
+
+def point_material():
+    """The shared material that shows the points' colours in Cycles and EEVEE (the node
+    group hands 'color' on as 'pointao_color': Cycles 4.5 does not pass an attribute named
+    'color' of a point cloud to its shaders). Returns (material, made now)."""
+    mat = bpy.data.materials.get(MATERIAL)
+    if mat is not None:
+        return mat, False
+    mat = bpy.data.materials.new(MATERIAL)
+    mat.use_nodes = True
+    nt = mat.node_tree
+    bsdf = next(n for n in nt.nodes if n.type == "BSDF_PRINCIPLED")
+    attr = nt.nodes.new("ShaderNodeAttribute")
+    attr.attribute_type = "GEOMETRY"
+    attr.attribute_name = RENDER_COLOR
+    attr.location = (-300, 200)
+    nt.links.new(attr.outputs["Color"], bsdf.inputs["Base Color"])
+    bsdf.inputs["Roughness"].default_value = 0.6
+    return mat, True
 
 
 def build_object(context, name, pos, radii, colors, attrs, bounds, collection=None, consume=False):
-    """Mesh object + Mesh to Points modifier; removes everything it made if anything fails.
-    ``consume``: ``pos`` is not used again by the caller and may be overwritten."""
+    """Mesh object + Mesh to Points modifier + the colour material; removes everything it
+    made if anything fails. The object's origin is the rounded centre of the data, in the
+    data's coordinates ``pointao_origin`` (float64, exact); its location is that minus the
+    scene's georeference offset (scene_offset), so georeferenced data lie near the world
+    origin. ``consume``: ``pos`` is not used again by the caller and may be overwritten."""
     made_mesh = made_ob = None
-    made_group = False
+    made_group = made_mat = False
+    scene = context.scene
     try:
         origin = exact_origin(*bounds)
+        offset, new_offset = scene_offset(scene, origin)
         made_mesh = bpy.data.meshes.new(name)
         local = local_coordinates(pos, origin, in_place=consume)
         write_points(made_mesh, local, radii, colors, attrs)
         made_ob = bpy.data.objects.new(name, made_mesh)
-        made_ob.location = origin
+        made_ob.location = origin - offset  # integers below 2**24: exact in float32
         made_ob["pointao_origin"] = [float(v) for v in origin]
+        mat, made_mat = point_material()
+        made_mesh.materials.append(mat)
+        if "color" in made_mesh.attributes:  # Workbench's Attribute colour mode and the viewport
+            made_mesh.color_attributes.active_color_name = "color"
         ng, made_group = mesh_to_points_group()
         mod = made_ob.modifiers.new("PointAO Points", "NODES")
         mod.node_group = ng
-        (collection or context.scene.collection).objects.link(made_ob)
-        return made_ob
+        (collection or scene.collection).objects.link(made_ob)
     except Exception:
         if made_ob is not None:
             bpy.data.objects.remove(made_ob)
@@ -266,7 +409,31 @@ def build_object(context, name, pos, radii, colors, attrs, bounds, collection=No
             bpy.data.meshes.remove(made_mesh)
         if made_group:
             bpy.data.node_groups.remove(bpy.data.node_groups[GN_GROUP])
+        if made_mat:
+            bpy.data.materials.remove(bpy.data.materials[MATERIAL])
         raise
+    if new_offset:
+        scene["crs x"], scene["crs y"], scene["pointao crs z"] = (float(v) for v in offset)
+    return made_ob
+
+
+def world_offset(ob) -> np.ndarray:
+    """Data coordinates minus world coordinates for an imported object (float64, exact)."""
+    return np.array(ob["pointao_origin"], np.float64) - np.array(ob.location, np.float64)
+
+
+def _store_fixed(ob, fixed):
+    st = ob.pointao_import
+    st.auto_radius = float(fixed["auto_radius"] or 0.0)
+    legend = fixed["legend"]
+    for key in ("pointao_colormap", "pointao_color_attribute", "pointao_color_range"):
+        if key in ob:
+            del ob[key]
+    if legend:  # what the colour legend shows
+        ob["pointao_colormap"], lo, hi, ob["pointao_color_attribute"] = legend
+        ob["pointao_color_range"] = [lo, hi]
+        if not st.color_range_user:
+            st.color_min, st.color_max = lo, hi
 
 
 def import_steps(context, filepath, opt: Options | None = None, pointset=None):
@@ -274,7 +441,9 @@ def import_steps(context, filepath, opt: Options | None = None, pointset=None):
     object and returns (object, message). Nothing is added to the scene before the last
     step, so closing the generator early (ESC) leaves the scene as it was. Raises
     ReaderError with a message naming the file; the scene is then exactly as before.
-    ``pointset``: the file already read (the command line checks it before Blender starts)."""
+    ``pointset``: the file already read (the command line checks it before Blender starts).
+    The options are stored on the object (``ob.pointao_import``) and every frame of a time
+    series is made with them."""
     opt = opt or Options()
     path = Path(filepath)
     t0 = time.perf_counter()
@@ -288,26 +457,20 @@ def import_steps(context, filepath, opt: Options | None = None, pointset=None):
                 ps = done.value
                 break
             yield 0.8 * fraction
-    thinned = "thinned" in ps.metadata  # every Nth and the crop already applied by the reader
-    idx, nonfinite = select(ps, 1 if thinned else opt.every_nth, opt.fraction, opt.max_count,
-                            None if thinned else opt.crop)  # fmt: skip
-    kept = ps.count if idx is None else len(idx)
-    if kept == 0:
-        raise ReaderError(path, "no points left to import" + (f" ({nonfinite} not finite)" if nonfinite else ""))
-    pos, radii, colors, attrs, bounds, legend = point_values(ps, idx, opt, path)
-    if not np.any(np.isfinite(radii) & (radii > 0)):
-        raise ReaderError(path, "no point has a finite radius > 0")
+    kept, nonfinite, pos, radii, colors, attrs, bounds, fixed = frame_arrays(ps, opt, path)
     yield 0.9
     # a file this import read itself and does not keep (not a time series): its float32
     # positions become the local coordinates in place
     consume = pointset is None and ps.frame_count == 1
     ob = build_object(context, path.stem, pos, radii, colors, attrs, bounds, consume=consume)
-    if legend:  # what the colour legend shows
-        ob["pointao_colormap"], lo, hi, ob["pointao_color_attribute"] = legend
-        ob["pointao_color_range"] = [lo, hi]
+    ob["pointao_source"] = str(path.resolve())
+    ob["pointao_frames"] = ps.frame_count
+    opt.store(ob.pointao_import)
+    _store_fixed(ob, fixed)
+    note = ps.metadata.get("frames_note")
+    if note:
+        ob["pointao_frames_note"] = note
     if ps.frame_count > 1:
-        ob["pointao_source"] = str(path.resolve())
-        ob["pointao_frames"] = ps.frame_count
         ob["pointao_frame_start"] = context.scene.frame_start
         ob["pointao_frame_loaded"] = 0
         _SERIES[str(path.resolve())] = ps
@@ -317,7 +480,24 @@ def import_steps(context, filepath, opt: Options | None = None, pointset=None):
         msg += f"; dropped {nonfinite:,} non-finite points"
     if ps.frame_count > 1:
         msg += f"; {ps.frame_count} frames follow the scene frame"
+    if note:
+        msg += f"; {note}"
     return ob, msg
+
+
+def frame_arrays(ps, opt: Options, path, auto_radius=None, color_range=None):
+    """One frame's points by the options: (kept, non-finite, pos, radii, colors, attrs,
+    bounds, fixed); see point_values."""
+    thinned = "thinned" in ps.metadata  # every Nth and the crop already applied by the reader
+    idx, nonfinite = select(ps, 1 if thinned else opt.every_nth, opt.fraction, opt.max_count,
+                            None if thinned else opt.crop)  # fmt: skip
+    kept = ps.count if idx is None else len(idx)
+    if kept == 0:
+        raise ReaderError(path, "no points left to import" + (f" ({nonfinite} not finite)" if nonfinite else ""))
+    pos, radii, colors, attrs, bounds, fixed = point_values(ps, idx, opt, path, auto_radius, color_range)
+    if not np.any(np.isfinite(radii) & (radii > 0)):
+        raise ReaderError(path, "no point has a finite radius > 0")
+    return kept, nonfinite, pos, radii, colors, attrs, bounds, fixed
 
 
 def import_points(context, filepath, opt: Options | None = None, pointset=None):
@@ -335,46 +515,87 @@ def import_points(context, filepath, opt: Options | None = None, pointset=None):
         wm.progress_end()
 
 
-# ------------------------------------------------------------------ time series
-def load_frame(ob, index: int):
-    """Positions (and the file's attributes) of frame ``index``, read from disk now."""
+# ------------------------------------------------------------------ time series, settings edited after the import
+def _first_frame(ob):
     src = ob["pointao_source"]
     first = _SERIES.get(src)
     if first is None:
         first = _SERIES[src] = read(src)
-    ps = first if index == 0 else first.load_frame(index)
-    pts = ps.stored_positions
-    finite = np.all(np.isfinite(pts), axis=1)
-    origin = np.array(ob["pointao_origin"], np.float64)
+    return first
+
+
+def rewrite_points(ob, pos, radii, colors, attrs):
+    """Replace the points of an imported object (its origin stays)."""
     mesh = ob.data
-    radius = mesh.attributes["radius"].data[0].value if len(mesh.vertices) else 0.5
-    radii = ps.radii[finite] if ps.radii is not None else np.full(int(finite.sum()), radius)
-    colors = mesh.attributes.get("color")
-    keep_colors = None
-    if colors is not None and len(colors.data) == int(finite.sum()):
-        keep_colors = np.empty(len(colors.data) * 4, np.float32)
-        colors.data.foreach_get("color", keep_colors)
-        keep_colors = keep_colors.reshape(-1, 4)
-    attrs = {k: np.asarray(v)[finite] for k, v in ps.attributes.items() if len(v) == ps.count}
+    local = local_coordinates(pos, np.array(ob["pointao_origin"], np.float64))
     mesh.clear_geometry()
     for a in [a.name for a in mesh.attributes if not a.name.startswith(".") and a.name != "position"]:
         mesh.attributes.remove(mesh.attributes[a])
-    write_points(mesh, local_coordinates(pts[finite], origin), radii, keep_colors, attrs)
+    write_points(mesh, local, radii, colors, attrs)
+
+
+def load_frame(ob, index: int):
+    """Frame ``index`` of a time series, read from disk now and made with the object's import
+    settings (the automatic radius and the colour range of frame 0 kept)."""
+    st = ob.pointao_import
+    opt = Options.from_settings(st)
+    first = _first_frame(ob)
+    ps = first if index == 0 else first.load_frame(index)
+    legend = (st.color_min, st.color_max)
+    _, _, pos, radii, colors, attrs, _, fixed = frame_arrays(ps, opt, ob["pointao_source"], st.auto_radius or None,
+                                                             legend)  # fmt: skip
+    rewrite_points(ob, pos, radii, colors, attrs)
     ob["pointao_frame_loaded"] = index
+    if "pointao_frame_error" in ob:
+        del ob["pointao_frame_error"]
+
+
+def apply_settings(ob):
+    """Make an imported object again from its file with its (edited) import settings: frame 0
+    gives the automatic radius and, unless the user set one, the colour range; then the
+    current frame is loaded. Raises ReaderError; the object is then unchanged."""
+    st = ob.pointao_import
+    opt = Options.from_settings(st)
+    src = ob["pointao_source"]
+    if int(ob.get("pointao_frames", 1)) > 1:
+        first = _first_frame(ob)
+    else:
+        reading = read_steps(src, opt.every_nth, opt.crop)
+        while True:
+            try:
+                next(reading)
+            except StopIteration as done:
+                first = done.value
+                break
+    _, _, pos, radii, colors, attrs, _, fixed = frame_arrays(first, opt, src)
+    if int(ob.get("pointao_frames", 1)) > 1:
+        _store_fixed(ob, fixed)
+        ob["pointao_frame_loaded"] = -1
+        load_frame(ob, _frame_index(bpy.context.scene, ob))
+    else:
+        rewrite_points(ob, pos, radii, colors, attrs)
+        _store_fixed(ob, fixed)
+    ob.data.update()
+
+
+def _frame_index(scene, ob) -> int:
+    n = int(ob.get("pointao_frames", 1))
+    return min(max(scene.frame_current - int(ob.get("pointao_frame_start", 1)), 0), n - 1)
 
 
 @bpy.app.handlers.persistent
 def _on_frame_change(scene, depsgraph=None):
     for ob in scene.objects:
-        if "pointao_source" not in ob or ob.type != "MESH":
+        if "pointao_source" not in ob or ob.type != "MESH" or int(ob.get("pointao_frames", 1)) < 2:
             continue
-        n = int(ob.get("pointao_frames", 1))
-        index = min(max(scene.frame_current - int(ob.get("pointao_frame_start", 1)), 0), n - 1)
+        index = _frame_index(scene, ob)
         if index != ob.get("pointao_frame_loaded"):
             try:
                 load_frame(ob, index)
             except (ReaderError, OSError, IndexError) as exc:
-                print(f"PointAO: {ob.name}: frame {index} could not be read ({exc})")
+                ob["pointao_frame_error"] = f"frame {index + 1} could not be read: {exc}"
+                ob["pointao_frame_loaded"] = index  # one message per frame, not one per redraw
+                print(f"PointAO: {ob.name}: frame {index + 1} could not be read ({exc})")
 
 
 def ensure_frame_handler():
@@ -384,50 +605,81 @@ def ensure_frame_handler():
 
 # ------------------------------------------------------------------ operator, menu, drag and drop
 RADIUS_ITEMS = (
-    ("AUTO", "Automatic", "From the file (radius column, van der Waals radius of the element), else constant"),
-    ("CONSTANT", "Constant", "The same radius for every point (0: half the mean point spacing)"),
+    ("AUTO", "Automatic", "From the file (radius column, van der Waals radius of the element), else from the "
+                          "point spacing (0.7 x the median nearest-neighbour distance)"),
+    ("CONSTANT", "Constant", "The same radius for every point (0: from the point spacing)"),
     ("ATTRIBUTE", "Attribute", "Take the radius from a named column"),
     ("TYPES", "Per Type", "Radii per species or type ('O=1.52, H=1.2' or '1=0.5 2=0.3'); other types automatic"),
-)
+)  # fmt: skip
 COLOR_ITEMS = (
-    ("AUTO", "Automatic", "The file's colours, else categories by species/type/classification"),
-    ("ATTRIBUTE", "Attribute", "Colour by a named attribute through a colour map"),
+    ("AUTO", "Automatic", "The file's colours; without them (or all black) CPK colours for elements, elevation "
+                          "for LIDaR scans, categories by species/type/classification"),
+    ("ATTRIBUTE", "Attribute", "Colour by a named attribute (or x, y, z) through a colour map"),
+    ("ELEVATION", "Elevation", "Colour by z through a colour map"),
     ("NONE", "None", "Use the object colour"),
-)
+)  # fmt: skip
+
+
+def option_properties() -> dict:
+    """The import options as Blender properties: the import operator's and every imported
+    object's (``ob.pointao_import``) are the same."""
+    return {
+        "radius_mode": EnumProperty(name="Radius", items=RADIUS_ITEMS, default="AUTO"),
+        "radius": FloatProperty(name="Constant Radius", default=0.0, min=0.0, soft_max=10.0),
+        "radius_attribute": StringProperty(name="Radius Attribute", default="radius"),
+        "radius_scale": FloatProperty(name="Radius Scale", default=1.0, min=0.0, soft_max=10.0),
+        "type_radii": StringProperty(
+            name="Type Radii", default="",
+            description="label=radius pairs for the Per Type radius, such as 'O=1.52, H=1.2' or '1=0.5 2=0.3' "
+                        "(species, type, element or classification)"),
+        "color_mode": EnumProperty(name="Colour", items=COLOR_ITEMS, default="AUTO"),
+        "color_attribute": StringProperty(name="Colour Attribute", default="intensity"),
+        "colormap": EnumProperty(name="Colour Map", items=[(n, n.title(), "") for n in colormaps.NAMES],
+                                 default="viridis"),
+        "color_range_user": BoolProperty(name="Own Colour Range", default=False,
+                                         description="Map the colours over this range (else frame 0's range)"),
+        "color_min": FloatProperty(name="Colour Min", default=0.0),
+        "color_max": FloatProperty(name="Colour Max", default=1.0),
+        "every_nth": IntProperty(name="Every Nth", default=1, min=1),
+        "fraction": FloatProperty(name="Random Fraction", default=1.0, min=0.0, max=1.0, subtype="FACTOR"),
+        "max_count": IntProperty(name="Maximum Count", description="0: no limit", default=0, min=0),
+        "use_crop": BoolProperty(name="Crop", default=False, description="Keep the points inside a box "
+                                                                          "(the file's coordinates)"),
+        "crop_min": FloatVectorProperty(name="Crop Min", size=3, default=(-1e9, -1e9, -1e9)),
+        "crop_max": FloatVectorProperty(name="Crop Max", size=3, default=(1e9, 1e9, 1e9)),
+    }  # fmt: skip
+
+
+class PointAOImportSettings(bpy.types.PropertyGroup):
+    """An imported object's import options: used for every frame of a time series, and
+    editable after the import (Apply makes the object again from its file)."""
+
+    __annotations__ = {
+        **option_properties(),
+        "auto_radius": FloatProperty(name="Automatic Radius", default=0.0, precision=5,
+                                     description="From frame 0's point spacing (0: not used)"),
+    }  # fmt: skip
 
 
 class IMPORT_SCENE_OT_pointao_points(bpy.types.Operator, ImportHelper):
-    """Import particles or a point cloud as spheres (PLY, LAS/LAZ, XYZ, PTS, CSV, LAMMPS, NPY)"""
+    """Import particles or a point cloud as spheres (PLY, LAS/LAZ, E57, PCD, XYZ/extended XYZ, PTS, CSV,
+    LAMMPS dump, HOOMD GSD, NumPy)"""
 
     bl_idname = "import_scene.pointao_points"
     bl_label = "Import Points (PointAO)"
     bl_options = {"REGISTER", "UNDO", "PRESET"}
 
-    filter_glob: StringProperty(default=";".join(f"*{e}" for e in supported_extensions()), options={"HIDDEN"})
-    radius_mode: EnumProperty(name="Radius", items=RADIUS_ITEMS, default="AUTO")
-    radius: FloatProperty(name="Constant Radius", default=0.0, min=0.0, soft_max=10.0)
-    radius_attribute: StringProperty(name="Radius Attribute", default="radius")
-    radius_scale: FloatProperty(name="Radius Scale", default=1.0, min=0.0, soft_max=10.0)
-    type_radii: StringProperty(name="Type Radii", default="",
-                               description="label=radius pairs for the Per Type radius, such as 'O=1.52, H=1.2' "
-                                           "or '1=0.5 2=0.3' (species, type, element or classification)")  # fmt: skip
-    color_mode: EnumProperty(name="Colour", items=COLOR_ITEMS, default="AUTO")
-    color_attribute: StringProperty(name="Colour Attribute", default="intensity")
-    colormap: EnumProperty(name="Colour Map", items=[(n, n.title(), "") for n in colormaps.NAMES], default="viridis")
-    every_nth: IntProperty(name="Every Nth", default=1, min=1)
-    fraction: FloatProperty(name="Random Fraction", default=1.0, min=0.0, max=1.0, subtype="FACTOR")
-    max_count: IntProperty(name="Maximum Count", description="0: no limit", default=0, min=0)
-    use_crop: BoolProperty(name="Crop", default=False)
-    crop_min: FloatVectorProperty(name="Crop Min", size=3, default=(-1e9, -1e9, -1e9))
-    crop_max: FloatVectorProperty(name="Crop Max", size=3, default=(1e9, 1e9, 1e9))
+    __annotations__ = {
+        "filter_glob": StringProperty(default=";".join(f"*{e}" for e in supported_extensions()), options={"HIDDEN"}),
+        **option_properties(),
+    }
 
     def import_options(self) -> Options:
         return Options(
-            radius_mode=self.radius_mode, radius=self.radius, radius_attribute=self.radius_attribute,
-            radius_scale=self.radius_scale, type_radii=self.type_radii, color_mode=self.color_mode, color_attribute=self.color_attribute,
-            colormap=self.colormap, every_nth=self.every_nth, fraction=self.fraction, max_count=self.max_count,
+            **{f: getattr(self, f) for f in OPTION_FIELDS},
             crop=(tuple(self.crop_min), tuple(self.crop_max)) if self.use_crop else None,
-        )  # fmt: skip
+            color_range=(self.color_min, self.color_max) if self.color_range_user else None,
+        )
 
     def execute(self, context):
         try:
@@ -445,6 +697,7 @@ class IMPORT_SCENE_OT_pointao_points(bpy.types.Operator, ImportHelper):
             other.select_set(False)
         ob.select_set(True)
         context.view_layer.objects.active = ob
+        frame_new_object(context, ob)
         self.report({"INFO"}, msg)
         return {"FINISHED"}
 
@@ -516,12 +769,125 @@ def menu_import(self, context):
         self.layout.operator(IMPORT_SCENE_OT_pointao_points.bl_idname, text=label).filter_glob = glob
 
 
-classes = (IMPORT_SCENE_OT_pointao_points, POINTAO_FH_import)
+class OBJECT_OT_pointao_apply_import(bpy.types.Operator):
+    """Make the points again from their file with the edited import settings"""
+
+    bl_idname = "object.pointao_apply_import"
+    bl_label = "Apply Import Settings"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        ob = context.object
+        return ob is not None and "pointao_source" in ob
+
+    def execute(self, context):
+        ob = context.object
+        try:
+            apply_settings(ob)
+        except (ReaderError, IndexError) as exc:
+            self.report({"ERROR"}, f"PointAO: {exc}")
+            return {"CANCELLED"}
+        except OSError as exc:
+            self.report({"ERROR"}, f"PointAO: {Path(ob['pointao_source']).name}: {exc.strerror or exc}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{ob.name}: {len(ob.data.vertices):,} points")
+        return {"FINISHED"}
+
+
+class OBJECT_PT_pointao_import(bpy.types.Panel):
+    """Object properties: the import settings of a PointAO import, editable after it."""
+
+    bl_label = "PointAO Import"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "object"
+
+    @classmethod
+    def poll(cls, context):
+        return context.object is not None and "pointao_source" in context.object
+
+    def draw(self, context):
+        ob = context.object
+        st = ob.pointao_import
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        layout.label(text=Path(ob["pointao_source"]).name, icon="FILE")
+        if int(ob.get("pointao_frames", 1)) > 1:
+            layout.label(text=f"{ob['pointao_frames']} frames, from scene frame {ob.get('pointao_frame_start', 1)}")
+        for key in ("pointao_frames_note", "pointao_frame_error"):
+            if key in ob:
+                layout.label(text=str(ob[key]), icon="ERROR")
+        col = layout.column()
+        col.prop(st, "radius_mode")
+        if st.radius_mode == "CONSTANT":
+            col.prop(st, "radius")
+        elif st.radius_mode == "ATTRIBUTE":
+            col.prop(st, "radius_attribute")
+        elif st.radius_mode == "TYPES":
+            col.prop(st, "type_radii")
+        col.prop(st, "radius_scale")
+        if st.auto_radius > 0:
+            col.label(text=f"Automatic radius {st.auto_radius:.4g} (from the point spacing)")
+        col = layout.column()
+        col.prop(st, "color_mode")
+        if st.color_mode == "ATTRIBUTE":
+            col.prop(st, "color_attribute")
+        if st.color_mode in ("ATTRIBUTE", "ELEVATION", "AUTO"):
+            col.prop(st, "colormap")
+            col.prop(st, "color_range_user")
+            sub = col.column(align=True)
+            sub.enabled = st.color_range_user
+            sub.prop(st, "color_min")
+            sub.prop(st, "color_max")
+        col = layout.column()
+        col.prop(st, "every_nth")
+        col.prop(st, "fraction")
+        col.prop(st, "max_count")
+        col.prop(st, "use_crop")
+        if st.use_crop:
+            col.prop(st, "crop_min")
+            col.prop(st, "crop_max")
+        layout.operator(OBJECT_OT_pointao_apply_import.bl_idname, icon="FILE_REFRESH")
+
+
+def view_clip_range(size: float) -> tuple[float, float]:
+    """Clip start and end of a 3D view that shows data of bounding-box diagonal ``size``
+    from any distance the view's framing puts it at."""
+    size = max(float(size), 1e-6)
+    return min(0.01, size * 1e-4), max(1000.0, size * 20.0)
+
+
+def frame_new_object(context, ob):
+    """Frame ``ob`` in every 3D view of the window and fit the views' clip ranges to it.
+    Does nothing without a window (the bpy module, background mode)."""
+    screen = getattr(context, "screen", None)
+    if getattr(context, "window", None) is None or screen is None:
+        return False
+    size = float(np.linalg.norm(np.array(ob.dimensions)))
+    start, end = view_clip_range(size)
+    for area in screen.areas:
+        if area.type != "VIEW_3D":
+            continue
+        space = area.spaces.active
+        space.clip_start = min(space.clip_start, start)
+        space.clip_end = max(space.clip_end, end)
+        region = next((r for r in area.regions if r.type == "WINDOW"), None)
+        if region is not None:
+            with context.temp_override(window=context.window, area=area, region=region):
+                bpy.ops.view3d.view_selected()
+    return True
+
+
+classes = (PointAOImportSettings, IMPORT_SCENE_OT_pointao_points, POINTAO_FH_import, OBJECT_OT_pointao_apply_import,
+           OBJECT_PT_pointao_import)  # fmt: skip
 
 
 def register():
     for c in classes:
         bpy.utils.register_class(c)
+    bpy.types.Object.pointao_import = bpy.props.PointerProperty(type=PointAOImportSettings)
     bpy.types.TOPBAR_MT_file_import.append(menu_import)
     ensure_frame_handler()
 
@@ -530,5 +896,6 @@ def unregister():
     if _on_frame_change in bpy.app.handlers.frame_change_pre:
         bpy.app.handlers.frame_change_pre.remove(_on_frame_change)
     bpy.types.TOPBAR_MT_file_import.remove(menu_import)
+    del bpy.types.Object.pointao_import
     for c in reversed(classes):
         bpy.utils.unregister_class(c)

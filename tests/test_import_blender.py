@@ -48,7 +48,10 @@ def test_huge_coordinates_keep_sub_millimetre_precision(blender, clean_scene, tm
     run_import(bpy, tmp_path / "utm.npy")
     ob = bpy.data.objects["utm"]
     origin = np.array(ob["pointao_origin"])
-    np.testing.assert_array_equal(np.array(ob.location, np.float64), origin)  # float32-exact
+    scene = clean_scene  # georeferenced: the object lies near the world origin, the offset is the scene's
+    offset = np.array([scene["crs x"], scene["crs y"], scene["pointao crs z"]])
+    np.testing.assert_array_equal(np.array(ob.location, np.float64) + offset, origin)  # float32-exact
+    assert np.abs(np.array(ob.location)[:2]).max() < 10 and ob.location.z == 120  # elevations kept (BlenderGIS)
     local = np.empty(12, np.float32)
     ob.data.attributes["position"].data.foreach_get("vector", local)
     recovered = local.reshape(4, 3).astype(np.float64) + origin

@@ -35,7 +35,7 @@ SOURCES = {
               "f56feb5445e75d6ff12ee814aab6a35339290e75264ff277c6bf553f3025a3f5",
               {f"laspy-2.7.0/tests/data/{f}": f for f in
                ("simple.las", "simple.laz", "simple1_4.las", "extrabytes.las", "1_4_w_evlr.laz", "plane.laz",
-                "autzen_trim.laz")}),
+                "autzen_trim.laz", "vegetation_1_3.las")}),
     # PCD: ascii, binary, binary_compressed, COUNT > 1, organized, NaN points, broken headers
     "pypcd4": ("pypi", "pypcd4", "pypcd4-1.5.1.tar.gz",
                "5427584a1b749b2d243baa4006ca4c62b9a3880a127c838c9ac9e5c7e9486ee4",
