@@ -81,7 +81,9 @@ def bounds_of(positions, radii=None, extra=()):
     if len(allp) == 0:
         return -np.ones(3), np.ones(3)
     lo, hi = allp.min(0) - pad, allp.max(0) + pad
-    eps = 1e-6 * max(1.0, float(np.abs(allp).max()))
+    # a margin against a flat box, relative to the box's own size: one proportional to the
+    # coordinates' magnitude made a 2.6 m set at UTM coordinates 8x too small in the frame
+    eps = 1e-6 * max(float(np.max(hi - lo)), 1e-9)
     return lo - eps, hi + eps
 
 

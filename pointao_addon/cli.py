@@ -170,7 +170,9 @@ def build_scene(source, args):
             ps = source[1]
             r = np.empty(len(ob.data.vertices), np.float32)
             ob.data.attributes["radius"].data.foreach_get("value", r)
-            positions, radii = ps.positions, r
+            from .importer import world_offset
+
+            positions, radii = ps.positions - world_offset(ob), r  # world: georeferenced data lie near 0
         scene.view_settings.view_transform = "Standard"
         if args.width or args.height:
             _set_size(scene, args)

@@ -1,0 +1,154 @@
+"""Outside PointAO: the colour material in Cycles (and Workbench), georeferenced tiles near the
+world origin so Cycles' float32 spheres stay round, tiles of one survey lining up, and the
+command line framing data at UTM coordinates as it frames them at the origin. Renders are
+64 x 48, 4 samples."""
+
+import numpy as np
+import pytest
+
+
+def run_import(bpy, path, **kw):
+    return bpy.ops.import_scene.pointao_points(filepath=str(path), **kw)
+
+
+def render(bpy, scene, path, engine="CYCLES"):
+    from pointao.pointao_addon.images import read_png
+
+    scene.render.engine = engine
+    if engine == "CYCLES":
+        scene.cycles.samples, scene.cycles.device = 4, "CPU"
+        scene.cycles.use_denoising = False
+    if engine == "BLENDER_WORKBENCH":
+        scene.display.shading.light, scene.display.shading.color_type = "FLAT", "VERTEX"
+    scene.render.film_transparent = True
+    scene.render.image_settings.file_format, scene.render.image_settings.color_mode = "PNG", "RGBA"
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    return read_png(path).astype(np.float64) / 255.0
+
+
+def light(bpy, scene):
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.data.energy = 4.0
+    scene.collection.objects.link(sun)
+    if scene.world is None:
+        scene.world = bpy.data.worlds.new("World")
+    scene.world.color = (0.3, 0.3, 0.3)
+
+
+def two_colour_ply(path, base=(0.0, 0.0, 0.0)):
+    """Red points on the left (x < 0), blue on the right, in a 4 x 2 plane."""
+    g = np.stack(np.meshgrid(np.linspace(-2, 2, 17), np.linspace(-1, 1, 9)), -1).reshape(-1, 2)
+    n = len(g)
+    rows = np.zeros(n, [("p", "<f8", 3), ("c", "u1", 3)])
+    rows["p"] = np.column_stack([g, np.zeros(n)]) + np.asarray(base)
+    rows["c"] = np.where(g[:, :1] < 0, [255, 0, 0], [0, 0, 255])
+    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty double x\nproperty double y\n"
+            "property double z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n")  # fmt: skip
+    path.write_bytes(head.encode() + rows.tobytes())
+
+
+def look_down(scene, centre, height=6.0):
+    cam = scene.camera
+    cam.location = (centre[0], centre[1], centre[2] + height)
+    cam.rotation_euler = (0, 0, 0)
+    cam.data.clip_start, cam.data.clip_end = 0.1, 100
+
+
+def test_cycles_shows_the_imported_colours(blender, clean_scene, tmp_path):
+    bpy = blender
+    two_colour_ply(tmp_path / "two.ply")
+    run_import(bpy, tmp_path / "two.ply")
+    light(bpy, clean_scene)
+    look_down(clean_scene, (0, 0, 0))
+    img = render(bpy, clean_scene, tmp_path / "cycles.png")
+    fg = img[..., 3] > 0.5
+    left, right = fg.copy(), fg.copy()
+    left[:, 32:], right[:, :32] = False, False
+    assert left.sum() > 50 and right.sum() > 50
+    lr, lb = img[left][:, 0].mean(), img[left][:, 2].mean()
+    rr, rb = img[right][:, 0].mean(), img[right][:, 2].mean()
+    assert lr > 2 * lb and rb > 2 * rr, (lr, lb, rr, rb)  # red left, blue right: the material reads 'color'
+
+
+def _mask(bpy, scene, tmp_path, base, name):
+    np.save(tmp_path / f"{name}.npy", np.column_stack([np.array([[-1.5, 0, 0], [0, 0, 0], [1.5, 0, 0.2]]) +
+                                                       np.asarray(base), np.full(3, 0.6)]))  # fmt: skip
+    run_import(bpy, tmp_path / f"{name}.npy")
+    ob = bpy.data.objects[name]
+    world = np.array(ob.location)  # the object's origin lies at the centre of the set
+    look_down(scene, world)
+    img = render(bpy, scene, tmp_path / f"{name}.png")
+    bpy.data.objects.remove(ob)
+    return img[..., 3] > 0.5
+
+
+@pytest.mark.parametrize("base", [(612_345.0, 5_123_456.0, 120.0), (4_201_234.0, 171_234.0, 4_780_123.0)],
+                         ids=["utm", "ecef"])  # fmt: skip
+def test_georeferenced_spheres_render_round_in_cycles(blender, clean_scene, tmp_path, base):
+    bpy = blender
+    light(bpy, clean_scene)
+    at_origin = _mask(bpy, clean_scene, tmp_path, (0.0, 0.0, 0.0), "origin")
+    for k in ("crs x", "crs y", "pointao crs z"):
+        assert k not in clean_scene  # data near the origin set no georeference
+    far = _mask(bpy, clean_scene, tmp_path, base, "far")
+    assert "crs x" in clean_scene and abs(clean_scene["crs x"] - base[0]) < 2
+    assert at_origin.sum() > 100
+    iou = (at_origin & far).sum() / (at_origin | far).sum()
+    assert iou > 0.97, iou  # the same round spheres (float32 at 5e6 m would step by 0.5 m)
+
+
+def test_adjacent_tiles_line_up_to_a_millimetre(blender, clean_scene, tmp_path):
+    bpy = blender
+    rng = np.random.default_rng(4)
+    edge = np.column_stack([np.full(20, 612_100.0), 5_123_000 + rng.uniform(0, 100, 20), rng.uniform(80, 90, 20)])
+    a = np.concatenate([edge, np.column_stack([612_000 + rng.uniform(0, 100, 500), 5_123_000 +
+                                               rng.uniform(0, 100, 500), rng.uniform(80, 90, 500)])])  # fmt: skip
+    b = np.concatenate([edge, a[20:] + [100.0, 0.0, 0.0]])
+    np.savetxt(tmp_path / "tile_a.csv", a, delimiter=",", header="x,y,z", comments="", fmt="%.4f")
+    np.savetxt(tmp_path / "tile_b.csv", b, delimiter=",", header="x,y,z", comments="", fmt="%.4f")
+    run_import(bpy, tmp_path / "tile_a.csv")
+    crs = (clean_scene["crs x"], clean_scene["crs y"])
+    run_import(bpy, tmp_path / "tile_b.csv")
+    assert (clean_scene["crs x"], clean_scene["crs y"]) == crs  # once per scene
+    worlds = []
+    for name in ("tile_a", "tile_b"):
+        ob = bpy.data.objects[name]
+        n = len(ob.data.vertices)
+        local = np.empty(3 * n, np.float32)
+        ob.data.attributes["position"].data.foreach_get("vector", local)
+        world = np.array(ob.matrix_world, np.float32) @ np.column_stack([local.reshape(n, 3), np.ones(n)]).T.astype(
+            np.float32
+        )  # float32, as Blender's world space is
+        worlds.append(world[:3].T[:20])
+        assert np.abs(world[:2]).max() < 200  # near the world origin
+    assert np.abs(worlds[0] - worlds[1]).max() < 1e-3  # the shared edge points coincide
+
+
+def test_command_line_frames_utm_data_as_it_frames_the_same_data_at_the_origin(blender, tmp_path):
+    from pointao.pointao_addon.blender_scene import bounds_of
+
+    rng = np.random.default_rng(2)
+    pts = rng.uniform(0, 2.6, (50, 3))
+    lo0, hi0 = bounds_of(pts, np.full(50, 0.05))
+    lo1, hi1 = bounds_of(pts + [612_345.0, 5_123_456.0, 0.0], np.full(50, 0.05))
+    np.testing.assert_allclose(hi1 - lo1, hi0 - lo0, rtol=1e-9, atol=1e-9)  # no magnitude-sized padding
+    import argparse
+
+    import bpy as _bpy
+
+    from pointao.importers import read
+    from pointao.pointao_addon import cli
+
+    cams = []
+    for name, base in (("near", (0.0, 0.0, 0.0)), ("utm", (612_345.0, 5_123_456.0, 0.0))):
+        np.save(tmp_path / f"{name}.npy", np.column_stack([pts + base, np.full(50, 0.05)]))
+        args = argparse.Namespace(input=str(tmp_path / f"{name}.npy"), width=64, height=48, method=None, preset=None,
+                                  passes=None)  # fmt: skip
+        scene = cli.build_scene(("points", read(tmp_path / f"{name}.npy")), args)
+        ob = next(o for o in scene.objects if o.type == "MESH")
+        rel = np.array(scene.camera.matrix_world) - np.pad(np.array(ob.location)[:, None], ((0, 1), (3, 0)))
+        cams.append((rel, scene.camera.data.clip_start, scene.camera.data.clip_end))
+    _bpy.ops.wm.read_homefile(use_empty=True)
+    np.testing.assert_allclose(cams[0][0], cams[1][0], atol=1e-3)  # the same view of the data
+    assert cams[0][1] == pytest.approx(cams[1][1], rel=1e-3) and cams[0][2] == pytest.approx(cams[1][2], rel=1e-3)
