@@ -12,7 +12,7 @@ import io
 import numpy as np
 
 from .elements import element_radius
-from .pointset import PointSet, ReaderError, open_binary
+from .pointset import PointSet, ReaderError, complete_frames, open_binary
 
 EXTENSIONS = (".lammpstrj", ".dump", ".lammps")
 COMPRESSED = True  # also .gz, .bz2, .xz
@@ -171,6 +171,10 @@ def read(path) -> PointSet:
     offsets = index_frames(path)
     ends = offsets[1:] + [None]
     first = read_frame(path, offsets[0], 0, ends[0])
+    keep, note = complete_frames(path, len(offsets), lambda i: read_frame(path, offsets[i], i, ends[i]))
+    del offsets[keep:]
+    if note:
+        first.metadata["frames_note"] = note
     first.metadata["frames"] = len(offsets)
     first.frame_count = len(offsets)
 

@@ -102,6 +102,19 @@ def rgb8_to_linear(r, g, b, a=None) -> np.ndarray:
     return out
 
 
+def complete_frames(path, count, load_last):
+    """(frames to keep, note): a time series whose last frame cannot be read (a file cut
+    while it was written) keeps the frames before it, and the note says why. Checked when the
+    file is opened, so the frame count the import reports is the one that plays."""
+    if count < 2:
+        return count, None
+    try:
+        load_last(count - 1)
+    except ReaderError as exc:
+        return count - 1, f"frame {count} of {count} is incomplete ({exc.problem}) and was left out"
+    return count, None
+
+
 class ReaderError(ValueError):
     """A file could not be read; the message names the file and the problem."""
 

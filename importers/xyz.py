@@ -13,7 +13,7 @@ import numpy as np
 
 from . import text
 from .elements import element_radius
-from .pointset import PointSet, ReaderError, open_binary
+from .pointset import PointSet, ReaderError, complete_frames, open_binary
 
 EXTENSIONS = (".xyz", ".extxyz")
 COMPRESSED = True  # also .gz, .bz2, .xz
@@ -27,6 +27,15 @@ def is_molecular(first_lines) -> bool:
 
 
 INDEX_BLOCK = 1 << 24
+
+
+class TruncatedFrame(ReaderError):
+    """The last frame is cut short; ``frames`` are the complete ones before it, which end at
+    byte ``end``."""
+
+    def __init__(self, path, problem, frames, end):
+        super().__init__(path, problem)
+        self.frames, self.end = frames, end
 
 
 def index_frames(path):
@@ -76,7 +85,8 @@ def index_frames(path):
                     if skip == 1 and at < len(state["buf"]):
                         at, k, skip = len(state["buf"]), len(state["nls"]), 0
                         break
-                    raise ReaderError(path, f"frame {len(frames)} is truncated ({count} atoms announced)")
+                    raise TruncatedFrame(path, f"frame {len(frames)} is truncated ({count} atoms announced)",
+                                         frames[:-1], start)  # fmt: skip
                 at, k = moved
             if skip:
                 k += skip
@@ -167,7 +177,14 @@ def read(path) -> PointSet:
         raise ReaderError(path, "file is empty")
     if not is_molecular(head):
         return text.read(path)
-    frames, total = index_frames(path)  # offsets into the stream as it is (LF or CRLF)
+    cut = None
+    try:
+        frames, total = index_frames(path)  # offsets into the stream as it is (LF or CRLF)
+    except TruncatedFrame as exc:
+        if not exc.frames:
+            raise
+        frames, total = exc.frames, exc.end
+        cut = f"frame {len(frames) + 1} of {len(frames) + 1} is incomplete ({exc.problem}) and was left out"
     ends = [off for off, _ in frames[1:]] + [total]
 
     def frame(i):
@@ -177,6 +194,11 @@ def read(path) -> PointSet:
         return read_frame(path, data, 0, frames[i][1], i)
 
     first = frame(0)
+    keep, note = complete_frames(path, len(frames), frame)
+    del frames[keep:]
+    note = cut or note
+    if note:
+        first.metadata["frames_note"] = note
     first.metadata["frames"] = len(frames)
 
     def load(i):

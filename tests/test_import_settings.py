@@ -117,3 +117,23 @@ def test_settings_edited_after_the_import_are_applied_from_the_file(blender, cle
         with pytest.raises(RuntimeError, match="simple.las.*no attribute 'no_such'"):
             bpy.ops.object.pointao_apply_import()
     assert len(ob.data.vertices) == len(range(0, 1065, 5))  # unchanged
+
+
+@pytest.mark.parametrize("source,name,cut", [("mdanalysis", "image_vf.lammpstrj", 2000),
+                                             ("mdanalysis", "2r9r-1b.xyz", -500)])  # fmt: skip
+def test_a_truncated_last_frame_is_left_out_and_reported(blender, clean_scene, tmp_path, capsys, source, name, cut):
+    from pointao.importers import read
+
+    bpy = blender
+    whole = data(source, name).read_bytes()
+    full = read(data(source, name)).frame_count
+    part = tmp_path / name
+    part.write_bytes(whole[:cut])
+    ps = read(part)
+    assert 1 <= ps.frame_count < full and "incomplete" in ps.metadata["frames_note"]
+    ps.load_frame(ps.frame_count - 1)  # every frame counted can be read
+    assert run_import(bpy, part) == {"FINISHED"}
+    out = capsys.readouterr().out
+    assert f"{ps.frame_count} frames" in out and "was left out" in out  # the import's report says so
+    ob = bpy.data.objects[part.stem]
+    assert ob["pointao_frames"] == ps.frame_count and "left out" in ob["pointao_frames_note"]  # and the panel
