@@ -7,7 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from . import e57, gsd, lammps, las, npy, pcd, ply, text, xyz
-from .pointset import COMPRESSION, PointSet, ReaderError
+from .pointset import COMPRESSION, PointSet, ReaderError, in_user_words
 
 READERS = (npy, las, ply, pcd, e57, xyz, lammps, gsd, text)
 
@@ -37,10 +37,7 @@ def read(path) -> PointSet:
         base = [e for m in READERS for e in m.EXTENSIONS]
         raise ReaderError(path, f"unsupported format {path.suffix or '(no extension)'!r}; supported: .blend, "
                                 f"{', '.join(base)} (text formats also .gz, .bz2, .xz)")  # fmt: skip
-    if not path.is_file():
-        raise ReaderError(path, "file not found")
-    if path.stat().st_size == 0:
-        raise ReaderError(path, "file is empty (0 bytes)")
+    check_file(path)
     try:
         ps = mod.read(path)
     except ReaderError:
@@ -50,6 +47,25 @@ def read(path) -> PointSet:
     if ps.load_frame is not None:  # later frames are read when shown: the same one kind of error
         ps.load_frame = _guarded(path, mod, ps.load_frame)
     return ps
+
+
+def check_file(path):
+    """A clear message for a path that is not a readable file."""
+    if path.is_dir():
+        raise ReaderError(path, "is a folder, not a file")
+    if not path.exists():
+        raise ReaderError(path, "file not found")
+    if not path.is_file():
+        raise ReaderError(path, "is not a regular file")
+    if path.stat().st_size == 0:
+        raise ReaderError(path, "file is empty (0 bytes)")
+    try:
+        with open(path, "rb") as f:
+            f.read(1)
+    except PermissionError:
+        raise ReaderError(path, "permission denied: the file cannot be opened for reading") from None
+    except OSError as exc:
+        raise ReaderError(path, f"cannot be opened ({exc.strerror or exc})") from None
 
 
 def _guarded(path, mod, load_frame):
@@ -69,6 +85,9 @@ def _unforeseen(path, mod, exc) -> ReaderError:
     if isinstance(exc, MemoryError):
         return ReaderError(path, "not enough memory to read it")
     kind = mod.__name__.rsplit(".", 1)[-1].upper()
+    words = in_user_words(exc)
+    if words:
+        return ReaderError(path, words)
     return ReaderError(path, f"could not be read as {kind} ({type(exc).__name__}: {exc})")
 
 
@@ -79,7 +98,8 @@ def read_steps(path, every_nth=1, crop=None):
     others return every point and leave that to the caller."""
     path = Path(path)
     mod = reader_for(path)
-    if mod is not None and hasattr(mod, "read_steps") and path.is_file() and path.stat().st_size:
+    if mod is not None and hasattr(mod, "read_steps"):
+        check_file(path)
         try:
             return (yield from mod.read_steps(path, every_nth, crop))
         except ReaderError:

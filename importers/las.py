@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .pointset import PointSet, ReaderError, srgb_to_linear
+from .pointset import PointSet, ReaderError, in_user_words, srgb_to_linear
 
 EXTENSIONS = (".las", ".laz")
 CHUNK = 2_000_000
@@ -141,7 +141,9 @@ def read_steps(path, every_nth=1, crop=None):
     except ReaderError:
         raise
     except Exception as exc:  # laspy raises its own errors for broken headers and data
-        raise ReaderError(path, f"cannot be read as LAS/LAZ ({type(exc).__name__}: {exc})") from None
+        raise ReaderError(
+            path, in_user_words(exc) or f"cannot be read as LAS/LAZ ({type(exc).__name__}: {exc})"
+        ) from None
     if at < n:
         raise ReaderError(path, f"file is truncated: {n} points announced, {at} present")
     joined = cols.arrays()

@@ -102,6 +102,21 @@ def rgb8_to_linear(r, g, b, a=None) -> np.ndarray:
     return out
 
 
+_CUT_SHORT = ("buffer size must be a multiple", "failed to fill whole buffer", "unexpected end", "UnexpectedEof",
+              "unexpected eof", "truncated")  # fmt: skip
+
+
+def in_user_words(exc) -> str | None:
+    """What a library's exception means for the user's file, when we recognise it (a file
+    cut short, a file that may not be read), else None."""
+    if isinstance(exc, PermissionError):
+        return "permission denied: the file cannot be opened for reading"
+    text = f"{type(exc).__name__}: {exc}"
+    if isinstance(exc, EOFError) or any(w in text for w in _CUT_SHORT):
+        return "the file ends before the data its header announces (cut short while copying or writing?)"
+    return None
+
+
 def complete_frames(path, count, load_last):
     """(frames to keep, note): a time series whose last frame cannot be read (a file cut
     while it was written) keeps the frames before it, and the note says why. Checked when the

@@ -1,5 +1,7 @@
 """File readers (pure: no bpy): every variant written by the test, and every failure named."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -581,3 +583,20 @@ def test_ply_float32_fast_path_keeps_the_stored_values(tmp_path, byte_order):
     np.testing.assert_allclose(ps.colors[:, :3], srgb_to_linear(rgba[:, :3] / 255.0), rtol=1e-6)
     np.testing.assert_allclose(ps.colors[:, 3], rgba[:, 3] / 255.0, rtol=1e-6)  # alpha is linear
     np.testing.assert_array_equal(ps.attributes["temperature"], np.arange(n, dtype=np.float32))
+
+
+def test_messages_in_the_users_words(tmp_path):
+    """A cut LAS/LAZ and a folder named like a file: no library exception text."""
+    from pointao.importers import read_steps
+
+    src = Path(__file__).parent / "data" / "laspy"
+    (tmp_path / "dir.las").mkdir()
+    (tmp_path / "cut.las").write_bytes((src / "simple.las").read_bytes()[:20000])
+    (tmp_path / "cut.laz").write_bytes((src / "simple.laz").read_bytes()[:9000])
+    for name, words in (("dir.las", "is a folder"), ("cut.las", "ends before"), ("cut.laz", "ends before")):
+        for how in (read, lambda p: list(read_steps(p))):
+            with pytest.raises(ReaderError) as err:
+                how(tmp_path / name)
+            msg = str(err.value)
+            assert msg.startswith(name) and words in msg, msg
+            assert "Error" not in msg and "buffer" not in msg, msg
