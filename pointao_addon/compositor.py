@@ -98,14 +98,24 @@ def render_ao_image(scene, name="PointAO AO"):
     return img
 
 
+GROUP_NODE, IMAGE_NODE = "PointAO Combine", "PointAO AO Image"
+
+
 def composite_ao_over_render(scene, ao_image, strength=1.0):
     """Render Layers image x the AO image through 'PointAO Combine' into the compositor's
-    output. Returns the group node."""
+    output. Run again, it reuses its own Group and Image nodes (named GROUP_NODE, IMAGE_NODE)
+    instead of adding a second pair. Returns the group node."""
     tree = compositor_tree(scene)
     rl = render_layers_node(scene)
-    group = tree.nodes.new("CompositorNodeGroup")
+    group = tree.nodes.get(GROUP_NODE)
+    if group is None or group.bl_idname != "CompositorNodeGroup":
+        group = tree.nodes.new("CompositorNodeGroup")
+        group.name = GROUP_NODE
     group.node_tree = combine_group()
-    img = tree.nodes.new("CompositorNodeImage")
+    img = tree.nodes.get(IMAGE_NODE)
+    if img is None or img.bl_idname != "CompositorNodeImage":
+        img = tree.nodes.new("CompositorNodeImage")
+        img.name = IMAGE_NODE
     img.image = ao_image
     out = next((n for n in tree.nodes if n.bl_idname == "CompositorNodeComposite"), None)
     if out is None:  # 5.0: the tree's group output is the result

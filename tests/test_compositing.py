@@ -1,6 +1,7 @@
 """PointAO's AO onto a Cycles render of the same view, through the 'PointAO Combine' group."""
 
 import numpy as np
+import pytest
 
 
 def test_ao_composited_over_cycles_lines_up_and_multiplies(blender, clean_scene, tmp_path):
@@ -52,3 +53,17 @@ def test_ao_composited_over_cycles_lines_up_and_multiplies(blender, clean_scene,
     # the composite is the Cycles image times the AO, pixel for pixel
     np.testing.assert_allclose(with_ao[..., :3], plain[..., :3] * ao[..., None], atol=2e-3)
     assert ao[fg_pointao].min() < 0.95  # there is AO to see
+
+
+def test_compositing_twice_reuses_its_nodes(blender, clean_scene):
+    from pointao.pointao_addon.compositor import composite_ao_over_render, compositor_tree
+
+    bpy = blender
+    img = bpy.data.images.new("ao", 4, 4, float_buffer=True)
+    first = composite_ao_over_render(clean_scene, img, 0.5)
+    count = len(compositor_tree(clean_scene).nodes)
+    second = composite_ao_over_render(clean_scene, img, 0.8)
+    tree = compositor_tree(clean_scene)
+    assert second == first and len(tree.nodes) == count  # no second Group/Image pair
+    assert second.inputs["Strength"].default_value == pytest.approx(0.8)
+    assert all(link.from_node.name != "" for link in tree.links) and second.outputs["Image"].is_linked
