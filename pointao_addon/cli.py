@@ -72,7 +72,7 @@ def cmd_info(args) -> int:
         "format": ps.metadata.get("format", path.suffix.lstrip(".")),
         "points": ps.count,
         "frames": ps.frame_count,
-        "bounds": ps.bounds().tolist(),
+        "bounds": [[float(f"{v:.12g}") for v in row] for row in ps.bounds()],  # no float noise (848935.2000000001)
         "attributes": names,
     }
     if args.json:
