@@ -5,7 +5,7 @@ BPY ?= 4.5.4
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-bpy-$(BPY)
 
-.PHONY: demo test test-bpy5 lint bench zip system-deps clean
+.PHONY: demo test test-bpy5 test-blender bench-viewport lint bench zip system-deps clean
 
 demo: $(STAMP)
 	$(BIN)/pointao render --demo argon --output out/demo.png
@@ -18,6 +18,15 @@ test: $(STAMP)
 # The same suite on Blender 5.0 (run before closing engine work).
 test-bpy5:
 	$(MAKE) test VENV=.venv-bpy5 BPY=5.0.1
+
+# The real Blender program (Debian 13's 4.3.2, in a debootstrap tree cached outside the clone)
+# with a window on Xvfb: tests_blender/. Needs root; skips with one line otherwise.
+test-blender:
+	@bash tools/test_blender.sh
+
+# Viewport redraw times in that Blender (docs/benchmarks/viewport.md).
+bench-viewport:
+	@bash tools/test_blender.sh --bench
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
