@@ -1,21 +1,31 @@
 """What accuracy costs in time: every AO method against a ray-traced reference.
 
-    .venv/bin/python benchmarks/accuracy_vs_time.py [--width 320 --height 180] [--quick]
+    .venv/bin/python benchmarks/accuracy_vs_time.py [--width 320 --height 180] [--quick] [--tune]
 
-Reference: Cycles' Ambient Occlusion pass (CPU, denoising off, many samples) of the same
-scene, the points as true spheres through the importer's Mesh to Points modifier, with the
-world's AO distance set to the reach of PointAO's Medium preset at the front of the scene,
-R = radius_scale * D/100 * (L^2 + L r0) with L = 3, r0 = 1.5, D the scene diameter. Cycles' AO
-pass is the cosine-weighted share of the hemisphere free of geometry within R, which is what
-PointAO estimates from the depth buffer (strength 1 is that normalisation), so it is a fair
-target for every screen-space method; each method gets its best parameters by a small MSE
-search on the first scene and keeps them on the others.
+Reference: Cycles' Ambient Occlusion pass (CPU, denoising off, 1024 samples per pixel at the
+reference distance, 256 at the others) of the same scene, the points as true spheres through
+the importer's Mesh to Points modifier. Cycles' AO pass is the cosine-weighted share of the
+hemisphere free of geometry within the world's AO distance, which is what PointAO estimates
+(strength 1), so the reference for a configuration is Cycles at that configuration's own
+`ao_distance` (what `pointao render --stats` writes and the panel shows); the study also
+renders Cycles at 0.25x, 0.5x, 2x and 4x the Medium preset's distance and at the scene
+diameter, to show which distance each preset matches best.
 
-Methods: Phong (AO = 1), Crytek SSAO at a few radii, PointAO presets and an L x S sweep,
-EEVEE's AO pass at 1, 4 and 16 samples (same distance; its first render, which compiles the
-shaders, is not timed), and Cycles AO at 1, 4, 16, 64 samples per pixel. Metrics on foreground pixels: RMSE, MAE and
-SSIM of the AO buffer; time per frame (median of 5 warm frames; Cycles: wall time of a render).
-Writes docs/accuracy/README.md, pareto.png, grid.png and pointao_addon/measured_presets.json.
+Pixels compared: foreground pixels whose 3 x 3 neighbourhood is foreground too, so the
+silhouette pixels that Cycles' filter mixes with the background (its AO pass is
+premultiplied there) do not count against any method.
+
+Metrics: RMSE; RMSE after the best affine fit a*AO + b (what no strength or offset can fix);
+correlation; low-pass and high-pass error (Gaussian, sigma 2 px, split of the error image);
+the mean AO where Cycles reads < 0.5 (dark pixels), against Cycles' mean there. Time: wall
+time of one render through the engine (scene sync, upload and read-back included, as Cycles'
+includes its BVH), median of 3, measured in the same run as Cycles' renders.
+
+Methods: Phong (AO = 1), Crytek SSAO and GTAO (each tuned by `--tune` across all scenes: SSAO
+radius x strength x offset, GTAO strength x offset, the offset added after the method), the
+PointAO presets at the defaults, EEVEE's AO pass (same distance), Cycles at 1, 4, 16, 64 spp.
+Writes docs/accuracy/README.md, pareto.png, grid.png, distances.png and
+pointao_addon/measured_presets.json.
 """
 
 from __future__ import annotations
@@ -30,11 +40,23 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "accuracy"
-REACH_LEVELS, REACH_R0 = 3, 1.5
+SCENES = ("cluster + sphere", "cavity on floor", "argon", "autzen (real LIDaR)", "vortex")
+DISTANCE_FACTORS = (0.25, 0.5, 1.0, 2.0, 4.0)
+TUNING = OUT / "tuning.json"  # written by --tune: the best SSAO and GTAO parameters across all scenes
+
+
+def tuned(method):
+    """The parameters --tune found for SSAO or GTAO (untuned defaults before a tuning run)."""
+    if TUNING.exists():
+        return json.loads(TUNING.read_text())[method]["params"]
+    return {"SSAO": dict(key=0.03, strength=1.0, offset=0.0), "GTAO": dict(key="MEDIUM", strength=1.0, offset=0.0)}[
+        method
+    ]
 
 
 # ------------------------------------------------------------------ metrics (pure NumPy)
-def _gauss(img, sigma=1.5, radius=3):
+def gauss(img, sigma=2.0):
+    radius = int(np.ceil(3 * sigma))
     x = np.arange(-radius, radius + 1)
     k = np.exp(-(x**2) / (2 * sigma**2))
     k /= k.sum()
@@ -43,26 +65,72 @@ def _gauss(img, sigma=1.5, radius=3):
     return sum(k[i] * tmp[i : i + img.shape[0], :] for i in range(len(k)))
 
 
-def ssim_map(a, b, data_range=1.0):
-    """Structural similarity (Wang et al. 2004), Gaussian window sigma 1.5."""
-    c1, c2 = (0.01 * data_range) ** 2, (0.03 * data_range) ** 2
-    mu_a, mu_b = _gauss(a), _gauss(b)
-    va = _gauss(a * a) - mu_a**2
-    vb = _gauss(b * b) - mu_b**2
-    cov = _gauss(a * b) - mu_a * mu_b
-    return ((2 * mu_a * mu_b + c1) * (2 * cov + c2)) / ((mu_a**2 + mu_b**2 + c1) * (va + vb + c2))
+def interior(fg):
+    """Foreground pixels whose 3 x 3 neighbourhood is foreground (no silhouette pixels)."""
+    p = np.pad(fg, 1, constant_values=False)
+    h, w = fg.shape
+    out = np.ones_like(fg)
+    for dy in range(3):
+        for dx in range(3):
+            out &= p[dy : dy + h, dx : dx + w]
+    return out
 
 
-def metrics(ao, ref, fg):
-    d = (ao - ref)[fg]
-    return {"rmse": float(np.sqrt(np.mean(d**2))), "mae": float(np.mean(np.abs(d))),
-            "ssim": float(np.mean(ssim_map(np.where(fg, ao, 1.0), np.where(fg, ref, 1.0))[fg]))}  # fmt: skip
+def metrics(ao, ref, mask):
+    a, r = ao[mask].astype(np.float64), ref[mask].astype(np.float64)
+    d = a - r
+    design = np.column_stack([a, np.ones_like(a)])
+    coef, *_ = np.linalg.lstsq(design, r, rcond=None)
+    fit = design @ coef - r
+    err = np.where(mask, ao - ref, 0.0)
+    weight = gauss(mask.astype(np.float64))
+    low = np.where(weight > 1e-6, gauss(err) / np.maximum(weight, 1e-6), 0.0)
+    high = err - low
+    dark = r < 0.5
+    corr = float(np.corrcoef(a, r)[0, 1]) if a.std() > 1e-9 and r.std() > 1e-9 else 0.0
+    return {"rmse": float(np.sqrt(np.mean(d**2))), "affine": float(np.sqrt(np.mean(fit**2))), "corr": corr,
+            "low": float(np.sqrt(np.mean(low[mask] ** 2))), "high": float(np.sqrt(np.mean(high[mask] ** 2))),
+            "bias": float(d.mean()), "dark_mean": float(a[dark].mean()) if dark.any() else float("nan"),
+            "dark_ref": float(r[dark].mean()) if dark.any() else float("nan")}  # fmt: skip
+
+
+def with_offset(ao, strength=1.0, offset=0.0):
+    """A tuned variant of a method's AO: occlusion scaled, then shifted (clamped to [0, 1])."""
+    return np.clip(1 - strength * (1 - ao) + offset, 0, 1)
 
 
 # ------------------------------------------------------------------ scenes
+def synthetic(name, seed=5):
+    """The two study scenes that are not demos: (positions, radii, colors, floor triangles,
+    view azimuth, elevation)."""
+    rng = np.random.default_rng(seed)
+    if name == "cavity on floor":
+        # a jittered packing of touching spheres with a bowl-shaped cavity open at the top
+        g = np.stack(np.meshgrid(np.arange(22), np.arange(22), np.arange(10), indexing="ij"), -1).reshape(-1, 3)
+        pos = (g + 0.5) * 1.0 + rng.normal(scale=0.08, size=g.shape)
+        pos = pos[rng.uniform(size=len(pos)) > 0.08]
+        centre = np.array([11.0, 11.0, 10.5])
+        pos = pos[np.linalg.norm(pos - centre, axis=1) > 6.5]
+        pos -= np.array([11.0, 11.0, 0.0])
+        floor = 26.0
+    else:  # cluster + sphere: a dense random ball of spheres beside one large isolated sphere
+        d = rng.normal(size=(2600, 3))
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        pos = d * 6.0 * rng.uniform(size=(len(d), 1)) ** (1 / 3) + np.array([-3.0, 0.0, 6.2])
+        pos = np.vstack([pos, [9.0, 0.0, 2.0]])
+        floor = 22.0
+    radii = np.full(len(pos), 0.5, np.float32)
+    if name == "cluster + sphere":
+        radii[-1] = 2.0
+    colors = np.tile(np.array([0.8, 0.8, 0.8, 1.0], np.float32), (len(pos), 1))
+    c = [(-floor, -floor, 0.0), (floor, -floor, 0.0), (floor, floor, 0.0), (-floor, floor, 0.0)]
+    tris = np.array([c[0], c[1], c[2], c[0], c[2], c[3]], np.float64)
+    return pos, radii, colors, tris, -35.0, 35.0
+
+
 def build_scene(name, width, height, size=None):
     """A Blender scene with the points as the importer makes them (Mesh to Points) and the
-    demo's surfaces; returns the scene diameter."""
+    scene's surfaces; returns it and the scene diameter."""
     import bpy
 
     from pointao.pointao_addon import blender_scene as bs
@@ -74,9 +142,15 @@ def build_scene(name, width, height, size=None):
 
         ps = read(ROOT / "tests" / "data" / "laspy" / "autzen_trim.laz")
         idx, _ = importer.select(ps)
-        pos, radii, colors, attrs, bounds, _ = importer.point_values(ps, idx, importer.Options(), "autzen")
-        importer.build_object(bpy.context, "autzen", pos, radii, colors, {}, bounds)
+        pos, radii, colors, _attrs, bounds, _ = importer.point_values(ps, idx, importer.Options(), "autzen")
+        ob = importer.build_object(bpy.context, "autzen", pos, radii, colors, {}, bounds)
+        pos = pos - importer.world_offset(ob)  # where the object lies in the scene
         surfaces, view = [], (-35.0, 35.0)
+    elif name in ("cavity on floor", "cluster + sphere"):
+        pos, radii, colors, tris, az, el = synthetic(name)
+        importer.build_object(bpy.context, name, pos, radii, colors, {}, (pos.min(0), pos.max(0)))
+        bs.surface_object("floor", tris, (0.8, 0.8, 0.8, 1.0))
+        surfaces, view = [tris], (az, el)
     else:
         d = demos.make(name, size)
         bounds = (d.positions.min(0), d.positions.max(0))
@@ -86,12 +160,13 @@ def build_scene(name, width, height, size=None):
         pos, radii, surfaces, view = d.positions, d.radii, [s.positions for s in d.surfaces], (d.azimuth, d.elevation)
     lo, hi = bs.bounds_of(pos, radii, surfaces)
     bs.frame_camera(scene, lo, hi, *view)
-    return scene, float(np.linalg.norm(hi - lo))
+    return scene
 
 
 def read_pass_exr(bpy, scene, pass_name, path):
     """Render with the scene's engine, the pass wired to the compositor output, as EXR."""
     from pointao.pointao_addon.compositor import compositor_tree, render_layers_node
+    from pointao.pointao_addon.headless import read_image
 
     tree = compositor_tree(scene)
     rl = render_layers_node(scene)
@@ -112,12 +187,15 @@ def read_pass_exr(bpy, scene, pass_name, path):
     t = time.perf_counter()
     bpy.ops.render.render(write_still=True)
     seconds = time.perf_counter() - t
-    from pointao.pointao_addon.headless import read_image
-
     return read_image(path)[..., 0], seconds
 
 
-def cycles_ao(bpy, scene, spp, distance, tmp):
+def cycles_ao(bpy, scene, spp, distance, tmp, cache=True, tag=""):
+    """Cycles' AO pass; a reference render is cached by study scene, size, distance and spp."""
+    key = tmp / f"ref_{tag.split()[0]}_{scene.render.resolution_x}_{distance:.6g}_{spp}.npz"
+    if cache and key.exists():
+        d = np.load(key)
+        return d["ao"], float(d["seconds"])
     scene.render.engine = "CYCLES"
     scene.cycles.device = "CPU"
     scene.cycles.samples = spp
@@ -127,7 +205,10 @@ def cycles_ao(bpy, scene, spp, distance, tmp):
         scene.world = bpy.data.worlds.new("AO study")
     scene.world.light_settings.distance = distance
     scene.view_layers[0].use_pass_ambient_occlusion = True
-    return read_pass_exr(bpy, scene, "AO", tmp / f"cycles_{spp}.exr")
+    ao, seconds = read_pass_exr(bpy, scene, "AO", tmp / "cycles.exr")
+    if cache:
+        np.savez(key, ao=ao, seconds=seconds)
+    return ao, seconds
 
 
 def eevee_ao(bpy, scene, samples, distance, tmp):
@@ -142,30 +223,52 @@ def eevee_ao(bpy, scene, samples, distance, tmp):
 
 
 # ------------------------------------------------------------------ the study
-def run_methods(frame, methods, frames=5):
-    """AO and median chain time (ms) of each (label, ChainConfig) on a FrameInput."""
+def chain_ao(frame, cfg):
+    """AO of a ChainConfig on a FrameInput (row 0 = bottom)."""
     from pointao.pointao_addon.chain import Renderer
 
-    out = {}
     r = Renderer()
     try:
-        r.upload(frame)
-        r.geometry_key = frame.geometry_key
-        for label, cfg in methods:
-            times = []
-            for i in range(frames + 1):
-                t = time.perf_counter()
-                r.render(frame, cfg, timing=True, reuse=False)
-                ao = r.read_passes(frame, ("AO",))["AO"]
-                if i:
-                    times.append((time.perf_counter() - t) * 1e3)
-            out[label] = (ao.copy(), statistics.median(times) if times else float("nan"))  # row 0 = bottom
+        r.render(frame, cfg)
+        return r.read_passes(frame, ("AO",))["AO"].copy()
     finally:
         r.free()
+
+
+def engine_seconds(bpy, scene, cfg, repeats=3):
+    """Wall time of a whole render through the PointAO engine with these settings (sync,
+    upload, chain, read-back, as a user's render), median of ``repeats``."""
+    s = scene.pointao
+    scene.render.engine = "POINTAO"
+    s.method, s.levels, s.samples, s.strength = cfg.method, cfg.levels, cfg.samples, cfg.strength
+    s.thickness, s.radius_scale, s.ssao_radius, s.ssao_strength = cfg.thickness, cfg.radius_scale, \
+        cfg.ssao_radius, cfg.ssao_strength  # fmt: skip
+    scene.render.filepath = "/tmp/pointao_study_timing.png"
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        bpy.ops.render.render(write_still=False)
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def configs():
+    """(family, label, ChainConfig, post-processing) of every screen-space method studied."""
+    from pointao.pointao_addon.frame import PRESETS, ChainConfig
+
+    out = [("Phong", "Phong", ChainConfig(method="PHONG"), {})]
+    ss, gt = tuned("SSAO"), tuned("GTAO")
+    out.append(("SSAO", "SSAO (tuned)", ChainConfig(method="SSAO", samples=16, ssao_radius=ss["key"]),
+                {"strength": ss["strength"], "offset": ss["offset"]}))  # fmt: skip
+    for p in PRESETS:
+        c = ChainConfig.from_preset(p, method="GTAO")
+        out.append(("GTAO", f"GTAO {p.title()}", c, {"strength": gt["strength"], "offset": gt["offset"]}))
+    for p in PRESETS:
+        out.append(("PointAO", f"PointAO {p.title()}", ChainConfig.from_preset(p), {}))
     return out
 
 
-def study(scenes, width, height, ref_spp, spp_list, tune, sizes, frames=5, out=OUT, eevee_samples=()):
+def study(scenes, width, height, spp_list, eevee_samples, out=OUT, repeats=3):
     import bpy
 
     from pointao.pointao_addon.frame import PRESETS, ChainConfig
@@ -174,75 +277,115 @@ def study(scenes, width, height, ref_spp, spp_list, tune, sizes, frames=5, out=O
     tmp = Path(out) / "_tmp"
     tmp.mkdir(parents=True, exist_ok=True)
     results = {}
-    best = {"pointao": None, "ssao": None}
-    for si, name in enumerate(scenes):
-        scene, diameter = build_scene(name, width, height, sizes.get(name))
-        reach = diameter / 2 * 2 / 100 * (REACH_LEVELS**2 + REACH_LEVELS * REACH_R0)  # D/100 (L^2 + L r0)
-        ref, ref_s = cycles_ao(bpy, scene, ref_spp, reach, tmp)
+    for name in scenes:
+        scene = build_scene(name, width, height, {"argon": 30_000}.get(name))
         scene.render.engine = "POINTAO"
-        dg = bpy.context.evaluated_depsgraph_get()
-        frame = frame_from_scene(dg, width, height)
-        fg_probe = run_depth(frame)
-        fg = fg_probe & np.isfinite(ref)
+        frame = frame_from_scene(bpy.context.evaluated_depsgraph_get(), width, height)
+        diameter = frame.ao_params(ChainConfig()).diameter
+        dist = {p: frame.ao_params(ChainConfig.from_preset(p)).ao_distance for p in PRESETS}
+        medium = dist["MEDIUM"]
+        ref_dist = sorted({round(medium * f, 9) for f in DISTANCE_FACTORS} | {round(d, 9) for d in dist.values()}
+                          | {round(diameter, 9)})  # fmt: skip
+        refs = {d: cycles_ao(bpy, scene, 1024 if abs(d - medium) < 1e-9 else 256, d, tmp, tag=name)[0]
+                for d in ref_dist}  # fmt: skip
         rows = []
-        if si == 0 and tune:  # small MSE search on the first scene
-            cands = [(f"s{s}_r{r}", ChainConfig(method="POINTAO", strength=s, radius_scale=r))
-                     for s in (0.75, 1.0, 1.5, 2.0, 3.0, 4.0) for r in (0.5, 1.0, 1.5, 2.0)]  # fmt: skip
-            res = run_methods(frame, cands, frames=0)
-            best["pointao"] = min(cands, key=lambda c: metrics(res[c[0]][0], ref, fg)["rmse"])[1]
-            cands = [(f"s{s}_r{r}", ChainConfig(method="SSAO", ssao_strength=s, ssao_radius=r, samples=16))
-                     for s in (0.5, 1.0, 1.5, 2.0) for r in (0.02, 0.05, 0.1, 0.135)]  # fmt: skip
-            res = run_methods(frame, cands, frames=0)
-            best["ssao"] = min(cands, key=lambda c: metrics(res[c[0]][0], ref, fg)["rmse"])[1]
-        pa = best["pointao"] or ChainConfig(method="POINTAO", strength=1.0)
-        ss = best["ssao"] or ChainConfig(method="SSAO", samples=16)
-        methods = [("Phong", "Phong", ChainConfig(method="PHONG"))]
-        for r in (0.5, 1.0, 2.0):
-            c = ChainConfig(**ss.__dict__)
-            c.ssao_radius = ss.ssao_radius * r
-            methods.append(("SSAO", f"SSAO radius x{r}", c))
-        for p, (lv, sm) in PRESETS.items():
-            c = ChainConfig(**pa.__dict__)
-            c.levels, c.samples = lv, sm
-            methods.append(("PointAO presets", f"PointAO {p.title()}", c))
-        for lv in (1, 2, 3, 4, 5):
-            for sm in (4, 8, 16, 32):
-                c = ChainConfig(**pa.__dict__)
-                c.levels, c.samples = lv, sm
-                methods.append(("PointAO L x S", f"PointAO L{lv} S{sm}", c))
-        res = run_methods(frame, [(label, cfg) for _, label, cfg in methods], frames=frames)
-        for family, label, _ in methods:
-            ao, ms = res[label]
-            rows.append(dict(family=family, label=label, ms=ms, **metrics(ao, ref, fg)))
+        images = {}
+        for family, label, cfg, post in configs():
+            ao = chain_ao(frame, cfg)
+            if post:
+                ao = with_offset(ao, **post)
+            images[label] = ao
+            preset = label.split()[-1].upper()
+            d_own = dist.get(preset, medium)
+            rows.append(dict(family=family, label=label, cfg=cfg, distance=d_own, ao=ao))
+        # foreground from the depth pass of one render
+        from pointao.pointao_addon.chain import Renderer
+
+        r = Renderer()
+        try:
+            r.render(frame, ChainConfig(method="PHONG"))
+            depth = r.read_passes(frame, ("Depth",))["Depth"]
+        finally:
+            r.free()
+        mask = interior(depth < 1e9)
+        for row in rows:
+            ref = refs[min(refs, key=lambda d, row=row: abs(d - row["distance"]))]
+            m = mask & np.isfinite(ref)
+            row.update(metrics(row["ao"], ref, m))
+            row["by_distance"] = {d: metrics(row["ao"], refs[d], m)["rmse"] for d in ref_dist}
+            row["ms"] = engine_seconds(bpy, scene, row["cfg"], repeats) * 1e3
+        ref_med = refs[min(refs, key=lambda d: abs(d - medium))]
         cyc = {}
         for spp in spp_list:
-            ao, s = cycles_ao(bpy, scene, spp, reach, tmp)
+            ao, s = cycles_ao(bpy, scene, spp, medium, tmp, cache=False)
             cyc[spp] = ao
-            rows.append(dict(family="Cycles", label=f"Cycles {spp} spp", ms=s * 1e3, **metrics(ao, ref, fg)))
+            rows.append(dict(family="Cycles", label=f"Cycles {spp} spp", ms=s * 1e3, distance=medium,
+                             **metrics(ao, ref_med, mask)))  # fmt: skip
         if eevee_samples:
-            eevee_ao(bpy, scene, 1, reach, tmp)  # warm-up: EEVEE compiles its shaders on the first render
+            eevee_ao(bpy, scene, 1, medium, tmp)  # warm-up: EEVEE compiles its shaders on the first render
         for smp in eevee_samples:
-            ao, s = eevee_ao(bpy, scene, smp, reach, tmp)
-            rows.append(dict(family="EEVEE", label=f"EEVEE AO {smp} samples", ms=s * 1e3, **metrics(ao, ref, fg)))
-        results[name] = dict(rows=rows, ref=ref, fg=fg, reach=reach, diameter=diameter, ref_seconds=ref_s,
-                             points=frame.point_count, images={k: res[k][0] for k in ("Phong", "SSAO radius x1.0",
-                             "PointAO Medium")}, cycles16=cyc.get(16))  # fmt: skip
-        print(name, [(r["label"], round(r["rmse"], 4), round(r["ms"], 1)) for r in rows if "L" not in r["label"][8:9]],
+            ao, s = eevee_ao(bpy, scene, smp, medium, tmp)
+            rows.append(dict(family="EEVEE", label=f"EEVEE AO {smp} samples", ms=s * 1e3, distance=medium,
+                             **metrics(ao, ref_med, mask)))  # fmt: skip
+        results[name] = dict(rows=rows, ref=ref_med, mask=mask, distances=ref_dist, medium=medium, diameter=diameter,
+                             points=frame.point_count, images=images, cycles16=cyc.get(16))  # fmt: skip
+        print(name, [(r["label"], round(r["rmse"], 4), round(r["corr"], 3), round(r["ms"], 1)) for r in rows],
               flush=True)  # fmt: skip
-    return results, best
+    return results
 
 
-def run_depth(frame):
-    from pointao.pointao_addon.chain import Renderer
+def tune(scenes, width, height, out=OUT):
+    """Grid searches for SSAO and GTAO (and PointAO's strength and thickness, to check the
+    defaults) across all scenes, by the mean RMSE at each scene's Medium distance."""
+    import bpy
+
     from pointao.pointao_addon.frame import ChainConfig
+    from pointao.pointao_addon.scene_data import frame_from_scene
 
-    r = Renderer()
-    try:
-        r.render(frame, ChainConfig(method="PHONG"))
-        depth = r.read_passes(frame, ("Depth",))["Depth"]
-    finally:
-        r.free()
-    return depth < 1e9  # row 0 = bottom, as Blender's images
+    tmp = Path(out) / "_tmp"
+    tmp.mkdir(parents=True, exist_ok=True)
+    data = []
+    for name in scenes:
+        scene = build_scene(name, width, height, {"argon": 30_000}.get(name))
+        scene.render.engine = "POINTAO"
+        frame = frame_from_scene(bpy.context.evaluated_depsgraph_get(), width, height)
+        medium = frame.ao_params(ChainConfig.from_preset("MEDIUM")).ao_distance
+        ref, _ = cycles_ao(bpy, scene, 1024, medium, tmp, tag=name)
+        depth_cfg = ChainConfig(method="PHONG")
+        from pointao.pointao_addon.chain import Renderer
+
+        r = Renderer()
+        try:
+            r.render(frame, depth_cfg)
+            mask = interior(r.read_passes(frame, ("Depth",))["Depth"] < 1e9) & np.isfinite(ref)
+        finally:
+            r.free()
+        data.append((name, frame, ref, mask))
+    report = {}
+
+    def search(label, grid, make, posts):
+        scores = {}
+        for key in grid:
+            aos = [chain_ao(frame, make(key, frame)) for _, frame, _, _ in data]
+            for post in posts:
+                errs = [metrics(with_offset(ao, **post), ref, mask)["rmse"] for ao, (_, _, ref, mask) in
+                        zip(aos, data, strict=True)]  # fmt: skip
+                scores[(key, tuple(sorted(post.items())))] = (float(np.mean(errs)), errs)
+        best = min(scores, key=lambda k: scores[k][0])
+        params = {"key": best[0], **dict(best[1])}
+        report[label] = {"params": params, "mean_rmse": scores[best][0], "per_scene": dict(zip(scenes, scores[best][1],
+                         strict=True)), "grid": {str(k): v[0] for k, v in scores.items()}}  # fmt: skip
+        print(label, best, scores[best], flush=True)
+
+    offsets = [dict(strength=s, offset=o) for s in (0.25, 0.35, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
+               for o in (-0.3, -0.2, -0.1, 0.0, 0.1)]  # fmt: skip
+    search("SSAO", [0.005, 0.01, 0.02, 0.05, 0.1, 0.2],
+           lambda r, f: ChainConfig(method="SSAO", samples=16, ssao_radius=r), offsets)  # fmt: skip
+    search("GTAO", ["MEDIUM"], lambda p, f: ChainConfig.from_preset(p, method="GTAO"), offsets)
+    search("PointAO", [(s, t) for s in (0.75, 1.0, 1.25, 1.5) for t in (2.0, 4.0, 8.0, 16.0, 32.0)],
+           lambda k, f: ChainConfig.from_preset("MEDIUM", strength=k[0], thickness=k[1]), [{}])  # fmt: skip
+    (Path(out) / "tuning.json").write_text(json.dumps(report, indent=1) + "\n")
+    return report
 
 
 # ------------------------------------------------------------------ reporting
@@ -256,113 +399,104 @@ def pareto(rows):
     return out
 
 
-def write_report(results, best, args, out=OUT, presets_path=ROOT / "pointao_addon" / "measured_presets.json"):
+def write_report(results, args, out=OUT, presets_path=ROOT / "pointao_addon" / "measured_presets.json"):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    OUT_ = Path(out)
-    OUT_.mkdir(parents=True, exist_ok=True)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    colors = {"Phong": "k", "SSAO": "tab:orange", "GTAO": "tab:green", "PointAO": "tab:blue", "Cycles": "tab:red",
+              "EEVEE": "tab:olive"}  # fmt: skip
     fig, axes = plt.subplots(1, len(results), figsize=(4.2 * len(results), 3.8), dpi=110, squeeze=False)
-    colors = {"Phong": "k", "SSAO": "tab:orange", "PointAO presets": "tab:blue", "PointAO L x S": "tab:cyan",
-              "Cycles": "tab:red", "EEVEE": "tab:green"}  # fmt: skip
-    summary = []
-    lines = ["# Accuracy against time", "", f"Command: `.venv/bin/python benchmarks/accuracy_vs_time.py "
-             f"--width {args.width} --height {args.height}` ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; "
-             "Mesa llvmpipe and Cycles on the CPU, 2 cores).", "", __doc__.split("\n\n", 1)[1].split("\n\nMethods")[0],
-             "", f"Tuned on the first scene by RMSE: PointAO strength {best['pointao'].strength}, radius scale "
-             f"{best['pointao'].radius_scale}; SSAO radius {best['ssao'].ssao_radius} D, strength "
-             f"{best['ssao'].ssao_strength}.", ""]  # fmt: skip
+    cmd = (f"`.venv/bin/python benchmarks/accuracy_vs_time.py --width {args.width} --height {args.height}`"
+           f" ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; Mesa llvmpipe and Cycles on the CPU, 2 cores)")  # fmt: skip
+    doc = __doc__.split("\n\n", 1)[1]
+    head = ["# Accuracy against time", "", f"Command: {cmd}.", "", doc, "",
+            f"SSAO as tuned across all scenes (radius in D, then strength and offset): {tuned('SSAO')}; GTAO: "
+            f"{tuned('GTAO')} (tuning.json, `--tune`); PointAO at its defaults (strength 1, thickness 8), no "
+            "per-scene tuning.", ""]  # fmt: skip
+    summary, body = [], []
     for ax, (name, res) in zip(axes[0], results.items(), strict=True):
         rows = res["rows"]
         for fam, col in colors.items():
             fr = [r for r in rows if r["family"] == fam]
-            if not fr:
-                continue
-            pts = pareto(fr) if fam != "PointAO L x S" else fr
-            ax.plot([r["ms"] for r in pts], [r["rmse"] for r in pts], "o-" if fam != "PointAO L x S" else "o",
-                    color=col, label=fam, ms=3 if fam == "PointAO L x S" else 4, alpha=0.5 if fam == "PointAO L x S" else 1)  # fmt: skip
+            if fr:
+                pts = pareto(fr)
+                ax.plot([r["ms"] for r in pts], [r["rmse"] for r in pts], "o-", color=col, label=fam, ms=4)
         ax.set_xscale("log")
-        ax.set_xlabel("ms per frame")
-        ax.set_ylabel("AO RMSE vs Cycles reference")
+        ax.set_xlabel("ms per frame (whole render)")
+        ax.set_ylabel("AO RMSE vs Cycles AO")
         ax.set_title(f"{name} ({res['points']:,} points)", fontsize=9)
         ax.legend(fontsize=6)
-        lines += [f"## {name}", "", f"{res['points']:,} points; AO distance {res['reach']:.4g} "
-                  f"(scene diameter {res['diameter']:.4g}); reference {args.ref_spp} spp took {res['ref_seconds']:.1f} s.",
-                  "", "| method | ms | RMSE | MAE | SSIM |", "|---|---:|---:|---:|---:|"]  # fmt: skip
-        for r in rows:
-            if r["family"] == "PointAO L x S" and r["label"] not in (
-                "PointAO L3 S16",
-                "PointAO L5 S32",
-                "PointAO L1 S8",
-            ):
-                continue
-            lines.append(f"| {r['label']} | {r['ms']:.1f} | {r['rmse']:.4f} | {r['mae']:.4f} | {r['ssim']:.3f} |")
         med = next(r for r in rows if r["label"] == "PointAO Medium")
+        best = {f: min((r for r in rows if r["family"] == f), key=lambda r: r["rmse"]) for f in ("SSAO", "GTAO")}
         c16 = next((r for r in rows if r["label"] == "Cycles 16 spp"), None)
-        ss = [r for r in rows if r["family"] == "SSAO"]
-        ss_best = min(ss, key=lambda r: r["rmse"])
-
-        def below(family, rows=rows):
-            rivals = [r for r in rows if r["family"] == family]
-            return bool(rivals) and all(
-                min((p["rmse"] for p in rows if p["family"].startswith("PointAO") and p["ms"] <= s["ms"] * 1.05),
-                    default=np.inf) <= s["rmse"] for s in rivals)  # fmt: skip
-
-        txt = (f"{name}: PointAO Medium RMSE {med['rmse']:.4f} in {med['ms']:.0f} ms; best SSAO {ss_best['rmse']:.4f}; "
-               f"PointAO at or below SSAO at equal time: {'yes' if below('SSAO') else 'no'}")  # fmt: skip
-        ee = [r for r in rows if r["family"] == "EEVEE"]
-        if ee:
-            eb = min(ee, key=lambda r: r["rmse"])
-            txt += (f"; best EEVEE AO {eb['rmse']:.4f} in {eb['ms']:.0f} ms, PointAO at or below EEVEE at equal "
-                    f"time: {'yes' if below('EEVEE') else 'no'}")  # fmt: skip
+        line = (f"{name}: PointAO Medium RMSE {med['rmse']:.3f}, correlation {med['corr']:.2f}, {med['ms']:.0f} ms; "
+                f"best SSAO {best['SSAO']['rmse']:.3f}, best GTAO {best['GTAO']['rmse']:.3f} ({best['GTAO']['label']}); "
+                f"where Cycles < 0.5: PointAO {med['dark_mean']:.2f} vs Cycles {med['dark_ref']:.2f}")  # fmt: skip
         if c16:
-            txt += (f"; Cycles 16 spp RMSE {c16['rmse']:.4f} in {c16['ms']:.0f} ms (PointAO Medium takes "
-                    f"{med['ms'] / c16['ms']:.3f} of its time)")  # fmt: skip
-        summary.append(txt)
-        lines.append("")
+            line += f"; Cycles 16 spp {c16['rmse']:.3f} in {c16['ms']:.0f} ms ({med['ms'] / c16['ms']:.2f} of its time)"
+        summary.append(line)
+        body += [f"## {name}", "", f"{res['points']:,} points, scene diameter {res['diameter']:.4g}, Medium AO distance "
+                 f"{res['medium']:.4g}; {int(res['mask'].sum()):,} pixels compared.", "",
+                 "| method | AO distance | ms | RMSE | affine-fit RMSE | correlation | low-pass | high-pass | bias | "
+                 "mean where Cycles < 0.5 (Cycles) |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+        for r in rows:
+            body.append(f"| {r['label']} | {r['distance']:.4g} | {r['ms']:.0f} | {r['rmse']:.3f} | {r['affine']:.3f} | "
+                        f"{r['corr']:.2f} | {r['low']:.3f} | {r['high']:.3f} | {r['bias']:+.3f} | "
+                        f"{r['dark_mean']:.2f} ({r['dark_ref']:.2f}) |")  # fmt: skip
+        dists = res["distances"]
+        body += ["", "RMSE against Cycles at other AO distances (x = the Medium distance; D = the scene diameter); "
+                 "bold: the distance each configuration matches best.", "",
+                 "| method | " + " | ".join(f"{d / res['medium']:.2f}x" if abs(d - res["diameter"]) > 1e-6 else "D"
+                                           for d in dists) + " |", "|---|" + "---:|" * len(dists)]  # fmt: skip
+        for r in rows:
+            if "by_distance" not in r or r["family"] == "Phong":
+                continue
+            bd = r["by_distance"]
+            lo = min(bd.values())
+            body.append(f"| {r['label']} | " + " | ".join(f"**{bd[d]:.3f}**" if bd[d] == lo else f"{bd[d]:.3f}"
+                                                         for d in dists) + " |")  # fmt: skip
+        body.append("")
     fig.tight_layout()
-    fig.savefig(OUT_ / "pareto.png")
+    fig.savefig(out / "pareto.png")
     plt.close(fig)
-    # image grid: reference, methods, error of PointAO Medium
     names = list(results)
-    fig, axes = plt.subplots(len(names), 6, figsize=(15, 1.9 * len(names) + 0.4), dpi=100, squeeze=False)
+    panels = ("Cycles reference", "Cycles 16 spp", "SSAO (tuned)", "GTAO Medium", "PointAO Medium")
+    fig, axes = plt.subplots(len(names), len(panels) + 1, figsize=(2.6 * (len(panels) + 1), 1.7 * len(names) + 0.4),
+                             dpi=110, squeeze=False)  # fmt: skip
     for i, name in enumerate(names):
         res = results[name]
-        fg = res["fg"]
-        panels = [("Cycles reference", res["ref"]), ("Cycles 16 spp", res["cycles16"]), ("Phong", res["images"]["Phong"]),
-                  ("SSAO", res["images"]["SSAO radius x1.0"]), ("PointAO Medium", res["images"]["PointAO Medium"])]  # fmt: skip
-        for j, (label, img) in enumerate(panels):
-            if img is None:
-                axes[i, j].set_axis_off()
-                continue
-            axes[i, j].imshow(np.where(fg, img, 1.0), cmap="gray", vmin=0, vmax=1, origin="lower")
-            axes[i, j].set_title(f"{name}: {label}" if j == 0 else label, fontsize=7)
-        err = np.where(fg, np.abs(res["images"]["PointAO Medium"] - res["ref"]), 0)
-        axes[i, 5].imshow(err, cmap="magma", vmin=0, vmax=0.5, origin="lower")
-        axes[i, 5].set_title("|PointAO Medium - reference|", fontsize=7)
+        m = res["mask"]
+        imgs = {"Cycles reference": res["ref"], "Cycles 16 spp": res["cycles16"], **res["images"]}
+        for j, label in enumerate(panels):
+            img = imgs.get(label)
+            if img is not None:
+                axes[i, j].imshow(np.where(m, img, 1.0), cmap="gray", vmin=0, vmax=1, origin="lower")
+            axes[i, j].set_title(f"{name}: {label}" if j == 0 else label, fontsize=6)
+        err = np.where(m, res["images"]["PointAO Medium"] - res["ref"], 0)
+        axes[i, -1].imshow(err, cmap="RdBu_r", vmin=-0.5, vmax=0.5, origin="lower")
+        axes[i, -1].set_title("PointAO Medium - reference (red: too bright)", fontsize=6)
         for a in axes[i]:
             a.set_axis_off()
     fig.tight_layout()
-    fig.savefig(OUT_ / "grid.png")
+    fig.savefig(out / "grid.png")
     plt.close(fig)
-    head = (
-        ["", "## Summary", ""]
-        + [f"- {s}" for s in summary]
-        + ["", "![pareto](pareto.png)", "", "![grid](grid.png)", ""]
-    )
-    (OUT_ / "README.md").write_text("\n".join(lines[:9] + head + lines[9:]))
-    # measured cost and error class per preset, for the panel (first scene)
-    first = results[names[0]]
+    text = head + ["## Summary", ""] + [f"- {s}" for s in summary] + ["", "![pareto](pareto.png)", "",
+                                                                       "![grid](grid.png)", ""] + body  # fmt: skip
+    (out / "README.md").write_text("\n".join(text) + "\n")
+    # measured cost and error per preset for the panel: medians over the scenes
     npx = args.width * args.height
     table = {}
-    for r in first["rows"]:
-        if r["family"] == "PointAO presets":
-            key = r["label"].split()[-1].upper()
-            table[key] = {"ms_per_megapixel": r["ms"] / npx * 1e6, "rmse": r["rmse"],
-                          "points": first["points"], "scene": names[0]}  # fmt: skip
-    Path(presets_path).write_text(json.dumps(table, indent=2))
+    from pointao.pointao_addon.frame import PRESETS
+
+    for p in PRESETS:
+        rs = [next(r for r in res["rows"] if r["label"] == f"PointAO {p.title()}") for res in results.values()]
+        table[p] = {"ms_per_megapixel": statistics.median(r["ms"] for r in rs) / npx * 1e6,
+                    "rmse": statistics.median(r["rmse"] for r in rs), "scenes": names}  # fmt: skip
+    Path(presets_path).write_text(json.dumps(table, indent=2) + "\n")
     return summary
 
 
@@ -370,9 +504,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--width", type=int, default=320)
     ap.add_argument("--height", type=int, default=180)
-    ap.add_argument("--ref-spp", type=int, default=1024)
-    ap.add_argument("--scenes", default="argon,vortex,lidar,autzen (real LIDaR)")
-    ap.add_argument("--quick", action="store_true", help="tiny run: two scenes, 64 spp reference")
+    ap.add_argument("--scenes", default=",".join(SCENES))
+    ap.add_argument("--quick", action="store_true", help="two scenes, no EEVEE, Cycles at 1 and 4 spp")
+    ap.add_argument("--tune", action="store_true", help="grid searches for SSAO, GTAO and PointAO (tuning.json)")
+    ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
     import pointao.pointao_addon as addon
     from pointao.pointao_addon.headless import initialise_gpu
@@ -381,17 +516,16 @@ def main(argv=None):
     try:
         initialise_gpu()
         scenes = args.scenes.split(",")
-        sizes = {"argon": 30_000, "lidar": 300_000}
-        spp = [1, 4, 16, 64]
-        if args.quick:
-            scenes, args.ref_spp, spp = scenes[:2], 64, [1, 4]
-        results, best = study(scenes, args.width, args.height, args.ref_spp, spp, True, sizes,
-                              eevee_samples=() if args.quick else (1, 4, 16))  # fmt: skip
-        summary = write_report(results, best, args)
+        if args.tune:
+            tune(scenes, args.width, args.height, out=args.out)
+            return
+        spp, eevee = ([1, 4], ()) if args.quick else ([1, 4, 16, 64], (1, 16))
+        results = study(scenes[:2] if args.quick else scenes, args.width, args.height, spp, eevee, out=args.out)
+        summary = write_report(results, args, out=args.out)
     finally:
         addon.unregister()
     print("\n".join(summary))
-    print("wrote", OUT / "README.md")
+    print("wrote", Path(args.out) / "README.md")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The GPU pass chain: G-buffer -> pyramid -> AO -> blur -> shade.
+"""The GPU pass chain: G-buffer -> pyramid -> AO (PointAO, GTAO or SSAO) -> blur -> shade.
 
 Each stage is a pass object with one small surface (``name``, ``run(ctx)``, ``output``);
 ``build_chain`` assembles only the passes the settings call for, so a stage that is not
@@ -54,8 +54,8 @@ def pack_frame(frame: FrameInput, config: ChainConfig, sizes) -> np.ndarray:
         (w, h, 1.0 / w, 1.0 / h),
         (frame.near, frame.far, 1.0 if frame.ortho else 0.0, p.ppu_coeff),
         (p.z_lo, p.diameter, 1.0 / p.diameter, ref.DEPTH_BIAS),
-        (p.r0, p.reach_px_unit, p.strength, p.falloff),
-        (config.levels, config.samples, ref.DEPTH_FACTOR, config.ssao_radius * p.diameter),
+        (p.r0, p.reach_unit, p.strength, p.thickness),
+        (config.levels, config.samples, p.depth_scaling, config.ssao_radius * p.diameter),
         (light[0], light[1], light[2], config.ssao_strength),
         tuple(bg),
         (1.0 if config.ao_only else 0.0, 0.0, ref.BLUR_TOLERANCE * p.diameter, 0.0),
@@ -67,12 +67,9 @@ def pack_frame(frame: FrameInput, config: ChainConfig, sizes) -> np.ndarray:
 
 
 def pack_kernel(config: ChainConfig) -> np.ndarray:
+    """SSAO's sample offsets (PointAO and GTAO make their directions in the shader)."""
     out = np.zeros((ref.MAX_LEVELS, ref.MAX_SAMPLES, 4), np.float32)
-    if config.method == "POINTAO":
-        k = ref.sample_kernel(config.levels, config.samples)
-        out[: config.levels, : config.samples, :3] = k
-        out[: config.levels, : config.samples, 3] = np.linalg.norm(k.astype(np.float64), axis=-1)
-    elif config.method == "SSAO":
+    if config.method == "SSAO":
         out[0, : config.samples, :3] = ref.ssao_kernel(config.samples)
     return out.ravel()
 
@@ -135,7 +132,7 @@ class GBufferPass(Pass):
     name = "gbuffer"
 
     def run(self, ctx):
-        t = ctx.target("gbuffer", ctx.full_size, ("RGBA16F", "RGBA32F"), depth=True)
+        t = ctx.target("gbuffer", ctx.full_size, ("RGBA16F", "RGBA32F", "R32F"), depth=True)
         with t.fb.bind():
             gpu.state.viewport_set(0, 0, *ctx.full_size)
             t.fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
@@ -145,7 +142,7 @@ class GBufferPass(Pass):
             gpu.state.blend_set("NONE")
             try:
                 if ctx.point_count:
-                    sh = ctx.shader("points")
+                    sh = ctx.shader(("points",))
                     sh.bind()
                     ctx.bind_blocks(sh)
                     for b in ctx.point_batches.values():
@@ -156,7 +153,7 @@ class GBufferPass(Pass):
                         ctx.quad_batch.draw_instanced(sh, instance_start=0, instance_count=b.count)
                         ctx.draw_calls += 1
                 if ctx.surface_batch is not None:
-                    sh = ctx.shader("surface")
+                    sh = ctx.shader(("surface",))
                     sh.bind()
                     ctx.bind_blocks(sh)
                     ctx.surface_batch.draw(sh)
@@ -174,8 +171,8 @@ class FullscreenPass(Pass):
 
     target_key = ""
 
-    def shader_key(self) -> str:
-        return self.name
+    def shader_key(self) -> tuple:
+        return (self.name,)
 
     def inputs(self, ctx) -> dict:
         raise NotImplementedError
@@ -189,7 +186,7 @@ class FullscreenPass(Pass):
 
 
 class PyramidPass(Pass):
-    """Levels 1..L-1 of the depth/normal pyramid (level 0 is the G-buffer itself)."""
+    """Levels 1..L-1 of the depth/thickness pyramid (level 0 is the G-buffer itself)."""
 
     name = "pyramid"
 
@@ -197,19 +194,24 @@ class PyramidPass(Pass):
         self.levels = levels
 
     def run(self, ctx):
-        sh = ctx.shader("pyramid")
-        src = ctx.targets["gbuffer"].textures[1]
+        gb = ctx.targets["gbuffer"]
+        inputs = {"src": gb.textures[1], "src_thick": gb.textures[2]}
         for lvl in range(1, self.levels):
             t = ctx.target(f"level{lvl}", ctx.sizes[lvl], ("RGBA32F",))
-            ctx.draw_fullscreen(t, sh, {"src": src})
-            src = t.textures[0]
+            ctx.draw_fullscreen(t, ctx.shader(("pyramid", lvl == 1)), inputs)
+            inputs = {"src": t.textures[0]}
 
     def output(self, ctx):
         return ctx.targets[f"level{self.levels - 1}"]
 
 
+def level_inputs(ctx, levels) -> dict:
+    return {f"lvl{i}": ctx.targets[f"level{i}"].textures[0] for i in range(1, levels)}
+
+
 class OuterLevelsPass(Pass):
-    """PointAO levels 1..L-1 at half resolution (the level-1 grid); see reference.outer_levels."""
+    """PointAO's far shells (levels 1..L-1) at half resolution, on the level-1 grid; see
+    reference.outer_levels."""
 
     name = "pointao_outer"
 
@@ -218,8 +220,8 @@ class OuterLevelsPass(Pass):
 
     def run(self, ctx):
         t = ctx.target("ao_outer", ctx.sizes[1], ("RGBA32F",))
-        tex = {f"lvl{i}": ctx.targets[f"level{i}"].textures[0] for i in range(1, self.levels)}
-        ctx.draw_fullscreen(t, ctx.shader(f"pointao_outer{self.levels}"), tex)
+        tex = {"lvl0": ctx.targets["gbuffer"].textures[1], **level_inputs(ctx, self.levels)}
+        ctx.draw_fullscreen(t, ctx.shader(("pointao_outer", self.levels)), tex)
 
     def output(self, ctx):
         return ctx.targets["ao_outer"]
@@ -237,15 +239,26 @@ class PointAOPass(FullscreenPass):
         self.split = split and levels > 1
 
     def shader_key(self):
-        return f"pointao{self.levels}" + ("s" if self.split else "")
+        return ("pointao", self.levels, self.split)
 
     def inputs(self, ctx):
-        tex = {"lvl0": ctx.targets["gbuffer"].textures[1]}
+        gb = ctx.targets["gbuffer"]
+        tex = {"lvl0": gb.textures[1], "thick0": gb.textures[2]}
         if self.split:
             tex["outer_tex"] = ctx.targets["ao_outer"].textures[0]
         else:
-            tex.update({f"lvl{i}": ctx.targets[f"level{i}"].textures[0] for i in range(1, self.levels)})
+            tex.update(level_inputs(ctx, self.levels))
         return tex
+
+
+class GTAOPass(FullscreenPass):
+    """Horizon-based GTAO at full resolution on the G-buffer (reference.gtao)."""
+
+    name = "gtao"
+    target_key = "ao"
+
+    def inputs(self, ctx):
+        return {"geo0": ctx.targets["gbuffer"].textures[1]}
 
 
 class SSAOPass(FullscreenPass):
@@ -272,7 +285,7 @@ class ShadePass(FullscreenPass):
         self.ao_source = ao_source
 
     def shader_key(self):
-        return "shade_ao" if self.ao_source else "shade"
+        return ("shade", self.ao_source is not None)
 
     def inputs(self, ctx):
         gb = ctx.targets["gbuffer"]
@@ -299,7 +312,7 @@ class FurniturePass(Pass):
 
 def ao_is_visible(config: ChainConfig) -> bool:
     """False when the AO term is 1 everywhere by construction (Phong, strength 0, radius 0)."""
-    if config.method == "POINTAO":
+    if config.method in ("POINTAO", "GTAO"):
         return config.strength > 0 and config.radius_scale > 0
     if config.method == "SSAO":
         return config.ssao_strength > 0 and config.ssao_radius > 0
@@ -310,9 +323,9 @@ def stage_params(p: Pass, config: ChainConfig) -> tuple:
     """The settings a stage's output depends on (besides its input): its cache key part."""
     if isinstance(p, PyramidPass):
         return (p.levels,)
-    if isinstance(p, (PointAOPass, OuterLevelsPass)):
-        return (config.levels, config.samples, config.r0, config.radius_scale, config.strength, config.falloff,
-                config.half_res_outer)  # fmt: skip
+    if isinstance(p, (PointAOPass, OuterLevelsPass, GTAOPass)):
+        return (config.levels, config.samples, config.r0, config.radius_scale, config.strength, config.thickness,
+                config.depth_scaling, config.half_res_outer)  # fmt: skip
     if isinstance(p, SSAOPass):
         return (config.samples, config.ssao_radius, config.ssao_strength)
     if isinstance(p, ShadePass):
@@ -335,6 +348,8 @@ def build_chain(config: ChainConfig) -> list[Pass]:
         ao = PointAOPass(config.levels, split=config.half_res_outer)
         if ao.split:
             chain.append(OuterLevelsPass(config.levels))
+    elif config.method == "GTAO":
+        ao = GTAOPass()
     elif config.method == "SSAO":
         ao = SSAOPass()
     if ao is not None:
@@ -385,71 +400,74 @@ class Renderer:
             sh = self.shaders[key] = self._compile(key)
         return sh
 
-    def _compile(self, key):
+    def _compile(self, key: tuple):
+        """A shader by its typed key: (stage name, variant parameters...)."""
         full = dict(vertex="fullscreen_vert.glsl", vertex_in=(("VEC2", "pos"),))
-        if key == "points":
+        ao_out = (("VEC4", "out_ao"),)
+        kind = key[0]
+        if kind == "points":
             return shader_lib.build(
-                key, "gbuffer_points_vert.glsl", "gbuffer_points_frag.glsl",
+                kind, "gbuffer_points_vert.glsl", "gbuffer_points_frag.glsl",
                 vertex_in=(("VEC2", "corner"),),
                 smooth=(("VEC3", "v_q"),),
                 flat=(("VEC3", "v_center"), ("FLOAT", "v_radius"), ("VEC4", "v_color")),
                 samplers=(("FLOAT_2D", "points_tex"), ("FLOAT_2D", "colors_tex")),
-                outputs=(("VEC4", "out_color"), ("VEC4", "out_geo")),
+                outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("FLOAT", "out_thick")),
                 push=(("INT", "tex_width"), ("VEC3", "batch_offset")),
                 depth_write=True,
             )  # fmt: skip
-        if key == "surface":
+        if kind == "surface":
             return shader_lib.build(
-                key, "gbuffer_surface_vert.glsl", "gbuffer_surface_frag.glsl",
+                kind, "gbuffer_surface_vert.glsl", "gbuffer_surface_frag.glsl",
                 vertex_in=(("VEC3", "pos"), ("VEC3", "nor"), ("VEC4", "col")),
                 smooth=(("VEC3", "v_pos"), ("VEC3", "v_nor"), ("VEC4", "v_color")),
-                outputs=(("VEC4", "out_color"), ("VEC4", "out_geo")),
+                outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("FLOAT", "out_thick")),
                 depth_write=True,
             )  # fmt: skip
-        if key == "pyramid":
-            return shader_lib.build(key, fragment="pyramid_frag.glsl", samplers=(("FLOAT_2D", "src"),),
-                                    outputs=(("VEC4", "out_geo"),), **full)  # fmt: skip
-        if key.startswith("pointao_outer"):
-            levels = int(key[len("pointao_outer") :])
+        if kind == "pyramid":
+            first = key[1]
+            samplers = (("FLOAT_2D", "src"), ("FLOAT_2D", "src_thick")) if first else (("FLOAT_2D", "src"),)
+            return shader_lib.build(kind, fragment="pyramid_frag.glsl", samplers=samplers,
+                                    outputs=(("VEC4", "out_geo"),),
+                                    defines=(("FROM_GBUFFER", "1"),) if first else (), **full)  # fmt: skip
+        if kind == "pointao_outer":
+            levels = key[1]
             return shader_lib.build(
-                key, fragment="pointao_frag.glsl",
-                samplers=tuple(("FLOAT_2D", f"lvl{i}") for i in range(1, levels)),
-                outputs=(("VEC4", "out_ao"),),
-                defines=(("OUTER_LEVELS", "1"),),
-                frag_prefix=shader_lib.level_calls_source(range(1, levels)), **full,
+                kind, fragment="pointao_frag.glsl",
+                samplers=(("FLOAT_2D", "lvl0"),) + tuple(("FLOAT_2D", f"lvl{i}") for i in range(1, levels)),
+                outputs=ao_out, defines=(("OUTER_LEVELS", "1"),),
+                frag_prefix=shader_lib.far_shells_source(range(1, levels)), **full,
             )  # fmt: skip
-        if key.startswith("pointao"):
-            split = key.endswith("s")
-            levels = int(key[len("pointao") :].rstrip("s"))
-            samplers = [("FLOAT_2D", "lvl0")]
+        if kind == "pointao":
+            levels, split = key[1], key[2]
+            samplers = [("FLOAT_2D", "lvl0"), ("FLOAT_2D", "thick0")]
             samplers += [("FLOAT_2D", "outer_tex")] if split else [("FLOAT_2D", f"lvl{i}") for i in range(1, levels)]
             return shader_lib.build(
-                key, fragment="pointao_frag.glsl",
-                samplers=tuple(samplers),
-                outputs=(("VEC4", "out_ao"),),
+                kind, fragment="pointao_frag.glsl", samplers=tuple(samplers), outputs=ao_out,
                 defines=(("SPLIT", "1"),) if split else (),
-                frag_prefix=shader_lib.level_calls_source(range(1 if split else levels)), **full,
+                frag_prefix="" if split else shader_lib.far_shells_source(range(1, levels)), **full,
             )  # fmt: skip
-        if key == "ssao":
-            return shader_lib.build(key, fragment="ssao_frag.glsl", samplers=(("FLOAT_2D", "geo0"),),
-                                    outputs=(("VEC4", "out_ao"),), **full)  # fmt: skip
-        if key == "blur":
-            return shader_lib.build(key, fragment="blur_frag.glsl", samplers=(("FLOAT_2D", "ao_tex"),),
-                                    outputs=(("VEC4", "out_ao"),), **full)  # fmt: skip
-        if key in ("shade", "shade_ao"):
+        if kind in ("ssao", "gtao"):
+            return shader_lib.build(kind, fragment=f"{kind}_frag.glsl", samplers=(("FLOAT_2D", "geo0"),),
+                                    outputs=ao_out, **full)  # fmt: skip
+        if kind == "blur":
+            return shader_lib.build(kind, fragment="blur_frag.glsl", samplers=(("FLOAT_2D", "ao_tex"),),
+                                    outputs=ao_out, **full)  # fmt: skip
+        if kind == "shade":
+            use_ao = key[1]
             samplers = [("FLOAT_2D", "geo0"), ("FLOAT_2D", "color_tex")]
-            if key == "shade_ao":
+            if use_ao:
                 samplers.append(("FLOAT_2D", "ao_tex"))
-            return shader_lib.build(key, fragment="shade_frag.glsl", samplers=tuple(samplers),
-                                    outputs=(("VEC4", "out_combined"),),
-                                    defines=(("USE_AO", "1"),) if key == "shade_ao" else (), **full)  # fmt: skip
+            return shader_lib.build("shade_ao" if use_ao else "shade", fragment="shade_frag.glsl",
+                                    samplers=tuple(samplers), outputs=(("VEC4", "out_combined"),),
+                                    defines=(("USE_AO", "1"),) if use_ao else (), **full)  # fmt: skip
         raise KeyError(key)
 
     @property
     def quad_batch(self):
         if self._quad is None:
             corners = np.array([(-1, -1), (1, -1), (-1, 1), (1, 1)], np.float32)
-            self._quad = batch_for_shader(self.shader("points"), "TRI_STRIP", {"corner": corners})
+            self._quad = batch_for_shader(self.shader(("points",)), "TRI_STRIP", {"corner": corners})
         return self._quad
 
     def draw_fullscreen(self, target: Target, shader, samplers: dict):
@@ -494,7 +512,7 @@ class Renderer:
                 "nor": np.ascontiguousarray(frame.tri_normals, np.float32),
                 "col": np.ascontiguousarray(frame.tri_colors, np.float32),
             }
-            self.surface_batch = batch_for_shader(self.shader("surface"), "TRIS", verts)
+            self.surface_batch = batch_for_shader(self.shader(("surface",)), "TRIS", verts)
 
     # -- one frame -------------------------------------------------------------------
     def render(self, frame: FrameInput, config: ChainConfig, timing: bool = False, upload: bool = True,
@@ -547,7 +565,7 @@ class Renderer:
 
     def ao_target(self) -> Target | None:
         for p in reversed(self.chain):
-            if isinstance(p, (BlurPass, PointAOPass, SSAOPass)):
+            if isinstance(p, (BlurPass, PointAOPass, GTAOPass, SSAOPass)):
                 return p.output(self)
         return None
 
@@ -562,7 +580,8 @@ class Renderer:
             out["Combined"] = self.targets["combined"].read(0, 4)
         geo = None
         if "Depth" in names or "Normal" in names:
-            geo = self.targets["gbuffer"].read(1, 4)
+            gb = self.targets["gbuffer"]
+            geo = np.concatenate([gb.read(1, 4), gb.read(2, 1)], axis=-1)  # + thickness: the twin's layout
         if "AO" in names:
             t = self.ao_target()
             out["AO"] = t.read(0, 2)[..., 0] if t is not None else np.ones((h, w), np.float32)

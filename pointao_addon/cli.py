@@ -1,7 +1,7 @@
 """``pointao`` command line: headless renders with the bpy module.
 
     pointao render [INPUT] [--demo NAME] --output OUT.png [--width W] [--height H]
-                   [--method phong|ssao|pointao] [--preset draft|medium|high|ultra]
+                   [--method phong|ssao|gtao|pointao] [--preset draft|medium|high|ultra]
                    [--passes DIR] [--stats FILE.json] [--repeat N] [--demo-size N]
 
 Bad input exits with code 2 and one line on stderr naming the file and the problem.
@@ -40,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--output", "-o", required=True, help="PNG to write")
     r.add_argument("--width", type=int)
     r.add_argument("--height", type=int)
-    r.add_argument("--method", choices=["phong", "ssao", "pointao"])
+    r.add_argument("--method", choices=["phong", "ssao", "gtao", "pointao"])
     r.add_argument("--preset", choices=["draft", "medium", "high", "ultra"])
     r.add_argument("--passes", help="folder for Combined/AO/Depth/Normal .npy and .png")
     r.add_argument("--stats", help="JSON file with frame and stage timings")
@@ -338,6 +338,9 @@ def write_stats(path: Path, last: dict, scene):
         "preset": scene.pointao.preset.lower(),
         "levels": cfg.levels,
         "samples": cfg.samples,
+        # the Cycles AO distance the settings correspond to, in scene units (PointAO, GTAO)
+        "ao_distance": last["frame"].ao_params(cfg).ao_distance if cfg.method in ("POINTAO", "GTAO") else None,
+        "strength": cfg.strength,
         "frames": len(timed),
         "frame_ms_median": statistics.median(f["ms"] for f in timed),
         "sync_ms": last["sync_ms"],

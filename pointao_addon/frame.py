@@ -15,7 +15,7 @@ import numpy as np
 from . import reference as ref
 
 _SERIAL = itertools.count()
-METHODS = ("PHONG", "SSAO", "POINTAO")
+METHODS = ("PHONG", "SSAO", "GTAO", "POINTAO")
 PRESETS = {  # (levels, samples per level): the same S on every level (paper section 4)
     "DRAFT": (2, 8),
     "MEDIUM": (3, 12),
@@ -33,8 +33,9 @@ class ChainConfig:
     samples: int = 12
     r0: float = 1.5
     radius_scale: float = 1.0
-    strength: float = 1.5  # 1 = physically normalised; 1.5 reads better on sparse points
-    falloff: float = 2.0
+    strength: float = 1.0  # 1 = the physical estimate (reference module doc)
+    thickness: float = 8.0  # far-shell occluders span this many of their sphere diameters in depth (study)
+    depth_scaling: float = 0.0  # c: the reach grows by 1/(1 - c d) towards the back (paper); 0 = one distance
     blur: bool = True
     half_res_outer: bool = True  # PointAO levels 1..L-1 at half resolution (chain.OuterLevelsPass)
     ssao_radius: float = 0.03
@@ -61,12 +62,15 @@ class ChainConfig:
             raise ValueError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
         c.levels = int(min(max(c.levels, 1), ref.MAX_LEVELS))
         c.samples = int(min(max(c.samples, 1), ref.MAX_SAMPLES))
-        for name in ("r0", "radius_scale", "strength", "falloff", "ssao_radius", "ssao_strength"):
+        for name in ("r0", "radius_scale", "strength", "thickness", "ssao_radius", "ssao_strength"):
             v = float(getattr(c, name))
             setattr(c, name, v if np.isfinite(v) and v > 0 else 0.0)
+        v = float(c.depth_scaling)
+        c.depth_scaling = min(v, MAX_DEPTH_SCALING) if np.isfinite(v) and v > 0 else 0.0
         return c
 
 
+MAX_DEPTH_SCALING = 0.9  # 1/(1 - c d) stays <= 10 (the paper's c = 1 is infinite at the back)
 PREVIEW_LIMITS = (2, 8)  # levels, samples while the view moves (the Draft preset)
 
 
@@ -214,11 +218,15 @@ class FrameInput:
             r0=config.r0,
             radius_scale=config.radius_scale,
             strength=config.strength,
-            falloff=config.falloff,
+            thickness=config.thickness,
+            depth_scaling=config.depth_scaling,
             z_lo=z_lo,
             diameter=diameter,
             ppu_coeff=self.pixels_per_unit_coeff(),
             ortho=bool(self.ortho),
+            proj=self.proj,
+            near=self.near,
+            width=self.width,
             ssao_radius=config.ssao_radius,
             ssao_strength=config.ssao_strength,
         )

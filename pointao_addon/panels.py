@@ -7,7 +7,9 @@ from functools import lru_cache
 from pathlib import Path
 
 import bpy
+import numpy as np
 
+from . import reference as ref
 from .engine import ENGINE_ID
 
 MEASURED = Path(__file__).with_name("measured_presets.json")
@@ -32,6 +34,32 @@ def preset_note(preset: str, width: int, height: int) -> str | None:
     rmse = m["rmse"]
     grade = "low" if rmse < 0.1 else "medium" if rmse < 0.2 else "high"
     return f"~{ms:.0f} ms at {width} x {height} (llvmpipe), error {grade} (RMSE {rmse:.2f} vs Cycles AO)"
+
+
+def scene_diameter(scene) -> float | None:
+    """Diameter of the box around the visible objects' bounds (world), as the engine's D up to
+    the spheres' radii; None for an empty scene. Cheap enough for a panel: 8 corners each."""
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for ob in scene.objects:
+        if ob.type not in {"MESH", "POINTCLOUD"} or not ob.visible_get():
+            continue
+        m = np.array(ob.matrix_world)
+        c = np.array([tuple(v) for v in ob.bound_box], np.float64) @ m[:3, :3].T + m[:3, 3]
+        lo, hi = np.minimum(lo, c.min(0)), np.maximum(hi, c.max(0))
+    if not np.all(np.isfinite(lo)):
+        return None
+    return float(np.linalg.norm(hi - lo))
+
+
+def ao_distance_note(settings, scene) -> str | None:
+    """'AO distance 8.56 (Cycles' World > AO distance)': what the settings reach, so a user
+    can check the picture against Cycles."""
+    diameter = scene_diameter(scene)
+    if not diameter:
+        return None
+    p = ref.AOParams(levels=settings.levels, r0=settings.r0, radius_scale=settings.radius_scale, diameter=diameter)
+    far = " at the front" if settings.depth_scaling > 0 else ""
+    return f"AO distance ~{p.ao_distance:.4g}{far} (Cycles: World > Ambient Occlusion > Distance)"
 
 
 class PointAOPanel:
@@ -62,7 +90,7 @@ class RENDER_PT_pointao(PointAOPanel, bpy.types.Panel):
         layout.prop(s, "method")
         layout.prop(s, "display")
         col = layout.column()
-        if s.method == "POINTAO":
+        if s.method in ("POINTAO", "GTAO"):
             col.prop(s, "preset")
             r = context.scene.render
             note = preset_note(s.preset, int(r.resolution_x * r.resolution_percentage / 100),
@@ -74,10 +102,16 @@ class RENDER_PT_pointao(PointAOPanel, bpy.types.Panel):
             sub.prop(s, "samples")
             col.prop(s, "r0")
             col.prop(s, "radius_scale")
+            distance = ao_distance_note(s, context.scene)
+            if distance:
+                col.label(text=distance)
             col.prop(s, "strength")
-            col.prop(s, "falloff")
+            if s.method == "POINTAO":
+                col.prop(s, "thickness")
+                col.prop(s, "depth_scaling")
             col.prop(s, "blur")
-            col.prop(s, "half_res_outer")
+            if s.method == "POINTAO":
+                col.prop(s, "half_res_outer")
         elif s.method == "SSAO":
             col.prop(s, "samples")
             col.prop(s, "ssao_radius")

@@ -1,67 +1,82 @@
 """NumPy twin of the GPU pass chain (no bpy, no gpu).
 
-Every function here mirrors one GLSL stage in ``shaders/`` line for line, on the
-same G-buffer layout, so tests can hold the two together. It is also the
-written-down definition of the method as implemented:
+Every function here mirrors one GLSL stage in ``shaders/`` on the same G-buffer layout, so
+tests can hold the two together. It is also the written-down definition of the method as
+implemented.
 
-G-buffer ("geo", H x W x 4, float32, row 0 = bottom of the image):
-    geo[..., 0]  z    view-space distance along the viewing axis (scene units, > 0)
-    geo[..., 1]  cov  coverage, 1 on a surface, 0 on background (also in the pyramid)
-    geo[..., 2:] oct  view-space unit normal, octahedral encoding
+G-buffer (H x W, row 0 = bottom of the image):
+    geo[..., 0]    z      view-space distance along the viewing axis (scene units, > 0)
+    geo[..., 1]    cov    coverage, 1 on a surface, 0 on background
+    geo[..., 2:4]  oct    view-space unit normal, octahedral encoding
+    geo[..., 4]    thick  the occluder's thickness: 2 r for a sphere of radius r (the sphere
+                          is then known exactly: centre = position - r n), SURFACE_MARK (< 0)
+                          for a mesh face, 0 on background
+Pyramid levels l >= 1 (W/2^l x H/2^l, binomial filter, coverage-weighted):
+    (z, cov, thick, 0); a face counts SURFACE_THICKNESS * D thick there.
 
-PointAO for a pixel P (paper section 4, notes/algorithm.md), levels l = 0..L-1, j = l + 1:
+What PointAO estimates: Cycles' Ambient Occlusion pass, i.e. the cosine-weighted share of
+the hemisphere around the normal that is free of geometry within the AO distance
 
-    radius_j(P) = z(P) * (j^2 + j*r0) / (1 - c * d_j(P))          [pixels]
+    ao_distance = R_{L-1},   R_l = u (j^2 + j r0) / (1 - c d(P)),  j = l + 1,
+    u = radius_scale * D / 100 (D the diameter of the scene's bounding sphere),
 
-    d_j(P)  normalised depth of P read at level j: (z - z_lo) / D clamped to [0, 1],
-            where [z_lo, z_lo + D] is the depth slab of the scene's bounding sphere.
-            Guard: the paper's d runs to 1 at the far clip plane, so 1/(1 - d) is
-            infinite there. We normalise over the content, not the clip range, and
-            scale by c = 0.75, so the factor stays in [1, 4] for any clip range.
-    z(P)    the zoom: pixels per scene unit at P's depth, times the reach unit
-            u = radius_scale * D / 100. Pixels per unit are (H/2) * P[1][1] / z
-            (perspective) or (H/2) * P[1][1] (orthographic), so the AO reach is a
-            fixed length in the scene: invariant under scaling the scene and the
-            camera together, and under changing the resolution (the pixel radius
-            scales with H).
+d(P) the depth of P over the scene's depth slab, c the depth scaling (0 by default: the
+reach is one distance in the scene; the paper's up to 1/(1 - c) growth towards the back
+is available). Level l of the pyramid covers the distance shell (R_{l-1}, R_l] (R_{-1} = 0):
+near shells are read at full resolution, far shells at coarse resolution, so the cost per
+shell stays a few texels (paper section 4: small radii for crisp detail, large radii on
+coarse levels for the global shadow).
 
-    AO(P) = clamp(1 - 2 * strength / L_used * sum_l (1/N_l) sum_i g_l(w_i) * V * cov_q, 0, 1)
-            (the 2 is 1 / E<w, n> for the kernel, uniform in height over the hemisphere, so a
-            fully occluded hemisphere reads 0 at strength 1)
-    g_l(w) = (1 - smoothstep(bias, lambda_l, dz)) * <w/|w|, n_l(P)>
-    lambda_l = max(falloff * R_l / D, 2*bias)   R_l the level radius in scene units
-            An occluder further in front of P than about ``falloff`` level radii lies
-            outside the sampled hemisphere and fades out (no halos from objects floating
-            far in front). OpenWalnut's LineAO uses falloff * (1 - l/(L-1))^2 in clip
-            depth instead: that is 0/0 for L = 1, gives smoothstep reversed edges on the
-            last level, and shuts the outer levels off exactly where PointAO needs them.
-            The floor 2*bias keeps the smoothstep edges ordered.
-    dz = (z_l(P) - z_q) / D
-    V = dz > bias and z_q < z_s - bias*D: the occluder is in front of P and in front of
-        the sample point s = P + R w (R the level radius in scene units), i.e. it blocks
-        the direction w as V(w, P) in the paper's eq. 1 asks. Without the second test a
-        convex glyph occludes itself wherever its own centre is nearer the eye.
+For a pixel P (view position p, normal n), S rays w_i, cosine-distributed in the hemisphere
+of n (a Fibonacci set of 16 S directions split over the 4 x 4 pixel tile, so the 4 x 4 blur
+sees all of them):
 
-N_l counts the samples that land on the image; a level with none is skipped
-(guard against 1/0). Coarse occluders carry their coverage cov_q, so holes
-between points occlude less, as they should.
+    near(P) = 1/S sum_i [ray i leaves shell 0 unblocked]
+        NEAR_STEPS points along the ray in (0, R_0] are looked up at level 0. A looked-up
+        sphere is tested against the whole ray segment analytically (its centre and radius
+        are in the G-buffer), so a sphere between P and the sample point blocks the ray, and
+        P's own sphere never does. A looked-up face blocks when the ray point lies behind it,
+        by less than SURFACE_THICKNESS * D.
+    far(P) = 1/S sum_i prod_{l >= 1} prod_k (1 - sum_q b_q cov_q [z_q < z_s < z_q + thickness * thick_q])
+        FAR_STEPS points per shell on level l, each tested against the 4 nearest texels q
+        (bilinear weights b_q); an occluder lies between its front depth z_q and z_q + its
+        thickness (the spheres' known diameters, scaled by ``thickness``), so a thin sheet in
+        front of a surface does not shadow it (no halos), and coverage makes holes between
+        points occlude less. Each texel holds only the front layer of its footprint.
+    AO(P) = clamp((near * far) ^ strength, 0, 1).
+
+Within a shell group each ray is followed as one ray (a ray blocked near is not counted
+again far); the near and the far group multiply as two independent shells. Strength 1 is
+the physical estimate; strength k is visibility through k copies of the occluders.
+Points of a ray off the image or behind the near plane are unknown and count as free (the
+screen-space limit: an occluder nobody sees cannot be counted). With ``split`` the far group
+is evaluated on the level-1 grid and upsampled across depth edges.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 F32 = np.float32
 REACH_UNIT = 1.0 / 100.0  # u = radius_scale * D * REACH_UNIT
-DEPTH_FACTOR = 0.75  # c in 1 / (1 - c d): radius grows at most 4x from front to back
 DEPTH_BIAS = 2.0e-4  # in units of the scene diameter D
 MAX_LEVELS = 8
 BACKGROUND_Z = 3.0e38  # depth the AO stages write on background (common.glsl)
-COSINE_NORM = 2.0  # 1 / E<w, n> of the kernel
 BLUR_TOLERANCE = 0.01  # in units of D
 MAX_SAMPLES = 64
+NEAR_STEPS = 4  # ray points looked up in the near shell (level 0)
+FAR_STEPS = 3  # ray points looked up in each far shell (levels 1..L-1)
+SURFACE_MARK = -1.0  # thickness a mesh face writes into the G-buffer
+SURFACE_THICKNESS = 1.0  # a face is solid this many scene diameters behind its front
+LAYER_TEXELS = 4.0  # a face's front layer in the pyramid: this many source texels deep
+OWN_SPHERE = 0.05  # a looked-up sphere whose centre is within this many radii of P's is P's
+GOLDEN = 0.6180339887498949  # fractional part of the golden ratio
+JITTER = 0.7548776662466927  # 1 / plastic number: step jitter, independent of the directions
+GTAO_STEPS = 4  # depth reads per side of a GTAO slice
+GTAO_FADE = 0.4  # GTAO: the last 40 % of the distance fades the horizon out
+PATTERN = (0, 8, 2, 10, 12, 4, 14, 6, 3, 11, 1, 9, 15, 7, 13, 5)  # 4 x 4 interleaved cells
 
 
 @dataclass
@@ -69,23 +84,34 @@ class AOParams:
     """Everything the AO stages read besides the G-buffer."""
 
     levels: int = 3
-    samples: int = 16
+    samples: int = 12
     r0: float = 1.5
     radius_scale: float = 1.0
     strength: float = 1.0
-    falloff: float = 2.0
+    thickness: float = 8.0
+    depth_scaling: float = 0.0
     z_lo: float = 0.0  # front of the scene's bounding sphere, view depth
     diameter: float = 1.0  # D: the bounding sphere's diameter
     ppu_coeff: float = 1.0  # (H/2) * P[1][1]
     ortho: bool = False
+    proj: np.ndarray = field(default_factory=lambda: np.eye(4))  # view -> clip
+    near: float = 1e-3
+    width: int = 1  # image width in pixels (level 0)
     # Crytek SSAO: one radius as a fraction of D
     ssao_radius: float = 0.03
     ssao_strength: float = 1.0
     seed: int = 7
 
     @property
-    def reach_px_unit(self) -> float:
+    def reach_unit(self) -> float:
+        """u in scene units."""
         return float(self.radius_scale * self.diameter * REACH_UNIT)
+
+    @property
+    def ao_distance(self) -> float:
+        """The Cycles AO distance the settings correspond to (scene units; with depth
+        scaling, at the front of the scene)."""
+        return shell_radius(self.levels - 1, self.r0, self.reach_unit, 0.0, 0.0)
 
 
 # ---------------------------------------------------------------- encodings
@@ -122,25 +148,38 @@ def safe_normalize(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- sampling
-def sample_kernel(levels: int, samples: int, seed: int = 7) -> np.ndarray:
-    """Sample vectors, (levels, samples, 3) float32, in the +z hemisphere.
+def pattern_cell(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Cell 0..15 of a pixel in the 4 x 4 interleaved tile (the blur averages one tile)."""
+    return np.asarray(PATTERN)[(np.asarray(y) % 4) * 4 + (np.asarray(x) % 4)]
 
-    Directions are stratified (a spherical Fibonacci set, randomly turned per
-    level), lengths grow from 0.2 to 1 so near occluders are sampled more
-    densely (the vectors are deliberately not normalised, as in LineAO).
-    """
-    rng = np.random.default_rng(seed)
-    out = np.zeros((levels, samples, 3), dtype=np.float64)
-    i = np.arange(samples) + 0.5
-    golden = np.pi * (3.0 - np.sqrt(5.0))
-    for lvl in range(levels):
-        cos_t = 1.0 - i / samples  # uniform in the hemisphere's height
-        sin_t = np.sqrt(np.clip(1.0 - cos_t**2, 0.0, 1.0))
-        phi = golden * i + rng.uniform(0, 2 * np.pi)
-        d = np.stack([sin_t * np.cos(phi), sin_t * np.sin(phi), cos_t], axis=-1)
-        scale = 0.2 + 0.8 * (rng.permutation(samples) + 0.5) / samples
-        out[lvl] = d * scale[:, None]
-    return out.astype(F32)
+
+def rotation_angle(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Per-pixel rotation of the SSAO kernel: one of 16 angles by the pixel's tile cell."""
+    return ((pattern_cell(x, y).astype(F32) + F32(0.5)) * F32(2 * np.pi / 16)).astype(F32)
+
+
+def ray_direction(i: int, cell: np.ndarray, samples: int):
+    """Ray i of a pixel in tile cell ``cell``: member i * 16 + cell of a cosine-distributed
+    Fibonacci set of 16 S directions (local frame, z = the normal), and its step jitter."""
+    m = F32(i * 16) + cell.astype(F32)
+    u = (m + F32(0.5)) / F32(16 * samples)
+    cos_t = np.sqrt(np.maximum(F32(1) - u, F32(0)))
+    sin_t = np.sqrt(u)
+    phi = F32(2 * np.pi) * np.modf(m * F32(GOLDEN))[0]
+    jitter = np.modf(F32(0.5) + m * F32(JITTER))[0]
+    local = np.stack([sin_t * np.cos(phi), sin_t * np.sin(phi), cos_t], axis=-1).astype(F32)
+    return local, jitter.astype(F32)
+
+
+def tangent_frame(n: np.ndarray):
+    """Two unit vectors completing the unit normal n to an orthonormal frame, without a
+    division by zero anywhere (Duff et al. 2017)."""
+    s = np.where(n[..., 2] >= 0, F32(1), F32(-1))
+    a = F32(-1) / (s + n[..., 2])
+    b = n[..., 0] * n[..., 1] * a
+    t = np.stack([1 + s * n[..., 0] ** 2 * a, s * b, -s * n[..., 0]], axis=-1)
+    bt = np.stack([b, s + n[..., 1] ** 2 * a, -n[..., 1]], axis=-1)
+    return t.astype(F32), bt.astype(F32)
 
 
 def ssao_kernel(samples: int, seed: int = 11) -> np.ndarray:
@@ -150,16 +189,6 @@ def ssao_kernel(samples: int, seed: int = 11) -> np.ndarray:
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     scale = 0.1 + 0.9 * ((np.arange(samples) + 0.5) / samples) ** 2
     return (d * scale[:, None]).astype(F32)
-
-
-def rotation_angle(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Per-pixel rotation of the kernel: a 4x4 interleaved pattern of 16 angles.
-
-    The blur stage averages exactly this 4x4 footprint, which removes the pattern.
-    """
-    order = np.array([0, 8, 2, 10, 12, 4, 14, 6, 3, 11, 1, 9, 15, 7, 13, 5])
-    k = order[(np.asarray(y) % 4) * 4 + (np.asarray(x) % 4)]
-    return ((k.astype(F32) + F32(0.5)) * F32(2 * np.pi / 16)).astype(F32)
 
 
 def level_sizes(width: int, height: int, levels: int) -> list[tuple[int, int]]:
@@ -175,15 +204,14 @@ def smoothstep(e0, e1, x):
     return t * t * (3 - 2 * t)
 
 
-def radius_for_level(j: int, r0: float, zoom_px: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """Paper section 4: z(P) (j^2 + j r0) / (1 - d_j(P)), with the guarded d (see module doc)."""
-    return zoom_px * F32(j * j + j * r0) / (1 - F32(DEPTH_FACTOR) * d)
-
-
-def depth_lambda(radius_world, diameter: float, falloff: float):
-    """Width of the depth falloff (units of D): ``falloff`` level radii, never below
-    2*bias (no reversed smoothstep)."""
-    return np.maximum(F32(falloff) * radius_world / F32(diameter), F32(2.0 * DEPTH_BIAS)).astype(F32)
+def shell_radius(level: int, r0: float, unit, d, depth_scaling: float):
+    """Outer radius R_l of distance shell ``level`` in scene units: paper section 4,
+    u (j^2 + j r0) / (1 - c d) with j = level + 1 (j = 0 would give radius 0), d the depth of
+    P over the scene's depth slab in [0, 1] and c < 1 (see module doc)."""
+    j = level + 1
+    if isinstance(d, np.ndarray):
+        return (F32(unit) * F32(j * j + j * r0) / (F32(1) - F32(depth_scaling) * d)).astype(F32)
+    return float(unit) * (j * j + j * r0) / (1.0 - depth_scaling * float(d))
 
 
 def pixels_per_unit(z: np.ndarray, p: AOParams) -> np.ndarray:
@@ -193,147 +221,257 @@ def pixels_per_unit(z: np.ndarray, p: AOParams) -> np.ndarray:
     return (F32(p.ppu_coeff) / np.maximum(z, F32(1e-20))).astype(F32)
 
 
-def zoom_pixels(ppu: np.ndarray, p: AOParams, height: int) -> np.ndarray:
-    """z(P): pixels covered by the reach unit (see module doc), at most 4 image heights."""
-    return np.minimum(ppu * F32(p.reach_px_unit), F32(4 * height)).astype(F32)
+def view_position(pcx, pcy, z, p: AOParams, size):
+    """View-space position of the surface at pixel centre (pcx, pcy) (level-0 pixels) and
+    view depth z."""
+    w, h = size
+    pm = np.asarray(p.proj, np.float64).astype(F32)
+    ndc_x = pcx / F32(w) * 2 - 1
+    ndc_y = pcy / F32(h) * 2 - 1
+    if p.ortho:
+        vx = (ndc_x - pm[0, 3]) / pm[0, 0]
+        vy = (ndc_y - pm[1, 3]) / pm[1, 1]
+    else:
+        vx = z * (ndc_x + pm[0, 2]) / pm[0, 0]
+        vy = z * (ndc_y + pm[1, 2]) / pm[1, 1]
+    return np.stack([vx, vy, -z], axis=-1).astype(F32)
+
+
+def project(s, p: AOParams, size):
+    """Pixel coordinates (level 0) of view-space points, and whether they are on the image
+    and in front of the near plane."""
+    w, h = size
+    pm = np.asarray(p.proj, np.float64).astype(F32)
+    cx = pm[0, 0] * s[..., 0] + pm[0, 1] * s[..., 1] + pm[0, 2] * s[..., 2] + pm[0, 3]
+    cy = pm[1, 0] * s[..., 0] + pm[1, 1] * s[..., 1] + pm[1, 2] * s[..., 2] + pm[1, 3]
+    cw = pm[3, 0] * s[..., 0] + pm[3, 1] * s[..., 1] + pm[3, 2] * s[..., 2] + pm[3, 3]
+    front = (cw > 0) & (-s[..., 2] > F32(p.near))
+    cw = np.where(front, cw, F32(1))
+    spx = (cx / cw * F32(0.5) + F32(0.5)) * F32(w)
+    spy = (cy / cw * F32(0.5) + F32(0.5)) * F32(h)
+    ok = front & (spx >= 0) & (spx < w) & (spy >= 0) & (spy < h)
+    return np.where(ok, spx, 0).astype(F32), np.where(ok, spy, 0).astype(F32), ok
 
 
 # ---------------------------------------------------------------- pyramid
-def downsample(geo: np.ndarray) -> np.ndarray:
-    """One pyramid step: binomial [1 3 3 1] filter, stride 2, coverage-weighted.
+def effective_thickness(thick: np.ndarray, diameter: float) -> np.ndarray:
+    """Thickness a level-0 texel contributes to the pyramid: a face counts as solid."""
+    return np.where(thick < 0, F32(SURFACE_THICKNESS * diameter), thick).astype(F32)
 
-    Background (cov 0) never enters a foreground depth or normal; the output
-    coverage is the weighted mean of the input coverage.
-    """
+
+def downsample(geo: np.ndarray, diameter: float = 1.0, p: AOParams | None = None) -> np.ndarray:
+    """One pyramid step: binomial [1 3 3 1] filter, stride 2, over the front layer of the
+    footprint only: the covered taps within their own thickness (a face: LAYER_TEXELS source
+    texels) of the nearest covered tap. What lies further back is hidden at this level, so a
+    sheet in front of a wall takes neither the wall's depth nor its solid thickness (no halo
+    on the wall). Output (z, coverage of the front layer, its thickness, 0). From level 0
+    (5 channels) the thickness is channel 4 with faces made solid; from coarser levels it is
+    channel 2. Twin of pyramid_frag.glsl."""
+    p = p or AOParams(diameter=diameter)
     h, w = geo.shape[:2]
     nh, nw = max(1, (h + 1) // 2), max(1, (w + 1) // 2)
     taps = np.array([1, 3, 3, 1], dtype=F32)
-    z = geo[..., 0]
-    c = geo[..., 1]
-    n = oct_decode(geo[..., 2:4])
+    solid = F32(SURFACE_THICKNESS * diameter)
+    texel = F32(_level_texel(p, w))
+    th_all = effective_thickness(geo[..., 4], diameter) if geo.shape[-1] == 5 else geo[..., 2]
+    iy, ix = np.arange(nh), np.arange(nw)
+
+    def tap(k):
+        sy, sx = 2 * iy - 1 + (k >> 2), 2 * ix - 1 + (k & 3)
+        ok = ((sy >= 0) & (sy < h))[:, None] & ((sx >= 0) & (sx < w))[None, :]
+        yy, xx = np.clip(sy, 0, h - 1)[:, None], np.clip(sx, 0, w - 1)[None, :]
+        g = geo[yy, xx]
+        return ok, g, th_all[yy, xx], taps[k & 3] * taps[k >> 2]
+
+    zmin = np.full((nh, nw), F32(3.4e38))
+    tol = np.zeros((nh, nw), F32)
+    for k in range(16):
+        ok, g, th, _ = tap(k)
+        nearer = ok & (g[..., 1] > 0) & (g[..., 0] < zmin)
+        layer = np.where(th < solid, th, F32(LAYER_TEXELS) * texel / pixels_per_unit(g[..., 0], p))
+        zmin = np.where(nearer, g[..., 0], zmin)
+        tol = np.where(nearer, layer, tol).astype(F32)
     wsum = np.zeros((nh, nw), F32)
     csum = np.zeros((nh, nw), F32)
     zsum = np.zeros((nh, nw), F32)
-    nsum = np.zeros((nh, nw, 3), F32)
-    iy = np.arange(nh)
-    ix = np.arange(nw)
-    for a in range(4):
-        sy = 2 * iy - 1 + a
-        vy = (sy >= 0) & (sy < h)
-        sy = np.clip(sy, 0, h - 1)
-        for b in range(4):
-            sx = 2 * ix - 1 + b
-            vx = (sx >= 0) & (sx < w)
-            sx = np.clip(sx, 0, w - 1)
-            wt = (taps[a] * taps[b]) * (vy[:, None] & vx[None, :]).astype(F32)
-            cc = c[sy[:, None], sx[None, :]] * wt
-            wsum += wt
-            csum += cc
-            zsum += cc * z[sy[:, None], sx[None, :]]
-            nsum += cc[..., None] * n[sy[:, None], sx[None, :]]
+    tsum = np.zeros((nh, nw), F32)
+    for k in range(16):
+        ok, g, th, wt = tap(k)
+        cc = np.where(ok & (g[..., 1] > 0) & (g[..., 0] <= zmin + tol), g[..., 1] * wt, F32(0)).astype(F32)
+        wsum += np.where(ok, wt, F32(0))
+        csum += cc
+        zsum += cc * g[..., 0]
+        tsum += cc * th
     out = np.zeros((nh, nw, 4), F32)
     has = csum > 0
     out[..., 0] = np.where(has, zsum / np.where(has, csum, 1), 0)
     out[..., 1] = csum / wsum
-    nrm = safe_normalize(nsum, np.array([0, 0, 1], F32))
-    out[..., 2:4] = np.where(has[..., None], oct_encode(nrm), 0)
+    out[..., 2] = np.where(has, tsum / np.where(has, csum, 1), 0)
     return out
 
 
-def build_pyramid(geo0: np.ndarray, levels: int) -> list[np.ndarray]:
+def _level_texel(p: AOParams, source_width: int) -> float:
+    """Size of a source texel in level-0 pixels."""
+    return float(np.float32(p.width) / np.float32(source_width))
+
+
+def build_pyramid(geo0: np.ndarray, levels: int, p: AOParams | None = None) -> list[np.ndarray]:
+    p = p or AOParams(width=geo0.shape[1])
     pyr = [np.asarray(geo0, dtype=F32)]
     for _ in range(1, levels):
-        pyr.append(downsample(pyr[-1]))
+        pyr.append(downsample(pyr[-1], p.diameter, p))
     return pyr
 
 
 # ---------------------------------------------------------------- AO stages
-def level_occlusion(g, lvl, kernel, px, py, z0, n0, zoom, inv_ppu, ca, sa, p: AOParams, size0):
-    """Occlusion of one level (the mean over on-screen samples, in [0, 1] before the cosine
-    normalisation) at the pixel centres (px, py) given in level-0 pixels, and whether the
-    level had any sample on screen. Twin of accumulate_level in pointao_frag.glsl."""
-    w, h = size0
+def _depth_slab_d(z, p: AOParams):
+    return np.clip((z - F32(p.z_lo)) * F32(1.0 / p.diameter), 0, 1).astype(F32)
+
+
+def _texel(g, spx, spy, size):
+    """The texel of pyramid level ``g`` under level-0 pixel coordinates (nearest)."""
+    w, h = size
     lh, lw = g.shape[:2]
-    d_inv = F32(1.0 / p.diameter)
-    sx_scale, sy_scale = F32(lw / w), F32(lh / h)
-    tx = np.minimum((px * sx_scale).astype(np.int64), lw - 1)
-    ty = np.minimum((py * sy_scale).astype(np.int64), lh - 1)
-    own = g[ty, tx]
-    own_ok = own[..., 1] > 0
-    zl = np.where(own_ok, own[..., 0], z0)
-    nl = np.where(own_ok[..., None], oct_decode(own[..., 2:4]), n0)
-    dl = np.clip((zl - F32(p.z_lo)) * d_inv, 0, 1)
-    radius = radius_for_level(lvl + 1, p.r0, zoom, dl)
-    lam = depth_lambda(radius * inv_ppu, p.diameter, p.falloff)
-    acc = np.zeros(px.shape, F32)
-    cnt = np.zeros(px.shape, F32)
+    qx = np.clip((spx * F32(lw / w)).astype(np.int64), 0, lw - 1)
+    qy = np.clip((spy * F32(lh / h)).astype(np.int64), 0, lh - 1)
+    return g[qy, qx], qx, qy
+
+
+def _ray(i, pos, nrm, frame, cell, samples):
+    loc, jitter = ray_direction(i, cell, samples)
+    t, bt = frame
+    wdir = t * loc[..., 0:1] + bt * loc[..., 1:2] + nrm * loc[..., 2:3]
+    return wdir.astype(F32), jitter
+
+
+def near_visibility(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
+    """near(P): the share of P's rays that leave the first shell (0, R_0] unblocked, read
+    from level 0 with every looked-up sphere tested analytically against the ray segment
+    (module doc). Twin of near_visibility in pointao_frag.glsl."""
+    h, w = geo0.shape[:2]
+    size = (w, h)
+    frame = tangent_frame(nrm)
+    c_own = pos - F32(0.5) * th_own[..., None] * nrm
+    own_lim = (F32(OWN_SPHERE * 0.5) * th_own) ** 2
+    bias = F32(DEPTH_BIAS * p.diameter)
+    solid = F32(SURFACE_THICKNESS * p.diameter)
+    free = np.zeros(pos.shape[:-1], F32)
     for i in range(p.samples):
-        k = kernel[lvl, i]
-        wx = ca * k[0] - sa * k[1]
-        wy = sa * k[0] + ca * k[1]
-        wv = np.stack([wx, wy, np.broadcast_to(k[2], wx.shape)], axis=-1).astype(F32)
-        flip = np.sum(wv * nl, axis=-1) < 0
-        wv = np.where(flip[..., None], -wv, wv)
-        sxp = px + radius * wv[..., 0]
-        syp = py + radius * wv[..., 1]
-        on = (sxp >= 0) & (sxp < w) & (syp >= 0) & (syp < h)
-        qx = np.clip((np.where(on, sxp, 0) * sx_scale).astype(np.int64), 0, lw - 1)
-        qy = np.clip((np.where(on, syp, 0) * sy_scale).astype(np.int64), 0, lh - 1)
-        q = g[qy, qx]
-        dz = (zl - q[..., 0]) * d_inv
-        z_s = zl - wv[..., 2] * radius * inv_ppu
-        ahead = (z_s - q[..., 0]) * d_inv > F32(DEPTH_BIAS)
-        occ = (q[..., 1] > 0) & (dz > F32(DEPTH_BIAS)) & ahead
-        gd = 1 - smoothstep(F32(DEPTH_BIAS), lam, dz)
-        klen = F32(np.linalg.norm(k))
-        cos_w = np.sum(wv * nl, axis=-1) / klen
-        acc += np.where(on & occ, gd * cos_w * q[..., 1], 0).astype(F32)
-        cnt += on.astype(F32)
-    has = cnt > 0
-    return np.where(has, acc / np.where(has, cnt, 1), 0).astype(F32), has
+        wdir, jitter = _ray(i, pos, nrm, frame, cell, p.samples)
+        blocked = np.zeros(pos.shape[:-1], bool)
+        for k in range(NEAR_STEPS):
+            t = (F32(k) + jitter) * F32(1.0 / NEAR_STEPS) * r_near
+            s = pos + t[..., None] * wdir
+            spx, spy, ok = project(s, p, size)
+            q, qx, qy = _texel(geo0, spx, spy, size)
+            zq, thq = q[..., 0], q[..., 4]
+            nq = oct_decode(q[..., 2:4])
+            rq = F32(0.5) * thq
+            qpos = view_position(qx.astype(F32) + F32(0.5), qy.astype(F32) + F32(0.5), zq, p, size)
+            centre = qpos - rq[..., None] * nq
+            own = (th_own > 0) & (np.sum((centre - c_own) ** 2, axis=-1) < own_lim)
+            o = pos - centre
+            b = np.sum(o * wdir, axis=-1)
+            c = np.sum(o * o, axis=-1) - rq * rq
+            disc = b * b - c
+            sq = np.sqrt(np.maximum(disc, F32(0)))
+            sphere = (thq > 0) & ~own & (disc > 0) & (sq - b > 0) & (-b - sq < r_near)
+            behind = -np.sum((s - qpos) * nq, axis=-1)  # faces are turned towards the eye
+            face = (thq < 0) & (behind > bias) & (behind < solid)
+            blocked |= ok & (q[..., 1] > 0) & (sphere | face)
+        free += (~blocked).astype(F32)
+    return (free / F32(p.samples)).astype(F32)
 
 
-def _pixel_setup(geo, xx, yy, centres, p: AOParams, height):
-    px, py = centres
-    ang = rotation_angle(xx, yy)
-    z0 = geo[..., 0]
-    n0 = oct_decode(geo[..., 2:4])
-    ppu = pixels_per_unit(z0, p)
-    zoom = zoom_pixels(ppu, p, height)
-    inv_ppu = F32(1) / np.maximum(ppu, F32(1e-30))
-    return dict(px=px, py=py, z0=z0, n0=n0, zoom=zoom, inv_ppu=inv_ppu,
-                ca=np.cos(ang).astype(F32), sa=np.sin(ang).astype(F32))  # fmt: skip
+def coarse_occlusion(g, spx, spy, zs, bias, p: AOParams, size):
+    """Occlusion of ray points (depth zs) by coarse level ``g``, filtered bilinearly: each of
+    the 4 nearest texels tests the point against its own front layer (depth to depth +
+    thickness * its sphere diameter) and weighs in with its coverage, so the result is smooth
+    across texels without blending a sheet's depth with the wall behind it. Twin of
+    coarse_occlusion in pointao_frag.glsl."""
+    w, h = size
+    lh, lw = g.shape[:2]
+    cx = spx * F32(lw / w) - F32(0.5)
+    cy = spy * F32(lh / h) - F32(0.5)
+    bx, by = np.floor(cx), np.floor(cy)
+    fx, fy = cx - bx, cy - by
+    occ = np.zeros(spx.shape, F32)
+    for dx, dy in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        qx = np.clip(bx.astype(np.int64) + dx, 0, lw - 1)
+        qy = np.clip(by.astype(np.int64) + dy, 0, lh - 1)
+        t = g[qy, qx]
+        wb = (fx if dx else 1 - fx) * (fy if dy else 1 - fy)
+        hit = (t[..., 1] > 0) & (zs > t[..., 0] + bias) & (zs < t[..., 0] + F32(p.thickness) * t[..., 2])
+        occ += np.where(hit, wb * t[..., 1], F32(0)).astype(F32)
+    return occ
+
+
+def far_visibility(pyramid, pos, nrm, cell, radii, p: AOParams):
+    """far(P): the mean over P's rays of their transmittance through shells 1..L-1, each read
+    from its pyramid level (module doc). ``radii`` are the shell radii R_0..R_{L-1}. Twin of
+    far_visibility in pointao_frag.glsl."""
+    h, w = pyramid[0].shape[:2]
+    size = (w, h)
+    frame = tangent_frame(nrm)
+    bias = F32(DEPTH_BIAS * p.diameter)
+    total = np.zeros(pos.shape[:-1], F32)
+    for i in range(p.samples):
+        wdir, jitter = _ray(i, pos, nrm, frame, cell, p.samples)
+        v = np.ones(pos.shape[:-1], F32)
+        for lvl in range(1, len(pyramid)):
+            r_a, r_b = radii[lvl - 1], radii[lvl]
+            for k in range(FAR_STEPS):
+                t = r_a + (F32(k) + jitter) * F32(1.0 / FAR_STEPS) * (r_b - r_a)
+                s = pos + t[..., None] * wdir
+                spx, spy, ok = project(s, p, size)
+                occ = coarse_occlusion(pyramid[lvl], spx, spy, -s[..., 2], bias, p, size)
+                v = np.where(ok, v * (F32(1) - occ), v).astype(F32)
+        total += v
+    return (total / F32(p.samples)).astype(F32)
+
+
+def shell_radii(z, p: AOParams, levels: int):
+    d = _depth_slab_d(z, p)
+    return [shell_radius(lvl, p.r0, p.reach_unit, d, p.depth_scaling) for lvl in range(levels)]
+
+
+def _pixels(geo0, xx, yy, p: AOParams):
+    """View position, normal and own thickness of level-0 pixels (xx, yy)."""
+    h, w = geo0.shape[:2]
+    g = geo0[yy, xx]
+    pos = view_position(xx.astype(F32) + F32(0.5), yy.astype(F32) + F32(0.5), g[..., 0], p, (w, h))
+    return g, pos, oct_decode(g[..., 2:4]), g[..., 4]
 
 
 def outer_levels(pyramid: list[np.ndarray], p: AOParams) -> np.ndarray:
-    """Levels 1..L-1 evaluated on the level-1 grid (half resolution), as the split chain does.
-    Returns (level-1 h, w, 3): summed occlusion, levels used, and depth (BACKGROUND_Z off the
-    foreground). Twin of the COARSE variant of pointao_frag.glsl."""
-    g1 = pyramid[1]
-    h1, w1 = g1.shape[:2]
-    h, w = pyramid[0].shape[:2]
-    kernel = sample_kernel(len(pyramid), p.samples, p.seed)
-    yy, xx = np.mgrid[0:h1, 0:w1]
-    centres = ((xx.astype(F32) + F32(0.5)) * F32(w / w1), (yy.astype(F32) + F32(0.5)) * F32(h / h1))
-    s = _pixel_setup(g1, xx, yy, centres, p, h)
-    total = np.zeros((h1, w1), F32)
-    used = np.zeros((h1, w1), F32)
-    for lvl in range(1, len(pyramid)):
-        occ, has = level_occlusion(pyramid[lvl], lvl, kernel, size0=(w, h), p=p, **s)
-        total += occ
-        used += has.astype(F32)
-    fg = g1[..., 1] > 0
-    out = np.zeros((h1, w1, 3), F32)
-    out[..., 0] = np.where(fg, total, 0)
-    out[..., 1] = np.where(fg, used, 0)
-    out[..., 2] = np.where(fg, g1[..., 0], F32(BACKGROUND_Z))
+    """far(P) on the level-1 grid (half resolution), as the split chain does. P of a coarse
+    texel is the first covered pixel of its 2 x 2 level-0 block; its rays follow the texel's
+    own tile cell. Returns (level-1 h, w, 2): far, and P's depth (BACKGROUND_Z where the block
+    is empty). Twin of the OUTER_LEVELS variant of pointao_frag.glsl."""
+    geo0 = pyramid[0]
+    h, w = geo0.shape[:2]
+    h1, w1 = pyramid[1].shape[:2]
+    ty, tx = np.mgrid[0:h1, 0:w1]
+    px, py = np.zeros_like(tx), np.zeros_like(ty)
+    found = np.zeros(tx.shape, bool)
+    for dx, dy in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        cx, cy = np.minimum(2 * tx + dx, w - 1), np.minimum(2 * ty + dy, h - 1)
+        take = ~found & (geo0[cy, cx, 1] > 0)
+        px, py = np.where(take, cx, px), np.where(take, cy, py)
+        found |= take
+    g, pos, nrm, _ = _pixels(geo0, px, py, p)
+    far = far_visibility(pyramid, pos, nrm, pattern_cell(tx, ty), shell_radii(g[..., 0], p, len(pyramid)), p)
+    out = np.zeros((h1, w1, 2), F32)
+    out[..., 0] = np.where(found, far, 1)
+    out[..., 1] = np.where(found, g[..., 0], F32(BACKGROUND_Z))
     return out
 
 
-def upsample_outer(outer: np.ndarray, geo0: np.ndarray, p: AOParams):
-    """Joint-bilateral upsampling of the half-resolution sums to full resolution: bilinear
-    weights over the 2 x 2 nearest coarse texels, keeping only those within the blur's depth
-    tolerance (x2, coarse texels are 2 pixels); without any, the closest in depth."""
+def upsample_outer(outer: np.ndarray, geo0: np.ndarray, p: AOParams) -> np.ndarray:
+    """Joint-bilateral upsampling of the half-resolution far term to full resolution:
+    bilinear weights over the 2 x 2 nearest coarse texels, keeping only those within the
+    blur's depth tolerance (x2, coarse texels are 2 pixels); without any, the closest in
+    depth."""
     h, w = geo0.shape[:2]
     h1, w1 = outer.shape[:2]
     yy, xx = np.mgrid[0:h, 0:w]
@@ -344,68 +482,56 @@ def upsample_outer(outer: np.ndarray, geo0: np.ndarray, p: AOParams):
     z0 = geo0[..., 0]
     lim = F32(BLUR_TOLERANCE * p.diameter) + F32(16) / np.maximum(pixels_per_unit(z0, p), F32(1e-30))
     wsum = np.zeros((h, w), F32)
-    tsum = np.zeros((h, w), F32)
-    usum = np.zeros((h, w), F32)
+    vsum = np.zeros((h, w), F32)
     best = np.full((h, w), np.inf, F32)
-    best_t = np.zeros((h, w), F32)
-    best_u = np.zeros((h, w), F32)
+    best_v = np.ones((h, w), F32)
     for dy in (0, 1):
         for dx in (0, 1):
             qx = np.clip(bx.astype(np.int64) + dx, 0, w1 - 1)
             qy = np.clip(by.astype(np.int64) + dy, 0, h1 - 1)
             c = outer[qy, qx]
             wb = (fx if dx else 1 - fx) * (fy if dy else 1 - fy)
-            gap = np.abs(c[..., 2] - z0)
-            fg = c[..., 2] < F32(BACKGROUND_Z)
-            ok = fg & (gap <= lim)
-            wt = np.where(ok, wb + F32(1e-4), 0).astype(F32)
+            gap = np.abs(c[..., 1] - z0)
+            fg = c[..., 1] < F32(BACKGROUND_Z)
+            wt = np.where(fg & (gap <= lim), wb + F32(1e-4), 0).astype(F32)
             wsum += wt
-            tsum += wt * c[..., 0]
-            usum += wt * c[..., 1]
+            vsum += wt * c[..., 0]
             closer = fg & (gap < best)
             best = np.where(closer, gap, best)
-            best_t = np.where(closer, c[..., 0], best_t)
-            best_u = np.where(closer, c[..., 1], best_u)
-    has = wsum > 0
-    total = np.where(has, tsum / np.where(has, wsum, 1), best_t).astype(F32)
-    used = np.where(has, usum / np.where(has, wsum, 1), best_u).astype(F32)
-    return total, used
+            best_v = np.where(closer, c[..., 0], best_v)
+    return np.where(wsum > 0, vsum / np.where(wsum > 0, wsum, 1), best_v).astype(F32)
 
 
 def pointao(pyramid: list[np.ndarray], p: AOParams, split: bool = False) -> np.ndarray:
-    """PointAO on a pyramid; returns AO (H x W) in [0, 1], 1 on background.
+    """PointAO on a pyramid; returns AO (H x W) in [0, 1], 1 on background (module doc).
 
-    With ``split`` (and L > 1), levels 1..L-1 are evaluated at half resolution and
-    upsampled (outer_levels, upsample_outer): they read the coarse pyramid levels and have
-    radii of several pixels, so their occlusion varies slowly; level 0 keeps full resolution
-    for the crisp contact shadows."""
+    With ``split`` (and L > 1) the far shells are evaluated at half resolution and upsampled
+    (outer_levels, upsample_outer): they read the coarse pyramid levels and vary slowly; the
+    near shell keeps full resolution for the crisp contact shadows."""
     geo0 = pyramid[0]
     h, w = geo0.shape[:2]
-    kernel = sample_kernel(len(pyramid), p.samples, p.seed)
     yy, xx = np.mgrid[0:h, 0:w]
-    s = _pixel_setup(geo0, xx, yy, (xx.astype(F32) + F32(0.5), yy.astype(F32) + F32(0.5)), p, h)
-    fg = geo0[..., 1] > 0
-    total = np.zeros((h, w), F32)
-    used = np.zeros((h, w), F32)
-    full_levels = 1 if split and len(pyramid) > 1 else len(pyramid)
-    for lvl in range(full_levels):
-        occ, has = level_occlusion(pyramid[lvl], lvl, kernel, size0=(w, h), p=p, **s)
-        total += occ
-        used += has.astype(F32)
-    if full_levels < len(pyramid):
-        t_out, u_out = upsample_outer(outer_levels(pyramid, p), geo0, p)
-        total += t_out
-        used += u_out
-    ao = 1 - F32(COSINE_NORM * p.strength) * total / np.maximum(used, 1)
-    ao = np.where(used > 0, ao, 1)
+    g, pos, nrm, th = _pixels(geo0, xx, yy, p)
+    fg = g[..., 1] > 0
+    cell = pattern_cell(xx, yy)
+    radii = shell_radii(g[..., 0], p, len(pyramid))
+    vis = near_visibility(geo0, pos, nrm, th, cell, radii[0], p)
+    if len(pyramid) > 1:
+        if split:
+            vis = vis * upsample_outer(outer_levels(pyramid, p), geo0, p)
+        else:
+            vis = vis * far_visibility(pyramid, pos, nrm, cell, radii, p)
+    ao = np.power(np.clip(vis, 0, 1), F32(p.strength))
     return np.where(fg, np.clip(ao, 0, 1), 1).astype(F32)
 
 
 def blur(ao: np.ndarray, geo0: np.ndarray, p: AOParams) -> np.ndarray:
-    """Depth-aware 4x4 box over the rotation tile. Neighbours further in depth than
-    0.01 D + 8 pixel footprints (a slope of 2 across the tile), and background, are left out."""
+    """Depth- and normal-aware 4x4 filter over the ray tile: neighbours further in depth
+    than 0.01 D + 8 pixel footprints, and background, are left out; the others weigh
+    max(<n_q, n_P>, 0)^2, so the AO of a crevice does not bleed across it."""
     h, w = ao.shape
     z = geo0[..., 0]
+    n = oct_decode(geo0[..., 2:4])
     fg = geo0[..., 1] > 0
     acc = np.zeros((h, w), F32)
     wsum = np.zeros((h, w), F32)
@@ -418,10 +544,74 @@ def blur(ao: np.ndarray, geo0: np.ndarray, p: AOParams) -> np.ndarray:
             yc, xc = np.clip(yy, 0, h - 1), np.clip(xx, 0, w - 1)
             yc, xc = np.broadcast_arrays(yc, xc)
             same = ok & fg[yc, xc] & (np.abs(z[yc, xc] - z) <= lim)
-            acc += np.where(same, ao[yc, xc], 0)
-            wsum += same.astype(F32)
-    out = np.where(wsum > 0, acc / np.maximum(wsum, 1), ao)
+            cos_n = np.maximum(np.sum(n[yc, xc] * n, axis=-1), F32(0))
+            wt = np.where(same, cos_n * cos_n, F32(0)).astype(F32)
+            acc += wt * ao[yc, xc]
+            wsum += wt
+    out = np.where(wsum > 0, acc / np.where(wsum > 0, wsum, 1), ao)
     return np.where(fg, out, 1).astype(F32)
+
+
+def gtao(geo0: np.ndarray, p: AOParams) -> np.ndarray:
+    """Ground-truth-based AO (Jimenez et al. 2016), the horizon-based method EEVEE's AO
+    builds on: per pixel max(1, S / 4) screen-space slices, turned by the pixel's tile cell;
+    on each side of P the highest horizon within the AO distance (faded out over its last
+    GTAO_FADE), then the cosine-weighted visible arc between the two horizons integrated in
+    closed form against the normal projected into the slice. Twin of gtao_frag.glsl."""
+    h, w = geo0.shape[:2]
+    size = (w, h)
+    yy, xx = np.mgrid[0:h, 0:w]
+    g, pos, nrm, _ = _pixels(geo0, xx, yy, p)
+    fg = g[..., 1] > 0
+    cell = pattern_cell(xx, yy).astype(F32)
+    jitter = np.modf(F32(0.5) + cell * F32(GOLDEN))[0].astype(F32)
+    radius = shell_radii(g[..., 0], p, p.levels)[-1]
+    r_px = radius * pixels_per_unit(g[..., 0], p)
+    if p.ortho:
+        view = np.broadcast_to(np.array([0, 0, 1], F32), pos.shape)
+    else:
+        view = safe_normalize(-pos, np.array([0, 0, 1], F32))
+    pcx, pcy = xx.astype(F32) + F32(0.5), yy.astype(F32) + F32(0.5)
+    slices = max(1, p.samples // 4)
+    total = np.zeros((h, w), F32)
+    for s in range(slices):
+        phi = F32(np.pi) * (F32(s) + (cell + F32(0.5)) / F32(16)) / F32(slices)
+        dx, dy = np.cos(phi).astype(F32), np.sin(phi).astype(F32)
+        horizon = []
+        for side in (1, -1):
+            best = np.full((h, w), F32(-1))
+            alive = np.ones((h, w), bool)
+            for k in range(GTAO_STEPS):
+                dist = np.maximum((F32(k) + jitter) / F32(GTAO_STEPS) * r_px, F32(1))
+                sx, sy = pcx + F32(side) * dx * dist, pcy + F32(side) * dy * dist
+                alive &= (sx >= 0) & (sx < w) & (sy >= 0) & (sy < h)
+                qx = np.clip(np.where(alive, sx, 0).astype(np.int64), 0, w - 1)
+                qy = np.clip(np.where(alive, sy, 0).astype(np.int64), 0, h - 1)
+                q = geo0[qy, qx]
+                sp = view_position(qx.astype(F32) + F32(0.5), qy.astype(F32) + F32(0.5), q[..., 0], p, size)
+                delta = sp - pos
+                length = np.sqrt(np.sum(delta * delta, axis=-1))
+                cos_h = np.sum(delta * view, axis=-1) / np.maximum(length, F32(1e-30))
+                fade = np.clip((radius - length) / (F32(GTAO_FADE) * radius), 0, 1)
+                cos_h = F32(-1) + (cos_h + F32(1)) * fade
+                use = alive & (q[..., 1] > 0) & (length > F32(1e-30))
+                best = np.where(use, np.maximum(best, cos_h), best).astype(F32)
+            horizon.append(best)
+        d3 = np.stack([np.broadcast_to(dx, (h, w)), np.broadcast_to(dy, (h, w)), np.zeros((h, w), F32)], -1)
+        ortho_dir = d3 - np.sum(d3 * view, axis=-1, keepdims=True) * view
+        axis = safe_normalize(np.cross(d3, view), np.array([0, 0, 1], F32))
+        proj_n = nrm - axis * np.sum(nrm * axis, axis=-1, keepdims=True)
+        proj_len = np.sqrt(np.sum(proj_n * proj_n, axis=-1))
+        sign_n = np.where(np.sum(ortho_dir * proj_n, axis=-1) >= 0, F32(1), F32(-1))
+        cos_n = np.clip(np.sum(proj_n * view, axis=-1) / np.maximum(proj_len, F32(1e-30)), -1, 1)
+        n_ang = sign_n * np.arccos(cos_n)
+        h1 = n_ang + np.minimum(np.arccos(np.clip(horizon[0], -1, 1)) - n_ang, F32(np.pi / 2))
+        h0 = n_ang + np.maximum(-np.arccos(np.clip(horizon[1], -1, 1)) - n_ang, F32(-np.pi / 2))
+        sin_n = np.sin(n_ang)
+        arc = (-np.cos(2 * h0 - n_ang) + cos_n + 2 * h0 * sin_n) + (-np.cos(2 * h1 - n_ang) + cos_n + 2 * h1 * sin_n)
+        total += (proj_len * F32(0.25) * arc).astype(F32)
+    vis = np.clip(total / F32(slices), 0, 1)
+    return np.where(fg, np.power(vis, F32(p.strength)), 1).astype(F32)
 
 
 def ssao(geo0: np.ndarray, proj: np.ndarray, p: AOParams) -> np.ndarray:

@@ -11,6 +11,7 @@ from .frame import PRESETS, ChainConfig
 METHOD_ITEMS = (
     ("PHONG", "Phong", "Blinn-Phong shaded spheres, no ambient occlusion"),
     ("SSAO", "SSAO", "Crytek screen-space AO: one radius, sphere kernel"),
+    ("GTAO", "GTAO", "Horizon-based ground-truth AO (the method EEVEE's AO builds on), same AO distance as PointAO"),
     ("POINTAO", "PointAO", "PointAO: multi-level screen-space AO for dense point data"),
 )
 PRESET_ITEMS = (
@@ -49,11 +50,15 @@ class PointAOSettings(bpy.types.PropertyGroup):
                       default=1.5, min=0.0, soft_max=8.0)  # fmt: skip
     radius_scale: FloatProperty(name="Radius Scale", description="Reach of the AO, relative to the scene size",
                                 default=1.0, min=0.0, soft_max=8.0)  # fmt: skip
-    strength: FloatProperty(name="Strength", description="1 is the physically normalised AO (a fully "
-                            "blocked hemisphere reads 0); higher values emphasise the cue", default=1.5, min=0.0,
-                            max=8.0)  # fmt: skip
-    falloff: FloatProperty(name="Depth Falloff", description="Depth gap, in level radii, beyond which "
-                           "occluders stop counting", default=2.0, min=0.0, soft_max=8.0)  # fmt: skip
+    strength: FloatProperty(name="Strength", description="1 is the physical estimate of Cycles' AO pass at the "
+                            "AO distance shown below; k darkens as if every occluder were there k times",
+                            default=1.0, min=0.0, max=8.0)  # fmt: skip
+    thickness: FloatProperty(name="Thickness", description="Depth an occluder spans behind its front in the far "
+                             "shells, in its spheres' diameters (larger: fewer gaps, more halos behind thin "
+                             "sheets)", default=8.0, min=0.0, soft_max=32.0)  # fmt: skip
+    depth_scaling: FloatProperty(name="Depth Scaling", description="c in the paper's 1/(1 - c d): the reach grows "
+                                 "towards the back of the scene. 0 keeps one AO distance everywhere, as Cycles does",
+                                 default=0.0, min=0.0, max=0.9)  # fmt: skip
     blur: BoolProperty(name="Blur", description="Depth-aware 4x4 blur of the AO", default=True)
     half_res_outer: BoolProperty(name="Half-Resolution Outer Levels", description="Evaluate levels 2 and up at "
                                  "half resolution and upsample them along depth edges (faster; level 1 keeps full "
@@ -86,7 +91,8 @@ class PointAOSettings(bpy.types.PropertyGroup):
         light_bg = (0.2126 * bg[0] + 0.7152 * bg[1] + 0.0722 * bg[2]) > 0.4 and not scene.render.film_transparent
         return ChainConfig(
             method=self.method, levels=self.levels, samples=self.samples, r0=self.r0,
-            radius_scale=self.radius_scale, strength=self.strength, falloff=self.falloff, blur=self.blur,
+            radius_scale=self.radius_scale, strength=self.strength, thickness=self.thickness,
+            depth_scaling=self.depth_scaling, blur=self.blur,
             half_res_outer=self.half_res_outer, ssao_radius=self.ssao_radius, ssao_strength=self.ssao_strength,
             light_direction=tuple(self.light_direction), ao_only=self.display == "AO",
             transparent=scene.render.film_transparent, background=bg,

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import gpu
 
+from . import reference as ref
+
 SHADER_DIR = Path(__file__).resolve().parent.parent / "shaders"
 
 
@@ -15,10 +17,27 @@ def glsl(name: str) -> str:
     return (SHADER_DIR / name).read_text(encoding="utf-8")
 
 
-def level_calls_source(levels) -> str:
-    """ACCUMULATE_LEVELS: one accumulate_level() call per pyramid level in ``levels``."""
-    calls = " ".join(f"accumulate_level(lvl{i}, {i}, px, total, used);" for i in levels)
-    return f"#define ACCUMULATE_LEVELS {calls}\n"
+# Constants the GLSL stages share with their NumPy twin, defined once in reference.py.
+SHARED_DEFINES = (
+    ("BACKGROUND_Z", f"{ref.BACKGROUND_Z:.6e}"),
+    ("NEAR_STEPS", str(ref.NEAR_STEPS)),
+    ("FAR_STEPS", str(ref.FAR_STEPS)),
+    ("GTAO_STEPS", str(ref.GTAO_STEPS)),
+    ("GTAO_FADE", repr(float(ref.GTAO_FADE))),
+    ("SURFACE_MARK", repr(float(ref.SURFACE_MARK))),
+    ("SURFACE_THICKNESS", repr(float(ref.SURFACE_THICKNESS))),
+    ("OWN_SPHERE", repr(float(ref.OWN_SPHERE))),
+    ("LAYER_TEXELS", repr(float(ref.LAYER_TEXELS))),
+    ("GOLDEN", repr(float(ref.GOLDEN))),
+    ("JITTER", repr(float(ref.JITTER))),
+)
+
+
+def far_shells_source(levels) -> str:
+    """FAR_SHELLS: one far_shell() call per coarse pyramid level in ``levels`` (empty: the
+    macro is not defined and the far term is left out)."""
+    calls = " ".join(f"v *= far_shell(lvl{i}, {i}, pos, w, jitter, d);" for i in levels)
+    return f"#define FAR_SHELLS {calls}\n" if calls else ""
 
 
 def build(
@@ -42,7 +61,7 @@ def build(
     info.typedef_source(glsl("frame_data.glsl"))
     info.uniform_buf(0, "FrameData", "frame")
     info.uniform_buf(1, "KernelData", "kernel")
-    for key, value in defines:
+    for key, value in SHARED_DEFINES + tuple(defines):
         info.define(key, value)
     for slot, (typ, attr) in enumerate(vertex_in):
         info.vertex_in(slot, typ, attr)

@@ -1,15 +1,17 @@
-/* Depth-aware 4x4 box over the kernel-rotation tile (twin: blur). The AO stages write
- * (AO, view depth) with depth BACKGROUND_Z on background, so one RG fetch per tap is all
- * the blur reads, and background neighbours fail the depth test by themselves. */
+/* Depth- and normal-aware 4x4 filter over the ray tile (twin: blur). The AO stages write
+ * (AO, view depth, octahedral normal) with depth BACKGROUND_Z on background, so one fetch per
+ * tap is all the blur reads, and background neighbours fail the depth test by themselves.
+ * Neighbours weigh max(<n_q, n_P>, 0)^2: the dark of a crevice does not bleed across it. */
 void main()
 {
   ivec2 pix = ivec2(gl_FragCoord.xy);
   ivec2 sz = ivec2(frame.size.xy);
-  vec2 own = texelFetch(ao_tex, pix, 0).xy;
+  vec4 own = texelFetch(ao_tex, pix, 0);
   if (own.y >= BACKGROUND_Z) {
-    out_ao = vec4(1.0, BACKGROUND_Z, 0.0, 1.0);
+    out_ao = vec4(1.0, BACKGROUND_Z, 0.0, 0.0);
     return;
   }
+  vec3 n = oct_decode(own.zw);
   float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(own.y, 1e-20);
   float lim = frame.shade.z + 8.0 / max(ppu, 1e-30);
   float acc = 0.0;
@@ -20,12 +22,13 @@ void main()
       if (q.x < 0 || q.y < 0 || q.x >= sz.x || q.y >= sz.y) {
         continue;
       }
-      vec2 a = texelFetch(ao_tex, q, 0).xy;
+      vec4 a = texelFetch(ao_tex, q, 0);
       if (abs(a.y - own.y) <= lim) {
-        acc += a.x;
-        wsum += 1.0;
+        float c = max(dot(oct_decode(a.zw), n), 0.0);
+        acc += c * c * a.x;
+        wsum += c * c;
       }
     }
   }
-  out_ao = vec4((wsum > 0.0) ? acc / wsum : own.x, own.y, 0.0, 1.0);
+  out_ao = vec4((wsum > 0.0) ? acc / wsum : own.x, own.yzw);
 }

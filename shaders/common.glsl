@@ -1,5 +1,5 @@
-/* Depth the AO stages write on background pixels: fails every blur depth test. */
-#define BACKGROUND_Z 3.0e38
+/* Constants shared with pointao_addon/reference.py arrive as defines from shader_lib
+ * (BACKGROUND_Z, NEAR_STEPS, FAR_STEPS, ...): one source, the Python module. */
 
 /* Shared helpers: octahedral normal encoding and guarded normalisation.
  * Twins: oct_encode / oct_decode / safe_normalize in pointao_addon/reference.py. */
@@ -34,10 +34,78 @@ bool is_ortho()
   return frame.clip.z > 0.5;
 }
 
-/* Per-pixel kernel rotation: 4x4 interleaved pattern (twin: rotation_angle). */
-float rotation_angle(ivec2 pix)
+/* Cell 0..15 of a pixel in the 4x4 interleaved tile (twin: pattern_cell). */
+int pattern_cell(ivec2 pix)
 {
   const int order[16] = int[16](0, 8, 2, 10, 12, 4, 14, 6, 3, 11, 1, 9, 15, 7, 13, 5);
-  int k = order[(pix.y & 3) * 4 + (pix.x & 3)];
-  return (float(k) + 0.5) * (6.283185307179586 / 16.0);
+  return order[(pix.y & 3) * 4 + (pix.x & 3)];
+}
+
+/* Per-pixel kernel rotation of SSAO (twin: rotation_angle). */
+float rotation_angle(ivec2 pix)
+{
+  return (float(pattern_cell(pix)) + 0.5) * (6.283185307179586 / 16.0);
+}
+
+/* View-space position of the surface at pixel centre pc (level-0 pixels), view depth z
+ * (twin: view_position). */
+vec3 view_position(vec2 pc, float z)
+{
+  vec2 ndc = pc * frame.size.zw * 2.0 - 1.0;
+  mat4 pm = frame.proj;
+  if (is_ortho()) {
+    return vec3((ndc.x - pm[3][0]) / pm[0][0], (ndc.y - pm[3][1]) / pm[1][1], -z);
+  }
+  return vec3(z * (ndc.x + pm[2][0]) / pm[0][0], z * (ndc.y + pm[2][1]) / pm[1][1], -z);
+}
+
+/* Level-0 pixel coordinates of a view-space point; false when it is off the image or not in
+ * front of the near plane (twin: project). */
+bool project_point(vec3 s, out vec2 sp)
+{
+  vec4 clip = frame.proj * vec4(s, 1.0);
+  sp = vec2(0.0);
+  if (clip.w <= 0.0 || -s.z <= frame.clip.x) {
+    return false;
+  }
+  sp = (clip.xy / clip.w * 0.5 + 0.5) * frame.size.xy;
+  return sp.x >= 0.0 && sp.x < frame.size.x && sp.y >= 0.0 && sp.y < frame.size.y;
+}
+
+/* Orthonormal frame around a unit normal without a division by zero (Duff et al. 2017;
+ * twin: tangent_frame). */
+void tangent_frame(vec3 n, out vec3 t, out vec3 b)
+{
+  float s = (n.z >= 0.0) ? 1.0 : -1.0;
+  float a = -1.0 / (s + n.z);
+  float c = n.x * n.y * a;
+  t = vec3(1.0 + s * n.x * n.x * a, s * c, -s * n.x);
+  b = vec3(c, s + n.y * n.y * a, -n.y);
+}
+
+/* Ray i of a pixel in tile cell `cell`: member i * 16 + cell of a cosine-distributed
+ * Fibonacci set of 16 S directions (z = the normal), and its step jitter (twin:
+ * ray_direction). */
+vec3 ray_local(int i, float cell, int samples, out float jitter)
+{
+  float m = float(i * 16) + cell;
+  float u = (m + 0.5) / float(16 * samples);
+  float cos_t = sqrt(max(1.0 - u, 0.0));
+  float sin_t = sqrt(u);
+  float phi = 6.283185307179586 * fract(m * GOLDEN);
+  jitter = fract(0.5 + m * JITTER);
+  return vec3(sin_t * cos(phi), sin_t * sin(phi), cos_t);
+}
+
+/* Outer radius R_l of distance shell l in scene units, d = P's depth over the scene's depth
+ * slab (twin: shell_radius). j counts from 1: j = 0 would give radius 0. */
+float shell_radius(int l, float d)
+{
+  float j = float(l + 1);
+  return frame.ao.y * (j * j + j * frame.ao.x) / (1.0 - frame.ao2.z * d);
+}
+
+float depth_in_slab(float z)
+{
+  return clamp((z - frame.scene.x) * frame.scene.z, 0.0, 1.0);
 }

@@ -23,4 +23,5 @@ void main()
   gl_FragDepth = (z - near) / (far - near);
   out_color = vec4(v_color.rgb, 1.0);
   out_geo = vec4(z, 1.0, oct_encode(safe_normalize(rel, vec3(0.0, 0.0, 1.0))));
+  out_thick = 2.0 * r; /* the sphere is known exactly: centre = position - r * normal */
 }

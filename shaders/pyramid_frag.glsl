@@ -1,37 +1,58 @@
-/* One level of the depth/normal pyramid: binomial [1 3 3 1] x [1 3 3 1], stride 2,
- * weighted by coverage so background never darkens silhouettes (twin: downsample). */
+/* One level of the depth/thickness pyramid: binomial [1 3 3 1] x [1 3 3 1], stride 2, over
+ * the FRONT LAYER of the footprint only (twin: downsample). The front layer is every covered
+ * tap within its own thickness (a face: LAYER_TEXELS source texels) of the nearest covered
+ * tap; what lies further back is hidden at this level, so a sheet in front of a wall neither
+ * takes the wall's depth nor its solid thickness (no halo on the wall behind it).
+ * Output (z, coverage of the front layer, its thickness, 0). From level 0 (FROM_GBUFFER) the
+ * thickness comes from the G-buffer's attachment, where a face (SURFACE_MARK) is solid. */
+void tap(ivec2 t, out vec4 g, out float th)
+{
+  g = texelFetch(src, t, 0);
+#ifdef FROM_GBUFFER
+  th = texelFetch(src_thick, t, 0).x;
+  th = (th < 0.0) ? SURFACE_THICKNESS * frame.scene.y : th;
+#else
+  th = g.z;
+#endif
+}
+
 void main()
 {
   ivec2 o = ivec2(gl_FragCoord.xy);
   ivec2 ssz = textureSize(src, 0);
   const float taps[4] = float[4](1.0, 3.0, 3.0, 1.0);
-  float wsum = 0.0;
-  float csum = 0.0;
-  float zsum = 0.0;
-  vec3 nsum = vec3(0.0);
-  for (int a = 0; a < 4; a++) {
-    int sy = 2 * o.y - 1 + a;
-    if (sy < 0 || sy >= ssz.y) {
+  /* source texel size in level-0 pixels */
+  float texel = frame.size.x / float(ssz.x);
+  float zmin = 3.4e38, tol = 0.0;
+  for (int k = 0; k < 16; k++) {
+    ivec2 t = 2 * o - 1 + ivec2(k & 3, k >> 2);
+    if (t.x < 0 || t.y < 0 || t.x >= ssz.x || t.y >= ssz.y) {
       continue;
     }
-    for (int b = 0; b < 4; b++) {
-      int sx = 2 * o.x - 1 + b;
-      if (sx < 0 || sx >= ssz.x) {
-        continue;
-      }
-      float wt = taps[a] * taps[b];
-      vec4 g = texelFetch(src, ivec2(sx, sy), 0);
-      float cc = g.y * wt;
-      wsum += wt;
-      csum += cc;
-      zsum += cc * g.x;
-      nsum += cc * oct_decode(g.zw);
+    vec4 g;
+    float th;
+    tap(t, g, th);
+    if (g.y > 0.0 && g.x < zmin) {
+      zmin = g.x;
+      float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(g.x, 1e-20);
+      tol = (th < SURFACE_THICKNESS * frame.scene.y) ? th : LAYER_TEXELS * texel / ppu;
     }
   }
-  if (csum > 0.0) {
-    out_geo = vec4(zsum / csum, csum / wsum, oct_encode(safe_normalize(nsum, vec3(0.0, 0.0, 1.0))));
+  float wsum = 0.0, csum = 0.0, zsum = 0.0, tsum = 0.0;
+  for (int k = 0; k < 16; k++) {
+    ivec2 t = 2 * o - 1 + ivec2(k & 3, k >> 2);
+    if (t.x < 0 || t.y < 0 || t.x >= ssz.x || t.y >= ssz.y) {
+      continue;
+    }
+    vec4 g;
+    float th;
+    tap(t, g, th);
+    float wt = taps[k & 3] * taps[k >> 2];
+    float cc = (g.y > 0.0 && g.x <= zmin + tol) ? g.y * wt : 0.0;
+    wsum += wt;
+    csum += cc;
+    zsum += cc * g.x;
+    tsum += cc * th;
   }
-  else {
-    out_geo = vec4(0.0);
-  }
+  out_geo = (csum > 0.0) ? vec4(zsum / csum, csum / wsum, tsum / csum, 0.0) : vec4(0.0);
 }

@@ -1,22 +1,12 @@
 /* Crytek SSAO (Mittring 2007): points in a sphere of one world radius around P, projected,
  * compared with the depth buffer; the fraction that lies behind the visible surface is the
  * occlusion (a flat wall reads about 0.5). Range check against far-away occluders. */
-vec3 view_position(vec2 pc, float z)
-{
-  vec2 ndc = pc * frame.size.zw * 2.0 - 1.0;
-  mat4 pm = frame.proj;
-  if (is_ortho()) {
-    return vec3((ndc.x - pm[3][0]) / pm[0][0], (ndc.y - pm[3][1]) / pm[1][1], -z);
-  }
-  return vec3(z * (ndc.x + pm[2][0]) / pm[0][0], z * (ndc.y + pm[2][1]) / pm[1][1], -z);
-}
-
 void main()
 {
   ivec2 pix = ivec2(gl_FragCoord.xy);
   vec4 g0 = texelFetch(geo0, pix, 0);
   if (g0.y <= 0.0) {
-    out_ao = vec4(1.0, BACKGROUND_Z, 0.0, 1.0);
+    out_ao = vec4(1.0, BACKGROUND_Z, 0.0, 0.0);
     return;
   }
   vec2 size = frame.size.xy;
@@ -49,5 +39,5 @@ void main()
     }
   }
   float ao = (cnt > 0.0) ? clamp(1.0 - frame.light.w * occ / cnt, 0.0, 1.0) : 1.0;
-  out_ao = vec4(ao, g0.x, 0.0, 1.0);
+  out_ao = vec4(ao, g0.x, g0.zw);
 }

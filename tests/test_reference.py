@@ -7,7 +7,9 @@ from pointao.pointao_addon import reference as ref
 
 
 def flat_geo(h, w, z=5.0, normal=(0, 0, 1), cov=None):
-    g = np.zeros((h, w, 4), np.float32)
+    """A G-buffer (twin layout) of a face at view depth z; background where cov is 0."""
+    g = np.zeros((h, w, 5), np.float32)
+    g[..., 4] = ref.SURFACE_MARK if cov is None else np.where(cov > 0, ref.SURFACE_MARK, 0)
     g[..., 0] = z
     g[..., 1] = 1 if cov is None else cov
     g[..., 2:4] = ref.oct_encode(np.broadcast_to(np.asarray(normal, np.float32), (h, w, 3)))
@@ -32,16 +34,31 @@ def test_safe_normalize_guards_zero_vectors():
     np.testing.assert_allclose(out, [[0, 0, 1], [0.6, 0, 0.8]], atol=1e-7)
 
 
-def test_kernel_is_in_the_hemisphere_and_not_normalised():
-    k = ref.sample_kernel(5, 32)
-    assert k.shape == (5, 32, 3) and k.dtype == np.float32
-    assert np.all(k[..., 2] >= 0)
-    lengths = np.linalg.norm(k, axis=-1)
-    assert lengths.min() >= 0.2 - 1e-6 and lengths.max() <= 1 + 1e-6
-    # the directions are uniform in height, so E<w/|w|, z> = 1/2 (COSINE_NORM = 2)
-    cos = k[..., 2] / lengths
-    assert cos.mean() == pytest.approx(1 / ref.COSINE_NORM, abs=0.01)
-    np.testing.assert_array_equal(ref.sample_kernel(5, 32), k)  # deterministic
+def test_rays_are_cosine_distributed_unit_vectors_in_the_hemisphere():
+    samples = 12
+    cells = np.arange(16)
+    dirs = np.concatenate([ref.ray_direction(i, cells, samples)[0] for i in range(samples)])
+    assert dirs.shape == (16 * samples, 3) and dirs.dtype == np.float32
+    np.testing.assert_allclose(np.linalg.norm(dirs, axis=1), 1, atol=1e-6)
+    assert np.all(dirs[:, 2] > 0)
+    # cosine-distributed: E<w, n> = 2/3 (uniform would give 1/2), and the azimuths cover the circle
+    assert dirs[:, 2].mean() == pytest.approx(2 / 3, abs=0.01)
+    assert np.abs(dirs[:, :2].mean(0)).max() < 0.05
+    _, jitter = ref.ray_direction(3, cells, samples)
+    assert np.all((jitter >= 0) & (jitter < 1)) and len(np.unique(jitter)) == 16
+    np.testing.assert_array_equal(ref.ray_direction(3, cells, samples)[0], ref.ray_direction(3, cells, samples)[0])
+
+
+def test_tangent_frame_is_orthonormal_for_any_normal():
+    rng = np.random.default_rng(1)
+    n = rng.normal(size=(2000, 3)).astype(np.float32)
+    n[:4] = [[0, 0, 1], [0, 0, -1], [1, 0, 0], [0, -1, 0]]
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    t, b = ref.tangent_frame(n)
+    for u, v in ((t, b), (t, n), (b, n)):
+        assert np.abs(np.sum(u * v, axis=1)).max() < 1e-5
+    for u in (t, b):
+        np.testing.assert_allclose(np.linalg.norm(u, axis=1), 1, atol=1e-5)
 
 
 def test_level_sizes_round_up_odd_sizes():
@@ -69,32 +86,44 @@ def test_pyramid_keeps_background_out_of_foreground_depth():
     assert c.sum() == pytest.approx(1 / 4)
 
 
-def test_radius_grows_with_level_and_depth_and_never_divides_by_zero():
-    zoom = np.float32(2.0)
-    assert ref.radius_for_level(1, 1.5, zoom, np.float32(0)) == pytest.approx(2 * 2.5)
-    assert ref.radius_for_level(3, 1.5, zoom, np.float32(0)) == pytest.approx(2 * 13.5)
-    # d = 1 (far plane, background) is finite: at most 1 / (1 - 0.75) = 4x
-    far = ref.radius_for_level(2, 1.5, zoom, np.float32(1.0))
-    assert np.isfinite(far) and far == pytest.approx(4 * 2 * 7)
+def test_shell_radii_follow_the_paper_and_never_divide_by_zero():
+    u = 2.0
+    assert ref.shell_radius(0, 1.5, u, 0.0, 0.0) == pytest.approx(2 * 2.5)
+    assert ref.shell_radius(2, 1.5, u, 0.0, 0.0) == pytest.approx(2 * 13.5)
+    # with the paper's depth scaling, d = 1 (the back of the scene) stays finite
+    far = ref.shell_radius(1, 1.5, u, np.ones(3, np.float32), 0.9)
+    assert np.all(np.isfinite(far)) and far[0] == pytest.approx(10 * 2 * 7, rel=1e-5)
+    p = ref.AOParams(levels=3, r0=1.5, radius_scale=1.0, diameter=200.0)
+    assert p.ao_distance == pytest.approx(13.5 * 2.0)  # u = D / 100
 
 
-def test_depth_lambda_follows_the_level_radius_and_keeps_smoothstep_edges_ordered():
-    radii = np.array([0.0, 0.01, 0.1, 1.0], np.float32)
-    lam = ref.depth_lambda(radii, 2.0, 2.0)
-    assert np.all(np.isfinite(lam)) and np.all(lam >= 2 * ref.DEPTH_BIAS)
-    np.testing.assert_allclose(lam[2:], [0.1, 1.0], rtol=1e-6)
-    assert np.all(ref.depth_lambda(radii, 2.0, 0.0) == np.float32(2 * ref.DEPTH_BIAS))  # falloff 0
+def test_pyramid_keeps_the_front_layer_only():
+    # a sheet of spheres (thickness 0.1) at depth 5 over the top half of a wall face at depth 20
+    g = flat_geo(16, 16, z=20.0)
+    g[..., 4] = ref.SURFACE_MARK
+    g[8:, :, 0] = 5.0
+    g[8:, :, 4] = 0.1
+    p = params(diameter=40.0, width=16)
+    lvl = ref.downsample(g, p.diameter, p)
+    for row, share in ((4, 7 / 8), (3, 1 / 8)):  # texel rows that straddle the sheet's edge (taps 1 3 3 1)
+        np.testing.assert_allclose(lvl[row, :, 0], 5.0)  # the sheet's depth, not a blend with the wall
+        np.testing.assert_allclose(lvl[row, :, 1], share)  # only the sheet's share of the footprint
+        np.testing.assert_allclose(lvl[row, :, 2], 0.1)  # and the sheet's thickness
+    np.testing.assert_allclose(lvl[1, :, 2], ref.SURFACE_THICKNESS * p.diameter)  # the wall alone: solid
 
 
 def params(**kw):
     base = dict(levels=3, samples=12, z_lo=4.0, diameter=2.0, ppu_coeff=200.0, ortho=False)
     base.update(kw)
+    if "proj" not in base:  # a perspective projection whose P[1][1] matches ppu_coeff for a 40 px high image
+        f = 2 * base["ppu_coeff"] / 40.0
+        base["proj"] = np.array([[f, 0, 0, 0], [0, f, 0, 0], [0, 0, -1.0, -0.2], [0, 0, -1, 0]])
     return ref.AOParams(**base)
 
 
 def test_flat_wall_facing_the_camera_is_unoccluded():
     g = flat_geo(40, 40)
-    ao = ref.pointao(ref.build_pyramid(g, 3), params())
+    ao = ref.pointao(ref.build_pyramid(g, 3, params(width=40)), params(width=40))
     assert np.all(ao == 1.0)
 
 
@@ -102,16 +131,46 @@ def test_step_occludes_the_lower_side_only():
     # left half nearer the camera (a step up): the far side next to the step is darker
     g = flat_geo(40, 60, z=5.0)
     g[:, :30, 0] = 4.85  # a step about one level radius high
-    ao = ref.pointao(ref.build_pyramid(g, 3), params())
+    p = params(width=60)
+    ao = ref.pointao(ref.build_pyramid(g, 3, p), p)
     beside = ao[:, 31:35].mean()  # beside the step, on the far side
     assert beside < 0.96
     assert ao[:, 50:].mean() > beside + 0.03
     assert ao[:, :28].min() > 0.99  # the near side sees nothing above it
+    gt = ref.gtao(g, p)  # the horizon-based peer agrees on where the shadow is
+    assert gt[:, 31:35].mean() < 0.96 and gt[:, :28].min() > 0.99 and ref.gtao(flat_geo(40, 60), p).min() > 0.998
 
 
-def test_all_samples_off_screen_skips_the_level_without_nan():
+def test_strength_is_visibility_through_k_copies_of_the_occluders():
+    g = flat_geo(40, 60, z=5.0)
+    g[:, :30, 0] = 4.85
+    p1, p3 = params(width=60), params(width=60, strength=3.0)
+    a1 = ref.pointao(ref.build_pyramid(g, 3, p1), p1)
+    a3 = ref.pointao(ref.build_pyramid(g, 3, p3), p3)
+    np.testing.assert_allclose(a3, a1**3, atol=1e-5)
+    assert a1.min() < 0.9
+
+
+def test_a_thin_sheet_in_front_of_a_wall_casts_no_halo():
+    # the wall (a face) at depth 6; a sheet of small spheres at depth 4.6 over the top rows
+    wall = flat_geo(40, 60, z=6.0)
+    p = params(width=60, levels=4, diameter=4.0)
+    alone = ref.pointao(ref.build_pyramid(wall, 4, p), p)
+    sheet = wall.copy()
+    sheet[28:, :, 0] = 4.6
+    sheet[28:, :, 4] = 0.02
+    with_sheet = ref.pointao(ref.build_pyramid(sheet, 4, p), p)
+    below = slice(18, 27)  # wall rows just below the sheet's edge
+    assert np.abs(with_sheet[below] - alone[below]).max() < 0.02
+    solid = sheet.copy()
+    solid[28:, :, 4] = ref.SURFACE_MARK  # the same shape as a solid face does shadow the wall
+    assert ref.pointao(ref.build_pyramid(solid, 4, p), p)[below].mean() < alone[below].mean() - 0.02
+
+
+def test_all_samples_off_screen_count_as_free_without_nan():
     g = flat_geo(1, 1)
-    ao = ref.pointao(ref.build_pyramid(g, 3), params(ppu_coeff=1e6))
+    p = params(ppu_coeff=1e6, width=1)
+    ao = ref.pointao(ref.build_pyramid(g, 3, p), p)
     assert ao.shape == (1, 1) and ao[0, 0] == 1.0
 
 
@@ -119,7 +178,8 @@ def test_all_samples_off_screen_skips_the_level_without_nan():
 def test_strength_extremes_stay_in_range(strength):
     g = flat_geo(40, 60, z=5.0)
     g[:, :30, 0] = 4.9
-    ao = ref.pointao(ref.build_pyramid(g, 3), params(strength=strength))
+    p = params(strength=strength, width=60)
+    ao = ref.pointao(ref.build_pyramid(g, 3, p), p)
     assert np.all(np.isfinite(ao)) and ao.min() >= 0 and ao.max() <= 1
     if strength == 0:
         assert np.all(ao == 1)
@@ -127,7 +187,7 @@ def test_strength_extremes_stay_in_range(strength):
         assert ao.min() < 0.5
 
 
-def test_blur_averages_the_rotation_tile_but_not_across_depth_edges():
+def test_blur_averages_the_ray_tile_but_not_across_depth_or_normal_edges():
     g = flat_geo(16, 16, z=5.0)
     g[:, 8:, 0] = 9.0  # a depth edge at column 8
     ao = np.tile(np.array([[0.2, 1.0], [1.0, 0.2]], np.float32), (8, 8))
@@ -137,3 +197,6 @@ def test_blur_averages_the_rotation_tile_but_not_across_depth_edges():
     ao2 = np.where(np.arange(16)[None, :] < 8, 0.0, 1.0).astype(np.float32) * np.ones((16, 1), np.float32)
     b2 = ref.blur(ao2, g, p)
     np.testing.assert_array_equal(b2, ao2)  # no bleeding across the edge
+    crease = flat_geo(16, 16, z=5.0)
+    crease[:, 8:, 2:4] = ref.oct_encode(np.array([1.0, 0.0, 0.0], np.float32))  # a 90 degree crease, same depth
+    np.testing.assert_array_equal(ref.blur(ao2, crease, p), ao2)
