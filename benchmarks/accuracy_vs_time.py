@@ -192,7 +192,7 @@ def read_pass_exr(bpy, scene, pass_name, path):
 
 def cycles_ao(bpy, scene, spp, distance, tmp, cache=True, tag=""):
     """Cycles' AO pass; a reference render is cached by study scene, size, distance and spp."""
-    key = tmp / f"ref_{tag.split()[0]}_{scene.render.resolution_x}_{distance:.6g}_{spp}.npz"
+    key = tmp / f"ref_{(tag.split() or ['scene'])[0]}_{scene.render.resolution_x}_{distance:.6g}_{spp}.npz"
     if cache and key.exists():
         d = np.load(key)
         return d["ao"], float(d["seconds"])
@@ -268,7 +268,7 @@ def configs():
     return out
 
 
-def study(scenes, width, height, spp_list, eevee_samples, out=OUT, repeats=3):
+def study(scenes, width, height, spp_list, eevee_samples, out=OUT, repeats=3, ref_spp=(1024, 256), sizes=None):
     import bpy
 
     from pointao.pointao_addon.frame import PRESETS, ChainConfig
@@ -278,7 +278,7 @@ def study(scenes, width, height, spp_list, eevee_samples, out=OUT, repeats=3):
     tmp.mkdir(parents=True, exist_ok=True)
     results = {}
     for name in scenes:
-        scene = build_scene(name, width, height, {"argon": 30_000}.get(name))
+        scene = build_scene(name, width, height, (sizes or {"argon": 30_000}).get(name))
         scene.render.engine = "POINTAO"
         frame = frame_from_scene(bpy.context.evaluated_depsgraph_get(), width, height)
         diameter = frame.ao_params(ChainConfig()).diameter
@@ -286,7 +286,7 @@ def study(scenes, width, height, spp_list, eevee_samples, out=OUT, repeats=3):
         medium = dist["MEDIUM"]
         ref_dist = sorted({round(medium * f, 9) for f in DISTANCE_FACTORS} | {round(d, 9) for d in dist.values()}
                           | {round(diameter, 9)})  # fmt: skip
-        refs = {d: cycles_ao(bpy, scene, 1024 if abs(d - medium) < 1e-9 else 256, d, tmp, tag=name)[0]
+        refs = {d: cycles_ao(bpy, scene, ref_spp[0] if abs(d - medium) < 1e-9 else ref_spp[1], d, tmp, tag=name)[0]
                 for d in ref_dist}  # fmt: skip
         rows = []
         images = {}

@@ -220,7 +220,8 @@ class OuterLevelsPass(Pass):
 
     def run(self, ctx):
         t = ctx.target("ao_outer", ctx.sizes[1], ("RGBA32F",))
-        tex = {"lvl0": ctx.targets["gbuffer"].textures[1], **level_inputs(ctx, self.levels)}
+        gb = ctx.targets["gbuffer"]
+        tex = {"lvl0": gb.textures[1], "thick0": gb.textures[2], **level_inputs(ctx, self.levels)}
         ctx.draw_fullscreen(t, ctx.shader(("pointao_outer", self.levels)), tex)
 
     def output(self, ctx):
@@ -434,7 +435,8 @@ class Renderer:
             levels = key[1]
             return shader_lib.build(
                 kind, fragment="pointao_frag.glsl",
-                samplers=(("FLOAT_2D", "lvl0"),) + tuple(("FLOAT_2D", f"lvl{i}") for i in range(1, levels)),
+                samplers=(("FLOAT_2D", "lvl0"), ("FLOAT_2D", "thick0"))
+                + tuple(("FLOAT_2D", f"lvl{i}") for i in range(1, levels)),
                 outputs=ao_out, defines=(("OUTER_LEVELS", "1"),),
                 frag_prefix=shader_lib.far_shells_source(range(1, levels)), **full,
             )  # fmt: skip

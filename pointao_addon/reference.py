@@ -42,7 +42,9 @@ sees all of them):
         (bilinear weights b_q); an occluder lies between its front depth z_q and z_q + its
         thickness (the spheres' known diameters, scaled by ``thickness``), so a thin sheet in
         front of a surface does not shadow it (no halos), and coverage makes holes between
-        points occlude less. Each texel holds only the front layer of its footprint.
+        points occlude less. Each texel holds only the front layer of its footprint, and a
+        texel whose depth is that of P's own sphere under the lookup is skipped (a convex
+        sphere never blocks its own outward rays; the deep far-shell thickness would).
     AO(P) = clamp((near * far) ^ strength, 0, 1).
 
 Within a shell group each ray is followed as one ray (a ray blocked near is not counted
@@ -383,7 +385,7 @@ def near_visibility(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
     return (free / F32(p.samples)).astype(F32)
 
 
-def coarse_occlusion(g, spx, spy, zs, bias, p: AOParams, size):
+def coarse_occlusion(g, spx, spy, zs, bias, p: AOParams, size, c_own=None, r_own=None):
     """Occlusion of ray points (depth zs) by coarse level ``g``, filtered bilinearly: each of
     the 4 nearest texels tests the point against its own front layer (depth to depth +
     thickness * its sphere diameter) and weighs in with its coverage, so the result is smooth
@@ -396,17 +398,24 @@ def coarse_occlusion(g, spx, spy, zs, bias, p: AOParams, size):
     bx, by = np.floor(cx), np.floor(cy)
     fx, fy = cx - bx, cy - by
     occ = np.zeros(spx.shape, F32)
+    tex_x, tex_y = F32(w) / F32(lw), F32(h) / F32(lh)  # a texel in level-0 pixels
     for dx, dy in ((0, 0), (1, 0), (0, 1), (1, 1)):
         qx = np.clip(bx.astype(np.int64) + dx, 0, lw - 1)
         qy = np.clip(by.astype(np.int64) + dy, 0, lh - 1)
         t = g[qy, qx]
         wb = (fx if dx else 1 - fx) * (fy if dy else 1 - fy)
-        hit = (t[..., 1] > 0) & (zs > t[..., 0] + bias) & (zs < t[..., 0] + F32(p.thickness) * t[..., 2])
+        own = False
+        if c_own is not None:  # P's own sphere: the texel's point lies on it, to within one texel
+            xq = view_position((qx.astype(F32) + F32(0.5)) * tex_x, (qy.astype(F32) + F32(0.5)) * tex_y, t[..., 0], p,
+                               size)  # fmt: skip
+            lim = r_own + tex_y / pixels_per_unit(t[..., 0], p)
+            own = (r_own > 0) & (np.sum((xq - c_own) ** 2, axis=-1) < lim * lim)
+        hit = (t[..., 1] > 0) & ~own & (zs > t[..., 0] + bias) & (zs < t[..., 0] + F32(p.thickness) * t[..., 2])
         occ += np.where(hit, wb * t[..., 1], F32(0)).astype(F32)
     return occ
 
 
-def far_visibility(pyramid, pos, nrm, cell, radii, p: AOParams):
+def far_visibility(pyramid, pos, nrm, th_own, cell, radii, p: AOParams):
     """far(P): the mean over P's rays of their transmittance through shells 1..L-1, each read
     from its pyramid level (module doc). ``radii`` are the shell radii R_0..R_{L-1}. Twin of
     far_visibility in pointao_frag.glsl."""
@@ -414,6 +423,8 @@ def far_visibility(pyramid, pos, nrm, cell, radii, p: AOParams):
     size = (w, h)
     frame = tangent_frame(nrm)
     bias = F32(DEPTH_BIAS * p.diameter)
+    r_own = F32(0.5) * np.maximum(th_own, F32(0))
+    c_own = pos - r_own[..., None] * nrm
     total = np.zeros(pos.shape[:-1], F32)
     for i in range(p.samples):
         wdir, jitter = _ray(i, pos, nrm, frame, cell, p.samples)
@@ -424,7 +435,7 @@ def far_visibility(pyramid, pos, nrm, cell, radii, p: AOParams):
                 t = r_a + (F32(k) + jitter) * F32(1.0 / FAR_STEPS) * (r_b - r_a)
                 s = pos + t[..., None] * wdir
                 spx, spy, ok = project(s, p, size)
-                occ = coarse_occlusion(pyramid[lvl], spx, spy, -s[..., 2], bias, p, size)
+                occ = coarse_occlusion(pyramid[lvl], spx, spy, -s[..., 2], bias, p, size, c_own, r_own)
                 v = np.where(ok, v * (F32(1) - occ), v).astype(F32)
         total += v
     return (total / F32(p.samples)).astype(F32)
@@ -459,8 +470,8 @@ def outer_levels(pyramid: list[np.ndarray], p: AOParams) -> np.ndarray:
         take = ~found & (geo0[cy, cx, 1] > 0)
         px, py = np.where(take, cx, px), np.where(take, cy, py)
         found |= take
-    g, pos, nrm, _ = _pixels(geo0, px, py, p)
-    far = far_visibility(pyramid, pos, nrm, pattern_cell(tx, ty), shell_radii(g[..., 0], p, len(pyramid)), p)
+    g, pos, nrm, th = _pixels(geo0, px, py, p)
+    far = far_visibility(pyramid, pos, nrm, th, pattern_cell(tx, ty), shell_radii(g[..., 0], p, len(pyramid)), p)
     out = np.zeros((h1, w1, 2), F32)
     out[..., 0] = np.where(found, far, 1)
     out[..., 1] = np.where(found, g[..., 0], F32(BACKGROUND_Z))
@@ -520,7 +531,7 @@ def pointao(pyramid: list[np.ndarray], p: AOParams, split: bool = False) -> np.n
         if split:
             vis = vis * upsample_outer(outer_levels(pyramid, p), geo0, p)
         else:
-            vis = vis * far_visibility(pyramid, pos, nrm, cell, radii, p)
+            vis = vis * far_visibility(pyramid, pos, nrm, th, cell, radii, p)
     ao = np.power(np.clip(vis, 0, 1), F32(p.strength))
     return np.where(fg, np.clip(ao, 0, 1), 1).astype(F32)
 

@@ -36,7 +36,7 @@ SHARED_DEFINES = (
 def far_shells_source(levels) -> str:
     """FAR_SHELLS: one far_shell() call per coarse pyramid level in ``levels`` (empty: the
     macro is not defined and the far term is left out)."""
-    calls = " ".join(f"v *= far_shell(lvl{i}, {i}, pos, w, jitter, d);" for i in levels)
+    calls = " ".join(f"v *= far_shell(lvl{i}, {i}, pos, w, jitter, d, c_own, r_own);" for i in levels)
     return f"#define FAR_SHELLS {calls}\n" if calls else ""
 
 

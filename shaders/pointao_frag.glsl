@@ -9,19 +9,27 @@
  * thickness * its sphere diameter) and weighs in with its coverage, so the result is smooth
  * across texels without ever blending a sheet's depth with the wall behind it (twin:
  * reference.coarse_occlusion). */
-float coarse_occlusion(sampler2D lvl, int l, vec2 sp, float zs, float bias)
+float coarse_occlusion(sampler2D lvl, int l, vec2 sp, float zs, float bias, vec3 c_own, float r_own)
 {
   vec2 lsz = frame.level_size[l].xy;
   vec2 c = sp * (lsz / frame.size.xy) - 0.5;
   vec2 b = floor(c);
   vec2 f = c - b;
   ivec2 lmax = ivec2(lsz) - 1;
+  vec2 texel = frame.size.xy / lsz; /* in level-0 pixels */
   float occ = 0.0;
   for (int k = 0; k < 4; k++) {
     ivec2 o = ivec2(k & 1, k >> 1);
-    vec3 g = texelFetch(lvl, clamp(ivec2(b) + o, ivec2(0), lmax), 0).xyz;
+    ivec2 q = clamp(ivec2(b) + o, ivec2(0), lmax);
+    vec3 g = texelFetch(lvl, q, 0).xyz;
     float wb = ((o.x == 1) ? f.x : 1.0 - f.x) * ((o.y == 1) ? f.y : 1.0 - f.y);
-    if (g.y > 0.0 && zs > g.x + bias && zs < g.x + frame.ao.w * g.z) {
+    /* P's own sphere (convex: it never blocks its outward rays): the texel's point lies on it,
+     * to within one texel */
+    float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(g.x, 1e-20);
+    vec3 dc = view_position((vec2(q) + 0.5) * texel, g.x) - c_own;
+    float lim = r_own + texel.y / ppu;
+    bool own = r_own > 0.0 && dot(dc, dc) < lim * lim;
+    if (g.y > 0.0 && !own && zs > g.x + bias && zs < g.x + frame.ao.w * g.z) {
       occ += wb * g.y;
     }
   }
@@ -29,8 +37,9 @@ float coarse_occlusion(sampler2D lvl, int l, vec2 sp, float zs, float bias)
 }
 
 /* Transmittance of shell l along the ray pos + t w, t in (R_{l-1}, R_l]: FAR_STEPS points
- * looked up on level l; holes between points (coverage < 1) let light through. */
-float far_shell(sampler2D lvl, int l, vec3 pos, vec3 w, float jitter, float d)
+ * looked up on level l; holes between points (coverage < 1) let light through. Texels on P's
+ * own sphere (centre c_own, radius r_own) are skipped. */
+float far_shell(sampler2D lvl, int l, vec3 pos, vec3 w, float jitter, float d, vec3 c_own, float r_own)
 {
   float ra = shell_radius(l - 1, d);
   float rb = shell_radius(l, d);
@@ -41,15 +50,17 @@ float far_shell(sampler2D lvl, int l, vec3 pos, vec3 w, float jitter, float d)
     vec3 s = pos + t * w;
     vec2 sp;
     if (project_point(s, sp)) { /* otherwise unknown: counts as free */
-      v *= 1.0 - coarse_occlusion(lvl, l, sp, -s.z, bias);
+      v *= 1.0 - coarse_occlusion(lvl, l, sp, -s.z, bias, c_own, r_own);
     }
   }
   return v;
 }
 
 #if defined(FAR_SHELLS)
-float far_visibility(vec3 pos, vec3 nrm, float cell, float d)
+float far_visibility(vec3 pos, vec3 nrm, float th_own, float cell, float d)
 {
+  float r_own = 0.5 * max(th_own, 0.0);
+  vec3 c_own = pos - r_own * nrm;
   vec3 t, b;
   tangent_frame(nrm, t, b);
   int samples = int(frame.ao2.y);
@@ -86,7 +97,8 @@ void main()
   }
   vec4 g = texelFetch(lvl0, pix, 0);
   vec3 pos = view_position(vec2(pix) + 0.5, g.x);
-  float far = far_visibility(pos, oct_decode(g.zw), float(pattern_cell(t)), depth_in_slab(g.x));
+  float th = texelFetch(thick0, pix, 0).x;
+  float far = far_visibility(pos, oct_decode(g.zw), th, float(pattern_cell(t)), depth_in_slab(g.x));
   out_ao = vec4(far, g.x, 0.0, 0.0);
 }
 #else
@@ -199,11 +211,12 @@ void main()
   vec3 nrm = oct_decode(g0.zw);
   float cell = float(pattern_cell(pix));
   float d = depth_in_slab(g0.x);
-  float vis = near_visibility(pos, nrm, texelFetch(thick0, pix, 0).x, cell, shell_radius(0, d));
+  float th = texelFetch(thick0, pix, 0).x;
+  float vis = near_visibility(pos, nrm, th, cell, shell_radius(0, d));
 #  if defined(SPLIT)
   vis *= upsampled_far(vec2(pix) + 0.5, g0.x);
 #  elif defined(FAR_SHELLS)
-  vis *= far_visibility(pos, nrm, cell, d);
+  vis *= far_visibility(pos, nrm, th, cell, d);
 #  endif
   /* strength k: visibility through k copies of the occluders; 1 is the physical estimate */
   float ao = clamp(pow(clamp(vis, 0.0, 1.0), frame.ao.z), 0.0, 1.0);

@@ -13,30 +13,47 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 def test_tiny_study_runs_and_ranks_methods(gpu, tmp_path):
     import accuracy_vs_time as study
 
-    results, best = study.study(["argon"], 64, 36, ref_spp=16, spp_list=[1], tune=False, sizes={"argon": 2000},
-                                frames=1, out=tmp_path)  # fmt: skip
-    rows = {r["label"]: r for r in results["argon"]["rows"]}
-    for label in ("Phong", "SSAO radius x1.0", "PointAO Medium", "Cycles 1 spp"):
+    results = study.study(["cluster + sphere"], 64, 36, spp_list=[1], eevee_samples=(), out=tmp_path, repeats=1,
+                          ref_spp=(32, 8))  # fmt: skip
+    res = results["cluster + sphere"]
+    rows = {r["label"]: r for r in res["rows"]}
+    for label in ("Phong", "SSAO (tuned)", "GTAO Medium", "PointAO Medium", "Cycles 1 spp"):
         assert label in rows and np.isfinite(rows[label]["rmse"]) and rows[label]["ms"] > 0
-        assert 0 <= rows[label]["mae"] <= rows[label]["rmse"] <= 1
+        assert 0 <= rows[label]["affine"] <= rows[label]["rmse"] + 1e-9 <= 1
     # the reference has occlusion; any AO estimate beats no AO at all
     assert rows["PointAO Medium"]["rmse"] < rows["Phong"]["rmse"]
+    # each preset is compared with Cycles at its own AO distance, which grows with the preset
+    dist = [rows[f"PointAO {p}"]["distance"] for p in ("Draft", "Medium", "High", "Ultra")]
+    assert dist == sorted(dist) and dist[1] == res["medium"]
+    assert len(res["distances"]) >= 6 and set(rows["PointAO Medium"]["by_distance"]) == set(res["distances"])
+    # silhouette pixels are left out of the comparison
+    assert 0 < res["mask"].sum() < (np.asarray(res["ref"]) < 1.5).sum()
 
     class Args:
-        width, height, ref_spp = 64, 36, 16
+        width, height = 64, 36
 
-    best = {"pointao": study_cfg("POINTAO"), "ssao": study_cfg("SSAO")}
     presets = tmp_path / "measured.json"
-    study.write_report(results, best, Args, out=tmp_path, presets_path=presets)
+    study.write_report(results, Args, out=tmp_path, presets_path=presets)
     assert (tmp_path / "pareto.png").stat().st_size > 1000 and (tmp_path / "grid.png").exists()
     assert "PointAO Medium" in (tmp_path / "README.md").read_text()
     assert set(json.loads(presets.read_text())) == {"DRAFT", "MEDIUM", "HIGH", "ULTRA"}
 
 
-def study_cfg(method):
-    from pointao.pointao_addon.frame import ChainConfig
+def test_metrics_split_the_error_and_ignore_silhouettes():
+    import accuracy_vs_time as study
 
-    return ChainConfig(method=method)
+    rng = np.random.default_rng(0)
+    ref = rng.uniform(0.2, 1.0, size=(40, 50))
+    mask = np.zeros((40, 50), bool)
+    mask[5:35, 5:45] = True
+    m = study.metrics(0.5 * ref + 0.3, ref, mask)  # an affine distortion: the fit removes it entirely
+    assert m["rmse"] > 0.05 and m["affine"] < 1e-9 and m["corr"] > 0.999
+    # a constant offset is all low-pass error
+    c = study.metrics(ref + 0.1, ref, mask)
+    assert abs(c["bias"] - 0.1) < 1e-9
+    assert c["low"] > 5 * c["high"]
+    blob = np.ones((6, 6), bool)
+    assert study.interior(np.pad(blob, 1)).sum() == 16  # a 6 x 6 blob keeps its 4 x 4 inside
 
 
 def test_preset_note_scales_with_the_image(tmp_path, monkeypatch):

@@ -9,7 +9,7 @@ from pointao.pointao_addon.frame import ChainConfig, FrameInput, look_at, perspe
 from conftest import assert_finite
 from scenes import frame
 
-METHODS = ["PHONG", "SSAO", "POINTAO"]
+METHODS = ["PHONG", "SSAO", "GTAO", "POINTAO"]
 
 
 def pixel_of(fr, world):

@@ -29,17 +29,17 @@ BLOB = np.column_stack([demos.argon(800).positions, demos.argon(800).radii])
     width=st.integers(1, 96),
     height=st.integers(1, 96),
     ortho=st.booleans(),
-    method=st.sampled_from(["PHONG", "SSAO", "POINTAO"]),
+    method=st.sampled_from(["PHONG", "SSAO", "GTAO", "POINTAO"]),
     levels=st.integers(1, 8),
     samples=st.integers(1, 64),
     r0=st.floats(0, 8),
     radius_scale=st.floats(0, 8),
     strength=st.floats(0, 8),
-    falloff=st.floats(0, 8),
+    thickness=st.floats(0, 32),
     blur=st.booleans(),
 )
 def test_passes_are_finite_and_in_range(gpu, azimuth, elevation, distance, log_scale, width, height, ortho,
-                                        method, levels, samples, r0, radius_scale, strength, falloff, blur):  # fmt: skip
+                                        method, levels, samples, r0, radius_scale, strength, thickness, blur):  # fmt: skip
     k = 10.0**log_scale
     pts = BLOB.copy()
     pts *= k
@@ -55,7 +55,7 @@ def test_passes_are_finite_and_in_range(gpu, azimuth, elevation, distance, log_s
     proj = orthographic(size, aspect, near, far) if ortho else perspective(0.7, aspect, near, far)
     fr = FrameInput(width, height, view, proj, near, far, ortho, pts)
     cfg = ChainConfig(method=method, levels=levels, samples=samples, r0=r0, radius_scale=radius_scale,
-                      strength=strength, falloff=falloff, blur=blur)  # fmt: skip
+                      strength=strength, thickness=thickness, blur=blur)  # fmt: skip
     p = gpu(fr, cfg)
     assert_finite(p)
     assert np.all((p["AO"] >= 0) & (p["AO"] <= 1))

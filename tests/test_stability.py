@@ -207,7 +207,8 @@ PARAMS = {
     "r0 0": dict(r0=0.0),
     "strength 0": dict(strength=0.0),
     "strength max": dict(strength=8.0),
-    "falloff 0": dict(falloff=0.0),
+    "thickness 0": dict(thickness=0.0),
+    "depth scaling max": dict(depth_scaling=5.0),
 }
 
 
@@ -218,7 +219,8 @@ def test_parameter_extremes_gpu_and_reference(gpu, name):
     p = gpu(fr, cfg)
     check_ranges(p, fr)
     c = cfg.clamped()
-    reference = ref.pointao(ref.build_pyramid(p["_geo"], c.levels), fr.ao_params(c), split=c.half_res_outer)
+    params = fr.ao_params(c)
+    reference = ref.pointao(ref.build_pyramid(p["_geo"], c.levels, params), params, split=c.half_res_outer)
     assert np.all(np.isfinite(reference))
     ok, share = fg_agree(p["AO"], reference, p["Depth"] < 1e9)
     assert ok, share
