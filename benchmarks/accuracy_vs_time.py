@@ -268,7 +268,8 @@ def configs():
     return out
 
 
-def study(scenes, width, height, spp_list, eevee_samples, out=OUT, repeats=3, ref_spp=(1024, 256), sizes=None):
+def study(scenes, width, height, spp_list, eevee_samples, out=OUT, repeats=3, ref_spp=(1024, 256), sizes=None,
+          factors=DISTANCE_FACTORS):
     import bpy
 
     from pointao.pointao_addon.frame import PRESETS, ChainConfig
@@ -284,7 +285,7 @@ def study(scenes, width, height, spp_list, eevee_samples, out=OUT, repeats=3, re
         diameter = frame.ao_params(ChainConfig()).diameter
         dist = {p: frame.ao_params(ChainConfig.from_preset(p)).ao_distance for p in PRESETS}
         medium = dist["MEDIUM"]
-        ref_dist = sorted({round(medium * f, 9) for f in DISTANCE_FACTORS} | {round(d, 9) for d in dist.values()}
+        ref_dist = sorted({round(medium * f, 9) for f in factors} | {round(d, 9) for d in dist.values()}
                           | {round(diameter, 9)})  # fmt: skip
         refs = {d: cycles_ao(bpy, scene, ref_spp[0] if abs(d - medium) < 1e-9 else ref_spp[1], d, tmp, tag=name)[0]
                 for d in ref_dist}  # fmt: skip
@@ -415,7 +416,7 @@ def write_report(results, args, out=OUT, presets_path=ROOT / "pointao_addon" / "
     doc = __doc__.split("\n\n", 1)[1]
     head = ["# Accuracy against time", "", f"Command: {cmd}.", "", doc, "",
             f"SSAO as tuned across all scenes (radius in D, then strength and offset): {tuned('SSAO')}; GTAO: "
-            f"{tuned('GTAO')} (tuning.json, `--tune`); PointAO at its defaults (strength 1, thickness 8), no "
+            f"{tuned('GTAO')} (tuning.json, `--tune`); PointAO at its defaults (strength 1, thickness 3), no "
             "per-scene tuning.", ""]  # fmt: skip
     summary, body = [], []
     for ax, (name, res) in zip(axes[0], results.items(), strict=True):
@@ -508,6 +509,8 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="two scenes, no EEVEE, Cycles at 1 and 4 spp")
     ap.add_argument("--tune", action="store_true", help="grid searches for SSAO, GTAO and PointAO (tuning.json)")
     ap.add_argument("--out", default=str(OUT))
+    ap.add_argument("--fast", action="store_true", help="references only at the presets' own distances and D; "
+                    "no EEVEE; Cycles at 1, 4, 16 spp")  # fmt: skip
     args = ap.parse_args(argv)
     import pointao.pointao_addon as addon
     from pointao.pointao_addon.headless import initialise_gpu
@@ -519,8 +522,9 @@ def main(argv=None):
         if args.tune:
             tune(scenes, args.width, args.height, out=args.out)
             return
-        spp, eevee = ([1, 4], ()) if args.quick else ([1, 4, 16, 64], (1, 16))
-        results = study(scenes[:2] if args.quick else scenes, args.width, args.height, spp, eevee, out=args.out)
+        spp, eevee = ([1, 4], ()) if args.quick else ([1, 4, 16], ()) if args.fast else ([1, 4, 16, 64], (1, 16))
+        results = study(scenes[:2] if args.quick else scenes, args.width, args.height, spp, eevee, out=args.out,
+                        factors=(1.0,) if args.fast else DISTANCE_FACTORS)  # fmt: skip
         summary = write_report(results, args, out=args.out)
     finally:
         addon.unregister()

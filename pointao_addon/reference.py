@@ -37,11 +37,12 @@ sees all of them):
         are in the G-buffer), so a sphere between P and the sample point blocks the ray, and
         P's own sphere never does. A looked-up face blocks when the ray point lies behind it,
         by less than SURFACE_THICKNESS * D.
-    far(P) = 1/S sum_i prod_{l >= 1} prod_k (1 - sum_q b_q cov_q [z_q < z_s < z_q + thickness * thick_q])
+    far(P) = 1/S sum_i prod_{l >= 1} prod_k (1 - sum_q b_q cov_q [z_q < z_s < z_q + depth_q])
+    depth_q = max(thick_q, thickness * texel size): the spheres' diameter, or for a clump of
+              spheres smaller than a texel, ``thickness`` texel sizes
         FAR_STEPS points per shell on level l, each tested against the 4 nearest texels q
-        (bilinear weights b_q); an occluder lies between its front depth z_q and z_q + its
-        thickness (the spheres' known diameters, scaled by ``thickness``), so a thin sheet in
-        front of a surface does not shadow it (no halos), and coverage makes holes between
+        (bilinear weights b_q); an occluder lies between its front depth z_q and z_q +
+        depth_q, so a thin sheet in front of a surface does not shadow it (no halos), and coverage makes holes between
         points occlude less. Each texel holds only the front layer of its footprint, and a
         texel whose depth is that of P's own sphere under the lookup is skipped (a convex
         sphere never blocks its own outward rays; the deep far-shell thickness would).
@@ -72,7 +73,6 @@ NEAR_STEPS = 4  # ray points looked up in the near shell (level 0)
 FAR_STEPS = 3  # ray points looked up in each far shell (levels 1..L-1)
 SURFACE_MARK = -1.0  # thickness a mesh face writes into the G-buffer
 SURFACE_THICKNESS = 1.0  # a face is solid this many scene diameters behind its front
-LAYER_TEXELS = 4.0  # a face's front layer in the pyramid: this many source texels deep
 OWN_SPHERE = 0.05  # a looked-up sphere whose centre is within this many radii of P's is P's
 GOLDEN = 0.6180339887498949  # fractional part of the golden ratio
 JITTER = 0.7548776662466927  # 1 / plastic number: step jitter, independent of the directions
@@ -90,7 +90,7 @@ class AOParams:
     r0: float = 1.5
     radius_scale: float = 1.0
     strength: float = 1.0
-    thickness: float = 8.0
+    thickness: float = 3.0
     depth_scaling: float = 0.0
     z_lo: float = 0.0  # front of the scene's bounding sphere, view depth
     diameter: float = 1.0  # D: the bounding sphere's diameter
@@ -261,20 +261,18 @@ def effective_thickness(thick: np.ndarray, diameter: float) -> np.ndarray:
     return np.where(thick < 0, F32(SURFACE_THICKNESS * diameter), thick).astype(F32)
 
 
-def downsample(geo: np.ndarray, diameter: float = 1.0, p: AOParams | None = None) -> np.ndarray:
+def downsample(geo: np.ndarray, diameter: float = 1.0) -> np.ndarray:
     """One pyramid step: binomial [1 3 3 1] filter, stride 2, over the front layer of the
-    footprint only: the covered taps within their own thickness (a face: LAYER_TEXELS source
-    texels) of the nearest covered tap. What lies further back is hidden at this level, so a
-    sheet in front of a wall takes neither the wall's depth nor its solid thickness (no halo
-    on the wall). Output (z, coverage of the front layer, its thickness, 0). From level 0
-    (5 channels) the thickness is channel 4 with faces made solid; from coarser levels it is
-    channel 2. Twin of pyramid_frag.glsl."""
-    p = p or AOParams(diameter=diameter)
+    footprint only: the covered taps within the nearest covered tap's thickness (a face:
+    solid) behind it. What lies further back is hidden at this level, so a sheet in front of
+    a wall takes neither the wall's depth nor its solid thickness (no halo on the wall), while
+    a floor at a grazing angle keeps its whole footprint (an unbiased, planar depth). Output
+    (z, coverage of the front layer, its thickness, 0). From level 0 (5 channels) the
+    thickness is channel 4 with faces made solid; from coarser levels it is channel 2. Twin of
+    pyramid_frag.glsl."""
     h, w = geo.shape[:2]
     nh, nw = max(1, (h + 1) // 2), max(1, (w + 1) // 2)
     taps = np.array([1, 3, 3, 1], dtype=F32)
-    solid = F32(SURFACE_THICKNESS * diameter)
-    texel = F32(_level_texel(p, w))
     th_all = effective_thickness(geo[..., 4], diameter) if geo.shape[-1] == 5 else geo[..., 2]
     iy, ix = np.arange(nh), np.arange(nw)
 
@@ -290,9 +288,8 @@ def downsample(geo: np.ndarray, diameter: float = 1.0, p: AOParams | None = None
     for k in range(16):
         ok, g, th, _ = tap(k)
         nearer = ok & (g[..., 1] > 0) & (g[..., 0] < zmin)
-        layer = np.where(th < solid, th, F32(LAYER_TEXELS) * texel / pixels_per_unit(g[..., 0], p))
         zmin = np.where(nearer, g[..., 0], zmin)
-        tol = np.where(nearer, layer, tol).astype(F32)
+        tol = np.where(nearer, th, tol).astype(F32)
     wsum = np.zeros((nh, nw), F32)
     csum = np.zeros((nh, nw), F32)
     zsum = np.zeros((nh, nw), F32)
@@ -312,16 +309,11 @@ def downsample(geo: np.ndarray, diameter: float = 1.0, p: AOParams | None = None
     return out
 
 
-def _level_texel(p: AOParams, source_width: int) -> float:
-    """Size of a source texel in level-0 pixels."""
-    return float(np.float32(p.width) / np.float32(source_width))
-
-
 def build_pyramid(geo0: np.ndarray, levels: int, p: AOParams | None = None) -> list[np.ndarray]:
-    p = p or AOParams(width=geo0.shape[1])
+    diameter = p.diameter if p is not None else 1.0
     pyr = [np.asarray(geo0, dtype=F32)]
     for _ in range(1, levels):
-        pyr.append(downsample(pyr[-1], p.diameter, p))
+        pyr.append(downsample(pyr[-1], diameter))
     return pyr
 
 
@@ -385,32 +377,43 @@ def near_visibility(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
     return (free / F32(p.samples)).astype(F32)
 
 
-def coarse_occlusion(g, spx, spy, zs, bias, p: AOParams, size, c_own=None, r_own=None):
+def coarse_occlusion(g, spx, spy, zs, bias, p: AOParams, size, c_own, r_own):
     """Occlusion of ray points (depth zs) by coarse level ``g``, filtered bilinearly: each of
     the 4 nearest texels tests the point against its own front layer (depth to depth +
     thickness * its sphere diameter) and weighs in with its coverage, so the result is smooth
-    across texels without blending a sheet's depth with the wall behind it. Twin of
-    coarse_occlusion in pointao_frag.glsl."""
+    across texels without blending a sheet's depth with the wall behind it. The point must
+    lie behind a texel by more than the texel disagrees with the interpolated depth: exact on
+    a sloped plane, and at a depth edge the wall behind a sheet does not claim the space in
+    front of it. Texels on P's own sphere are skipped.
+    Twin of coarse_occlusion in pointao_frag.glsl."""
     w, h = size
     lh, lw = g.shape[:2]
     cx = spx * F32(lw / w) - F32(0.5)
     cy = spy * F32(lh / h) - F32(0.5)
     bx, by = np.floor(cx), np.floor(cy)
     fx, fy = cx - bx, cy - by
-    occ = np.zeros(spx.shape, F32)
     tex_x, tex_y = F32(w) / F32(lw), F32(h) / F32(lh)  # a texel in level-0 pixels
+    taps = []
+    wsum = np.zeros(spx.shape, F32)
+    zsum = np.zeros(spx.shape, F32)
     for dx, dy in ((0, 0), (1, 0), (0, 1), (1, 1)):
         qx = np.clip(bx.astype(np.int64) + dx, 0, lw - 1)
         qy = np.clip(by.astype(np.int64) + dy, 0, lh - 1)
         t = g[qy, qx]
         wb = (fx if dx else 1 - fx) * (fy if dy else 1 - fy)
-        own = False
-        if c_own is not None:  # P's own sphere: the texel's point lies on it, to within one texel
-            xq = view_position((qx.astype(F32) + F32(0.5)) * tex_x, (qy.astype(F32) + F32(0.5)) * tex_y, t[..., 0], p,
-                               size)  # fmt: skip
-            lim = r_own + tex_y / pixels_per_unit(t[..., 0], p)
-            own = (r_own > 0) & (np.sum((xq - c_own) ** 2, axis=-1) < lim * lim)
-        hit = (t[..., 1] > 0) & ~own & (zs > t[..., 0] + bias) & (zs < t[..., 0] + F32(p.thickness) * t[..., 2])
+        taps.append((qx, qy, t, wb))
+        wsum += wb * t[..., 1]
+        zsum += wb * t[..., 1] * t[..., 0]
+    z_lerp = np.where(wsum > 0, zsum / np.where(wsum > 0, wsum, 1), 0).astype(F32)
+    occ = np.zeros(spx.shape, F32)
+    for qx, qy, t, wb in taps:
+        foot = tex_y / pixels_per_unit(t[..., 0], p)
+        z = t[..., 0] + np.abs(t[..., 0] - z_lerp)
+        xq = view_position((qx.astype(F32) + F32(0.5)) * tex_x, (qy.astype(F32) + F32(0.5)) * tex_y, t[..., 0], p, size)
+        lim = r_own + foot
+        own = (r_own > 0) & (np.sum((xq - c_own) ** 2, axis=-1) < lim * lim)
+        depth = np.maximum(t[..., 2], F32(p.thickness) * foot)  # spheres' diameter, or a clump's texels
+        hit = (t[..., 1] > 0) & ~own & (zs > z + bias) & (zs < t[..., 0] + depth)
         occ += np.where(hit, wb * t[..., 1], F32(0)).astype(F32)
     return occ
 

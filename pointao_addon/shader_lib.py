@@ -27,7 +27,6 @@ SHARED_DEFINES = (
     ("SURFACE_MARK", repr(float(ref.SURFACE_MARK))),
     ("SURFACE_THICKNESS", repr(float(ref.SURFACE_THICKNESS))),
     ("OWN_SPHERE", repr(float(ref.OWN_SPHERE))),
-    ("LAYER_TEXELS", repr(float(ref.LAYER_TEXELS))),
     ("GOLDEN", repr(float(ref.GOLDEN))),
     ("JITTER", repr(float(ref.JITTER))),
 )

@@ -17,20 +17,37 @@ float coarse_occlusion(sampler2D lvl, int l, vec2 sp, float zs, float bias, vec3
   vec2 f = c - b;
   ivec2 lmax = ivec2(lsz) - 1;
   vec2 texel = frame.size.xy / lsz; /* in level-0 pixels */
-  float occ = 0.0;
+  vec3 g[4];
+  float wb[4];
+  float wsum = 0.0, zsum = 0.0;
   for (int k = 0; k < 4; k++) {
     ivec2 o = ivec2(k & 1, k >> 1);
-    ivec2 q = clamp(ivec2(b) + o, ivec2(0), lmax);
-    vec3 g = texelFetch(lvl, q, 0).xyz;
-    float wb = ((o.x == 1) ? f.x : 1.0 - f.x) * ((o.y == 1) ? f.y : 1.0 - f.y);
-    /* P's own sphere (convex: it never blocks its outward rays): the texel's point lies on it,
-     * to within one texel */
-    float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(g.x, 1e-20);
-    vec3 dc = view_position((vec2(q) + 0.5) * texel, g.x) - c_own;
-    float lim = r_own + texel.y / ppu;
+    g[k] = texelFetch(lvl, clamp(ivec2(b) + o, ivec2(0), lmax), 0).xyz;
+    wb[k] = ((o.x == 1) ? f.x : 1.0 - f.x) * ((o.y == 1) ? f.y : 1.0 - f.y);
+    wsum += wb[k] * g[k].y;
+    zsum += wb[k] * g[k].y * g[k].x;
+  }
+  float z_lerp = (wsum > 0.0) ? zsum / wsum : 0.0;
+  float occ = 0.0;
+  for (int k = 0; k < 4; k++) {
+    ivec2 q = clamp(ivec2(b) + ivec2(k & 1, k >> 1), ivec2(0), lmax);
+    float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(g[k].x, 1e-20);
+    float foot = texel.y / ppu; /* the texel's size in scene units */
+    /* the point must lie behind the texel by more than the texel disagrees with the
+     * interpolated depth: exact on a sloped plane (a texel nearer than the plane at sp tests
+     * against the plane), and at a depth edge the wall behind a sheet does not claim the
+     * space in front of it */
+    float z = g[k].x + abs(g[k].x - z_lerp);
+    /* P's own sphere (convex: it never blocks its outward rays): the texel's point lies on
+     * it, to within one texel */
+    vec3 dc = view_position((vec2(q) + 0.5) * texel, g[k].x) - c_own;
+    float lim = r_own + foot;
     bool own = r_own > 0.0 && dot(dc, dc) < lim * lim;
-    if (g.y > 0.0 && !own && zs > g.x + bias && zs < g.x + frame.ao.w * g.z) {
-      occ += wb * g.y;
+    /* depth of the occluder: its spheres' diameter, or `thickness` texel sizes for a clump of
+     * spheres smaller than a texel, whichever is larger */
+    float depth = max(g[k].z, frame.ao.w * foot);
+    if (g[k].y > 0.0 && !own && zs > z + bias && zs < g[k].x + depth) {
+      occ += wb[k] * g[k].y;
     }
   }
   return occ;

@@ -1,8 +1,9 @@
 /* One level of the depth/thickness pyramid: binomial [1 3 3 1] x [1 3 3 1], stride 2, over
- * the FRONT LAYER of the footprint only (twin: downsample). The front layer is every covered
- * tap within its own thickness (a face: LAYER_TEXELS source texels) of the nearest covered
- * tap; what lies further back is hidden at this level, so a sheet in front of a wall neither
- * takes the wall's depth nor its solid thickness (no halo on the wall behind it).
+ * the front layer of the footprint only (twin: downsample). The front layer is every covered
+ * tap within the nearest covered tap's thickness (a face: solid) behind it; what lies further
+ * back is hidden at this level, so a sheet in front of a wall neither takes the wall's depth
+ * nor its solid thickness (no halo on the wall behind it), while a floor seen at a grazing
+ * angle keeps its whole footprint (an unbiased, planar depth).
  * Output (z, coverage of the front layer, its thickness, 0). From level 0 (FROM_GBUFFER) the
  * thickness comes from the G-buffer's attachment, where a face (SURFACE_MARK) is solid. */
 void tap(ivec2 t, out vec4 g, out float th)
@@ -21,8 +22,6 @@ void main()
   ivec2 o = ivec2(gl_FragCoord.xy);
   ivec2 ssz = textureSize(src, 0);
   const float taps[4] = float[4](1.0, 3.0, 3.0, 1.0);
-  /* source texel size in level-0 pixels */
-  float texel = frame.size.x / float(ssz.x);
   float zmin = 3.4e38, tol = 0.0;
   for (int k = 0; k < 16; k++) {
     ivec2 t = 2 * o - 1 + ivec2(k & 3, k >> 2);
@@ -34,8 +33,7 @@ void main()
     tap(t, g, th);
     if (g.y > 0.0 && g.x < zmin) {
       zmin = g.x;
-      float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(g.x, 1e-20);
-      tol = (th < SURFACE_THICKNESS * frame.scene.y) ? th : LAYER_TEXELS * texel / ppu;
+      tol = th;
     }
   }
   float wsum = 0.0, csum = 0.0, zsum = 0.0, tsum = 0.0;

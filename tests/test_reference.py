@@ -104,7 +104,7 @@ def test_pyramid_keeps_the_front_layer_only():
     g[8:, :, 0] = 5.0
     g[8:, :, 4] = 0.1
     p = params(diameter=40.0, width=16)
-    lvl = ref.downsample(g, p.diameter, p)
+    lvl = ref.downsample(g, p.diameter)
     for row, share in ((4, 7 / 8), (3, 1 / 8)):  # texel rows that straddle the sheet's edge (taps 1 3 3 1)
         np.testing.assert_allclose(lvl[row, :, 0], 5.0)  # the sheet's depth, not a blend with the wall
         np.testing.assert_allclose(lvl[row, :, 1], share)  # only the sheet's share of the footprint
