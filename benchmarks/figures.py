@@ -1,4 +1,4 @@
-"""README figures: Phong / SSAO / PointAO side by side for each built-in demo.
+"""README figures: Phong / SSAO / GTAO / PointAO side by side for each built-in demo, at the defaults.
 
     .venv/bin/python benchmarks/figures.py [--width 640 --height 360]
 
@@ -43,6 +43,7 @@ def main(argv=None):
             bg = demos.make(name, 1).background
             panels = []
             for label, cfg in [("Phong", ChainConfig(method="PHONG")), ("SSAO", ChainConfig(method="SSAO")),
+                               ("GTAO (Medium)", ChainConfig.from_preset("MEDIUM", method="GTAO")),
                                ("PointAO (Medium)", ChainConfig.from_preset("MEDIUM"))]:  # fmt: skip
                 cfg.background = bg
                 r = Renderer()
@@ -52,7 +53,7 @@ def main(argv=None):
                 finally:
                     r.free()
                 panels.append((label, linear_to_srgb(p["Combined"][::-1, :, :3]), p["AO"][::-1]))
-            fig, axes = plt.subplots(2, 3, figsize=(3 * args.width / 100, 2 * args.height / 100 + 0.5), dpi=100)
+            fig, axes = plt.subplots(2, 4, figsize=(4 * args.width / 100, 2 * args.height / 100 + 0.5), dpi=100)
             for col, (label, rgb, ao) in enumerate(panels):
                 axes[0, col].imshow(rgb)
                 axes[0, col].set_title(label, fontsize=11)
