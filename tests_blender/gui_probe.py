@@ -50,19 +50,38 @@ class Probe:
         self.ticks: list[float] = []  # POST_PIXEL draw handler calls of the 3D viewport
         self.capture_names = None
         self.captured = None
+        self.stage_timing = False
         self._last_render = None
         cls = self.engine_mod.PointAORenderEngine
         self._orig_view_draw = cls.view_draw
         self._orig_render = self.chain_mod.Renderer.render
+        self._orig_frame_from_view = self.engine_mod.frame_from_view
+        self._spent = {}
         probe = self
 
         def render(renderer, frame, config, *a, **kw):
             probe._last_render = (renderer, frame, config)
-            return probe._orig_render(renderer, frame, config, *a, **kw)
+            t = time.perf_counter()
+            if probe.stage_timing:
+                kw["timing"] = True  # the GPU finishes each stage: per-stage times
+            try:
+                stages = probe._orig_render(renderer, frame, config, *a, **kw)
+                probe._spent["stages"] = stages
+                return stages
+            finally:
+                probe._spent["chain"] = time.perf_counter() - t
+
+        def frame_from_view(*a, **kw):
+            t = time.perf_counter()
+            try:
+                return probe._orig_frame_from_view(*a, **kw)
+            finally:
+                probe._spent["collect"] = time.perf_counter() - t
 
         def view_draw(engine, context, depsgraph):
             t0 = time.perf_counter()
             probe._last_render = None
+            probe._spent = {}
             probe._orig_view_draw(engine, context, depsgraph)
             t1 = time.perf_counter()
             renderer, frame, config = probe._last_render or (None, None, None)
@@ -70,7 +89,9 @@ class Probe:
             draw = {"t0": t0, "t1": t1, "full": full, "frame": depsgraph.scene.frame_current,
                     "region": [context.region.width, context.region.height],
                     "size": [frame.width, frame.height] if frame else None,
-                    "levels": config.levels if config else None}  # fmt: skip
+                    "levels": config.levels if config else None,
+                    "collect": probe._spent.get("collect"), "chain": probe._spent.get("chain"),
+                    "stages": probe._spent.get("stages")}  # fmt: skip
             if full and probe.capture_names:
                 probe.captured = renderer.read_passes(frame, probe.capture_names)
                 probe.capture_names = None
@@ -78,6 +99,7 @@ class Probe:
 
         cls.view_draw = view_draw
         self.chain_mod.Renderer.render = render
+        self.engine_mod.frame_from_view = frame_from_view
         self._handler = bpy.types.SpaceView3D.draw_handler_add(self._tick, (), "WINDOW", "POST_PIXEL")
 
     def _tick(self):
@@ -86,6 +108,7 @@ class Probe:
     def remove(self):
         self.engine_mod.PointAORenderEngine.view_draw = self._orig_view_draw
         self.chain_mod.Renderer.render = self._orig_render
+        self.engine_mod.frame_from_view = self._orig_frame_from_view
         bpy.types.SpaceView3D.draw_handler_remove(self._handler, "WINDOW")
 
     def wait_full(self, area, since=None, timeout=60.0, capture=None):

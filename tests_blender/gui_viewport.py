@@ -22,7 +22,6 @@ import gui_probe  # noqa: E402
 result_path, out_dir = gui_probe.script_args()[:2]
 out_dir = Path(out_dir)
 result = {"panels": []}
-METHODS = ("PHONG", "SSAO", "POINTAO")
 
 
 def record_panel(name):
@@ -104,9 +103,11 @@ def steps():
     for panel, fn in hooks:
         panel.append(fn)
     camera = scene.camera
+    methods = [item.identifier for item in scene.pointao.bl_rna.properties["method"].enum_items]
+    result["methods"] = methods
     for has_camera in (True, False):
         scene.camera = camera if has_camera else None
-        for method in METHODS:
+        for method in methods:
             scene.pointao.method = method
             for tab in ("RENDER", "VIEW_LAYER"):
                 props.spaces.active.context = tab

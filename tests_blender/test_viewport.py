@@ -83,7 +83,8 @@ def test_navigation_draws_previews_then_refines(session):
 def test_every_engine_panel_draws_for_every_method_with_and_without_camera(session):
     _, data = session
     drawn = {tuple(p) for p in data["panels"]}
-    for method in ("PHONG", "SSAO", "POINTAO"):
+    assert {"PHONG", "POINTAO"} <= set(data["methods"])
+    for method in data["methods"]:
         for camera in (True, False):
             for panel in ("RENDER_PT_pointao", "VIEWLAYER_PT_pointao_passes"):
                 assert (panel, method, camera, "POINTAO") in drawn, (panel, method, camera)

@@ -190,10 +190,13 @@ chroot "$TREE" env HOME="$RUN/home" blender -b --command extension install-file 
 
 if [ "${1:-}" = "--bench" ]; then
     shift
-    chroot "$TREE" env HOME="$RUN/home" POINTAO_RUN="$RUN" \
+    # laspy's autzen tile, when make test has fetched it (else the LIDaR demo at its size)
+    cp tests/data/laspy/autzen_trim.laz "$RUN_DIR/" 2>/dev/null || true
+    chroot "$TREE" env HOME="$RUN/home" TMPDIR="$RUN/tmp" POINTAO_RUN="$RUN" \
         python3 "$RUN/benchmarks/viewport.py" "$@"
     mkdir -p docs/benchmarks
-    cp "$RUN_DIR"/out/viewport.md docs/benchmarks/viewport.md 2>/dev/null || true
+    cp "$RUN_DIR"/out/viewport.md docs/benchmarks/viewport.md
+    mkdir -p out && cp "$RUN_DIR"/out/viewport.json out/viewport.json
     exit 0
 fi
 
