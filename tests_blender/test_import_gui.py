@@ -30,8 +30,8 @@ def test_the_tile_is_visible_once_the_view_is_on_it(session):
     assert seen["foreground"] > 0.05, seen
 
 
-@pytest.mark.xfail(reason="issue 13: the import does not frame the new object yet", strict=False)
 def test_the_import_frames_the_new_object(session):
+    """The import itself moves the view onto the new object and fits the clip range."""
     seen = session["after_import"]
     assert seen["centre_in_region"], seen
     assert seen["foreground"] > 0.05, seen
