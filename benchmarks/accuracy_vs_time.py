@@ -268,8 +268,18 @@ def configs():
     return out
 
 
-def study(scenes, width, height, spp_list, eevee_samples, out=OUT, repeats=3, ref_spp=(1024, 256), sizes=None,
-          factors=DISTANCE_FACTORS):
+def study(
+    scenes,
+    width,
+    height,
+    spp_list,
+    eevee_samples,
+    out=OUT,
+    repeats=3,
+    ref_spp=(1024, 256),
+    sizes=None,
+    factors=DISTANCE_FACTORS,
+):
     import bpy
 
     from pointao.pointao_addon.frame import PRESETS, ChainConfig
@@ -416,7 +426,7 @@ def write_report(results, args, out=OUT, presets_path=ROOT / "pointao_addon" / "
     doc = __doc__.split("\n\n", 1)[1]
     head = ["# Accuracy against time", "", f"Command: {cmd}.", "", doc, "",
             f"SSAO as tuned across all scenes (radius in D, then strength and offset): {tuned('SSAO')}; GTAO: "
-            f"{tuned('GTAO')} (tuning.json, `--tune`); PointAO at its defaults (strength 1, thickness 3), no "
+            f"{tuned('GTAO')} (tuning.json, `--tune`); PointAO at its defaults (strength 1, thickness 8), no "
             "per-scene tuning.", ""]  # fmt: skip
     summary, body = [], []
     for ax, (name, res) in zip(axes[0], results.items(), strict=True):

@@ -275,7 +275,7 @@ class BlurPass(FullscreenPass):
     target_key = "ao_blur"
 
     def inputs(self, ctx):
-        return {"ao_tex": ctx.targets["ao"].textures[0]}
+        return {"ao_tex": ctx.targets["ao"].textures[0], "thick0": ctx.targets["gbuffer"].textures[2]}
 
 
 class ShadePass(FullscreenPass):
@@ -453,7 +453,7 @@ class Renderer:
             return shader_lib.build(kind, fragment=f"{kind}_frag.glsl", samplers=(("FLOAT_2D", "geo0"),),
                                     outputs=ao_out, **full)  # fmt: skip
         if kind == "blur":
-            return shader_lib.build(kind, fragment="blur_frag.glsl", samplers=(("FLOAT_2D", "ao_tex"),),
+            return shader_lib.build(kind, fragment="blur_frag.glsl", samplers=(("FLOAT_2D", "ao_tex"), ("FLOAT_2D", "thick0")),
                                     outputs=ao_out, **full)  # fmt: skip
         if kind == "shade":
             use_ao = key[1]

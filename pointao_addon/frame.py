@@ -34,7 +34,7 @@ class ChainConfig:
     r0: float = 1.5
     radius_scale: float = 1.0
     strength: float = 1.0  # 1 = the physical estimate (reference module doc)
-    thickness: float = 3.0  # far-shell occluder depth: its spheres' diameter or this many texel sizes (study)
+    thickness: float = 1.0  # far-shell occluder depth: its spheres' diameter or this many shell widths (study)
     depth_scaling: float = 0.0  # c: the reach grows by 1/(1 - c d) towards the back (paper); 0 = one distance
     blur: bool = True
     half_res_outer: bool = True  # PointAO levels 1..L-1 at half resolution (chain.OuterLevelsPass)

@@ -38,8 +38,9 @@ sees all of them):
         P's own sphere never does. A looked-up face blocks when the ray point lies behind it,
         by less than SURFACE_THICKNESS * D.
     far(P) = 1/S sum_i prod_{l >= 1} prod_k (1 - sum_q b_q cov_q [z_q < z_s < z_q + depth_q])
-    depth_q = max(thick_q, thickness * texel size): the spheres' diameter, or for a clump of
-              spheres smaller than a texel, ``thickness`` texel sizes
+    depth_q = max(thick_q, thickness * (R_l - R_{l-1})): the spheres' diameter, or, for what the
+              shell sees as a clump of spheres, ``thickness`` times the shell's width (a depth in
+              scene units, so the picture does not change with the resolution)
         FAR_STEPS points per shell on level l, each tested against the 4 nearest texels q
         (bilinear weights b_q); an occluder lies between its front depth z_q and z_q +
         depth_q, so a thin sheet in front of a surface does not shadow it (no halos), and coverage makes holes between
@@ -73,6 +74,9 @@ NEAR_STEPS = 4  # ray points looked up in the near shell (level 0)
 FAR_STEPS = 3  # ray points looked up in each far shell (levels 1..L-1)
 SURFACE_MARK = -1.0  # thickness a mesh face writes into the G-buffer
 SURFACE_THICKNESS = 1.0  # a face is solid this many scene diameters behind its front
+BLUR_POWER_MAX = 32.0  # the blur's normal weight max(<n_q, n_P>, 0)^power on resolved spheres and faces
+BLUR_SPHERE_PX = 2.0  # sphere radius in pixels from which the blur keeps the crevices sharp
+LAYER_TEXELS = 2.0  # the pyramid's front layer is at least this many source texels deep
 OWN_SPHERE = 0.05  # a looked-up sphere whose centre is within this many radii of P's is P's
 GOLDEN = 0.6180339887498949  # fractional part of the golden ratio
 JITTER = 0.7548776662466927  # 1 / plastic number: step jitter, independent of the directions
@@ -90,7 +94,7 @@ class AOParams:
     r0: float = 1.5
     radius_scale: float = 1.0
     strength: float = 1.0
-    thickness: float = 3.0
+    thickness: float = 1.0
     depth_scaling: float = 0.0
     z_lo: float = 0.0  # front of the scene's bounding sphere, view depth
     diameter: float = 1.0  # D: the bounding sphere's diameter
@@ -261,10 +265,11 @@ def effective_thickness(thick: np.ndarray, diameter: float) -> np.ndarray:
     return np.where(thick < 0, F32(SURFACE_THICKNESS * diameter), thick).astype(F32)
 
 
-def downsample(geo: np.ndarray, diameter: float = 1.0) -> np.ndarray:
+def downsample(geo: np.ndarray, p: AOParams, width: int) -> np.ndarray:
     """One pyramid step: binomial [1 3 3 1] filter, stride 2, over the front layer of the
     footprint only: the covered taps within the nearest covered tap's thickness (a face:
-    solid) behind it. What lies further back is hidden at this level, so a sheet in front of
+    solid), and at least LAYER_TEXELS source texels, behind it (a rough surface of small
+    spheres keeps its coverage at every resolution). What lies further back is hidden at this level, so a sheet in front of
     a wall takes neither the wall's depth nor its solid thickness (no halo on the wall), while
     a floor at a grazing angle keeps its whole footprint (an unbiased, planar depth). Output
     (z, coverage of the front layer, its thickness, 0). From level 0 (5 channels) the
@@ -273,7 +278,7 @@ def downsample(geo: np.ndarray, diameter: float = 1.0) -> np.ndarray:
     h, w = geo.shape[:2]
     nh, nw = max(1, (h + 1) // 2), max(1, (w + 1) // 2)
     taps = np.array([1, 3, 3, 1], dtype=F32)
-    th_all = effective_thickness(geo[..., 4], diameter) if geo.shape[-1] == 5 else geo[..., 2]
+    th_all = effective_thickness(geo[..., 4], p.diameter) if geo.shape[-1] == 5 else geo[..., 2]
     iy, ix = np.arange(nh), np.arange(nw)
 
     def tap(k):
@@ -283,13 +288,15 @@ def downsample(geo: np.ndarray, diameter: float = 1.0) -> np.ndarray:
         g = geo[yy, xx]
         return ok, g, th_all[yy, xx], taps[k & 3] * taps[k >> 2]
 
+    texel = F32(width) / F32(w)  # a source texel, in level-0 pixels
     zmin = np.full((nh, nw), F32(3.4e38))
     tol = np.zeros((nh, nw), F32)
     for k in range(16):
         ok, g, th, _ = tap(k)
         nearer = ok & (g[..., 1] > 0) & (g[..., 0] < zmin)
         zmin = np.where(nearer, g[..., 0], zmin)
-        tol = np.where(nearer, th, tol).astype(F32)
+        layer = np.maximum(th, F32(LAYER_TEXELS) * texel / pixels_per_unit(g[..., 0], p))
+        tol = np.where(nearer, layer, tol).astype(F32)
     wsum = np.zeros((nh, nw), F32)
     csum = np.zeros((nh, nw), F32)
     zsum = np.zeros((nh, nw), F32)
@@ -310,10 +317,10 @@ def downsample(geo: np.ndarray, diameter: float = 1.0) -> np.ndarray:
 
 
 def build_pyramid(geo0: np.ndarray, levels: int, p: AOParams | None = None) -> list[np.ndarray]:
-    diameter = p.diameter if p is not None else 1.0
+    p = p or AOParams()
     pyr = [np.asarray(geo0, dtype=F32)]
     for _ in range(1, levels):
-        pyr.append(downsample(pyr[-1], diameter))
+        pyr.append(downsample(pyr[-1], p, geo0.shape[1]))
     return pyr
 
 
@@ -377,7 +384,7 @@ def near_visibility(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
     return (free / F32(p.samples)).astype(F32)
 
 
-def coarse_occlusion(g, spx, spy, zs, bias, p: AOParams, size, c_own, r_own):
+def coarse_occlusion(g, spx, spy, zs, bias, p: AOParams, size, c_own, r_own, clump):
     """Occlusion of ray points (depth zs) by coarse level ``g``, filtered bilinearly: each of
     the 4 nearest texels tests the point against its own front layer (depth to depth +
     thickness * its sphere diameter) and weighs in with its coverage, so the result is smooth
@@ -412,7 +419,7 @@ def coarse_occlusion(g, spx, spy, zs, bias, p: AOParams, size, c_own, r_own):
         xq = view_position((qx.astype(F32) + F32(0.5)) * tex_x, (qy.astype(F32) + F32(0.5)) * tex_y, t[..., 0], p, size)
         lim = r_own + foot
         own = (r_own > 0) & (np.sum((xq - c_own) ** 2, axis=-1) < lim * lim)
-        depth = np.maximum(t[..., 2], F32(p.thickness) * foot)  # spheres' diameter, or a clump's texels
+        depth = np.maximum(t[..., 2], clump)  # the spheres' diameter, or the clump depth
         hit = (t[..., 1] > 0) & ~own & (zs > z + bias) & (zs < t[..., 0] + depth)
         occ += np.where(hit, wb * t[..., 1], F32(0)).astype(F32)
     return occ
@@ -438,7 +445,8 @@ def far_visibility(pyramid, pos, nrm, th_own, cell, radii, p: AOParams):
                 t = r_a + (F32(k) + jitter) * F32(1.0 / FAR_STEPS) * (r_b - r_a)
                 s = pos + t[..., None] * wdir
                 spx, spy, ok = project(s, p, size)
-                occ = coarse_occlusion(pyramid[lvl], spx, spy, -s[..., 2], bias, p, size, c_own, r_own)
+                clump = F32(p.thickness) * (r_b - r_a)
+                occ = coarse_occlusion(pyramid[lvl], spx, spy, -s[..., 2], bias, p, size, c_own, r_own, clump)
                 v = np.where(ok, v * (F32(1) - occ), v).astype(F32)
         total += v
     return (total / F32(p.samples)).astype(F32)
@@ -524,6 +532,8 @@ def pointao(pyramid: list[np.ndarray], p: AOParams, split: bool = False) -> np.n
     near shell keeps full resolution for the crisp contact shadows."""
     geo0 = pyramid[0]
     h, w = geo0.shape[:2]
+    if not (p.reach_unit > 0 and p.strength > 0):  # the chain leaves the AO stages out then
+        return np.ones((h, w), F32)
     yy, xx = np.mgrid[0:h, 0:w]
     g, pos, nrm, th = _pixels(geo0, xx, yy, p)
     fg = g[..., 1] > 0
@@ -539,17 +549,27 @@ def pointao(pyramid: list[np.ndarray], p: AOParams, split: bool = False) -> np.n
     return np.where(fg, np.clip(ao, 0, 1), 1).astype(F32)
 
 
+def blur_power(thick, ppu):
+    """Power of the blur's normal weight: BLUR_POWER_MAX on spheres of BLUR_SPHERE_PX pixels
+    radius and more and on faces (the crevices between spheres are resolved: keep them), 2 on
+    spheres smaller than half a pixel (the filter only removes noise)."""
+    rho = np.where(thick < 0, F32(1e30), F32(0.5) * thick * ppu)
+    return (F32(2) + F32(BLUR_POWER_MAX - 2) * smoothstep(F32(0.5), F32(BLUR_SPHERE_PX), rho)).astype(F32)
+
+
 def blur(ao: np.ndarray, geo0: np.ndarray, p: AOParams) -> np.ndarray:
     """Depth- and normal-aware 4x4 filter over the ray tile: neighbours further in depth
     than 0.01 D + 8 pixel footprints, and background, are left out; the others weigh
-    max(<n_q, n_P>, 0)^2, so the AO of a crevice does not bleed across it."""
+    max(<n_q, n_P>, 0)^blur_power, so the AO of a crevice does not bleed across it."""
     h, w = ao.shape
     z = geo0[..., 0]
     n = oct_decode(geo0[..., 2:4])
     fg = geo0[..., 1] > 0
     acc = np.zeros((h, w), F32)
     wsum = np.zeros((h, w), F32)
-    lim = F32(BLUR_TOLERANCE * p.diameter) + F32(8) / np.maximum(pixels_per_unit(z, p), F32(1e-30))
+    ppu = pixels_per_unit(z, p)
+    lim = F32(BLUR_TOLERANCE * p.diameter) + F32(8) / np.maximum(ppu, F32(1e-30))
+    power = blur_power(geo0[..., 4], ppu)
     for dy in range(-2, 2):
         for dx in range(-2, 2):
             yy = np.arange(h)[:, None] + dy
@@ -559,7 +579,7 @@ def blur(ao: np.ndarray, geo0: np.ndarray, p: AOParams) -> np.ndarray:
             yc, xc = np.broadcast_arrays(yc, xc)
             same = ok & fg[yc, xc] & (np.abs(z[yc, xc] - z) <= lim)
             cos_n = np.maximum(np.sum(n[yc, xc] * n, axis=-1), F32(0))
-            wt = np.where(same, cos_n * cos_n, F32(0)).astype(F32)
+            wt = np.where(same, np.power(cos_n, power), F32(0)).astype(F32)
             acc += wt * ao[yc, xc]
             wsum += wt
     out = np.where(wsum > 0, acc / np.where(wsum > 0, wsum, 1), ao)

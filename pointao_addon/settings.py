@@ -53,8 +53,10 @@ class PointAOSettings(bpy.types.PropertyGroup):
     strength: FloatProperty(name="Strength", description="1 is the physical estimate of Cycles' AO pass at the "
                             "AO distance shown below; k darkens as if every occluder were there k times",
                             default=1.0, min=0.0, max=8.0)  # fmt: skip
-    thickness: FloatProperty(name="Thickness", description="Depth an occluder spans behind its front in the far shells: its spheres' "
-                             "diameter, or this many coarse texels for spheres smaller than a texel", default=3.0, min=0.0, soft_max=16.0)  # fmt: skip
+    thickness: FloatProperty(name="Thickness", description="Depth an occluder spans behind its front in the far "
+                             "shells: its spheres' diameter, or this many shell widths where the shell sees a clump of "
+                             "spheres (larger: denser clumps, but halos behind thin sheets)", default=1.0, min=0.0,
+                             soft_max=4.0)  # fmt: skip
     depth_scaling: FloatProperty(name="Depth Scaling", description="c in the paper's 1/(1 - c d): the reach grows "
                                  "towards the back of the scene. 0 keeps one AO distance everywhere, as Cycles does",
                                  default=0.0, min=0.0, max=0.9)  # fmt: skip

@@ -27,6 +27,9 @@ SHARED_DEFINES = (
     ("SURFACE_MARK", repr(float(ref.SURFACE_MARK))),
     ("SURFACE_THICKNESS", repr(float(ref.SURFACE_THICKNESS))),
     ("OWN_SPHERE", repr(float(ref.OWN_SPHERE))),
+    ("LAYER_TEXELS", repr(float(ref.LAYER_TEXELS))),
+    ("BLUR_POWER_MAX", repr(float(ref.BLUR_POWER_MAX))),
+    ("BLUR_SPHERE_PX", repr(float(ref.BLUR_SPHERE_PX))),
     ("GOLDEN", repr(float(ref.GOLDEN))),
     ("JITTER", repr(float(ref.JITTER))),
 )

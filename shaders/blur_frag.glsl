@@ -1,7 +1,17 @@
+/* The normal weight's power: sharp (BLUR_POWER_MAX) on spheres of BLUR_SPHERE_PX pixels'
+ * radius and more and on faces, where the crevices between spheres are resolved; soft (2) on
+ * spheres smaller than half a pixel, where the filter only removes noise (twin: blur_power). */
+float blur_normal_power(float thick, float ppu)
+{
+  float rho = (thick < 0.0) ? 1e30 : 0.5 * thick * ppu;
+  return 2.0 + (BLUR_POWER_MAX - 2.0) * smoothstep(0.5, BLUR_SPHERE_PX, rho);
+}
+
 /* Depth- and normal-aware 4x4 filter over the ray tile (twin: blur). The AO stages write
  * (AO, view depth, octahedral normal) with depth BACKGROUND_Z on background, so one fetch per
  * tap is all the blur reads, and background neighbours fail the depth test by themselves.
- * Neighbours weigh max(<n_q, n_P>, 0)^2: the dark of a crevice does not bleed across it. */
+ * Neighbours weigh max(<n_q, n_P>, 0)^power: the dark of a crevice between two spheres does
+ * not bleed across it. */
 void main()
 {
   ivec2 pix = ivec2(gl_FragCoord.xy);
@@ -13,6 +23,7 @@ void main()
   }
   vec3 n = oct_decode(own.zw);
   float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(own.y, 1e-20);
+  float power = blur_normal_power(texelFetch(thick0, pix, 0).x, ppu);
   float lim = frame.shade.z + 8.0 / max(ppu, 1e-30);
   float acc = 0.0;
   float wsum = 0.0;
@@ -24,9 +35,9 @@ void main()
       }
       vec4 a = texelFetch(ao_tex, q, 0);
       if (abs(a.y - own.y) <= lim) {
-        float c = max(dot(oct_decode(a.zw), n), 0.0);
-        acc += c * c * a.x;
-        wsum += c * c;
+        float c = pow(max(dot(oct_decode(a.zw), n), 0.0), power);
+        acc += c * a.x;
+        wsum += c;
       }
     }
   }

@@ -9,7 +9,7 @@
  * thickness * its sphere diameter) and weighs in with its coverage, so the result is smooth
  * across texels without ever blending a sheet's depth with the wall behind it (twin:
  * reference.coarse_occlusion). */
-float coarse_occlusion(sampler2D lvl, int l, vec2 sp, float zs, float bias, vec3 c_own, float r_own)
+float coarse_occlusion(sampler2D lvl, int l, vec2 sp, float zs, float bias, vec3 c_own, float r_own, float clump)
 {
   vec2 lsz = frame.level_size[l].xy;
   vec2 c = sp * (lsz / frame.size.xy) - 0.5;
@@ -43,9 +43,9 @@ float coarse_occlusion(sampler2D lvl, int l, vec2 sp, float zs, float bias, vec3
     vec3 dc = view_position((vec2(q) + 0.5) * texel, g[k].x) - c_own;
     float lim = r_own + foot;
     bool own = r_own > 0.0 && dot(dc, dc) < lim * lim;
-    /* depth of the occluder: its spheres' diameter, or `thickness` texel sizes for a clump of
-     * spheres smaller than a texel, whichever is larger */
-    float depth = max(g[k].z, frame.ao.w * foot);
+    /* depth of the occluder: its spheres' diameter, or `clump` (thickness x the shell's width)
+     * for spheres that the shell sees as a clump, whichever is larger */
+    float depth = max(g[k].z, clump);
     if (g[k].y > 0.0 && !own && zs > z + bias && zs < g[k].x + depth) {
       occ += wb[k] * g[k].y;
     }
@@ -67,7 +67,7 @@ float far_shell(sampler2D lvl, int l, vec3 pos, vec3 w, float jitter, float d, v
     vec3 s = pos + t * w;
     vec2 sp;
     if (project_point(s, sp)) { /* otherwise unknown: counts as free */
-      v *= 1.0 - coarse_occlusion(lvl, l, sp, -s.z, bias, c_own, r_own);
+      v *= 1.0 - coarse_occlusion(lvl, l, sp, -s.z, bias, c_own, r_own, frame.ao.w * (rb - ra));
     }
   }
   return v;

@@ -1,6 +1,7 @@
 /* One level of the depth/thickness pyramid: binomial [1 3 3 1] x [1 3 3 1], stride 2, over
  * the front layer of the footprint only (twin: downsample). The front layer is every covered
- * tap within the nearest covered tap's thickness (a face: solid) behind it; what lies further
+ * tap within the nearest covered tap's thickness (a face: solid), and at least LAYER_TEXELS
+ * source texels, behind it (a rough surface of small spheres keeps its coverage); what lies further
  * back is hidden at this level, so a sheet in front of a wall neither takes the wall's depth
  * nor its solid thickness (no halo on the wall behind it), while a floor seen at a grazing
  * angle keeps its whole footprint (an unbiased, planar depth).
@@ -22,6 +23,7 @@ void main()
   ivec2 o = ivec2(gl_FragCoord.xy);
   ivec2 ssz = textureSize(src, 0);
   const float taps[4] = float[4](1.0, 3.0, 3.0, 1.0);
+  float texel = frame.size.x / float(ssz.x); /* a source texel, in level-0 pixels */
   float zmin = 3.4e38, tol = 0.0;
   for (int k = 0; k < 16; k++) {
     ivec2 t = 2 * o - 1 + ivec2(k & 3, k >> 2);
@@ -33,7 +35,8 @@ void main()
     tap(t, g, th);
     if (g.y > 0.0 && g.x < zmin) {
       zmin = g.x;
-      tol = th;
+      float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(g.x, 1e-20);
+      tol = max(th, LAYER_TEXELS * texel / ppu);
     }
   }
   float wsum = 0.0, csum = 0.0, zsum = 0.0, tsum = 0.0;

@@ -81,7 +81,7 @@ def test_pyramid_keeps_background_out_of_foreground_depth():
     # binomial weights: a unit impulse at pixel 4 reaches texel 2 with weight 3/8 and
     # texel 1 with 1/8 per axis; total coverage shrinks with the area (1/4)
     imp = flat_geo(8, 8, cov=np.pad(np.ones((1, 1), np.float32), ((4, 3), (4, 3))))
-    c = ref.downsample(imp)[..., 1]
+    c = ref.downsample(imp, params(), 8)[..., 1]
     assert c[2, 2] == pytest.approx(9 / 64) and c[1, 1] == pytest.approx(1 / 64) and c[1, 2] == pytest.approx(3 / 64)
     assert c.sum() == pytest.approx(1 / 4)
 
@@ -104,7 +104,7 @@ def test_pyramid_keeps_the_front_layer_only():
     g[8:, :, 0] = 5.0
     g[8:, :, 4] = 0.1
     p = params(diameter=40.0, width=16)
-    lvl = ref.downsample(g, p.diameter)
+    lvl = ref.downsample(g, p, 16)
     for row, share in ((4, 7 / 8), (3, 1 / 8)):  # texel rows that straddle the sheet's edge (taps 1 3 3 1)
         np.testing.assert_allclose(lvl[row, :, 0], 5.0)  # the sheet's depth, not a blend with the wall
         np.testing.assert_allclose(lvl[row, :, 1], share)  # only the sheet's share of the footprint
