@@ -271,8 +271,11 @@ def downsample(geo: np.ndarray, p: AOParams, width: int) -> np.ndarray:
     solid), and at least LAYER_TEXELS source texels, behind it (a rough surface of small
     spheres keeps its coverage at every resolution). What lies further back is hidden at this level, so a sheet in front of
     a wall takes neither the wall's depth nor its solid thickness (no halo on the wall), while
-    a floor at a grazing angle keeps its whole footprint (an unbiased, planar depth). Output
-    (z, coverage of the front layer, its thickness, 0). From level 0 (5 channels) the
+    a floor at a grazing angle keeps its whole footprint (an unbiased, planar depth). The
+    coverage counts every covered tap, the hidden ones too: what lies behind the front layer is
+    no hole, it still blocks light (counting it as one made coarse levels see through clumps of
+    small spheres, brighter the lower the resolution). Output (z, coverage, front layer's
+    thickness, 0). From level 0 (5 channels) the
     thickness is channel 4 with faces made solid; from coarser levels it is channel 2. Twin of
     pyramid_frag.glsl."""
     h, w = geo.shape[:2]
@@ -299,10 +302,12 @@ def downsample(geo: np.ndarray, p: AOParams, width: int) -> np.ndarray:
         tol = np.where(nearer, layer, tol).astype(F32)
     wsum = np.zeros((nh, nw), F32)
     csum = np.zeros((nh, nw), F32)
+    call = np.zeros((nh, nw), F32)
     zsum = np.zeros((nh, nw), F32)
     tsum = np.zeros((nh, nw), F32)
     for k in range(16):
         ok, g, th, wt = tap(k)
+        call += np.where(ok & (g[..., 1] > 0), g[..., 1] * wt, F32(0)).astype(F32)
         cc = np.where(ok & (g[..., 1] > 0) & (g[..., 0] <= zmin + tol), g[..., 1] * wt, F32(0)).astype(F32)
         wsum += np.where(ok, wt, F32(0))
         csum += cc
@@ -311,7 +316,7 @@ def downsample(geo: np.ndarray, p: AOParams, width: int) -> np.ndarray:
     out = np.zeros((nh, nw, 4), F32)
     has = csum > 0
     out[..., 0] = np.where(has, zsum / np.where(has, csum, 1), 0)
-    out[..., 1] = csum / wsum
+    out[..., 1] = np.where(has, call / wsum, 0)
     out[..., 2] = np.where(has, tsum / np.where(has, csum, 1), 0)
     return out
 

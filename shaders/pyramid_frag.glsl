@@ -5,7 +5,10 @@
  * back is hidden at this level, so a sheet in front of a wall neither takes the wall's depth
  * nor its solid thickness (no halo on the wall behind it), while a floor seen at a grazing
  * angle keeps its whole footprint (an unbiased, planar depth).
- * Output (z, coverage of the front layer, its thickness, 0). From level 0 (FROM_GBUFFER) the
+ * The coverage counts every covered tap, hidden ones too: geometry behind the front layer is
+ * no hole, it still blocks light (counting it as one made the coarse levels see through clumps
+ * of small spheres, the more the lower the resolution).
+ * Output (z, coverage, the front layer's thickness, 0). From level 0 (FROM_GBUFFER) the
  * thickness comes from the G-buffer's attachment, where a face (SURFACE_MARK) is solid. */
 void tap(ivec2 t, out vec4 g, out float th)
 {
@@ -39,7 +42,7 @@ void main()
       tol = max(th, LAYER_TEXELS * texel / ppu);
     }
   }
-  float wsum = 0.0, csum = 0.0, zsum = 0.0, tsum = 0.0;
+  float wsum = 0.0, csum = 0.0, zsum = 0.0, tsum = 0.0, call = 0.0;
   for (int k = 0; k < 16; k++) {
     ivec2 t = 2 * o - 1 + ivec2(k & 3, k >> 2);
     if (t.x < 0 || t.y < 0 || t.x >= ssz.x || t.y >= ssz.y) {
@@ -50,10 +53,11 @@ void main()
     tap(t, g, th);
     float wt = taps[k & 3] * taps[k >> 2];
     float cc = (g.y > 0.0 && g.x <= zmin + tol) ? g.y * wt : 0.0;
+    call += g.y * wt;
     wsum += wt;
     csum += cc;
     zsum += cc * g.x;
     tsum += cc * th;
   }
-  out_geo = (csum > 0.0) ? vec4(zsum / csum, csum / wsum, tsum / csum, 0.0) : vec4(0.0);
+  out_geo = (csum > 0.0) ? vec4(zsum / csum, call / wsum, tsum / csum, 0.0) : vec4(0.0);
 }

@@ -110,11 +110,10 @@ def test_resolution_invariance(gpu):
     pixels at 1x (8 x 8 at 2x) that are foreground in both, at a size where the spheres are
     resolved (radius about 2 px at 1x). Per pixel, both images carry the estimator's sampling
     noise (S rays, turned per pixel), which no resolution change can reproduce, so blocks are
-    compared: within 0.15 on 95 % of blocks, and no systematic shift beyond 0.045. Measured
-    here: 0.122 and -0.036. The near shell alone gives 0.058 and -0.007, within the previous
-    method's 0.06 / 0.03; the far shells' front layers differ with the texel size (an open
-    regression, docs/numerics.md). At 96 x 72, where the spheres are about a pixel, 2x reads
-    0.066 darker: it resolves neighbours between the spheres that 1x cannot see."""
+    compared: within 0.15 on 95 % of blocks, and no systematic shift beyond 0.03. Measured
+    here: 0.120 and +0.011 (the near shell alone: 0.058 and -0.007). At 96 x 72, where the
+    spheres are about a pixel, 0.178 and +0.019: the shift holds there too, the block
+    differences are the sampling noise and the sphere-scale structure 2x resolves."""
     pts = cluster(3000)
     a = gpu(framed(pts, 192, 144), CFG)
     b = gpu(framed(pts, 384, 288), CFG)
@@ -131,7 +130,7 @@ def test_resolution_invariance(gpu):
     diff = (mb - ma)[full]
     assert full.sum() > 60
     assert np.percentile(np.abs(diff), 95) <= 0.15, np.percentile(np.abs(diff), 95)
-    assert abs(diff.mean()) <= 0.045, diff.mean()
+    assert abs(diff.mean()) <= 0.03, diff.mean()
 
 
 # ------------------------------------------------------------------ depth extremes
