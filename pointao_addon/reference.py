@@ -59,7 +59,7 @@ is evaluated on the level-1 grid and upsampled across depth edges.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -661,19 +661,10 @@ def ssao(geo0: np.ndarray, proj: np.ndarray, p: AOParams) -> np.ndarray:
     pm = np.asarray(proj, np.float64).astype(F32)
     kernel = ssao_kernel(p.samples)
     yy, xx = np.mgrid[0:h, 0:w]
-    pcx = xx.astype(F32) + F32(0.5)
-    pcy = yy.astype(F32) + F32(0.5)
     z0 = geo0[..., 0]
     fg = geo0[..., 1] > 0
-    ndc_x = pcx / F32(w) * 2 - 1
-    ndc_y = pcy / F32(h) * 2 - 1
-    if p.ortho:
-        vx = (ndc_x - pm[0, 3]) / pm[0, 0]
-        vy = (ndc_y - pm[1, 3]) / pm[1, 1]
-    else:
-        vx = z0 * (ndc_x + pm[0, 2]) / pm[0, 0]
-        vy = z0 * (ndc_y + pm[1, 2]) / pm[1, 1]
-    vz = -z0
+    pos = view_position(xx.astype(F32) + F32(0.5), yy.astype(F32) + F32(0.5), z0, replace(p, proj=proj), (w, h))
+    vx, vy, vz = pos[..., 0], pos[..., 1], pos[..., 2]
     radius = F32(p.ssao_radius * p.diameter)
     bias = F32(DEPTH_BIAS * p.diameter)
     ang = rotation_angle(xx, yy)

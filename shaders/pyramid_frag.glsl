@@ -10,8 +10,15 @@
  * of small spheres, the more the lower the resolution).
  * Output (z, coverage, the front layer's thickness, 0). From level 0 (FROM_GBUFFER) the
  * thickness comes from the G-buffer's attachment, where a face (SURFACE_MARK) is solid. */
-void tap(ivec2 t, out vec4 g, out float th)
+/* Tap k (0..15) of output texel o: false outside the source; else its texel and thickness. */
+bool tap(ivec2 o, int k, ivec2 ssz, out vec4 g, out float th)
 {
+  ivec2 t = 2 * o - 1 + ivec2(k & 3, k >> 2);
+  g = vec4(0.0);
+  th = 0.0;
+  if (t.x < 0 || t.y < 0 || t.x >= ssz.x || t.y >= ssz.y) {
+    return false;
+  }
   g = texelFetch(src, t, 0);
 #ifdef FROM_GBUFFER
   th = texelFetch(src_thick, t, 0).x;
@@ -19,6 +26,7 @@ void tap(ivec2 t, out vec4 g, out float th)
 #else
   th = g.z;
 #endif
+  return true;
 }
 
 void main()
@@ -28,15 +36,10 @@ void main()
   const float taps[4] = float[4](1.0, 3.0, 3.0, 1.0);
   float texel = frame.size.x / float(ssz.x); /* a source texel, in level-0 pixels */
   float zmin = 3.4e38, tol = 0.0;
+  vec4 g;
+  float th;
   for (int k = 0; k < 16; k++) {
-    ivec2 t = 2 * o - 1 + ivec2(k & 3, k >> 2);
-    if (t.x < 0 || t.y < 0 || t.x >= ssz.x || t.y >= ssz.y) {
-      continue;
-    }
-    vec4 g;
-    float th;
-    tap(t, g, th);
-    if (g.y > 0.0 && g.x < zmin) {
+    if (tap(o, k, ssz, g, th) && g.y > 0.0 && g.x < zmin) {
       zmin = g.x;
       float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(g.x, 1e-20);
       tol = max(th, LAYER_TEXELS * texel / ppu);
@@ -44,13 +47,9 @@ void main()
   }
   float wsum = 0.0, csum = 0.0, zsum = 0.0, tsum = 0.0, call = 0.0;
   for (int k = 0; k < 16; k++) {
-    ivec2 t = 2 * o - 1 + ivec2(k & 3, k >> 2);
-    if (t.x < 0 || t.y < 0 || t.x >= ssz.x || t.y >= ssz.y) {
+    if (!tap(o, k, ssz, g, th)) {
       continue;
     }
-    vec4 g;
-    float th;
-    tap(t, g, th);
     float wt = taps[k & 3] * taps[k >> 2];
     float cc = (g.y > 0.0 && g.x <= zmin + tol) ? g.y * wt : 0.0;
     call += g.y * wt;
