@@ -108,6 +108,10 @@ def main(argv=None):
              "Medians of the timed frames after one warm-up frame; every stage finished on the GPU before the "
              "clock stops.", "", "| configuration | ms | note |", "|---|---:|---|"]  # fmt: skip
     lines += [f"| {n} | {ms:.1f} | {note} |" for n, ms, note in rows]
+    lines += ["", "These are the pass chain alone in the bpy module (Blender 4.5, the G-buffer drawn from an "
+              "already-built frame). What a user waits for in the real viewport is more: the whole redraw in "
+              "Blender 4.3.2 under Xvfb, with Blender's own share and the slower G-buffer there, is in "
+              "[viewport.md](viewport.md) (`make bench-viewport`)."]  # fmt: skip
     out = ROOT / "docs" / "benchmarks" / "effects.md"
     out.write_text("\n".join(lines) + "\n")
     for n, ms, _ in rows:
