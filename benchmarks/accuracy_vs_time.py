@@ -24,7 +24,7 @@ includes its BVH), median of 3, measured in the same run as Cycles' renders.
 Methods: Phong (AO = 1), Crytek SSAO and GTAO (each tuned by `--tune` across all scenes: SSAO
 radius x strength x offset, GTAO strength x offset, the offset added after the method), the
 PointAO presets at the defaults, EEVEE's AO pass (same distance), Cycles at 1, 4, 16, 64 spp.
-Writes docs/accuracy/README.md, pareto.png, grid.png, distances.png and
+Writes docs/accuracy/README.md, pareto.png, grid.png, tuning.json (--tune) and
 pointao_addon/measured_presets.json.
 """
 
@@ -252,18 +252,20 @@ def engine_seconds(bpy, scene, cfg, repeats=3):
     return statistics.median(times)
 
 
-def configs():
-    """(family, label, ChainConfig, post-processing) of every screen-space method studied."""
+def configs(presets=None):
+    """(family, label, ChainConfig, post-processing) of every screen-space method studied
+    (GTAO and PointAO at ``presets``, default all)."""
     from pointao.pointao_addon.frame import PRESETS, ChainConfig
 
     out = [("Phong", "Phong", ChainConfig(method="PHONG"), {})]
     ss, gt = tuned("SSAO"), tuned("GTAO")
     out.append(("SSAO", "SSAO (tuned)", ChainConfig(method="SSAO", samples=16, ssao_radius=ss["key"]),
                 {"strength": ss["strength"], "offset": ss["offset"]}))  # fmt: skip
-    for p in PRESETS:
+    presets = presets or tuple(PRESETS)
+    for p in presets:
         c = ChainConfig.from_preset(p, method="GTAO")
         out.append(("GTAO", f"GTAO {p.title()}", c, {"strength": gt["strength"], "offset": gt["offset"]}))
-    for p in PRESETS:
+    for p in presets:
         out.append(("PointAO", f"PointAO {p.title()}", ChainConfig.from_preset(p), {}))
     return out
 
@@ -279,6 +281,7 @@ def study(
     ref_spp=(1024, 256),
     sizes=None,
     factors=DISTANCE_FACTORS,
+    presets=None,
 ):
     import bpy
 
@@ -295,13 +298,16 @@ def study(
         diameter = frame.ao_params(ChainConfig()).diameter
         dist = {p: frame.ao_params(ChainConfig.from_preset(p)).ao_distance for p in PRESETS}
         medium = dist["MEDIUM"]
-        ref_dist = sorted({round(medium * f, 9) for f in factors} | {round(d, 9) for d in dist.values()}
-                          | {round(diameter, 9)})  # fmt: skip
+        if presets == ("MEDIUM",):  # the Medium distance alone (for large images)
+            ref_dist = [round(medium, 9)]
+        else:
+            ref_dist = sorted({round(medium * f, 9) for f in factors} | {round(d, 9) for d in dist.values()}
+                              | {round(diameter, 9)})  # fmt: skip
         refs = {d: cycles_ao(bpy, scene, ref_spp[0] if abs(d - medium) < 1e-9 else ref_spp[1], d, tmp, tag=name)[0]
                 for d in ref_dist}  # fmt: skip
         rows = []
         images = {}
-        for family, label, cfg, post in configs():
+        for family, label, cfg, post in configs(presets):
             ao = chain_ao(frame, cfg)
             if post:
                 ao = with_offset(ao, **post)
@@ -421,7 +427,10 @@ def write_report(results, args, out=OUT, presets_path=ROOT / "pointao_addon" / "
     colors = {"Phong": "k", "SSAO": "tab:orange", "GTAO": "tab:green", "PointAO": "tab:blue", "Cycles": "tab:red",
               "EEVEE": "tab:olive"}  # fmt: skip
     fig, axes = plt.subplots(1, len(results), figsize=(4.2 * len(results), 3.8), dpi=110, squeeze=False)
-    cmd = (f"`.venv/bin/python benchmarks/accuracy_vs_time.py --width {args.width} --height {args.height}`"
+    flags = "".join(f" --{k.replace('_', '-')}" for k in ("fast", "medium_only") if getattr(args, k, False))
+    if getattr(args, "medium_only", False):
+        flags += f" --scenes '{getattr(args, 'scenes', '')}' --out {Path(args.out).relative_to(ROOT)}"
+    cmd = (f"`.venv/bin/python benchmarks/accuracy_vs_time.py --width {args.width} --height {args.height}{flags}`"
            f" ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; Mesa llvmpipe and Cycles on the CPU, 2 cores)")  # fmt: skip
     doc = __doc__.split("\n\n", 1)[1]
     head = ["# Accuracy against time", "", f"Command: {cmd}.", "", doc, "",
@@ -504,7 +513,9 @@ def write_report(results, args, out=OUT, presets_path=ROOT / "pointao_addon" / "
     from pointao.pointao_addon.frame import PRESETS
 
     for p in PRESETS:
-        rs = [next(r for r in res["rows"] if r["label"] == f"PointAO {p.title()}") for res in results.values()]
+        rs = [r for res in results.values() for r in res["rows"] if r["label"] == f"PointAO {p.title()}"]
+        if not rs:
+            continue
         table[p] = {"ms_per_megapixel": statistics.median(r["ms"] for r in rs) / npx * 1e6,
                     "rmse": statistics.median(r["rmse"] for r in rs), "scenes": names}  # fmt: skip
     Path(presets_path).write_text(json.dumps(table, indent=2) + "\n")
@@ -519,6 +530,8 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="two scenes, no EEVEE, Cycles at 1 and 4 spp")
     ap.add_argument("--tune", action="store_true", help="grid searches for SSAO, GTAO and PointAO (tuning.json)")
     ap.add_argument("--out", default=str(OUT))
+    ap.add_argument("--medium-only", action="store_true", help="GTAO and PointAO at the Medium preset and "
+                    "distance only, references at 256 spp (for 960 x 540); use with --out")  # fmt: skip
     ap.add_argument("--fast", action="store_true", help="references only at the presets' own distances and D; "
                     "no EEVEE; Cycles at 1, 4, 16 spp")  # fmt: skip
     args = ap.parse_args(argv)
@@ -533,9 +546,13 @@ def main(argv=None):
             tune(scenes, args.width, args.height, out=args.out)
             return
         spp, eevee = ([1, 4], ()) if args.quick else ([1, 4, 16], ()) if args.fast else ([1, 4, 16, 64], (1, 16))
+        presets = ("MEDIUM",) if args.medium_only else None
         results = study(scenes[:2] if args.quick else scenes, args.width, args.height, spp, eevee, out=args.out,
-                        factors=(1.0,) if args.fast else DISTANCE_FACTORS)  # fmt: skip
-        summary = write_report(results, args, out=args.out)
+                        factors=(1.0,) if args.fast else DISTANCE_FACTORS, presets=presets,
+                        ref_spp=(256, 256) if args.medium_only else (1024, 256))  # fmt: skip
+        own = Path(args.out).resolve() == OUT.resolve()
+        table = ROOT / "pointao_addon" / "measured_presets.json" if own else Path(args.out) / "measured_presets.json"
+        summary = write_report(results, args, out=args.out, presets_path=table)
     finally:
         addon.unregister()
     print("\n".join(summary))

@@ -272,9 +272,11 @@ def downsample(geo: np.ndarray, p: AOParams, width: int) -> np.ndarray:
     spheres keeps its coverage at every resolution). What lies further back is hidden at this level, so a sheet in front of
     a wall takes neither the wall's depth nor its solid thickness (no halo on the wall), while
     a floor at a grazing angle keeps its whole footprint (an unbiased, planar depth). The
-    coverage counts every covered tap, the hidden ones too: what lies behind the front layer is
-    no hole, it still blocks light (counting it as one made coarse levels see through clumps of
-    small spheres, brighter the lower the resolution). Output (z, coverage, front layer's
+    coverage counts hidden taps too, up to the depth the far shells test this level's
+    occluders over (thickness x its shell width): what lies just behind the front layer is no
+    hole, it still blocks light (counting it as one made coarse levels see through clumps of
+    small spheres, brighter the lower the resolution), while a wall far behind a sparse sheet
+    stays out. Output (z, coverage, front layer's
     thickness, 0). From level 0 (5 channels) the
     thickness is channel 4 with faces made solid; from coarser levels it is channel 2. Twin of
     pyramid_frag.glsl."""
@@ -292,6 +294,10 @@ def downsample(geo: np.ndarray, p: AOParams, width: int) -> np.ndarray:
         return ok, g, th_all[yy, xx], taps[k & 3] * taps[k >> 2]
 
     texel = F32(width) / F32(w)  # a source texel, in level-0 pixels
+    l_out = int(np.round(np.log2(texel))) + 1  # the level this step makes
+    shell = F32(p.thickness) * F32(
+        shell_radius(l_out, p.r0, p.reach_unit, 0.0, 0.0) - shell_radius(l_out - 1, p.r0, p.reach_unit, 0.0, 0.0)
+    )
     zmin = np.full((nh, nw), F32(3.4e38))
     tol = np.zeros((nh, nw), F32)
     for k in range(16):
@@ -307,7 +313,8 @@ def downsample(geo: np.ndarray, p: AOParams, width: int) -> np.ndarray:
     tsum = np.zeros((nh, nw), F32)
     for k in range(16):
         ok, g, th, wt = tap(k)
-        call += np.where(ok & (g[..., 1] > 0), g[..., 1] * wt, F32(0)).astype(F32)
+        hidden = np.maximum(tol, shell)
+        call += np.where(ok & (g[..., 1] > 0) & (g[..., 0] <= zmin + hidden), g[..., 1] * wt, F32(0)).astype(F32)
         cc = np.where(ok & (g[..., 1] > 0) & (g[..., 0] <= zmin + tol), g[..., 1] * wt, F32(0)).astype(F32)
         wsum += np.where(ok, wt, F32(0))
         csum += cc

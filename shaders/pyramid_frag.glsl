@@ -5,9 +5,10 @@
  * back is hidden at this level, so a sheet in front of a wall neither takes the wall's depth
  * nor its solid thickness (no halo on the wall behind it), while a floor seen at a grazing
  * angle keeps its whole footprint (an unbiased, planar depth).
- * The coverage counts every covered tap, hidden ones too: geometry behind the front layer is
- * no hole, it still blocks light (counting it as one made the coarse levels see through clumps
- * of small spheres, the more the lower the resolution).
+ * The coverage counts hidden taps too, up to the depth the far shells test this level's
+ * occluders over: geometry just behind the front layer is no hole, it still blocks light
+ * (counting it as one made coarse levels see through clumps of small spheres, the more the
+ * lower the resolution), while a wall far behind a sparse sheet stays out (no halo).
  * Output (z, coverage, the front layer's thickness, 0). From level 0 (FROM_GBUFFER) the
  * thickness comes from the G-buffer's attachment, where a face (SURFACE_MARK) is solid. */
 /* Tap k (0..15) of output texel o: false outside the source; else its texel and thickness. */
@@ -45,6 +46,10 @@ void main()
       tol = max(th, LAYER_TEXELS * texel / ppu);
     }
   }
+  /* hidden taps count as coverage within the depth the far shells test this level's occluders
+   * over: thickness x the level's shell width (reference.downsample) */
+  int l_out = int(round(log2(texel))) + 1;
+  float hidden = max(tol, frame.ao.w * (shell_radius(l_out, 0.0) - shell_radius(l_out - 1, 0.0)));
   float wsum = 0.0, csum = 0.0, zsum = 0.0, tsum = 0.0, call = 0.0;
   for (int k = 0; k < 16; k++) {
     if (!tap(o, k, ssz, g, th)) {
@@ -52,7 +57,7 @@ void main()
     }
     float wt = taps[k & 3] * taps[k >> 2];
     float cc = (g.y > 0.0 && g.x <= zmin + tol) ? g.y * wt : 0.0;
-    call += g.y * wt;
+    call += (g.y > 0.0 && g.x <= zmin + hidden) ? g.y * wt : 0.0;
     wsum += wt;
     csum += cc;
     zsum += cc * g.x;

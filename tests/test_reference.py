@@ -105,11 +105,17 @@ def test_pyramid_keeps_the_front_layer_only():
     g[8:, :, 4] = 0.1
     p = params(diameter=40.0, width=16)
     lvl = ref.downsample(g, p, 16)
-    for row in (4, 3):  # texel rows that straddle the sheet's edge (taps 1 3 3 1)
+    for row, share in ((4, 7 / 8), (3, 1 / 8)):  # texel rows that straddle the sheet's edge (taps 1 3 3 1)
         np.testing.assert_allclose(lvl[row, :, 0], 5.0)  # the sheet's depth, not a blend with the wall
-        np.testing.assert_allclose(lvl[row, :, 1], 1.0)  # the wall behind is hidden, not a hole
+        np.testing.assert_allclose(lvl[row, :, 1], share)  # the wall far behind is out of every shell's reach
         np.testing.assert_allclose(lvl[row, :, 2], 0.1)  # and the sheet's thickness
     np.testing.assert_allclose(lvl[1, :, 2], ref.SURFACE_THICKNESS * p.diameter)  # the wall alone: solid
+    # spheres just behind the front layer are hidden, not holes: they keep the coverage
+    g2 = g.copy()
+    g2[:8, :, 0], g2[:8, :, 4] = 5.3, 0.1  # a second sheet 0.3 behind the first, under the bottom half
+    lvl2 = ref.downsample(g2, p, 16)
+    np.testing.assert_allclose(lvl2[3:5, :, 1], 1.0)
+    np.testing.assert_allclose(lvl2[4, :, 0], 5.0)
 
 
 def params(**kw):
