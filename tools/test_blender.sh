@@ -165,6 +165,10 @@ build_tree
 install_packages
 [ "${1:-}" = "--tree" ] && exit 0
 
+# The zip first (it may set up .venv, minutes on a fresh clone), then the mounts.
+[ "${1:-}" = "--shell" ] || make -s zip >/dev/null
+ZIP=$(ls -t dist/pointao-*.zip 2>/dev/null | head -n1)
+
 # A run folder inside the tree: the zip, the tests, the benchmarks, a fresh HOME.
 RUN_DIR=$(mktemp -d "$TREE/tmp/pointao-run.XXXXXX")
 RUN=/tmp/$(basename "$RUN_DIR")
@@ -175,8 +179,6 @@ if [ "${1:-}" = "--shell" ]; then
     exit 0
 fi
 
-make -s zip >/dev/null
-ZIP=$(ls -t dist/pointao-*.zip | head -n1)
 cp "$ZIP" "$RUN_DIR/pointao.zip"
 cp -r tests_blender benchmarks "$RUN_DIR/"
 mkdir -p "$RUN_DIR/home" "$RUN_DIR/out" "$RUN_DIR/tmp"
