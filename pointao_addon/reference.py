@@ -502,10 +502,11 @@ def outer_levels(pyramid: list[np.ndarray], p: AOParams) -> np.ndarray:
 
 
 def upsample_outer(outer: np.ndarray, geo0: np.ndarray, p: AOParams) -> np.ndarray:
-    """Joint-bilateral upsampling of the half-resolution far term to full resolution:
-    bilinear weights over the 2 x 2 nearest coarse texels, keeping only those within the
-    blur's depth tolerance (x2, coarse texels are 2 pixels); without any, the closest in
-    depth."""
+    """Joint-bilateral upsampling of the half-resolution far term to full resolution over the
+    4 x 4 nearest coarse texels (a tent of two texels' radius): a 4 x 4 block of coarse texels
+    holds all 16 ray cells, so the cell pattern averages out (the full-resolution 4 x 4 blur
+    sees only 4 of them). Texels beyond the blur's depth tolerance (x2, coarse texels are 2
+    pixels) are left out; without any, the closest in depth."""
     h, w = geo0.shape[:2]
     h1, w1 = outer.shape[:2]
     yy, xx = np.mgrid[0:h, 0:w]
@@ -519,15 +520,16 @@ def upsample_outer(outer: np.ndarray, geo0: np.ndarray, p: AOParams) -> np.ndarr
     vsum = np.zeros((h, w), F32)
     best = np.full((h, w), np.inf, F32)
     best_v = np.ones((h, w), F32)
-    for dy in (0, 1):
-        for dx in (0, 1):
+    for dy in range(-1, 3):
+        for dx in range(-1, 3):
             qx = np.clip(bx.astype(np.int64) + dx, 0, w1 - 1)
             qy = np.clip(by.astype(np.int64) + dy, 0, h1 - 1)
             c = outer[qy, qx]
-            wb = (fx if dx else 1 - fx) * (fy if dy else 1 - fy)
+            tx = np.maximum(F32(1) - np.abs(F32(dx) - fx) * F32(0.5), F32(0))
+            ty = np.maximum(F32(1) - np.abs(F32(dy) - fy) * F32(0.5), F32(0))
             gap = np.abs(c[..., 1] - z0)
             fg = c[..., 1] < F32(BACKGROUND_Z)
-            wt = np.where(fg & (gap <= lim), wb + F32(1e-4), 0).astype(F32)
+            wt = np.where(fg & (gap <= lim), tx * ty + F32(1e-4), 0).astype(F32)
             wsum += wt
             vsum += wt * c[..., 0]
             closer = fg & (gap < best)

@@ -183,7 +183,11 @@ float near_visibility(vec3 pos, vec3 nrm, float th_own, float cell, float r_near
 }
 
 #  ifdef SPLIT
-/* Joint-bilateral upsampling of the half-resolution far term (twin: reference.upsample_outer). */
+/* Joint-bilateral upsampling of the half-resolution far term over the 4x4 nearest coarse
+ * texels (a tent of two texels' radius): a 4x4 block of coarse texels holds all 16 ray cells,
+ * so the cell pattern averages out (the 4x4 blur at full resolution sees only 4 of them).
+ * Texels beyond the depth tolerance are left out; without any, the closest in depth.
+ * Twin: reference.upsample_outer. */
 float upsampled_far(vec2 pc, float z0)
 {
   vec2 lsz = frame.level_size[1].xy;
@@ -195,10 +199,11 @@ float upsampled_far(vec2 pc, float z0)
   float lim = frame.shade.z + 16.0 / max(ppu, 1e-30);
   float wsum = 0.0, vsum = 0.0;
   float best = 3.4e38, best_v = 1.0;
-  for (int dy = 0; dy < 2; dy++) {
-    for (int dx = 0; dx < 2; dx++) {
+  for (int dy = -1; dy < 3; dy++) {
+    for (int dx = -1; dx < 3; dx++) {
       vec2 c = texelFetch(outer_tex, clamp(ivec2(b) + ivec2(dx, dy), ivec2(0), lmax), 0).xy;
-      float wb = ((dx == 1) ? f.x : 1.0 - f.x) * ((dy == 1) ? f.y : 1.0 - f.y);
+      vec2 tent = max(1.0 - abs(vec2(dx, dy) - f) * 0.5, 0.0);
+      float wb = tent.x * tent.y;
       float gap = abs(c.y - z0);
       bool fg = c.y < BACKGROUND_Z;
       if (fg && gap <= lim) {
