@@ -246,7 +246,8 @@ def cmd_render(args) -> int:
             write_stats(Path(args.stats), last, scene)
         w, h = last["frame"].width, last["frame"].height
         skipped = f", {last['skipped']:,} skipped" if last["skipped"] else ""
-        print(f"pointao: {out} ({w} x {h}, {last['points']:,} points{skipped}, {last['config'].method.lower()})")
+        what = f"{len(frames)} frames, {frame_path(out, frames[0])} .. {frame_path(out, frames[-1])}" if frames else out
+        print(f"pointao: {what} ({w} x {h}, {last['points']:,} points{skipped}, {last['config'].method.lower()})")
     finally:
         engine.HOOKS.update(capture=False, repeat=0, timing=False)
         addon.unregister()

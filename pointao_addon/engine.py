@@ -32,6 +32,7 @@ def wanted_passes(view_layer) -> tuple[str, ...]:
 
 # Render hooks for the command line, benchmarks and tests: ``repeat`` extra timed frames
 # after the first; with ``capture`` the passes of the last frame are kept in LAST.
+METHOD_LABELS = {"PHONG": "Phong", "SSAO": "SSAO", "GTAO": "GTAO", "POINTAO": "PointAO"}  # for the stats line
 HOOKS = {"repeat": 0, "capture": False, "timing": False, "tile_limit": None}
 LAST: dict = {}
 
@@ -121,7 +122,7 @@ class PointAORenderEngine(bpy.types.RenderEngine):
             self.end_result(result)
         self.update_stats(
             "",
-            f"PointAO {config.method.title()} | {frame.point_count:,} points"
+            f"{METHOD_LABELS.get(config.method, config.method)} | {frame.point_count:,} points"
             + (f", {frame.skipped:,} skipped" if frame.skipped else "")
             + f" | {frames[-1]['ms']:.0f} ms",
         )

@@ -188,6 +188,8 @@ def test_frames_of_a_time_series_and_multilayer_exr(tmp_path):
     assert r.returncode == 0, r.stderr
     a, b = read_png(tmp_path / "f_0001.png"), read_png(tmp_path / "f_0002.png")
     assert a.shape == b.shape and np.abs(a.astype(int) - b.astype(int)).max() > 50  # frame 2 has other atoms
+    last = r.stdout.strip().splitlines()[-1]  # the summary names the files written, not the template
+    assert "2 frames" in last and "f_0001.png" in last and "f_0002.png" in last and "#" not in last
     r = run_cli("render", tmp_path / "run.lammpstrj", "-o", tmp_path / "all.exr", "--width", 48)
     assert r.returncode == 0, r.stderr
     names = exr_channels(tmp_path / "all.exr")
