@@ -30,14 +30,22 @@ class _Parser(argparse.ArgumentParser):
         raise InputError(message)
 
 
+def point_formats() -> str:
+    """The file name endings the readers take, for --help."""
+    from ..importers import READERS
+
+    base = sorted({e for m in READERS for e in m.EXTENSIONS})
+    return " ".join(base) + " (the text formats also as .gz, .bz2, .xz)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="pointao", description="PointAO for Blender, headless.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     r = sub.add_parser("render", help="render a .blend, a point file or a built-in demo")
-    r.add_argument("input", nargs="?", help=".blend file or point file (.npy: N x 3 or N x 4)")
+    r.add_argument("input", nargs="?", help=".blend file or point file: " + point_formats())
     r.add_argument("--demo", choices=sorted(demos.GENERATORS), help="built-in demo (default: argon)")
     r.add_argument("--demo-size", type=int, help="number of points of the demo")
-    r.add_argument("--output", "-o", required=True, help="PNG to write")
+    r.add_argument("--output", "-o", required=True, help=".png (8-bit) or .exr (multilayer, every pass) to write")
     r.add_argument("--width", type=int)
     r.add_argument("--height", type=int)
     r.add_argument("--method", choices=["phong", "ssao", "gtao", "pointao"])
@@ -49,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "--output become the zero-padded frame number")  # fmt: skip
     r.set_defaults(func=cmd_render)
     i = sub.add_parser("info", help="what a point file holds (no Blender needed)")
-    i.add_argument("input")
+    i.add_argument("input", help="point file: " + point_formats())
     i.add_argument("--json", action="store_true", help="print one JSON object")
     i.set_defaults(func=cmd_info)
     return p

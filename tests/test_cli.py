@@ -196,3 +196,10 @@ def test_frames_of_a_time_series_and_multilayer_exr(tmp_path):
     for want in ("Combined.R", "Combined.A", "AO.X", "Depth.Z", "Normal.X", "Normal.Z"):
         assert any(n.endswith(want) for n in names), (want, names)
     assert run_cli("render", "--demo", "argon", "--frames", "3-1", "-o", tmp_path / "x.png").returncode == 2
+
+
+def test_help_lists_the_formats_and_the_outputs():
+    r = run_cli("render", "--help")
+    assert r.returncode == 0
+    for ending in (".las", ".laz", ".ply", ".pcd", ".e57", ".gsd", ".lammpstrj", ".xyz", ".npy", ".exr", ".gz"):
+        assert ending in r.stdout, ending
