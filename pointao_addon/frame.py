@@ -226,7 +226,6 @@ class FrameInput:
             ortho=bool(self.ortho),
             proj=self.proj,
             near=self.near,
-            width=self.width,
             ssao_radius=config.ssao_radius,
             ssao_strength=config.ssao_strength,
         )

@@ -102,7 +102,6 @@ class AOParams:
     ortho: bool = False
     proj: np.ndarray = field(default_factory=lambda: np.eye(4))  # view -> clip
     near: float = 1e-3
-    width: int = 1  # image width in pixels (level 0)
     # Crytek SSAO: one radius as a fraction of D
     ssao_radius: float = 0.03
     ssao_strength: float = 1.0
@@ -278,7 +277,8 @@ def downsample(geo: np.ndarray, p: AOParams, width: int) -> np.ndarray:
     small spheres, brighter the lower the resolution), while a wall far behind a sparse sheet
     stays out. Output (z, coverage, front layer's
     thickness, 0). From level 0 (5 channels) the
-    thickness is channel 4 with faces made solid; from coarser levels it is channel 2. Twin of
+    thickness is channel 4 with faces made solid; from coarser levels it is channel 2.
+    ``width`` is the level-0 image width (texel sizes are measured in level-0 pixels). Twin of
     pyramid_frag.glsl."""
     h, w = geo.shape[:2]
     nh, nw = max(1, (h + 1) // 2), max(1, (w + 1) // 2)

@@ -103,7 +103,7 @@ def test_pyramid_keeps_the_front_layer_only():
     g[..., 4] = ref.SURFACE_MARK
     g[8:, :, 0] = 5.0
     g[8:, :, 4] = 0.1
-    p = params(diameter=40.0, width=16)
+    p = params(diameter=40.0)
     lvl = ref.downsample(g, p, 16)
     for row, share in ((4, 7 / 8), (3, 1 / 8)):  # texel rows that straddle the sheet's edge (taps 1 3 3 1)
         np.testing.assert_allclose(lvl[row, :, 0], 5.0)  # the sheet's depth, not a blend with the wall
@@ -129,7 +129,7 @@ def params(**kw):
 
 def test_flat_wall_facing_the_camera_is_unoccluded():
     g = flat_geo(40, 40)
-    ao = ref.pointao(ref.build_pyramid(g, 3, params(width=40)), params(width=40))
+    ao = ref.pointao(ref.build_pyramid(g, 3, params()), params())
     assert np.all(ao == 1.0)
 
 
@@ -137,7 +137,7 @@ def test_step_occludes_the_lower_side_only():
     # left half nearer the camera (a step up): the far side next to the step is darker
     g = flat_geo(40, 60, z=5.0)
     g[:, :30, 0] = 4.85  # a step about one level radius high
-    p = params(width=60)
+    p = params()
     ao = ref.pointao(ref.build_pyramid(g, 3, p), p)
     beside = ao[:, 31:35].mean()  # beside the step, on the far side
     assert beside < 0.96
@@ -150,7 +150,7 @@ def test_step_occludes_the_lower_side_only():
 def test_strength_is_visibility_through_k_copies_of_the_occluders():
     g = flat_geo(40, 60, z=5.0)
     g[:, :30, 0] = 4.85
-    p1, p3 = params(width=60), params(width=60, strength=3.0)
+    p1, p3 = params(), params(strength=3.0)
     a1 = ref.pointao(ref.build_pyramid(g, 3, p1), p1)
     a3 = ref.pointao(ref.build_pyramid(g, 3, p3), p3)
     np.testing.assert_allclose(a3, a1**3, atol=1e-5)
@@ -160,7 +160,7 @@ def test_strength_is_visibility_through_k_copies_of_the_occluders():
 def test_a_thin_sheet_in_front_of_a_wall_casts_no_halo():
     # the wall (a face) at depth 6; a sheet of small spheres at depth 4.6 over the top rows
     wall = flat_geo(40, 60, z=6.0)
-    p = params(width=60, levels=4, diameter=4.0)
+    p = params(levels=4, diameter=4.0)
     alone = ref.pointao(ref.build_pyramid(wall, 4, p), p)
     sheet = wall.copy()
     sheet[28:, :, 0] = 4.6
@@ -175,7 +175,7 @@ def test_a_thin_sheet_in_front_of_a_wall_casts_no_halo():
 
 def test_all_samples_off_screen_count_as_free_without_nan():
     g = flat_geo(1, 1)
-    p = params(ppu_coeff=1e6, width=1)
+    p = params(ppu_coeff=1e6)
     ao = ref.pointao(ref.build_pyramid(g, 3, p), p)
     assert ao.shape == (1, 1) and ao[0, 0] == 1.0
 
@@ -184,7 +184,7 @@ def test_all_samples_off_screen_count_as_free_without_nan():
 def test_strength_extremes_stay_in_range(strength):
     g = flat_geo(40, 60, z=5.0)
     g[:, :30, 0] = 4.9
-    p = params(strength=strength, width=60)
+    p = params(strength=strength)
     ao = ref.pointao(ref.build_pyramid(g, 3, p), p)
     assert np.all(np.isfinite(ao)) and ao.min() >= 0 and ao.max() <= 1
     if strength == 0:
