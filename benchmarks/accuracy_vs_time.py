@@ -432,10 +432,13 @@ def write_report(results, args, out=OUT, presets_path=ROOT / "pointao_addon" / "
         flags += f" --scenes '{getattr(args, 'scenes', '')}' --out {Path(args.out).relative_to(ROOT)}"
     cmd = (f"`.venv/bin/python benchmarks/accuracy_vs_time.py --width {args.width} --height {args.height}{flags}`"
            f" ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; Mesa llvmpipe and Cycles on the CPU, 2 cores)")  # fmt: skip
+    from pointao.pointao_addon.frame import ChainConfig
+
+    DEFAULTS = ChainConfig()  # noqa: N806 (the settings the study renders PointAO with)
     doc = __doc__.split("\n\n", 1)[1]
     head = ["# Accuracy against time", "", f"Command: {cmd}.", "", doc, "",
             f"SSAO as tuned across all scenes (radius in D, then strength and offset): {tuned('SSAO')}; GTAO: "
-            f"{tuned('GTAO')} (tuning.json, `--tune`); PointAO at its defaults (strength 1, thickness 8), no "
+            f"{tuned('GTAO')} (tuning.json, `--tune`); PointAO at its defaults (strength {DEFAULTS.strength:g}, thickness {DEFAULTS.thickness:g}), no "
             "per-scene tuning.", ""]  # fmt: skip
     summary, body = [], []
     for ax, (name, res) in zip(axes[0], results.items(), strict=True):
