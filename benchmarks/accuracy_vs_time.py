@@ -429,7 +429,7 @@ def write_report(results, args, out=OUT, presets_path=ROOT / "pointao_addon" / "
     fig, axes = plt.subplots(1, len(results), figsize=(4.2 * len(results), 3.8), dpi=110, squeeze=False)
     flags = "".join(f" --{k.replace('_', '-')}" for k in ("fast", "medium_only") if getattr(args, k, False))
     if getattr(args, "medium_only", False):
-        flags += f" --scenes '{getattr(args, 'scenes', '')}' --out {Path(args.out).relative_to(ROOT)}"
+        flags += f" --scenes '{getattr(args, 'scenes', '')}' --out {Path(args.out).resolve().relative_to(ROOT)}"
     cmd = (f"`.venv/bin/python benchmarks/accuracy_vs_time.py --width {args.width} --height {args.height}{flags}`"
            f" ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; Mesa llvmpipe and Cycles on the CPU, 2 cores)")  # fmt: skip
     from pointao.pointao_addon.frame import ChainConfig
@@ -548,7 +548,8 @@ def main(argv=None):
         if args.tune:
             tune(scenes, args.width, args.height, out=args.out)
             return
-        spp, eevee = ([1, 4], ()) if args.quick else ([1, 4, 16], ()) if args.fast else ([1, 4, 16, 64], (1, 16))
+        fast = args.fast or args.medium_only
+        spp, eevee = ([1, 4], ()) if args.quick else ([1, 4, 16], ()) if fast else ([1, 4, 16, 64], (1, 16))
         presets = ("MEDIUM",) if args.medium_only else None
         results = study(scenes[:2] if args.quick else scenes, args.width, args.height, spp, eevee, out=args.out,
                         factors=(1.0,) if args.fast else DISTANCE_FACTORS, presets=presets,
