@@ -534,7 +534,7 @@ def main(argv=None):
     ap.add_argument("--tune", action="store_true", help="grid searches for SSAO, GTAO and PointAO (tuning.json)")
     ap.add_argument("--out", default=str(OUT))
     ap.add_argument("--medium-only", action="store_true", help="GTAO and PointAO at the Medium preset and "
-                    "distance only, references at 256 spp (for 960 x 540); use with --out")  # fmt: skip
+                    "distance only, references at 256 spp, no EEVEE, Cycles at 1, 4, 16 spp (for 960 x 540); use with --out")  # fmt: skip
     ap.add_argument("--fast", action="store_true", help="references only at the presets' own distances and D; "
                     "no EEVEE; Cycles at 1, 4, 16 spp")  # fmt: skip
     args = ap.parse_args(argv)
