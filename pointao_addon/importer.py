@@ -364,7 +364,8 @@ def point_material():
     if mat is not None:
         return mat, False
     mat = bpy.data.materials.new(MATERIAL)
-    mat.use_nodes = True
+    if mat.node_tree is None:  # 4.x; from 5.0 a material always has its node tree (use_nodes is deprecated)
+        mat.use_nodes = True
     nt = mat.node_tree
     bsdf = next(n for n in nt.nodes if n.type == "BSDF_PRINCIPLED")
     attr = nt.nodes.new("ShaderNodeAttribute")
