@@ -1,4 +1,4 @@
-"""Frame cost of Phong, Crytek SSAO and every PointAO preset, side by side in one run.
+"""Frame cost of Phong, Crytek SSAO, GTAO and every PointAO preset, side by side in one run.
 
     .venv/bin/python benchmarks/frame_cost.py [--width 1920 --height 1080 --frames 7]
 
@@ -26,7 +26,8 @@ OUT = ROOT / "docs" / "benchmarks"
 def configs():
     from pointao.pointao_addon.frame import PRESETS, ChainConfig
 
-    out = [("Phong", ChainConfig(method="PHONG")), ("SSAO", ChainConfig(method="SSAO", samples=16))]
+    out = [("Phong", ChainConfig(method="PHONG")), ("SSAO", ChainConfig(method="SSAO", samples=16)),
+           ("GTAO Medium", ChainConfig.from_preset("MEDIUM", method="GTAO"))]  # fmt: skip
     for name in PRESETS:
         out.append((f"PointAO {name.title()}", ChainConfig.from_preset(name, method="POINTAO")))
     return out
