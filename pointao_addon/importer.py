@@ -87,38 +87,88 @@ def local_coordinates(pos, origin, in_place=False) -> np.ndarray:
 
 
 # ------------------------------------------------------------------ Blender data
+MESH_SPHERES = "Mesh Spheres"  # the node group's switch: a sphere mesh per point instead of a point cloud
+HAS_COLOR = "pointao_has_color"  # 1 where the points carry 'color'; the material falls back to the object colour
+
+
 def mesh_to_points_group():
     """The shared node group: Mesh to Points with the 'radius' attribute as radius, 'color'
-    copied to RENDER_COLOR for the material, and the colour material set."""
+    copied to RENDER_COLOR for the material, and the colour material set. Its input
+    MESH_SPHERES makes each point a small icosphere mesh instead (realised, with the points'
+    attributes on its vertices), which Workbench's Attribute colour mode can colour: Blender's
+    Workbench draws a point cloud in its material's one colour. A group made by an older
+    version (without that input) is rebuilt in place. Returns (group, made now)."""
     ng = bpy.data.node_groups.get(GN_GROUP)
-    if ng is not None:
+    if ng is not None and MESH_SPHERES in ng.interface.items_tree:
         return ng, False
-    ng = bpy.data.node_groups.new(GN_GROUP, "GeometryNodeTree")
+    made = ng is None
+    if made:
+        ng = bpy.data.node_groups.new(GN_GROUP, "GeometryNodeTree")
+    ng.nodes.clear()
+    ng.interface.clear()
     ng.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    sw_in = ng.interface.new_socket(MESH_SPHERES, in_out="INPUT", socket_type="NodeSocketBool",
+                                    description="A low-poly sphere mesh per point (Workbench's Attribute colours)")  # fmt: skip
+    sw_in.default_value = False
     ng.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-    gi, go = ng.nodes.new("NodeGroupInput"), ng.nodes.new("NodeGroupOutput")
-    m2p = ng.nodes.new("GeometryNodeMeshToPoints")
-    na = ng.nodes.new("GeometryNodeInputNamedAttribute")
-    na.data_type = "FLOAT"
-    na.inputs["Name"].default_value = "radius"
-    col = ng.nodes.new("GeometryNodeInputNamedAttribute")
+    nodes, link = ng.nodes, ng.links.new
+    gi, go = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
+    radius = nodes.new("GeometryNodeInputNamedAttribute")
+    radius.data_type = "FLOAT"
+    radius.inputs["Name"].default_value = "radius"
+    m2p = nodes.new("GeometryNodeMeshToPoints")
+    link(gi.outputs[0], m2p.inputs["Mesh"])
+    link(radius.outputs["Attribute"], m2p.inputs["Radius"])
+    # the mesh path: an icosphere of radius 1 scaled by 'radius' on every point, realised. The
+    # input mesh joins first, so the result keeps its parameters, the active colour attribute
+    # among them (Workbench reads that one); its loose vertices draw nothing.
+    ico = nodes.new("GeometryNodeMeshIcoSphere")
+    ico.inputs["Radius"].default_value, ico.inputs["Subdivisions"].default_value = 1.0, 1
+    inst = nodes.new("GeometryNodeInstanceOnPoints")
+    link(gi.outputs[0], inst.inputs["Points"])
+    link(ico.outputs["Mesh"], inst.inputs["Instance"])
+    link(radius.outputs["Attribute"], inst.inputs["Scale"])
+    join = nodes.new("GeometryNodeJoinGeometry")
+    link(inst.outputs["Instances"], join.inputs["Geometry"])
+    link(gi.outputs[0], join.inputs["Geometry"])
+    realise = nodes.new("GeometryNodeRealizeInstances")
+    link(join.outputs["Geometry"], realise.inputs["Geometry"])
+    smooth = nodes.new("GeometryNodeSetShadeSmooth")
+    link(realise.outputs["Geometry"], smooth.inputs["Geometry"])
+    switch = nodes.new("GeometryNodeSwitch")
+    switch.input_type = "GEOMETRY"
+    link(gi.outputs[1], switch.inputs["Switch"])
+    link(m2p.outputs["Points"], switch.inputs["False"])
+    link(smooth.outputs["Geometry"], switch.inputs["True"])
+    col = nodes.new("GeometryNodeInputNamedAttribute")
     col.data_type = "FLOAT_COLOR"
     col.inputs["Name"].default_value = "color"
-    store = ng.nodes.new("GeometryNodeStoreNamedAttribute")
+    store = nodes.new("GeometryNodeStoreNamedAttribute")
     store.data_type, store.domain = "FLOAT_COLOR", "POINT"
     store.inputs["Name"].default_value = RENDER_COLOR
-    setmat = ng.nodes.new("GeometryNodeSetMaterial")
+    link(switch.outputs["Output"], store.inputs["Geometry"])
+    link(col.outputs["Attribute"], store.inputs["Value"])
+    has = nodes.new("GeometryNodeStoreNamedAttribute")
+    has.data_type, has.domain = "FLOAT", "POINT"
+    has.inputs["Name"].default_value = HAS_COLOR
+    link(store.outputs["Geometry"], has.inputs["Geometry"])
+    link(col.outputs["Exists"], has.inputs["Value"])
+    setmat = nodes.new("GeometryNodeSetMaterial")
     setmat.inputs["Material"].default_value = point_material()[0]
-    ng.links.new(gi.outputs[0], m2p.inputs["Mesh"])
-    ng.links.new(na.outputs["Attribute"], m2p.inputs["Radius"])
-    ng.links.new(m2p.outputs["Points"], store.inputs["Geometry"])
-    ng.links.new(col.outputs["Attribute"], store.inputs["Value"])
-    ng.links.new(store.outputs["Geometry"], setmat.inputs["Geometry"])
-    ng.links.new(setmat.outputs["Geometry"], go.inputs[0])
-    for node, xy in ((gi, (-500, 0)), (na, (-500, -150)), (col, (-250, -200)), (m2p, (-250, 0)), (store, (0, 0)),
-                     (setmat, (200, 0)), (go, (400, 0))):  # fmt: skip
-        node.location = xy
-    return ng, True
+    link(has.outputs["Geometry"], setmat.inputs["Geometry"])
+    link(setmat.outputs["Geometry"], go.inputs[0])
+    for k, node in enumerate((gi, radius, m2p, ico, inst, join, realise, smooth, switch, col, store, has, setmat, go)):
+        node.location = (-1400 + 200 * k, 200 * (k % 2))
+    return ng, made
+
+
+def set_mesh_spheres(ob, on: bool):
+    """Switch an imported object between a point cloud and a sphere mesh per point."""
+    mod = next((m for m in ob.modifiers if m.type == "NODES" and m.node_group is not None
+                and m.node_group.name == GN_GROUP), None)  # fmt: skip
+    if mod is not None:
+        mod[mod.node_group.interface.items_tree[MESH_SPHERES].identifier] = bool(on)
+        ob.update_tag()
 
 
 def _attribute_name(name: str) -> str:
@@ -159,7 +209,9 @@ def write_points(mesh, local, radii, colors, attributes):
 
 
 OPTION_FIELDS = ("radius_mode", "radius", "radius_attribute", "radius_scale", "type_radii", "color_mode",
-                 "color_attribute", "colormap", "every_nth", "fraction", "max_count")  # fmt: skip
+                 "color_attribute", "colormap", "color_constant", "every_nth", "fraction", "max_count", "forward_axis",
+                 "up_axis", "mesh_spheres")  # fmt: skip
+AXES = ("X", "Y", "Z", "NEGATIVE_X", "NEGATIVE_Y", "NEGATIVE_Z")
 
 
 class Options:
@@ -173,9 +225,13 @@ class Options:
         self.radius_attribute = kw.get("radius_attribute", "")
         self.radius_scale = kw.get("radius_scale", 1.0)
         self.type_radii = kw.get("type_radii", "")  # TYPES: "label=radius, ..."
-        self.color_mode = kw.get("color_mode", "AUTO")  # AUTO | ATTRIBUTE | ELEVATION | NONE
+        self.color_mode = kw.get("color_mode", "AUTO")  # AUTO | ATTRIBUTE | ELEVATION | CONSTANT | NONE
         self.color_attribute = kw.get("color_attribute", "")
         self.colormap = kw.get("colormap", "viridis")
+        self.color_constant = tuple(kw.get("color_constant", (0.8, 0.8, 0.8, 1.0)))  # CONSTANT: linear RGBA
+        self.forward_axis = kw.get("forward_axis", "Y")  # the file's axes (Blender's: Y forward, Z up)
+        self.up_axis = kw.get("up_axis", "Z")
+        self.mesh_spheres = bool(kw.get("mesh_spheres", False))  # a sphere mesh per point (Workbench colours)
         self.every_nth = kw.get("every_nth", 1)
         self.fraction = kw.get("fraction", 1.0)
         self.max_count = kw.get("max_count", 0)
@@ -260,6 +316,8 @@ def color_source(ps, attrs, pos, opt: Options, path):
             return "map", pos[:, POSITION_COLUMNS[name.lower()]], name
         raise ReaderError(path, f"no attribute {name!r} to colour by (there are: "
                                 f"{', '.join(list(attrs) + ['x', 'y', 'z'])})")  # fmt: skip
+    if opt.color_mode == "CONSTANT":
+        return "rgb", np.broadcast_to(np.asarray(opt.color_constant, np.float32), (len(pos), 4))
     # AUTO: the file's colours unless they are all black (unset RGB), then CPK colours for
     # elements, elevation for LIDaR, categories for species/types/classes
     if ps.colors is not None:
@@ -279,6 +337,25 @@ def color_source(ps, attrs, pos, opt: Options, path):
     return None
 
 
+def axis_matrix(opt: Options, path):
+    """The rotation from the file's axes (forward, up) to Blender's (Y forward, Z up), as the
+    Blender importers' axis options give it (bpy_extras.io_utils.axis_conversion); None for
+    Blender's own axes."""
+    fwd, up = opt.forward_axis, opt.up_axis
+    if (fwd, up) == ("Y", "Z"):
+        return None
+    if fwd not in AXES or up not in AXES:
+        raise ReaderError(path, f"axes must be one of {', '.join(AXES)} (got forward {fwd}, up {up})")
+    if fwd[-1] == up[-1]:
+        raise ReaderError(path, f"the forward and up axes must differ (both {fwd[-1]})")
+    from bpy_extras.io_utils import axis_conversion
+
+    def short(a):
+        return "-" + a[-1] if a.startswith("NEGATIVE_") else a
+
+    return np.array(axis_conversion(from_forward=short(fwd), from_up=short(up)), np.float64)
+
+
 def _finite_range(v):
     f = np.asarray(v, np.float64)
     f = f[np.isfinite(f)]
@@ -295,7 +372,14 @@ def point_values(ps, idx, opt: Options, path, auto_radius=None, color_range=None
     attrs = {k: np.asarray(v)[idx] for k, v in ps.attributes.items() if len(v) == ps.count}
     pos = ps.stored_positions[idx]
     count = len(pos)
-    lo, hi = ps.column_bounds() if isinstance(idx, slice) else column_bounds(pos)  # the kept points are finite
+    rot = axis_matrix(opt, path)
+    if rot is not None:  # the file's axes to Blender's: positions and 3-vectors (normals, velocities)
+        pos = np.asarray(pos, np.float64) @ rot.T
+        attrs = {k: (v @ rot.T).astype(v.dtype) if v.ndim == 2 and v.shape[1] == 3 and v.dtype.kind == "f" else v
+                 for k, v in attrs.items()}  # fmt: skip
+        lo, hi = column_bounds(pos)
+    else:
+        lo, hi = ps.column_bounds() if isinstance(idx, slice) else column_bounds(pos)  # the kept points are finite
     if opt.radius_mode == "CONSTANT":
         needs_auto = not opt.radius > 0
     else:
@@ -359,22 +443,37 @@ def scene_offset(scene, origin):
 def point_material():
     """The shared material that shows the points' colours in Cycles and EEVEE (the node
     group hands 'color' on as 'pointao_color': Cycles 4.5 does not pass an attribute named
-    'color' of a point cloud to its shaders). Returns (material, made now)."""
+    'color' of a point cloud to its shaders); points without colours (colour None) take the
+    object colour, as in the PointAO engine and Workbench. A material made by an older
+    version (without that fallback) is rebuilt in place. Returns (material, made now)."""
     mat = bpy.data.materials.get(MATERIAL)
-    if mat is not None:
+    if mat is not None and mat.node_tree is not None and HAS_COLOR in mat.node_tree.nodes:
         return mat, False
-    mat = bpy.data.materials.new(MATERIAL)
+    made = mat is None
+    if made:
+        mat = bpy.data.materials.new(MATERIAL)
     if mat.node_tree is None:  # 4.x; from 5.0 a material always has its node tree (use_nodes is deprecated)
         mat.use_nodes = True
     nt = mat.node_tree
+    for node in [n for n in nt.nodes if n.type not in ("BSDF_PRINCIPLED", "OUTPUT_MATERIAL")]:
+        nt.nodes.remove(node)
     bsdf = next(n for n in nt.nodes if n.type == "BSDF_PRINCIPLED")
     attr = nt.nodes.new("ShaderNodeAttribute")
-    attr.attribute_type = "GEOMETRY"
-    attr.attribute_name = RENDER_COLOR
-    attr.location = (-300, 200)
-    nt.links.new(attr.outputs["Color"], bsdf.inputs["Base Color"])
+    attr.attribute_type, attr.attribute_name = "GEOMETRY", RENDER_COLOR
+    has = nt.nodes.new("ShaderNodeAttribute")
+    has.name, has.attribute_type, has.attribute_name = HAS_COLOR, "GEOMETRY", HAS_COLOR
+    info = nt.nodes.new("ShaderNodeObjectInfo")
+    mix = nt.nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    rgba = {s.name: s for s in (*mix.inputs, *mix.outputs) if s.type == "RGBA"}  # the Mix node's colour sockets
+    nt.links.new(has.outputs["Fac"], mix.inputs["Factor"])
+    nt.links.new(info.outputs["Color"], rgba["A"])
+    nt.links.new(attr.outputs["Color"], rgba["B"])
+    nt.links.new(rgba["Result"], bsdf.inputs["Base Color"])
     bsdf.inputs["Roughness"].default_value = 0.6
-    return mat, True
+    for node, xy in ((attr, (-500, 300)), (has, (-500, 500)), (info, (-500, 100)), (mix, (-250, 300))):
+        node.location = xy
+    return mat, made
 
 
 def build_object(context, name, pos, radii, colors, attrs, bounds, collection=None, consume=False):
@@ -467,6 +566,7 @@ def import_steps(context, filepath, opt: Options | None = None, pointset=None):
     ob["pointao_source"] = str(path.resolve())
     ob["pointao_frames"] = ps.frame_count
     opt.store(ob.pointao_import)
+    set_mesh_spheres(ob, opt.mesh_spheres)
     _store_fixed(ob, fixed)
     note = ps.metadata.get("frames_note")
     if note:
@@ -617,8 +717,17 @@ COLOR_ITEMS = (
                           "for LIDaR scans, categories by species/type/classification"),
     ("ATTRIBUTE", "Attribute", "Colour by a named attribute (or x, y, z) through a colour map"),
     ("ELEVATION", "Elevation", "Colour by z through a colour map"),
+    ("CONSTANT", "Constant", "One colour for every point"),
     ("NONE", "None", "Use the object colour"),
 )  # fmt: skip
+AXIS_ITEMS = tuple((a, a.replace("NEGATIVE_", "-"), "") for a in AXES)
+
+
+def _mesh_spheres_changed(settings, context):
+    """An object's Mesh Spheres switch takes effect at once (no new read of the file)."""
+    ob = settings.id_data
+    if isinstance(ob, bpy.types.Object):
+        set_mesh_spheres(ob, settings.mesh_spheres)
 
 
 def option_properties() -> dict:
@@ -637,6 +746,8 @@ def option_properties() -> dict:
         "color_attribute": StringProperty(name="Colour Attribute", default="intensity"),
         "colormap": EnumProperty(name="Colour Map", items=[(n, n.title(), "") for n in colormaps.NAMES],
                                  default="viridis"),
+        "color_constant": FloatVectorProperty(name="Point Colour", subtype="COLOR", size=4, min=0.0, max=1.0,
+                                              default=(0.8, 0.8, 0.8, 1.0), description="The Constant colour"),
         "color_range_user": BoolProperty(name="Own Colour Range", default=False,
                                          description="Map the colours over this range (else frame 0's range)"),
         "color_min": FloatProperty(name="Colour Min", default=0.0),
@@ -648,6 +759,15 @@ def option_properties() -> dict:
                                                                           "(the file's coordinates)"),
         "crop_min": FloatVectorProperty(name="Crop Min", size=3, default=(-1e9, -1e9, -1e9)),
         "crop_max": FloatVectorProperty(name="Crop Max", size=3, default=(1e9, 1e9, 1e9)),
+        "forward_axis": EnumProperty(name="Forward Axis", items=AXIS_ITEMS, default="Y",
+                                     description="The file's axis that becomes Blender's Y (forward)"),
+        "up_axis": EnumProperty(name="Up Axis", items=AXIS_ITEMS, default="Z",
+                                description="The file's axis that becomes Blender's Z (up); Y for a Y-up scan"),
+        "mesh_spheres": BoolProperty(
+            name="Mesh Spheres", default=False, update=_mesh_spheres_changed,
+            description="Make each point a small sphere mesh (12 vertices, 20 triangles) so that Workbench's "
+                        "Attribute colour (Solid shading) shows the colours; Blender's Workbench draws point "
+                        "clouds in one colour. Cycles, EEVEE and PointAO render true spheres without it"),
     }  # fmt: skip
 
 
@@ -835,6 +955,8 @@ class OBJECT_PT_pointao_import(bpy.types.Panel):
         col.prop(st, "color_mode")
         if st.color_mode == "ATTRIBUTE":
             col.prop(st, "color_attribute")
+        if st.color_mode == "CONSTANT":
+            col.prop(st, "color_constant")
         if st.color_mode in ("ATTRIBUTE", "ELEVATION", "AUTO"):
             col.prop(st, "colormap")
             col.prop(st, "color_range_user")
@@ -850,6 +972,10 @@ class OBJECT_PT_pointao_import(bpy.types.Panel):
         if st.use_crop:
             col.prop(st, "crop_min")
             col.prop(st, "crop_max")
+        col = layout.column()
+        col.prop(st, "forward_axis")
+        col.prop(st, "up_axis")
+        col.prop(st, "mesh_spheres")
         layout.operator(OBJECT_OT_pointao_apply_import.bl_idname, icon="FILE_REFRESH")
 
 

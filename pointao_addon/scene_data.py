@@ -99,6 +99,13 @@ class Geometry:
         return (tuple(k for k, _ in self.batches), sum(len(t) for t in self.tpos))
 
 
+def _shows_mesh_spheres(ob) -> bool:
+    """An imported object whose points are shown as sphere meshes (its Mesh Spheres switch,
+    for Workbench's colours): PointAO draws its points as spheres all the same."""
+    st = getattr(ob.original, "pointao_import", None)
+    return "pointao_source" in ob.original and st is not None and st.mesh_spheres
+
+
 def _instance_part(inst, default_radius):
     ob = inst.object
     if ob.type == "POINTCLOUD":
@@ -106,6 +113,8 @@ def _instance_part(inst, default_radius):
         return ("points", got) if got else None
     if ob.type == "MESH":
         mesh = ob.data
+        if len(mesh.polygons) and _shows_mesh_spheres(ob):
+            mesh = ob.original.data  # the imported points under their display spheres
         if len(mesh.polygons) == 0:
             got = _points_of(ob, mesh, inst.matrix_world, default_radius)
             return ("points", got) if got else None

@@ -1,4 +1,4 @@
-"""Outside PointAO: the colour material in Cycles (and Workbench), georeferenced tiles near the
+"""Outside PointAO: the colour material in Cycles, EEVEE and Workbench, georeferenced tiles near the
 world origin so Cycles' float32 spheres stay round, tiles of one survey lining up, and the
 command line framing data at UTM coordinates as it frames them at the origin. Renders are
 64 x 48, 4 samples."""
@@ -55,20 +55,74 @@ def look_down(scene, centre, height=6.0):
     cam.data.clip_start, cam.data.clip_end = 0.1, 100
 
 
-def test_cycles_shows_the_imported_colours(blender, clean_scene, tmp_path):
+def eevee_engine(scene):
+    """EEVEE's identifier: BLENDER_EEVEE_NEXT in 4.2-4.5, BLENDER_EEVEE again from 5.0."""
+    names = [e.identifier for e in scene.render.bl_rna.properties["engine"].enum_items]
+    return "BLENDER_EEVEE_NEXT" if "BLENDER_EEVEE_NEXT" in names else "BLENDER_EEVEE"
+
+
+def halves(img):
+    """Mean RGB of the foreground's left and right halves."""
+    fg = img[..., 3] > 0.5
+    left, right = fg.copy(), fg.copy()
+    left[:, img.shape[1] // 2 :], right[:, : img.shape[1] // 2] = False, False
+    assert left.sum() > 50 and right.sum() > 50
+    return img[left][:, :3].mean(0), img[right][:, :3].mean(0)
+
+
+@pytest.mark.parametrize("engine", ["CYCLES", "EEVEE", "BLENDER_WORKBENCH", "POINTAO"])
+def test_every_engine_shows_the_imported_colours(blender, clean_scene, tmp_path, engine):
+    """One imported file, red on the left and blue on the right, in each engine. Workbench
+    (Attribute colour) needs Mesh Spheres: it draws a point cloud in one colour."""
+    bpy = blender
+    two_colour_ply(tmp_path / "two.ply")
+    run_import(bpy, tmp_path / "two.ply", mesh_spheres=engine == "BLENDER_WORKBENCH")
+    light(bpy, clean_scene)
+    look_down(clean_scene, (0, 0, 0))
+    if engine == "EEVEE":
+        engine = eevee_engine(clean_scene)
+        clean_scene.eevee.taa_render_samples = 1
+        clean_scene.eevee.use_shadows = False  # 7 s instead of 23 s of shader compiles on llvmpipe
+        bpy.data.objects["Sun"].data.use_shadow = False
+    (lr, lg, lb), (rr, rg, rb) = halves(render(bpy, clean_scene, tmp_path / "out.png", engine))
+    assert lr > 2 * lb and lr > 1.5 * lg, (lr, lg, lb)  # red left
+    assert rb > 2 * rr and rb > 1.5 * rg, (rr, rg, rb)  # blue right: the material reads 'color'
+
+
+def test_workbench_draws_a_point_cloud_in_one_colour_and_mesh_spheres_switch_at_once(blender, clean_scene,
+                                                                                      tmp_path):  # fmt: skip
+    """Why Mesh Spheres exists: Blender's Workbench point-cloud shader takes its colour from
+    the material only. The switch on the object takes effect without a new import."""
     bpy = blender
     two_colour_ply(tmp_path / "two.ply")
     run_import(bpy, tmp_path / "two.ply")
+    look_down(clean_scene, (0, 0, 0))
+    left, right = halves(render(bpy, clean_scene, tmp_path / "a.png", "BLENDER_WORKBENCH"))
+    assert np.abs(left - right).max() < 0.02  # one colour
+    spheres = render(bpy, clean_scene, tmp_path / "p.png", "POINTAO")
+    ob = bpy.data.objects["two"]
+    ob.pointao_import.mesh_spheres = True
+    mesh = ob.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+    assert len(mesh.polygons) == 20 * 153 and mesh.color_attributes.active_color_name == "color"
+    left, right = halves(render(bpy, clean_scene, tmp_path / "b.png", "BLENDER_WORKBENCH"))
+    assert left[0] > 2 * left[2] and right[2] > 2 * right[0]
+    # PointAO draws the points as spheres whatever the display mesh
+    assert np.abs(render(bpy, clean_scene, tmp_path / "q.png", "POINTAO") - spheres).max() < 1e-6
+
+
+def test_points_without_colours_take_the_object_colour_in_cycles(blender, clean_scene, tmp_path):
+    bpy = blender
+    two_colour_ply(tmp_path / "two.ply")
+    run_import(bpy, tmp_path / "two.ply", color_mode="NONE")
+    bpy.data.objects["two"].color = (0.0, 1.0, 0.0, 1.0)
     light(bpy, clean_scene)
     look_down(clean_scene, (0, 0, 0))
-    img = render(bpy, clean_scene, tmp_path / "cycles.png")
-    fg = img[..., 3] > 0.5
-    left, right = fg.copy(), fg.copy()
-    left[:, 32:], right[:, :32] = False, False
-    assert left.sum() > 50 and right.sum() > 50
-    lr, lb = img[left][:, 0].mean(), img[left][:, 2].mean()
-    rr, rb = img[right][:, 0].mean(), img[right][:, 2].mean()
-    assert lr > 2 * lb and rb > 2 * rr, (lr, lb, rr, rb)  # red left, blue right: the material reads 'color'
+    for rgb in halves(render(bpy, clean_scene, tmp_path / "g.png")):
+        assert rgb[1] > 1.4 * rgb[0] and rgb[1] > 1.4 * rgb[2], rgb  # green, not black
+    run_import(bpy, tmp_path / "two.ply", color_mode="CONSTANT", color_constant=(1.0, 0.5, 0.0, 1.0))
+    bpy.data.objects.remove(bpy.data.objects["two"])
+    (r, g, b), _ = halves(render(bpy, clean_scene, tmp_path / "o.png"))
+    assert r > g > 1.5 * b, (r, g, b)  # orange
 
 
 def _mask(bpy, scene, tmp_path, base, name):

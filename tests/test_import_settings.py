@@ -137,3 +137,34 @@ def test_a_truncated_last_frame_is_left_out_and_reported(blender, clean_scene, t
     assert f"{ps.frame_count} frames" in out and "was left out" in out  # the import's report says so
     ob = bpy.data.objects[part.stem]
     assert ob["pointao_frames"] == ps.frame_count and "left out" in ob["pointao_frames_note"]  # and the panel
+
+
+def world_points(ob):
+    n = len(ob.data.vertices)
+    local = values(ob.data, "position", n, 3).astype(np.float64)
+    return local + np.array(ob.location)
+
+
+def test_axis_options_stand_a_y_up_scan_up(blender, clean_scene):
+    """bunnyFloat.e57 is the Stanford bunny, Y up: with Blender's PLY importer's axis options
+    (forward -Z, up Y) the file's y becomes Blender's z, on the object, its elevation colours
+    and its stored options; equal axes are refused with the scene left as it was."""
+    from pointao.importers import read
+
+    bpy = blender
+    path = data("e57", "bunnyFloat.e57")
+    file_pts = read(path).positions
+    run_import(bpy, path, forward_axis="NEGATIVE_Z", up_axis="Y", color_mode="ELEVATION")
+    ob = bpy.data.objects["bunnyFloat"]
+    got = world_points(ob)
+    want = np.column_stack([file_pts[:, 0], -file_pts[:, 2], file_pts[:, 1]])  # x, -z, y
+    np.testing.assert_allclose(got, want, atol=1e-5)
+    np.testing.assert_allclose(ob.dimensions[2], np.ptp(file_pts[:, 1]), rtol=1e-4, atol=0.02)  # + the radius
+    assert ob["pointao_color_range"] == pytest.approx([file_pts[:, 1].min(), file_pts[:, 1].max()], abs=1e-5)
+    assert (ob.pointao_import.forward_axis, ob.pointao_import.up_axis) == ("NEGATIVE_Z", "Y")
+    bpy.ops.object.pointao_apply_import()  # the stored axes are used again
+    np.testing.assert_allclose(world_points(ob), want, atol=1e-5)
+    before = set(bpy.data.objects)
+    with pytest.raises(RuntimeError, match="bunnyFloat.e57.*forward and up axes must differ"):
+        run_import(bpy, path, forward_axis="Y", up_axis="NEGATIVE_Y")
+    assert set(bpy.data.objects) == before
