@@ -4,9 +4,10 @@ A new format is one module with ``EXTENSIONS`` and ``read(path)`` plus one line 
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
-from . import e57, gsd, lammps, las, npy, pcd, ply, text, xyz
+from . import e57, gsd, isolate, lammps, las, npy, pcd, ply, text, xyz
 from .pointset import COMPRESSION, PointSet, ReaderError, in_user_words
 
 READERS = (npy, las, ply, pcd, e57, xyz, lammps, gsd, text)
@@ -39,7 +40,7 @@ def read(path) -> PointSet:
                                 f"{', '.join(base)} (text formats also .gz, .bz2, .xz)")  # fmt: skip
     check_file(path)
     try:
-        ps = mod.read(path)
+        ps = _drain(isolate.read_steps_isolated(path, mod)) if _isolated(path, mod) else mod.read(path)
     except ReaderError:
         raise
     except Exception as exc:
@@ -49,15 +50,44 @@ def read(path) -> PointSet:
     return ps
 
 
+def _isolated(path, mod) -> bool:
+    """Read in a child process: the native library behind this reader may abort (isolate.py)."""
+    return isolate.enabled() and isolate.native(path, mod)
+
+
+def _drain(steps):
+    while True:
+        try:
+            next(steps)
+        except StopIteration as done:
+            return done.value
+
+
 def check_file(path):
-    """A clear message for a path that is not a readable file."""
-    if path.is_dir():
+    """A clear message for a path that is not a readable regular file (looked at with stat
+    first: opening a named pipe would wait for a writer forever)."""
+    import stat
+
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise ReaderError(path, "file not found") from None
+    except PermissionError:
+        raise ReaderError(path, "permission denied: a folder on the way cannot be entered") from None
+    except OSError as exc:
+        raise ReaderError(path, f"cannot be opened ({exc.strerror or exc})") from None
+    mode = st.st_mode
+    if stat.S_ISDIR(mode):
         raise ReaderError(path, "is a folder, not a file")
-    if not path.exists():
-        raise ReaderError(path, "file not found")
-    if not path.is_file():
+    if stat.S_ISFIFO(mode):
+        raise ReaderError(path, "is a named pipe (FIFO), not a file")
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        raise ReaderError(path, "is a device, not a file")
+    if stat.S_ISSOCK(mode):
+        raise ReaderError(path, "is a socket, not a file")
+    if not stat.S_ISREG(mode):
         raise ReaderError(path, "is not a regular file")
-    if path.stat().st_size == 0:
+    if st.st_size == 0:
         raise ReaderError(path, "file is empty (0 bytes)")
     try:
         with open(path, "rb") as f:
@@ -98,9 +128,11 @@ def read_steps(path, every_nth=1, crop=None):
     others return every point and leave that to the caller."""
     path = Path(path)
     mod = reader_for(path)
-    if mod is not None and hasattr(mod, "read_steps"):
+    if mod is not None and (hasattr(mod, "read_steps") or _isolated(path, mod)):
         check_file(path)
         try:
+            if _isolated(path, mod):
+                return (yield from isolate.read_steps_isolated(path, mod, every_nth, crop))
             return (yield from mod.read_steps(path, every_nth, crop))
         except ReaderError:
             raise

@@ -6,6 +6,7 @@ also gives a per-point 'scan' attribute; else the e57 package (the Rust e57 crat
 
 from __future__ import annotations
 
+import os
 from xml.etree import ElementTree
 
 import numpy as np
@@ -13,12 +14,144 @@ import numpy as np
 from .pointset import PointSet, ReaderError, srgb_to_linear
 
 EXTENSIONS = (".e57",)
+PAGE, PAGE_DATA = 1024, 1020  # E57 pages: 1,020 bytes of data and a 4-byte checksum
+MAX_XML = 64 << 20  # the XML section; a file with hundreds of scans holds a few MB
+MAX_DEPTH = 64  # E57's own structures nest about 10 deep; the Rust reader recurses per level
+
+
+def _logical_to_physical(offset: int) -> int:
+    return offset // PAGE_DATA * PAGE + offset % PAGE_DATA
+
+
+def read_logical(f, size, physical, length) -> bytes:
+    """``length`` logical bytes from physical offset ``physical`` (page checksums left out)."""
+    out, at = [], physical
+    while length > 0 and at < size and at % PAGE < PAGE_DATA:
+        page_end = at - at % PAGE + PAGE_DATA
+        f.seek(at)
+        part = f.read(min(page_end - at, length))
+        if not part:
+            break
+        out.append(part)
+        length -= len(part)
+        at = page_end + (PAGE - PAGE_DATA) if at + len(part) >= page_end else at + len(part)
+    return b"".join(out)
+
+
+def _bits(field) -> int:
+    """The fewest bits a record spends on one prototype field (its bytestream's width)."""
+    kind = field.get("type", "")
+    if kind == "Float":
+        return 32 if field.get("precision") == "single" else 64
+    if kind in ("Integer", "ScaledInteger"):
+        try:
+            span = int(field.get("maximum", "0")) - int(field.get("minimum", "0"))
+        except ValueError:
+            return 64
+        return max(span, 0).bit_length()
+    return 8 if kind == "String" else 0
+
+
+def check(path):
+    """Everything the native readers will trust, checked in Python before they see the file:
+    the header's lengths against the file size, the XML section's size and nesting depth,
+    and every scan's recordCount against the bytes of its binary section (a huge count in a
+    tiny file makes the Rust reader ask for tens of GB and abort, and pye57 return millions of
+    zero points). Returns the parsed XML root."""
+    import struct
+
+    size = os.path.getsize(path)
+    with open(path, "rb") as f:
+        head = f.read(48)
+        if head[:8] != b"ASTM-E57":
+            raise ReaderError(path, "not an E57 file (no 'ASTM-E57' signature)")
+        if len(head) < 48:
+            raise ReaderError(path, "file is truncated inside the E57 header")
+        _major, _minor, physical, xml_at, xml_len, page = struct.unpack_from("<IIQQQQ", head, 8)
+        if page != PAGE:
+            raise ReaderError(path, f"E57 header is damaged (page size {page:,}, 1,024 expected)")
+        if physical > size:
+            raise ReaderError(path, f"the file ends before the data its header announces (truncated: "
+                                    f"{physical:,} bytes announced, {size:,} present)")  # fmt: skip
+        if xml_len > MAX_XML or xml_at >= size or xml_at + _logical_to_physical(xml_len) > size + PAGE:
+            raise ReaderError(path, f"E57 header is damaged (an XML section of {xml_len:,} bytes at byte "
+                                    f"{xml_at:,}, file {size:,} bytes)")  # fmt: skip
+        xml = read_logical(f, size, xml_at, xml_len)
+        if len(xml) < xml_len:
+            raise ReaderError(path, "file is truncated inside the E57 XML section")
+        root = _parse_xml(path, xml)
+        for k, points in enumerate(_scans(root)):
+            _check_scan(path, f, size, k, points)
+    return root
+
+
+def _parse_xml(path, xml: bytes):
+    if b"<!DOCTYPE" in xml or b"<!ENTITY" in xml:
+        raise ReaderError(path, "E57 XML declares a document type or entities, which E57 files never do")
+    parser = ElementTree.XMLPullParser(events=("start", "end"))
+    depth, root = 0, None
+    try:
+        for at in range(0, len(xml), 1 << 16):
+            parser.feed(xml[at : at + (1 << 16)])
+            for event, element in parser.read_events():
+                root = element if root is None else root
+                depth += 1 if event == "start" else -1
+                if depth > MAX_DEPTH:
+                    raise ReaderError(path, f"E57 XML nests deeper than {MAX_DEPTH} levels")
+        parser.close()
+    except ElementTree.ParseError as exc:
+        raise ReaderError(path, f"E57 XML is damaged ({exc})") from None
+    if root is None:
+        raise ReaderError(path, "E57 XML section is empty")
+    return root
+
+
+def _local(tag) -> str:
+    return str(tag).rsplit("}", 1)[-1]
+
+
+def _scans(root):
+    """The ``points`` element of every data3D child."""
+    data3d = next((c for c in root if _local(c.tag) == "data3D"), None)
+    if data3d is None:
+        return []
+    return [p for scan in data3d for p in scan if _local(p.tag) == "points"]
+
+
+def _check_scan(path, f, size, k, points):
+    import struct
+
+    try:
+        offset, count = int(points.get("fileOffset", "-1")), int(points.get("recordCount", "-1"))
+    except ValueError:
+        raise ReaderError(path, f"scan {k + 1}: fileOffset or recordCount is not a number") from None
+    if points.get("type") != "CompressedVector" or offset < 0 or count < 0:
+        raise ReaderError(path, f"scan {k + 1}: its points are not a CompressedVector with an offset and a count")
+    if offset + 32 > size:
+        raise ReaderError(path, f"scan {k + 1}: its binary section lies outside the file (at byte {offset:,})")
+    f.seek(offset)
+    section, logical, data_at = struct.unpack("<B7xQQ8x", f.read(32))
+    if section != 1 or offset + _logical_to_physical(logical) > size + PAGE or not offset <= data_at < size:
+        raise ReaderError(path, f"scan {k + 1}: its binary section is damaged ({logical:,} bytes at byte {offset:,})")
+    proto = next((c for c in points if _local(c.tag) == "prototype"), None)
+    bits = max(sum(_bits(c) for c in proto) if proto is not None else 0, 1)
+    if count * bits > logical * 8:
+        raise ReaderError(path, f"the file ends before the data its header announces (truncated: scan {k + 1} "
+                                f"announces {count:,} points, its {logical:,} bytes hold at most "
+                                f"{logical * 8 // bits:,})")  # fmt: skip
+
+
+def precheck(path):
+    """The checks of ``check``, run in this process before a child is started for the read."""
+    check(path)
 
 
 def read(path) -> PointSet:
-    with open(path, "rb") as f:
-        if f.read(8) != b"ASTM-E57":
-            raise ReaderError(path, "not an E57 file (no 'ASTM-E57' signature)")
+    root = check(path)
+    if not _scans(root):
+        raise ReaderError(path, "E57 file holds no scans")
+    if os.environ.get("POINTAO_E57_READER", "").strip().lower() == "e57":  # the bundled one, as in Blender
+        return read_with_e57(path)
     try:
         import pye57
     except ImportError:
@@ -65,12 +198,7 @@ def read_with_e57(path) -> PointSet:
         raise ReaderError(path, "reading E57 needs the e57 package (bundled with the extension on Linux, Windows "
                                 "and Apple Silicon) or pye57 (pip install pye57)") from None  # fmt: skip
     try:
-        # a file without scans makes read_points panic (and print a Rust backtrace): look first
-        root = ElementTree.fromstring(e57.raw_xml(str(path)))
-        data3d = next((c for c in root if c.tag.endswith("data3D")), None)
-        if data3d is None or len(data3d) == 0:
-            raise ReaderError(path, "E57 file holds no scans")
-        pc = e57.read_points(str(path))
+        pc = e57.read_points(str(path))  # read() checked the file, and that it holds scans
     except ReaderError:
         raise
     except BaseException as exc:  # its Rust code panics on damaged files (PanicException is a BaseException)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .pointset import PointSet, ReaderError, in_user_words, srgb_to_linear
+from .pointset import PointSet, ReaderError, expansion_limit, expansion_problem, in_user_words, srgb_to_linear
 
 EXTENSIONS = (".las", ".laz")
 CHUNK = 2_000_000
@@ -59,23 +59,138 @@ def rgb16_to_linear(rgb) -> np.ndarray:
 
 
 HEADER_MIN = 227  # the LAS 1.0-1.2 public header; 1.3 and 1.4 are longer
+HEADER_14 = 375
 VLR_HEADER = 54
+EVLR_HEADER = 60
+LASZIP_USER, LASZIP_RECORD = b"laszip encoded", 22204
 
 
-def check_header(path, head: bytes, size: int):
-    """The public header's sizes, checked before laspy sees the file: a damaged count of
-    variable-length records (a single flipped byte) makes laspy build millions of empty
-    records for minutes."""
+class Layout:
+    """What the header says about the file, every count and size checked against its bytes."""
+
+    point_count = record_length = data_start = data_end = chunk_size = 0
+    compressed = False
+
+
+def _damaged(path, what):
+    return ReaderError(path, f"LAS header is damaged ({what})")
+
+
+def check_header(path, f, size: int) -> Layout:
+    """Every count and size laspy and lazrs will trust, checked against the file before they
+    see it: the public header, every VLR and EVLR (a damaged count makes laspy build
+    millions of empty records for minutes), the point count times the record length, and
+    the LAZ chunk table (a damaged count makes lazrs ask for tens of GB and abort)."""
+    f.seek(0)
+    head = f.read(HEADER_14)
     if len(head) < HEADER_MIN:
         raise ReaderError(path, f"file is truncated inside the LAS header ({len(head)} of {HEADER_MIN} bytes)")
-    header_size, to_points, n_vlrs = struct.unpack_from("<HII", head, 94)
+    minor = head[25]
+    header_size, to_points, n_vlrs, fmt, record_length, legacy = struct.unpack_from("<HIIBHI", head, 94)
     if header_size < HEADER_MIN or to_points < header_size or to_points > size:
-        raise ReaderError(path, f"LAS header is damaged (header size {header_size}, points at byte {to_points}, "
-                                f"file {size} bytes)")  # fmt: skip
+        raise _damaged(path, f"header size {header_size}, points at byte {to_points}, file {size:,} bytes")
     if n_vlrs * VLR_HEADER > to_points - header_size:
         raise ReaderError(path, f"LAS header announces {n_vlrs} variable-length records, but the "
                                 f"{to_points - header_size} bytes before the points hold at most "
                                 f"{(to_points - header_size) // VLR_HEADER}")  # fmt: skip
+    if record_length == 0:
+        raise _damaged(path, "a point record length of 0 bytes")
+    lay = Layout()
+    lay.record_length, lay.data_start, lay.data_end = record_length, to_points, size
+    lay.compressed = bool(fmt & 0xC0)
+    lay.point_count = legacy
+    laszip = None
+    f.seek(header_size)
+    vlrs = f.read(to_points - header_size)
+    at = 0
+    for k in range(n_vlrs):  # each record's length must fit before the points
+        if at + VLR_HEADER > len(vlrs):
+            raise _damaged(path, f"variable-length record {k + 1} of {n_vlrs} runs into the points")
+        user, record, length = vlrs[at + 2 : at + 18].split(b"\0")[0], *struct.unpack_from("<HH", vlrs, at + 18)
+        if at + VLR_HEADER + length > len(vlrs):
+            raise _damaged(path, f"variable-length record {k + 1} of {n_vlrs} ({length} bytes) runs into the points")
+        if user == LASZIP_USER and record == LASZIP_RECORD:
+            laszip = vlrs[at + VLR_HEADER : at + VLR_HEADER + length]
+        at += VLR_HEADER + length
+    if minor >= 4:
+        if header_size < HEADER_14 or len(head) < HEADER_14:
+            raise _damaged(path, f"a LAS 1.{minor} header of {header_size} bytes, {HEADER_14} needed")
+        evlr_start, n_evlrs, lay.point_count = struct.unpack_from("<QIQ", head, 235)
+        if n_evlrs:
+            _check_evlrs(path, f, size, evlr_start, n_evlrs, to_points)
+            lay.data_end = evlr_start
+    if lay.compressed:
+        if laszip is None or len(laszip) < 16:
+            raise ReaderError(path, "a LAZ file without its laszip record (or with a damaged one)")
+        lay.chunk_size = struct.unpack_from("<I", laszip, 12)[0]
+        _check_chunk_table(path, f, size, lay)
+    return lay
+
+
+def _check_evlrs(path, f, size, start, count, to_points):
+    if start < to_points or start > size or count * EVLR_HEADER > size - start:
+        raise ReaderError(path, f"LAS header announces {count:,} extended records from byte {start:,}, "
+                                f"which a file of {size:,} bytes cannot hold")  # fmt: skip
+    at = start
+    for k in range(count):
+        f.seek(at)
+        rec = f.read(EVLR_HEADER)
+        length = struct.unpack_from("<Q", rec, 20)[0] if len(rec) == EVLR_HEADER else None
+        if length is None or at + EVLR_HEADER + length > size:
+            raise ReaderError(path, f"file is truncated inside extended record {k + 1} of {count:,}")
+        at += EVLR_HEADER + length
+
+
+def _check_chunk_table(path, f, size, lay):
+    """The chunk table lazrs reads (an offset at the start of the point data, or in the last
+    8 bytes when the writer could not go back): its chunk count must fit the data before it,
+    and every chunk holds at least one point."""
+    start = lay.data_start
+    f.seek(start)
+    raw = f.read(8)
+    if len(raw) < 8:
+        raise ReaderError(path, "file is truncated before the LAZ point data")
+    table = struct.unpack("<q", raw)[0]
+    if table <= start:
+        f.seek(size - 8)
+        table = struct.unpack("<q", f.read(8))[0]
+        if table <= start:
+            return  # no chunk table: lazrs reads the chunks in order
+    if table + 8 > size:
+        raise ReaderError(path, f"the file ends before the data its header announces (truncated: the LAZ "
+                                f"chunk table is at byte {table:,}, the file has {size:,})")  # fmt: skip
+    f.seek(table)
+    _version, chunks = struct.unpack("<II", f.read(8))
+    room = table - (start + 8)
+    if chunks > room or chunks > max(lay.point_count, 1):
+        raise ReaderError(path, f"the LAZ chunk table announces {chunks:,} chunks, but the {room:,} bytes of "
+                                f"point data and {lay.point_count:,} points hold at most "
+                                f"{min(room, max(lay.point_count, 1)):,}")  # fmt: skip
+    lay.data_end = table
+
+
+def check_counts(path, lay: Layout):
+    """The points announced against the bytes that hold them: all of them in a LAS; for a
+    LAZ, at most the decompression cap's expansion of its compressed data."""
+    n, size = lay.point_count, lay.record_length
+    room = max(lay.data_end - lay.data_start, 0)
+    if not lay.compressed:
+        if n * size > room:
+            raise ReaderError(path, f"the file ends before the data its header announces (truncated: "
+                                    f"{n:,} points announced, {room // size:,} present)")  # fmt: skip
+    elif n * size > expansion_limit(room):
+        raise ReaderError(path, f"{n:,} points announced: " + expansion_problem(room, "the LAZ data"))
+
+
+def precheck(path):
+    """The checks before laspy and lazrs see the file, run in this process before a child is
+    started for a LAZ read."""
+    with open(path, "rb") as f:
+        if f.read(4) != b"LASF":
+            raise ReaderError(path, "not a LAS/LAZ file (no 'LASF' signature)")
+        lay = check_header(path, f, Path(path).stat().st_size)
+    check_counts(path, lay)
+    return lay
 
 
 def read(path) -> PointSet:
@@ -92,11 +207,7 @@ def read_steps(path, every_nth=1, crop=None):
     modal operator can show progress and stop between chunks). ``every_nth`` and ``crop``
     (original coordinates) are applied chunk by chunk as the file is read, so memory follows
     the points kept, not the file; the PointSet's metadata says so ('thinned')."""
-    with open(path, "rb") as f:
-        head = f.read(HEADER_MIN)
-    if head[:4] != b"LASF":
-        raise ReaderError(path, "not a LAS/LAZ file (no 'LASF' signature)")
-    check_header(path, head, Path(path).stat().st_size)
+    lay = precheck(path)
     try:
         import laspy
     except ImportError:
@@ -107,6 +218,8 @@ def read_steps(path, every_nth=1, crop=None):
         with laspy.open(str(path)) as reader:
             header = reader.header
             n = int(header.point_count)
+            if n != lay.point_count:
+                raise ReaderError(path, f"LAS header point counts disagree ({n:,} and {lay.point_count:,})")
             names = [d for d in header.point_format.dimension_names if d not in SKIP]
             has_rgb = all(c in header.point_format.dimension_names for c in ("red", "green", "blue"))
             # without a crop the number of points kept is known: fill preallocated arrays

@@ -17,33 +17,124 @@ def srgb_to_linear(c) -> np.ndarray:
 
 COMPRESSION = (".gz", ".bz2", ".xz")
 
+# A compressed stream may expand to at most this many times its compressed size (or to the
+# bytes a header's fields need, whichever is smaller, where a format has such fields): a
+# decompression bomb of a few KB then fails in a fraction of a second instead of filling
+# memory. POINTAO_MAX_EXPANSION overrides it (a number, or 0 for no limit): docs/security.md.
+EXPANSION = 64
+EXPANSION_FLOOR = 1 << 20  # a tiny file may always expand to 1 MB
+
+
+def max_expansion() -> float:
+    """The expansion factor in force: POINTAO_MAX_EXPANSION if set (0 = unlimited), else 64."""
+    import os
+
+    text = os.environ.get("POINTAO_MAX_EXPANSION", "").strip()
+    if not text:
+        return EXPANSION
+    try:
+        value = float(text)
+    except ValueError:
+        return EXPANSION
+    return float("inf") if value <= 0 else value
+
+
+def expansion_limit(compressed_bytes: int) -> float:
+    """How many bytes ``compressed_bytes`` of compressed data may expand to."""
+    return max(compressed_bytes * max_expansion(), EXPANSION_FLOOR)
+
+
+def expansion_problem(compressed_bytes: int, what="it") -> str:
+    factor = max_expansion()
+    return (f"{what} expands to more than {factor:g} times its {compressed_bytes:,} compressed bytes "
+            f"(a decompression bomb?); set POINTAO_MAX_EXPANSION to a larger factor, or 0, to read it anyway")  # fmt: skip
+
+
+class CappedStream:
+    """A decompressing reader that stops with a ReaderError once more than its limit has come
+    out (reads and forward seeks count), and reports damage in the stream as one."""
+
+    def __init__(self, path, raw, compressed_bytes):
+        self.path, self.raw, self.compressed = path, raw, compressed_bytes
+        self.limit = expansion_limit(compressed_bytes)
+
+    def _damage(self, exc):
+        return ReaderError(self.path, f"cannot be decompressed ({exc})")
+
+    def _check(self, pos):
+        if pos > self.limit:
+            raise ReaderError(self.path, expansion_problem(self.compressed))
+
+    def read(self, n=-1):
+        try:
+            if n is None or n < 0:
+                parts = []
+                while block := self.raw.read(1 << 22):
+                    parts.append(block)
+                    self._check(self.raw.tell())
+                return b"".join(parts)
+            pos = self.raw.tell()
+            data = self.raw.read(int(min(n, self.limit - pos + 1)))
+            self._check(self.raw.tell())
+            return data
+        except ReaderError:
+            raise
+        except (OSError, EOFError, ValueError, MemoryError) as exc:
+            raise self._damage(exc) from None
+        except Exception as exc:  # zlib.error, lzma.LZMAError
+            if type(exc).__module__ in ("zlib", "_lzma", "lzma", "_bz2", "bz2"):
+                raise self._damage(exc) from None
+            raise
+
+    def seek(self, offset, whence=0):
+        if whence == 0:
+            self._check(offset)
+            at = self.raw.tell()
+            while at < offset:  # forward in steps, so a bad seek stops at the limit
+                step = self.read(min(offset - at, 1 << 22))
+                if not step:
+                    break
+                at += len(step)
+            if at > offset:
+                self.raw.seek(offset)
+            return self.raw.tell()
+        return self.raw.seek(offset, whence)
+
+    def tell(self):
+        return self.raw.tell()
+
+    def close(self):
+        self.raw.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
 
 def open_binary(path):
-    """The file for reading bytes, decompressed on the fly when it ends in .gz, .bz2 or .xz."""
+    """The file for reading bytes, decompressed on the fly when it ends in .gz, .bz2 or .xz
+    (then through a CappedStream: bounded expansion, damage as ReaderError)."""
     name = str(path).lower()
     if name.endswith(".gz"):
-        import gzip
+        import gzip as module
+    elif name.endswith(".bz2"):
+        import bz2 as module
+    elif name.endswith(".xz"):
+        import lzma as module
+    else:
+        return open(path, "rb")
+    import os
 
-        return gzip.open(path, "rb")
-    if name.endswith(".bz2"):
-        import bz2
-
-        return bz2.open(path, "rb")
-    if name.endswith(".xz"):
-        import lzma
-
-        return lzma.open(path, "rb")
-    return open(path, "rb")
+    return CappedStream(path, module.open(path, "rb"), os.path.getsize(path))
 
 
 def read_bytes(path) -> bytes:
     """All of a file's bytes, decompressed (see ``open_binary``); a broken compressed stream
-    is a ReaderError."""
-    try:
-        with open_binary(path) as f:
-            return f.read()
-    except (OSError, EOFError, ValueError) as exc:  # gzip/bz2/lzma report damage as these
-        raise ReaderError(path, f"cannot be decompressed ({exc})") from None
+    or one that expands past the limit is a ReaderError."""
+    with open_binary(path) as f:
+        return f.read()
 
 
 def read_mapped(path, parse):

@@ -262,6 +262,7 @@ def test_e57_bundled_reader_agrees_with_libe57format(name, monkeypatch):
     path = data("e57", name)
     reference = read(path)
     monkeypatch.setitem(__import__("sys").modules, "pye57", None)  # as in Blender, where only e57 is bundled
+    monkeypatch.setenv("POINTAO_E57_READER", "e57")  # the same in the child process the read runs in
     bundled = read(path)
     assert (reference.metadata["reader"], bundled.metadata["reader"]) == ("pye57", "e57")
     np.testing.assert_array_equal(bundled.positions, reference.positions)
@@ -279,9 +280,10 @@ def test_e57_bundled_reader_on_files_without_scans_and_damaged_ones(tmp_path, mo
     good = data("e57", "bunnyFloat.e57").read_bytes()
     (tmp_path / "cut.e57").write_bytes(good[: len(good) // 3])
     monkeypatch.setitem(__import__("sys").modules, "pye57", None)
+    monkeypatch.setenv("POINTAO_E57_READER", "e57")
     with pytest.raises(ReaderError, match="noscans.e57: E57 file holds no scans"):
         read(tmp_path / "noscans.e57")  # not the Rust panic read_points would raise
-    with pytest.raises(ReaderError, match="cut.e57: cannot be read as E57"):
+    with pytest.raises(ReaderError, match="cut.e57: the file ends before the data its header announces"):
         read(tmp_path / "cut.e57")
 
 
