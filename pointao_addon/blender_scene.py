@@ -49,8 +49,21 @@ def surface_object(name, tri_positions, color=(0.5, 0.5, 0.5, 1.0), collection=N
     return ob
 
 
-def frame_camera(scene, lo, hi, azimuth=-50.0, elevation=28.0, lens=50.0):
-    """Add (or reuse) the scene camera and frame the box [lo, hi] from a three-quarter view."""
+def world_points(ob):
+    """World positions (float64, N x 3) and the 'radius' attribute of an imported (unparented)
+    points object."""
+    n = len(ob.data.vertices)
+    local, r = np.empty(3 * n, np.float32), np.empty(n, np.float32)
+    ob.data.attributes["position"].data.foreach_get("vector", local)
+    ob.data.attributes["radius"].data.foreach_get("value", r)
+    m = np.array(ob.matrix_basis, np.float64)  # its location now (matrix_world waits for a depsgraph update)
+    return local.reshape(n, 3).astype(np.float64) @ m[:3, :3].T + m[:3, 3], r
+
+
+def frame_camera(scene, lo, hi, azimuth=-50.0, elevation=28.0, lens=50.0, zoom=1.0):
+    """Add (or reuse) the scene camera and frame the box [lo, hi] from a view at ``azimuth``
+    degrees about Z from the front (-Y) and ``elevation`` degrees above the horizon (default
+    three-quarter); ``zoom`` > 1 moves it closer (2: half the distance), < 1 further."""
     cam = scene.camera
     if cam is None:
         data = bpy.data.cameras.new("PointAO Camera")
@@ -64,8 +77,15 @@ def frame_camera(scene, lo, hi, azimuth=-50.0, elevation=28.0, lens=50.0):
     aspect = (r.resolution_x * r.pixel_aspect_x) / max(1e-9, r.resolution_y * r.pixel_aspect_y)
     # AUTO sensor fit: the camera angle spans the larger image side
     fov_y = 2 * np.arctan(np.tan(cam.data.angle / 2) / aspect) if aspect >= 1 else cam.data.angle
-    _, view, near, far = three_quarter_view(lo, hi, fov_y, aspect, azimuth, elevation)
-    cam.matrix_world = Matrix(np.linalg.inv(view).tolist())
+    eye, view, near, far = three_quarter_view(lo, hi, fov_y, aspect, azimuth, elevation)
+    cam_to_world = np.linalg.inv(view)
+    if zoom != 1.0:
+        centre = 0.5 * (np.asarray(lo, np.float64) + np.asarray(hi, np.float64))
+        dist = float(np.linalg.norm(eye - centre))
+        shift = dist * (1.0 - 1.0 / zoom)  # along the view direction, towards the centre
+        cam_to_world[:3, 3] = centre + (eye - centre) / zoom
+        near, far = max(near - shift, 1e-4 * dist / zoom), far - shift
+    cam.matrix_world = Matrix(cam_to_world.tolist())
     cam.data.clip_start = near
     cam.data.clip_end = far
     return cam

@@ -2,7 +2,10 @@
 
     pointao render [INPUT] [--demo NAME] --output OUT.png [--width W] [--height H]
                    [--method phong|ssao|gtao|pointao] [--preset draft|medium|high|ultra]
-                   [--passes DIR] [--stats FILE.json] [--repeat N] [--demo-size N]
+                   [--passes DIR] [--stats FILE.json] [--repeat N] [--demo-size N] [--frames A-B]
+                   [--radius R] [--radius-scale S] [--color-by NAME] [--colormap MAP]
+                   [--color-range MIN MAX] [--color COLOUR] [--forward-axis AXIS] [--up-axis AXIS]
+                   [--view NAME] [--azimuth DEG] [--elevation DEG] [--zoom Z]
 
 Bad input exits with code 2 and one line on stderr naming the file and the problem.
 """
@@ -18,7 +21,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import demos
+from . import colormaps, demos
+
+AXIS_CHOICES = ("X", "Y", "Z", "-X", "-Y", "-Z")
+VIEWS = {  # name: (azimuth, elevation) in degrees, as three_quarter_view takes them
+    "front": (0.0, 0.0), "back": (180.0, 0.0), "right": (90.0, 0.0), "left": (-90.0, 0.0),
+    "top": (0.0, 90.0), "bottom": (0.0, -90.0), "three-quarter": (-50.0, 28.0),
+}  # fmt: skip
+POINT_OPTIONS = ("radius", "radius_scale", "color_by", "colormap", "color_range", "color", "forward_axis",
+                 "up_axis")  # fmt: skip
 
 
 class InputError(Exception):
@@ -38,6 +49,11 @@ def point_formats() -> str:
     return " ".join(base) + " (the text formats also as .gz, .bz2, .xz)"
 
 
+def _axis(text: str) -> str:
+    """'-z', 'NEGATIVE_Z' (the import operator's name) -> '-Z'."""
+    return text.strip().upper().replace("NEGATIVE_", "-")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="pointao", description="PointAO for Blender, headless.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -55,6 +71,33 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--repeat", type=int, default=0, help="timed frames after one warm-up frame")
     r.add_argument("--frames", help="A-B or A: render these scene frames (time series follow them); '#' in "
                    "--output become the zero-padded frame number")  # fmt: skip
+    pts = r.add_argument_group("point files", "as the import operator's options (a point file INPUT only)")
+    pts.add_argument("--radius", type=float, metavar="R", help="constant radius of every point (default: the file's radii, "
+                     "van der Waals radii of elements, else from the point spacing)")  # fmt: skip
+    pts.add_argument("--radius-scale", type=float, metavar="S", help="multiply every radius by this")
+    pts.add_argument("--color-by", metavar="NAME", help="colour by an attribute (see 'pointao info'), x, y, z "
+                     "or 'elevation', through --colormap")  # fmt: skip
+    pts.add_argument("--colormap", choices=colormaps.NAMES, help="colour map of --color-by and of the automatic "
+                     "elevation colours (default viridis)")  # fmt: skip
+    pts.add_argument("--color-range", nargs=2, type=float, metavar=("MIN", "MAX"),
+                     help="values mapped to the colour map's ends (default: the data's range, frame 0's)")  # fmt: skip
+    pts.add_argument("--color", metavar="COLOUR", help="one colour for every point: #rrggbb or r,g,b in 0..1 "
+                     "(sRGB, as a colour picker shows it)")  # fmt: skip
+    pts.add_argument("--forward-axis", type=_axis, choices=AXIS_CHOICES, help="the file's axis that becomes "
+                     "Blender's Y (default Y; write a negative one as --forward-axis=-Z)")  # fmt: skip
+    pts.add_argument("--up-axis", type=_axis, choices=AXIS_CHOICES, help="the file's axis that becomes Blender's Z "
+                     "(default Z; Y for a Y-up scan)")  # fmt: skip
+    v = r.add_argument_group("view", "where the camera looks from; it frames everything (not for a .blend "
+                             "with a camera unless given)")  # fmt: skip
+    v.add_argument("--view", choices=sorted(VIEWS), help="a named view (Blender's numpad views; "
+                   "default three-quarter: azimuth -50, elevation 28)")  # fmt: skip
+    v.add_argument(
+        "--azimuth", type=float, metavar="DEG", help="degrees about Z from the front view (90: from +X, the right)"
+    )
+    v.add_argument("--elevation", type=float, metavar="DEG", help="degrees above the horizon (90: from the top)")
+    v.add_argument(
+        "--zoom", type=float, metavar="Z", help="1 fits everything in the frame (default); 2 is twice as close"
+    )
     r.set_defaults(func=cmd_render)
     i = sub.add_parser("info", help="what a point file holds (no Blender needed)")
     i.add_argument("input", help="point file: " + point_formats())
@@ -113,6 +156,13 @@ def load_input(args):
         raise InputError(f"--height must be in 1..16384, got {args.height}")
     if args.repeat < 0:
         raise InputError(f"--repeat must be >= 0, got {args.repeat}")
+    check_view(args)
+    given = [o for o in POINT_OPTIONS if getattr(args, o, None) is not None]
+    if given and (not args.input or Path(args.input).suffix.lower() == ".blend"):
+        names = ", ".join("--" + o.replace("_", "-") for o in given)
+        raise InputError(f"{names}: for a point file INPUT only (not a .blend or a demo)")
+    if given:
+        import_options(args)  # bad values end here, before Blender starts
     if not args.input:
         try:
             return ("demo", demos.make(args.demo or "argon", args.demo_size))
@@ -133,6 +183,84 @@ def load_input(args):
         return ("points", read(path))
     except ReaderError as exc:
         raise InputError(f"{path}: {exc.problem}") from None
+
+
+def parse_color(text: str) -> tuple:
+    """'#ff8000', 'ff8000' or '1,0.5,0' (sRGB, 0..1) -> linear RGBA, as Blender's colours hold."""
+    from ..importers.pointset import srgb_to_linear
+
+    t = text.strip()
+    try:
+        if "," in t:
+            rgb = [float(v) for v in t.split(",")]
+            if len(rgb) != 3 or not all(0.0 <= v <= 1.0 for v in rgb):
+                raise ValueError
+        else:
+            h = t.lstrip("#")
+            if len(h) != 6:
+                raise ValueError
+            rgb = [int(h[i : i + 2], 16) / 255.0 for i in (0, 2, 4)]
+    except ValueError:
+        raise InputError(f"--color must be #rrggbb or r,g,b with values in 0..1, got {text!r}") from None
+    return (*(float(v) for v in srgb_to_linear(rgb)), 1.0)
+
+
+def import_options(args) -> dict:
+    """The import operator's options (importer.Options keywords) that the flags give."""
+    kw = {}
+    if args.radius is not None:
+        if not args.radius > 0:
+            raise InputError(f"--radius must be > 0, got {args.radius}")
+        kw.update(radius_mode="CONSTANT", radius=args.radius)
+    if args.radius_scale is not None:
+        if not args.radius_scale > 0:
+            raise InputError(f"--radius-scale must be > 0, got {args.radius_scale}")
+        kw["radius_scale"] = args.radius_scale
+    if args.color is not None and (args.color_by or args.colormap or args.color_range):
+        raise InputError("--color is one colour for every point: give it without --color-by, --colormap or "
+                         "--color-range")  # fmt: skip
+    if args.color is not None:
+        kw.update(color_mode="CONSTANT", color_constant=parse_color(args.color))
+    if args.color_by:
+        if args.color_by.lower() == "elevation":
+            kw["color_mode"] = "ELEVATION"
+        else:
+            kw.update(color_mode="ATTRIBUTE", color_attribute=args.color_by)
+    if args.colormap:
+        kw["colormap"] = args.colormap
+    if args.color_range:
+        lo, hi = args.color_range
+        if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
+            raise InputError(f"--color-range needs MIN < MAX, got {lo:g} {hi:g}")
+        kw["color_range"] = (lo, hi)
+    fwd, up = args.forward_axis or "Y", args.up_axis or "Z"
+    if fwd[-1] == up[-1]:
+        raise InputError(f"--forward-axis {fwd} and --up-axis {up}: the forward and up axes must differ")
+    kw["forward_axis"], kw["up_axis"] = (a.replace("-", "NEGATIVE_") for a in (fwd, up))
+    return kw
+
+
+def check_view(args):
+    if args.view and (args.azimuth is not None or args.elevation is not None):
+        raise InputError("give either --view or --azimuth/--elevation, not both")
+    if args.elevation is not None and not -90.0 <= args.elevation <= 90.0:
+        raise InputError(f"--elevation must be in -90..90 degrees, got {args.elevation:g}")
+    if args.azimuth is not None and not np.isfinite(args.azimuth):
+        raise InputError(f"--azimuth must be a number of degrees, got {args.azimuth}")
+    if args.zoom is not None and not (np.isfinite(args.zoom) and args.zoom > 0):
+        raise InputError(f"--zoom must be > 0, got {args.zoom:g}")
+
+
+def view_of(args, default):
+    """(azimuth, elevation) in degrees: the named view, the flags, else ``default``."""
+    if args.view:
+        return VIEWS[args.view]
+    az, el = default
+    return (az if args.azimuth is None else args.azimuth, el if args.elevation is None else args.elevation)
+
+
+def view_given(args) -> bool:
+    return bool(args.view) or any(getattr(args, k) is not None for k in ("azimuth", "elevation", "zoom"))
 
 
 # --------------------------------------------------------------------------- scene
@@ -167,24 +295,20 @@ def build_scene(source, args):
             positions, radii = d.positions, d.radii
         else:  # a point file: through the importer, so time series follow the frame
             from ..importers import ReaderError
-            from .importer import import_points
+            from .importer import Options, import_points
 
+            opt = Options(**import_options(args))
             try:
-                ob, _ = import_points(bpy.context, args.input, pointset=source[1])  # read once, in load_input
+                ob, _ = import_points(bpy.context, args.input, opt, pointset=source[1])  # read once, in load_input
             except ReaderError as exc:
                 raise InputError(f"{args.input}: {exc.problem}") from None
             bs.set_world_color(scene, (0.9, 0.9, 0.9))
             view, extra = (-50.0, 28.0), []
-            ps = source[1]
-            r = np.empty(len(ob.data.vertices), np.float32)
-            ob.data.attributes["radius"].data.foreach_get("value", r)
-            from .importer import world_offset
-
-            positions, radii = ps.positions - world_offset(ob), r  # world: georeferenced data lie near 0
+            positions, radii = bs.world_points(ob)  # georeferenced data lie near 0; the axes applied
         scene.view_settings.view_transform = "Standard"
         if args.width or args.height:
             _set_size(scene, args)
-        bs.frame_camera(scene, *bs.bounds_of(positions, radii, extra), *view)
+        bs.frame_camera(scene, *bs.bounds_of(positions, radii, extra), *view_of(args, view), zoom=args.zoom or 1.0)
     scene.render.engine = "POINTAO"
     if args.passes or kind != "blend":
         from .headless import enable_passes
@@ -193,11 +317,12 @@ def build_scene(source, args):
     if kind == "blend":
         if args.width or args.height:
             _set_size(scene, args)
-        if scene.camera is None:  # frame everything from a three-quarter view
+        if scene.camera is None or view_given(args):  # frame everything (from a three-quarter view)
             from .scene_data import collect_geometry
 
             pts, _, tris, _, _ = collect_geometry(bpy.context.evaluated_depsgraph_get(), scene.pointao.default_radius)
-            bs.frame_camera(scene, *bs.bounds_of(pts[:, :3], pts[:, 3], [tris]))
+            bs.frame_camera(scene, *bs.bounds_of(pts[:, :3], pts[:, 3], [tris]), *view_of(args, (-50.0, 28.0)),
+                            zoom=args.zoom or 1.0)  # fmt: skip
     s = scene.pointao
     if args.method:
         s.method = args.method.upper()

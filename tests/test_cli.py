@@ -203,3 +203,84 @@ def test_help_lists_the_formats_and_the_outputs():
     assert r.returncode == 0
     for ending in (".las", ".laz", ".ply", ".pcd", ".e57", ".gsd", ".lammpstrj", ".xyz", ".npy", ".exr", ".gz"):
         assert ending in r.stdout, ending
+
+
+def plane_csv(path, flip_to_y_up=False):
+    """A 4 x 2 grid in the xy plane, v = 0 on the left half and 1 on the right. With
+    ``flip_to_y_up`` the same plane as a Y-up file stores it: (x, 0, -y)."""
+    g = np.stack(np.meshgrid(np.linspace(-2, 2, 33), np.linspace(-1, 1, 17)), -1).reshape(-1, 2)
+    xyz = np.column_stack([g, np.zeros(len(g))])
+    if flip_to_y_up:
+        xyz = np.column_stack([xyz[:, 0], xyz[:, 2], -xyz[:, 1]])
+    v = (g[:, 0] > 0).astype(float)
+    np.savetxt(path, np.column_stack([xyz, v]), delimiter=",", header="x,y,z,v", comments="", fmt="%.6f")
+    return path
+
+
+def render_view(tmp_path, name, src, *flags):
+    """A 64 x 48 Phong render; returns (sRGB image / 255, foreground mask from the depth)."""
+    r = run_cli("render", src, "-o", tmp_path / f"{name}.png", "--width", 64, "--height", 48, "--method", "phong",
+                "--passes", tmp_path / name, *flags)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    return read_png(tmp_path / f"{name}.png")[..., :3] / 255.0, np.load(tmp_path / name / "Depth.npy") < 1e9
+
+
+def extent(mask):
+    rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
+    return (rows[-1] - rows[0] + 1, cols[-1] - cols[0] + 1) if len(rows) else (0, 0)
+
+
+def test_render_colour_by_attribute_with_map_and_range_from_named_views(tmp_path):
+    src = plane_csv(tmp_path / "plane.csv")
+    img, top = render_view(tmp_path, "top", src, "--color-by", "v", "--colormap", "coolwarm", "--color-range",
+                           -1, 2, "--radius", 0.1, "--view", "top")  # fmt: skip
+    h, w = extent(top)
+    assert w > 50 and 20 < h < 36  # the 2:1 plane fills the frame from the top
+    left, right = top.copy(), top.copy()
+    left[:, 32:], right[:, :32] = False, False
+    lc, rc = img[left].mean(0), img[right].mean(0)
+    assert lc[2] > lc[0] + 0.1 and rc[0] > rc[2] + 0.1, (lc, rc)  # coolwarm: 0 blue-ish, 1 red-ish
+    # over the range -1..2 neither half reaches the map's ends (deep blue 0x3b4cc0, red 0xb40426)
+    assert lc[0] > 0.35 and rc[2] > 0.35, (lc, rc)
+    _, front = render_view(tmp_path, "front", src, "--radius", 0.1, "--view", "front")
+    assert extent(front)[0] < 8  # edge-on
+    _, far = render_view(tmp_path, "far", src, "--radius", 0.1, "--view", "top", "--zoom", 0.5)
+    assert abs(extent(far)[1] / w - 0.5) < 0.1  # twice as far: half the size
+    # a Y-up file of the same plane with Blender's PLY importer's axis options comes in the same
+    _, up = render_view(tmp_path, "yup", plane_csv(tmp_path / "yup.csv", True), "--radius", 0.1, "--view", "top",
+                        "--up-axis", "Y", "--forward-axis=-Z")  # fmt: skip
+    assert (up ^ top).sum() <= 4
+
+
+def test_render_constant_radius_scale_and_colour(tmp_path):
+    src = plane_csv(tmp_path / "plane.csv")
+    a, ma = render_view(tmp_path, "a", src, "--radius", 0.12, "--color", "#ff8000", "--elevation", 90)
+    b, mb = render_view(tmp_path, "b", src, "--radius", 0.06, "--radius-scale", 2, "--color", "1,0.50196,0",
+                        "--elevation", 90)  # fmt: skip
+    assert (ma ^ mb).sum() <= 2 and np.abs(a - b).max() < 2 / 255  # 0.06 x 2 is 0.12; #ff8000 is 1, 0.502, 0
+    r, g, bl = a[ma].mean(0)
+    assert r > g > bl + 0.1, (r, g, bl)  # orange
+    _, small = render_view(tmp_path, "s", src, "--radius", 0.03, "--elevation", 90)
+    assert small.sum() < 0.6 * ma.sum()  # smaller spheres cover less
+
+
+def test_bad_render_options_exit_2_with_one_line(tmp_path):
+    src = plane_csv(tmp_path / "plane.csv")
+    out = ["-o", tmp_path / "o.png", "--width", 32]
+    for flags, words in [
+        (["--radius", 0], "--radius must be > 0"),
+        (["--radius-scale", -1], "--radius-scale must be > 0"),
+        (["--color", "orange"], "--color must be #rrggbb"),
+        (["--color", "#ff0000", "--color-by", "v"], "--color is one colour"),
+        (["--color-range", 2, 1], "MIN < MAX"),
+        (["--forward-axis", "Y", "--up-axis=-Y"], "must differ"),
+        (["--view", "top", "--azimuth", 10], "either --view or --azimuth"),
+        (["--elevation", 100], "--elevation must be in -90..90"),
+        (["--zoom", 0], "--zoom must be > 0"),
+        (["--color-by", "nothere"], "plane.csv: no attribute 'nothere' to colour by (there are: v, x, y, z)"),
+    ]:
+        r = run_cli("render", src, *out, *flags)
+        assert r.returncode == 2 and words in r.stderr and len(r.stderr.strip().splitlines()) == 1, (flags, r.stderr)
+        assert not (tmp_path / "o.png").exists()
+    r = run_cli("render", "--demo", "argon", "--radius", 1, *out)
+    assert r.returncode == 2 and "--radius: for a point file INPUT only" in r.stderr

@@ -187,8 +187,6 @@ def test_command_line_frames_utm_data_as_it_frames_the_same_data_at_the_origin(b
     lo0, hi0 = bounds_of(pts, np.full(50, 0.05))
     lo1, hi1 = bounds_of(pts + [612_345.0, 5_123_456.0, 0.0], np.full(50, 0.05))
     np.testing.assert_allclose(hi1 - lo1, hi0 - lo0, rtol=1e-9, atol=1e-9)  # no magnitude-sized padding
-    import argparse
-
     import bpy as _bpy
 
     from pointao.importers import read
@@ -197,8 +195,8 @@ def test_command_line_frames_utm_data_as_it_frames_the_same_data_at_the_origin(b
     cams = []
     for name, base in (("near", (0.0, 0.0, 0.0)), ("utm", (612_345.0, 5_123_456.0, 0.0))):
         np.save(tmp_path / f"{name}.npy", np.column_stack([pts + base, np.full(50, 0.05)]))
-        args = argparse.Namespace(input=str(tmp_path / f"{name}.npy"), width=64, height=48, method=None, preset=None,
-                                  passes=None)  # fmt: skip
+        args = cli.build_parser().parse_args(["render", str(tmp_path / f"{name}.npy"), "-o", "x.png", "--width", "64",
+                                              "--height", "48"])  # fmt: skip
         scene = cli.build_scene(("points", read(tmp_path / f"{name}.npy")), args)
         ob = next(o for o in scene.objects if o.type == "MESH")
         rel = np.array(scene.camera.matrix_world) - np.pad(np.array(ob.location)[:, None], ((0, 1), (3, 0)))
