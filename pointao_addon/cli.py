@@ -123,7 +123,7 @@ def cmd_info(args) -> int:
         "format": ps.metadata.get("format", path.suffix.lstrip(".")),
         "points": ps.count,
         "frames": ps.frame_count,
-        "bounds": [[float(f"{v:.12g}") for v in row] for row in ps.bounds()],  # no float noise (848935.2000000001)
+        "bounds": [[_short(v) for v in row] for row in ps.bounds()],
         "attributes": names,
     }
     if args.json:
@@ -134,6 +134,15 @@ def cmd_info(args) -> int:
         print(f"  bounds {lo} .. {hi}")
         print(f"  attributes: {', '.join(names) or '(none)'}")
     return 0
+
+
+def _short(v: float) -> float:
+    """A bound as the file holds it, without float noise: a value that is exactly a float32
+    (a float32 file, or an E57 scan read through float64) as the shortest decimal of that
+    float32 (0.094689, not 0.0946889966726), any other as 12 significant digits (848935.2,
+    not 848935.2000000001)."""
+    v = float(v)
+    return float(str(np.float32(v))) if np.isfinite(v) and float(np.float32(v)) == v else float(f"{v:.12g}")
 
 
 def main(argv=None) -> int:

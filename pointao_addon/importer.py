@@ -980,15 +980,19 @@ class OBJECT_PT_pointao_import(bpy.types.Panel):
 
 
 def view_clip_range(size: float) -> tuple[float, float]:
-    """Clip start and end of a 3D view that shows data of bounding-box diagonal ``size``
-    from any distance the view's framing puts it at."""
-    size = max(float(size), 1e-6)
-    return min(0.01, size * 1e-4), max(1000.0, size * 20.0)
+    """Clip start and end of a 3D view that shows data of bounding-box diagonal ``size``:
+    Blender's defaults (0.01 and 1,000) scaled from the 10 m scene they fit. A 24-bit depth
+    buffer's step at distance d is about d^2 / (clip start x 2^24), so the start has to follow
+    the data's size: a 5 km tile seen from 10 km gets steps of about 600 m under the default
+    0.01 and 1.2 m under 5 m (1.2 cm from 1 km)."""
+    size = max(float(size), 1e-12)
+    return size * 1e-3, size * 100.0
 
 
 def frame_new_object(context, ob):
-    """Frame ``ob`` in every 3D view of the window and fit the views' clip ranges to it.
-    Does nothing without a window (the bpy module, background mode)."""
+    """Frame ``ob`` in every 3D view of the window and fit the views' clip start to it (the
+    clip end only grows, so the rest of the scene stays in view). Does nothing without a
+    window (the bpy module, background mode)."""
     screen = getattr(context, "screen", None)
     if getattr(context, "window", None) is None or screen is None:
         return False
@@ -998,7 +1002,7 @@ def frame_new_object(context, ob):
         if area.type != "VIEW_3D":
             continue
         space = area.spaces.active
-        space.clip_start = min(space.clip_start, start)
+        space.clip_start = start
         space.clip_end = max(space.clip_end, end)
         region = next((r for r in area.regions if r.type == "WINDOW"), None)
         if region is not None:

@@ -136,6 +136,8 @@ def test_info_json_on_real_files():
     assert (gsd1["points"], gsd1["frames"]) == (5832, 8)
     lo, hi = np.array(gsd1["bounds"])
     assert np.all(lo >= -10.8) and np.all(hi <= 10.8) and np.all(hi - lo > 18)  # a lattice filling its 21.6 box
+    bunny = json.loads(run_cli("info", data("e57", "bunnyFloat.e57"), "--json").stdout)  # float32 values
+    assert bunny["bounds"] == [[-0.094689, 0.040011, -0.061873], [0.061009, 0.187321, 0.058799]]  # no float noise
     pond = data("assimp", "pond.0.ply")  # truncated
     r = run_cli("info", pond, "--json")
     assert r.returncode == 2

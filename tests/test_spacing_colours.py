@@ -84,7 +84,8 @@ def test_view_clip_range_fits_the_data(blender, clean_scene):
     from pointao.pointao_addon.importer import frame_new_object, view_clip_range
 
     start, end = view_clip_range(5_000.0)  # a LIDaR tile of 5 km: the default 1,000 m clip end hides it
-    assert end >= 20 * 5_000 and start <= 0.5
-    assert view_clip_range(1e-3)[0] < 1e-3 / 100
+    assert end >= 20 * 5_000 and start == pytest.approx(5.0)  # depth steps ~ d^2 / (start 2^24): 1.2 m from 10 km
+    assert view_clip_range(10.0) == pytest.approx((0.01, 1000.0))  # Blender's defaults fit a 10 m scene
+    assert view_clip_range(1e-8)[0] < 1e-8 / 100  # nanometre particles
     ob = blender.data.objects["Camera"]
     frame_new_object(blender.context, ob)  # the bpy module has no 3D view to frame: no error
