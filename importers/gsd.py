@@ -5,6 +5,8 @@ from frame 0, as the schema says. Frames are read one at a time."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from .elements import element_radius
@@ -36,14 +38,20 @@ class GSDFile:
             schema = bytes(h["schema"]).split(b"\0")[0].decode("ascii", "replace")
             if schema != "hoomd":
                 raise ReaderError(path, f"schema {schema!r} is not hoomd")
-            f.seek(int(h["index_location"]))
-            raw = f.read(int(h["index_allocated"]) * INDEX.itemsize)
-            f.seek(int(h["namelist_location"]))
-            names = f.read(int(h["namelist_allocated"]) * 64)
-        if len(raw) < int(h["index_allocated"]) * INDEX.itemsize:
-            raise ReaderError(path, "file is truncated inside the index")
+            size = os.fstat(f.fileno()).st_size
+            at, count = int(h["index_location"]), int(h["index_allocated"])
+            if at + count * INDEX.itemsize > size:
+                raise ReaderError(path, f"file is truncated inside the index ({count:,} entries at byte {at:,} "
+                                        f"announced, the file has {size:,} bytes)")  # fmt: skip
+            f.seek(at)
+            raw = f.read(count * INDEX.itemsize)
+            at = int(h["namelist_location"])
+            count = min(int(h["namelist_allocated"]) * 64, max(size - at, 0))  # GSD 2 counts bytes
+            f.seek(at)
+            names = f.read(count)
         index = np.frombuffer(raw, INDEX)
         self.index = index[index["location"] > 0]
+        self.size = size
         # GSD 2: a buffer of null-terminated names; GSD 1: fixed 64-byte entries. Both in id
         # order, ending at the first empty name
         parts = names.split(b"\0") if self.version >= 2 else [names[k : k + 64].split(b"\0")[0]
@@ -56,6 +64,32 @@ class GSDFile:
         self.frames = int(self.index["frame"].max()) + 1 if len(self.index) else 0
         if self.frames == 0:
             raise ReaderError(path, "GSD file holds no frames")
+        if self.frames > len(self.index):  # every frame holds at least one chunk
+            raise ReaderError(path, f"GSD index is damaged (frame {self.frames - 1:,} named in "
+                                    f"{len(self.index):,} entries)")  # fmt: skip
+        self.note = self._check_frames()
+
+    def _check_frames(self):
+        """Every chunk of every frame against the file, when it is opened (issue 13): a frame
+        whose chunks do not fit (a file cut while it was written) and those after it are left
+        out, and the note says so; a damaged first frame is a ReaderError."""
+        e = self.index
+        types = np.array([TYPES.get(int(t)) is not None for t in range(256)])
+        width = np.array([np.dtype(TYPES.get(t, "u1")).itemsize for t in range(256)], np.uint64)
+        nbytes = e["N"].astype(object) * e["M"].astype(object) * width[e["type"]].astype(object)
+        bad = (~types[e["type"]]) | np.array([int(e["location"][k]) + int(nbytes[k]) > self.size
+                                              for k in range(len(e))], bool)  # fmt: skip
+        if not bad.any():
+            return None
+        first = int(e["frame"][bad].min())
+        if first == 0:
+            raise ReaderError(self.path, "the file ends before the data its header announces (truncated: "
+                                         "frame 1 does not fit in the file)")  # fmt: skip
+        total, self.frames = self.frames, first
+        self.index = e[e["frame"] < first]
+        if first == total - 1:
+            return f"frame {total} of {total} is incomplete (truncated) and was left out"
+        return f"frames {first + 1} to {total} of {total} are incomplete or damaged and were left out"
 
     def chunk(self, frame: int, name: str):
         if name not in self.names:
@@ -117,6 +151,8 @@ def read(path) -> PointSet:
     first = read_frame(g, 0)
     first.frame_count = g.frames
     first.metadata["frames"] = g.frames
+    if g.note:
+        first.metadata["frames_note"] = g.note
 
     def load(i):
         if not 0 <= i < g.frames:

@@ -113,6 +113,8 @@ def read_frame(path, offset: int, index: int, end: int | None = None) -> PointSe
         i_atoms = next(i for i, t in enumerate(text) if t.startswith("ITEM: ATOMS"))
     except (StopIteration, IndexError, ValueError):
         raise ReaderError(path, f"{where}: missing or malformed ITEM sections") from None
+    if n < 0:
+        raise ReaderError(path, f"{where}: NUMBER OF ATOMS is {n}")
     origin, h, triclinic = _box(path, text[i_box], text[i_box + 1 : i_box + 4])
     names = text[i_atoms].split()[2:]
     kind = next((c for c in COORDS if all(a in names for a in c[:3])), None)

@@ -9,7 +9,31 @@ from .pointset import PointSet, ReaderError
 EXTENSIONS = (".npy",)
 
 
+def check_header(path):
+    """The array header against the file: a shape the bytes after it cannot hold (or a
+    negative one) is refused before NumPy allocates it."""
+    import os
+
+    fmt = np.lib.format
+    try:
+        with open(path, "rb") as f:
+            version = fmt.read_magic(f)
+            read_header = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+            shape, _fortran, dtype = read_header(f, max_header_size=10000)
+            start = f.tell()
+    except (ValueError, OSError, EOFError, SyntaxError, TypeError) as exc:
+        raise ReaderError(path, f"not a readable .npy array ({exc})") from None
+    if any(int(d) < 0 for d in shape):
+        raise ReaderError(path, f"the .npy header is damaged (shape {shape})")
+    need = int(np.prod(shape, dtype=object)) * dtype.itemsize
+    have = os.path.getsize(path) - start
+    if need > have:
+        raise ReaderError(path, f"the file ends before the data its header announces (truncated: shape {shape} "
+                                f"needs {need:,} bytes, {have:,} present)")  # fmt: skip
+
+
 def read(path) -> PointSet:
+    check_header(path)
     try:
         arr = np.load(path, allow_pickle=False)
     except FileNotFoundError:

@@ -7,45 +7,68 @@ from __future__ import annotations
 
 import numpy as np
 
-from .pointset import PointSet, ReaderError, read_mapped, rgb8_to_linear
+from .pointset import PointSet, ReaderError, expansion_limit, expansion_problem, read_mapped, rgb8_to_linear
 
 EXTENSIONS = (".pcd",)
 KINDS = {("F", 4): "f4", ("F", 8): "f8", ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4", ("I", 8): "i8",
          ("U", 1): "u1", ("U", 2): "u2", ("U", 4): "u4", ("U", 8): "u8"}  # fmt: skip
 
 
+FULL_RUNS = b"\x1f" * 64  # 64 literal runs of 32 bytes in a row: incompressible data
+
+
 def lzf_decompress(src: bytes, size: int) -> bytes:
     """LZF (liblzf's format): literal runs (ctrl < 32: ctrl + 1 bytes) and back references
-    (length ctrl >> 5, 7 meaning one more length byte; offset from the low 5 bits + 1 byte)."""
+    (length ctrl >> 5, 7 meaning one more length byte; offset from the low 5 bits + 1 byte).
+    Every token is one slice copy (a reference that overlaps its own output repeats its
+    period), and 64 full literal runs in a row, the bulk of incompressible data, are one
+    NumPy copy, so the cost is per token, never per byte. The output never grows past
+    ``size``."""
+    src = bytes(src)
+    wide = np.frombuffer(src, np.uint8)
     out = bytearray(size)
     i = o = 0
     n = len(src)
     while i < n:
         ctrl = src[i]
-        i += 1
         if ctrl < 32:
+            if ctrl == 31 and src[i : i + 2112 : 33] == FULL_RUNS and o + 2048 <= size:
+                out[o : o + 2048] = wide[i : i + 2112].reshape(64, 33)[:, 1:].tobytes()
+                i += 2112
+                o += 2048
+                continue
             run = ctrl + 1
-            if o + run > size or i + run > n:
+            if o + run > size or i + 1 + run > n:
                 raise ValueError("LZF literal run past the end")
-            out[o : o + run] = src[i : i + run]
-            i += run
+            out[o : o + run] = src[i + 1 : i + 1 + run]
+            i += run + 1
             o += run
-        else:
-            length = ctrl >> 5
-            if length == 7:
-                length += src[i]
-                i += 1
-            ref = o - ((ctrl & 0x1F) << 8) - src[i] - 1
+            continue
+        length = ctrl >> 5
+        if length == 7:
+            if i + 2 >= n:
+                raise ValueError("LZF data ends inside a back reference")
+            length += src[i + 1]
             i += 1
-            length += 2
-            if ref < 0 or o + length > size:
-                raise ValueError("LZF back reference out of range")
-            for k in range(length):  # may overlap itself: copy byte by byte
-                out[o + k] = out[ref + k]
-            o += length
+        elif i + 1 >= n:
+            raise ValueError("LZF data ends inside a back reference")
+        distance = ((ctrl & 0x1F) << 8) + src[i + 1] + 1
+        i += 2
+        length += 2
+        ref = o - distance
+        if ref < 0 or o + length > size:
+            raise ValueError("LZF back reference out of range")
+        if distance >= length:
+            out[o : o + length] = out[ref : ref + length]
+        else:  # overlaps itself: the last ``distance`` bytes repeat
+            out[o : o + length] = (out[ref:o] * (length // distance + 1))[:length]
+        o += length
     if o != size:
-        raise ValueError(f"LZF data gave {o} bytes, header says {size}")
+        raise ValueError(f"LZF data gave {o:,} bytes, header says {size:,}")
     return bytes(out)
+
+
+LZF_MAX_RATIO = 88  # a 3-byte back reference gives at most 264 bytes
 
 
 def read(path) -> PointSet:
@@ -75,6 +98,8 @@ def _read(path, data) -> PointSet:
         mode = header["DATA"][0].lower()
     except (KeyError, ValueError, IndexError):
         raise ReaderError(path, "PCD header lacks FIELDS, SIZE, TYPE, POINTS or DATA") from None
+    if n < 0 or any(c < 1 for c in counts):
+        raise ReaderError(path, f"PCD header is damaged ({n:,} points, counts {counts})")
     if not (len(fields) == len(sizes) == len(types) == len(counts)):
         raise ReaderError(path, "FIELDS, SIZE, TYPE and COUNT have different lengths")
     try:
@@ -109,9 +134,18 @@ def _read(path, data) -> PointSet:
     elif mode == "binary_compressed":
         if pos + 8 > len(data):
             raise ReaderError(path, "file is truncated before the compressed sizes")
-        csize, usize = np.frombuffer(data, "<u4", 2, pos)
+        csize, usize = (int(v) for v in np.frombuffer(data, "<u4", 2, pos))
+        need = sum(np.dtype(k).itemsize * c for k, c in zip(kinds, counts, strict=True)) * n
+        if pos + 8 + csize > len(data):
+            raise ReaderError(path, f"file is truncated: {csize:,} compressed bytes announced, "
+                                    f"{len(data) - pos - 8:,} present")  # fmt: skip
+        if usize != need:
+            raise ReaderError(path, f"compressed data is damaged: it expands to {usize:,} bytes, "
+                                    f"{n:,} points need {need:,}")  # fmt: skip
+        if usize > min(csize * LZF_MAX_RATIO + 64, expansion_limit(csize)):
+            raise ReaderError(path, expansion_problem(csize, "its LZF data"))
         try:
-            raw = lzf_decompress(data[pos + 8 : pos + 8 + int(csize)], int(usize))
+            raw = lzf_decompress(data[pos + 8 : pos + 8 + csize], usize)
         except (ValueError, IndexError) as exc:
             raise ReaderError(path, f"compressed data is damaged ({exc})") from None
         at = 0  # column-major: every field's values for all points, one field after another

@@ -103,10 +103,11 @@ def _read_binary(path, mm, fmt, elements, pos) -> PointSet:
     for name, count, props in elements:
         if any(len(p) == 4 for p in props):
             if name == "vertex":  # rows of varying length: walked one by one (rare, and slow)
+                bound_rows(path, mm, pos, count, props, order)
                 vertex, _ = _binary_rows(path, mm, pos, count, props, order)
                 kinds = {p[0]: p[1] for p in props if len(p) != 4}
                 return _pointset(path, fmt, vertex, kinds, _positions(path, vertex))
-            _, pos = _binary_rows(path, mm, pos, count, props, order, keep=False)
+            pos = skip_rows(path, mm, pos, count, props, order)
             continue
         dtype = np.dtype([(p[0], order + p[1]) for p in props])
         size = dtype.itemsize * count
@@ -228,3 +229,53 @@ def _binary_rows(path, data, pos, count, props, order, keep=True):
                     cols[p[0]][i] = np.frombuffer(data, dt, 1, pos)[0]
                 pos += dt.itemsize
     return cols, pos
+
+
+def bound_rows(path, data, pos, count, props, order):
+    """Rows with lists are at least their scalars and list lengths long: more rows than the
+    bytes left can hold is a truncated file, found before any row is walked."""
+    least = sum(np.dtype(order + (TYPES[p[2]] if len(p) == 4 else p[1])).itemsize for p in props)
+    if count * least > len(data) - pos:
+        raise ReaderError(path, f"file is truncated: an element of {count:,} rows of at least {least} bytes "
+                                f"announced, {len(data) - pos:,} bytes left")  # fmt: skip
+
+
+def skip_rows(path, data, pos, count, props, order) -> int:
+    """The position after ``count`` rows of an element with lists that is not read (faces,
+    edges). The rows are bounded by the bytes first (each is at least its fixed part long).
+    With one list property, runs of rows whose lists have the same length (all triangles,
+    all quads) are stepped over with one NumPy comparison each, so a mesh's 8 million faces
+    take milliseconds instead of a minute; other layouts are walked row by row."""
+    bound_rows(path, data, pos, count, props, order)
+    lists = [k for k, p in enumerate(props) if len(p) == 4]
+    if len(lists) != 1:
+        return _binary_rows(path, data, pos, count, props, order, keep=False)[1]
+    k = lists[0]
+    before = sum(np.dtype(order + p[1]).itemsize for p in props[:k])
+    after = sum(np.dtype(order + p[1]).itemsize for p in props[k + 1 :])
+    ct, it = np.dtype(order + TYPES[props[k][2]]), np.dtype(order + TYPES[props[k][3]])
+    width, signed, big = ct.itemsize, ct.kind == "i", order == ">"
+    done, block, size, last, streak = 0, 64, len(data), -1, 0
+    while done < count:
+        at = pos + before
+        if at + width > size:
+            raise ReaderError(path, "file is truncated inside an element with lists")
+        c = data[at] if width == 1 and not signed else int.from_bytes(data[at : at + width], "big" if big else "little",
+                                                                        signed=signed)  # fmt: skip
+        if c < 0:
+            raise ReaderError(path, f"file is damaged: a list of {c} items")
+        streak, last = (streak + 1, c) if c == last else (0, c)
+        row = before + width + c * it.itemsize + after
+        if streak < 16:  # row by row (Python), until a run of equal lists shows
+            pos += row
+            done += 1
+            continue
+        m = min(block, count - done, (size - at - width) // row + 1)
+        same = np.ndarray((m,), ct, buffer=data, offset=at, strides=(row,)) == c
+        run = m if same.all() else max(int(np.argmin(same)), 1)
+        pos += run * row
+        done += run
+        block, streak = (min(block * 2, 1 << 20), streak) if run == m else (64, 0)
+    if pos > size:
+        raise ReaderError(path, "file is truncated inside an element with lists")
+    return pos

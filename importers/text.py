@@ -38,32 +38,39 @@ def split(line, delim):
     return next(csv.reader(io.StringIO(line), delimiter=delim)) if delim else line.split()
 
 
+def _is_data(line: str) -> bool:
+    return bool(line.strip()) and not line.lstrip().startswith(("#", "//"))
+
+
+def _data_lines(text: str):
+    """The non-blank, non-comment lines, one at a time (never a list of the whole file)."""
+    for line in io.StringIO(text):
+        if _is_data(line):
+            yield line.rstrip("\n")
+
+
 def read(path) -> PointSet:
-    text = _open_text(path)
-    lines = [ln for ln in text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
-             if ln.strip() and not ln.lstrip().startswith(("#", "//"))]  # fmt: skip
-    if not lines:
+    text = _open_text(path).replace("\r\n", "\n").replace("\r", "\n")
+    head = []  # the first data lines: enough to sniff the delimiter, a count line, a header
+    for line in _data_lines(text):
+        head.append(line)
+        if len(head) == 12:
+            break
+    if not head:
         raise ReaderError(path, "file is empty")
-    delim = sniff(lines)
-    first = [c.strip() for c in split(lines[0], delim)]
-    if len(first) == 1 and NUMBER.match(first[0]) and len(lines) > 1:  # PTS: a count line
-        lines = lines[1:]
-        first = [c.strip() for c in split(lines[0], delim)]
+    delim = sniff(head)
+    skip = 0  # data lines before the table
+    first = [c.strip() for c in split(head[0], delim)]
+    if len(first) == 1 and NUMBER.match(first[0]) and len(head) > 1:  # PTS: a count line
+        skip = 1
+        first = [c.strip() for c in split(head[1], delim)]
     header = None
     if not all(NUMBER.match(c) for c in first):
         header = [c.strip().strip('"').lower() for c in first]
-        lines = lines[1:]
-    if not lines:
+        skip += 1
+    if len(head) <= skip:
         raise ReaderError(path, "no data rows")
-    rows = [split(ln, delim) for ln in lines]
-    width = len(header) if header else len(rows[0])
-    bad = next((i for i, r in enumerate(rows) if len(r) != width), None)
-    if bad is not None:
-        raise ReaderError(path, f"row {bad + 1 + (header is not None)} has {len(rows[bad])} columns, expected {width}")
-    try:
-        table = np.array(rows, dtype=np.float64)
-    except ValueError:
-        raise ReaderError(path, "a data row holds something that is not a number") from None
+    table = _table(path, text, delim, skip, header)
     if table.shape[1] < 3:
         raise ReaderError(path, f"need at least 3 columns (x, y, z), found {table.shape[1]}")
     names = header or (["x", "y", "z", "intensity", "r", "g", "b"][: table.shape[1]] if table.shape[1] in (4, 7)
@@ -87,3 +94,36 @@ def read(path) -> PointSet:
     attrs = {n: v for n, v in cols.items() if n not in used}
     return PointSet(np.column_stack(xyz), radii=cols.get("radius"), colors=colors, attributes=attrs,
                     metadata={"format": "text", "delimiter": delim or "whitespace", "header": header})  # fmt: skip
+
+
+def _table(path, text, delim, skip, header):
+    """The numbers after the ``skip`` leading data lines, parsed by NumPy's C reader (the
+    memory is the table's); on failure the first bad row is found line by line and named."""
+    at = 0
+    for _ in range(skip):  # past the count line and the header, without copying the text
+        while at < len(text):
+            end = text.find("\n", at) + 1 or len(text)
+            line, at = text[at:end], end
+            if _is_data(line):
+                break
+    if re.search(r"(?m)^[ \t]*//", text):  # '//' comment lines: NumPy takes one comment marker
+        body = io.StringIO("".join(line + "\n" for line in _data_lines(text[at:])))
+    else:
+        body = io.StringIO(text)
+        body.seek(at)
+    try:
+        table = np.loadtxt(body, dtype=np.float64, delimiter=delim, comments="#", ndmin=2,
+                           quotechar='"' if delim else None)  # fmt: skip
+    except ValueError:
+        table = None
+    width = len(header) if header else None
+    if table is not None and (width is None or table.shape[1] == width) and len(table):
+        return table
+    for i, line in enumerate(_data_lines(text[at:])):
+        row = split(line, delim)
+        width = len(row) if width is None else width
+        if len(row) != width:
+            raise ReaderError(path, f"row {i + 1 + (header is not None)} has {len(row)} columns, expected {width}")
+        if not all(NUMBER.match(c.strip()) for c in row):
+            break
+    raise ReaderError(path, "a data row holds something that is not a number")
