@@ -4,8 +4,12 @@ A new format is one module with ``EXTENSIONS`` and ``read(path)`` plus one line 
 
 from __future__ import annotations
 
+import contextlib
 import os
+import warnings
 from pathlib import Path
+
+import numpy as np
 
 from . import e57, gsd, isolate, lammps, las, npy, pcd, ply, text, xyz
 from .pointset import COMPRESSION, PointSet, ReaderError, in_user_words
@@ -33,14 +37,15 @@ def supported_extensions() -> list[str]:
 
 def read(path) -> PointSet:
     path = Path(path)
+    check_file(path)
     mod = reader_for(path)
     if mod is None:
         base = [e for m in READERS for e in m.EXTENSIONS]
         raise ReaderError(path, f"unsupported format {path.suffix or '(no extension)'!r}; supported: .blend, "
                                 f"{', '.join(base)} (text formats also .gz, .bz2, .xz)")  # fmt: skip
-    check_file(path)
     try:
-        ps = _drain(isolate.read_steps_isolated(path, mod)) if _isolated(path, mod) else mod.read(path)
+        with quiet():
+            ps = _drain(isolate.read_steps_isolated(path, mod)) if _isolated(path, mod) else mod.read(path)
     except ReaderError:
         raise
     except Exception as exc:
@@ -53,6 +58,26 @@ def read(path) -> PointSet:
 def _isolated(path, mod) -> bool:
     """Read in a child process: the native library behind this reader may abort (isolate.py)."""
     return isolate.enabled() and isolate.native(path, mod)
+
+
+@contextlib.contextmanager
+def quiet():
+    """Library warnings and NumPy floating-point warnings silenced while a file is read: a
+    damaged value is the reader's to report (or to pass on as NaN), never a line on stderr."""
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        yield
+
+
+def _quiet_steps(steps):
+    """A read_steps generator with every step run under ``quiet``."""
+    while True:
+        with quiet():
+            try:
+                value = next(steps)
+            except StopIteration as done:
+                return done.value
+        yield value
 
 
 def _drain(steps):
@@ -101,7 +126,8 @@ def check_file(path):
 def _guarded(path, mod, load_frame):
     def load(i):
         try:
-            return load_frame(i)
+            with quiet():
+                return load_frame(i)
         except (ReaderError, IndexError):
             raise
         except Exception as exc:
@@ -132,8 +158,8 @@ def read_steps(path, every_nth=1, crop=None):
         check_file(path)
         try:
             if _isolated(path, mod):
-                return (yield from isolate.read_steps_isolated(path, mod, every_nth, crop))
-            return (yield from mod.read_steps(path, every_nth, crop))
+                return (yield from _quiet_steps(isolate.read_steps_isolated(path, mod, every_nth, crop)))
+            return (yield from _quiet_steps(mod.read_steps(path, every_nth, crop)))
         except ReaderError:
             raise
         except Exception as exc:

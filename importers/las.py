@@ -6,6 +6,7 @@ bytes become attributes; the header's scales, offsets and CRS record names go to
 
 from __future__ import annotations
 
+import logging
 import struct
 from pathlib import Path
 
@@ -208,6 +209,7 @@ def read_steps(path, every_nth=1, crop=None):
     (original coordinates) are applied chunk by chunk as the file is read, so memory follows
     the points kept, not the file; the PointSet's metadata says so ('thinned')."""
     lay = precheck(path)
+    logging.getLogger("laspy").setLevel(logging.ERROR)  # its warnings about a file would go to stderr
     try:
         import laspy
     except ImportError:

@@ -226,7 +226,8 @@ class ReaderError(ValueError):
 
     def __init__(self, path, problem: str):
         self.path = str(path)
-        self.problem = problem
+        problem = " ".join(str(problem).split())  # one line: a library's message may hold several
+        self.problem = problem if len(problem) <= 400 else problem[:397] + "..."
         super().__init__(f"{Path(path).name}: {problem}")
 
 

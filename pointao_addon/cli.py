@@ -111,8 +111,6 @@ def cmd_info(args) -> int:
     from ..importers import ReaderError, read
 
     path = Path(args.input)
-    if not path.exists():
-        raise InputError(f"{path}: file not found")
     try:
         ps = read(path)
     except ReaderError as exc:
@@ -150,11 +148,54 @@ def main(argv=None) -> int:
         args = build_parser().parse_args(argv)
         return args.func(args)
     except InputError as exc:
-        print(f"pointao: {exc}", file=sys.stderr)
-        return 2
+        message = str(exc)
+    except MemoryError:
+        message = "not enough memory"
+    except OSError as exc:  # writing an output the checks could not foresee (a full disk)
+        message = f"{exc.filename or 'output'}: {os_words(exc)}"
+    print(f"pointao: {one_line(message)}", file=sys.stderr)
+    return 2
+
+
+def one_line(text: str) -> str:
+    """A message as one line: a newline or other control character in a file name (or in a
+    library's message) is shown escaped, never breaking the line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+def os_words(exc: OSError) -> str:
+    if isinstance(exc, FileNotFoundError):
+        return "no such folder"
+    if isinstance(exc, PermissionError):
+        return "permission denied"
+    if isinstance(exc, (NotADirectoryError, FileExistsError)):
+        return "a part of the path is a file, not a folder"
+    if isinstance(exc, IsADirectoryError):
+        return "is a folder"
+    return exc.strerror or str(exc)
+
+
+def writable(path: Path, is_folder=False) -> Path:
+    """An output's folder made (if missing) and checked for writing before anything is
+    rendered: a bad --output, --passes or --stats is one line, not a traceback at the end."""
+    import os
+
+    folder = path if is_folder else path.parent
+    try:
+        if not is_folder and path.is_dir():
+            raise InputError(f"cannot write {path}: is a folder")
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {os_words(exc)}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(f"cannot write {path}: permission denied")
+    return path
 
 
 # --------------------------------------------------------------------------- input
+MAX_DEMO_SIZE = 50_000_000  # points: about 2 GB of scene data
+
+
 def load_input(args):
     """Check the input before Blender starts: ('blend', path) | ('points', PointSet, name)."""
     if args.input and args.demo:
@@ -172,16 +213,18 @@ def load_input(args):
         raise InputError(f"{names}: for a point file INPUT only (not a .blend or a demo)")
     if given:
         import_options(args)  # bad values end here, before Blender starts
+    if args.demo_size is not None and not 1 <= args.demo_size <= MAX_DEMO_SIZE:
+        raise InputError(f"--demo-size must be in 1..{MAX_DEMO_SIZE:,}, got {args.demo_size:,}")
     if not args.input:
         try:
             return ("demo", demos.make(args.demo or "argon", args.demo_size))
         except ValueError as exc:
             raise InputError(str(exc)) from None
     path = Path(args.input)
-    if not path.exists():
-        raise InputError(f"{path}: file not found")
     if path.suffix.lower() == ".blend":
-        head = path.read_bytes()[:8] if path.is_file() else b""
+        if not path.exists():
+            raise InputError(f"{path}: file not found")
+        head = _head(path)
         # plain, gzip- or zstd-compressed .blend
         if not (head.startswith(b"BLENDER") or head[:2] == b"\x1f\x8b" or head[:4] == b"\x28\xb5\x2f\xfd"):
             raise InputError(f"{path}: not a Blender file")
@@ -192,6 +235,19 @@ def load_input(args):
         return ("points", read(path))
     except ReaderError as exc:
         raise InputError(f"{path}: {exc.problem}") from None
+
+
+def _head(path: Path) -> bytes:
+    """The first 8 bytes of a regular file (b"" for a folder, a pipe, an unreadable file)."""
+    import stat
+
+    try:
+        if not stat.S_ISREG(path.stat().st_mode):
+            return b""
+        with open(path, "rb") as f:
+            return f.read(8)
+    except OSError:
+        return b""
 
 
 def parse_color(text: str) -> tuple:
@@ -357,7 +413,11 @@ def cmd_render(args) -> int:
     if out.suffix.lower() not in (".png", ".exr"):
         raise InputError(f"{out}: --output must be a .png or .exr (multilayer, every pass) file")
     frames = parse_frames(args.frames)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    writable(out)
+    if args.passes:
+        writable(Path(args.passes), is_folder=True)
+    if args.stats:
+        writable(Path(args.stats))
 
     import bpy
 
@@ -407,7 +467,15 @@ def parse_frames(text):
         raise InputError(f"--frames must be A-B or A, got {text!r}") from None
     if hi < lo:
         raise InputError(f"--frames {text}: the end comes before the start")
+    if not -MAX_FRAME <= lo <= hi <= MAX_FRAME:
+        raise InputError(f"--frames {text}: Blender's frames run from {-MAX_FRAME:,} to {MAX_FRAME:,}")
+    if hi - lo >= MAX_FRAMES:
+        raise InputError(f"--frames {text}: {hi - lo + 1:,} frames; at most {MAX_FRAMES:,} in one run")
     return list(range(lo, hi + 1))
+
+
+MAX_FRAME = 1_048_574  # Blender's frame range (MAXFRAME)
+MAX_FRAMES = 100_000
 
 
 def frame_path(out: Path, frame: int) -> Path:
