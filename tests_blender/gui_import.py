@@ -55,6 +55,39 @@ def steps():
     yield from probe.wait_full(area, since=t, capture=("Depth",))
     result["after_view_selected"] = seen(probe, region, space.region_3d, ob)
     probe.remove()
+    # Solid shading (Workbench), Attribute colour: the points coloured by elevation, drawn as a
+    # point cloud (Workbench gives it one colour) and as Mesh Spheres
+    ob.pointao_import.color_mode = "ELEVATION"
+    with bpy.context.temp_override(window=window, area=area, region=region, object=ob, active_object=ob):
+        bpy.ops.object.pointao_apply_import()
+    space.shading.type, space.shading.light, space.shading.color_type = "SOLID", "FLAT", "VERTEX"
+    for key, spheres in (("solid_points", False), ("solid_mesh_spheres", True)):
+        ob.pointao_import.mesh_spheres = spheres
+        area.tag_redraw()
+        yield 1.5
+        result[key] = colour_spread(window, area, region, space)
+
+
+def colour_spread(window, area, region, space):
+    """The 3D view drawn offscreen as it shows (Workbench, Solid): the spread (standard
+    deviation) of red minus blue over its pixels. The grey background and grey (or any
+    one-colour) points give about 0; points coloured by elevation through viridis (purple to
+    yellow) give much more."""
+    import gpu
+    import numpy as np
+
+    scene = bpy.context.scene
+    off = gpu.types.GPUOffScreen(region.width, region.height)
+    try:
+        rv3d = space.region_3d
+        off.draw_view3d(scene, window.view_layer, space, region, rv3d.view_matrix, rv3d.window_matrix,
+                        do_color_management=True)  # fmt: skip
+        px = np.asarray(off.texture_color.read().to_list(), np.float32).reshape(-1, 4)
+    finally:
+        off.free()
+    if px.max() > 1.0:  # an 8-bit texture reads as 0..255
+        px /= 255.0
+    return {"spread": float(np.std(px[:, 0] - px[:, 2])), "max": float(np.abs(px[:, 0] - px[:, 2]).max())}
 
 
 gui_probe.run(steps, result_path, result)

@@ -35,3 +35,10 @@ def test_the_import_frames_the_new_object(session):
     seen = session["after_import"]
     assert seen["centre_in_region"], seen
     assert seen["foreground"] > 0.05, seen
+
+
+def test_solid_attribute_colours_need_mesh_spheres(session):
+    """Workbench (Solid shading, Attribute colour) draws a point cloud in one colour; with Mesh
+    Spheres the elevation colours show."""
+    one, mesh = session["solid_points"]["spread"], session["solid_mesh_spheres"]["spread"]
+    assert one < 0.01 and mesh > 0.04 and mesh > 10 * one, (one, mesh)
