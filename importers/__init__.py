@@ -48,11 +48,16 @@ def read(path) -> PointSet:
             ps = _drain(isolate.read_steps_isolated(path, mod)) if _isolated(path, mod) else mod.read(path)
     except ReaderError:
         raise
-    except Exception as exc:
+    except PASS_THROUGH:
+        raise
+    except BaseException as exc:  # a native library's panic is a BaseException
         raise _unforeseen(path, mod, exc) from exc
     if ps.load_frame is not None:  # later frames are read when shown: the same one kind of error
         ps.load_frame = _guarded(path, mod, ps.load_frame)
     return ps
+
+
+PASS_THROUGH = (KeyboardInterrupt, SystemExit, GeneratorExit)
 
 
 def _isolated(path, mod) -> bool:
@@ -128,9 +133,15 @@ def _guarded(path, mod, load_frame):
         try:
             with quiet():
                 return load_frame(i)
-        except (ReaderError, IndexError):
+        except ReaderError:
             raise
-        except Exception as exc:
+        except IndexError as exc:
+            if str(exc).startswith("frame "):  # the readers' own: no such frame
+                raise
+            raise _unforeseen(path, mod, exc) from exc
+        except PASS_THROUGH:
+            raise
+        except BaseException as exc:
             raise _unforeseen(path, mod, exc) from exc
 
     return load
@@ -162,7 +173,9 @@ def read_steps(path, every_nth=1, crop=None):
             return (yield from _quiet_steps(mod.read_steps(path, every_nth, crop)))
         except ReaderError:
             raise
-        except Exception as exc:
+        except PASS_THROUGH:
+            raise
+        except BaseException as exc:
             raise _unforeseen(path, mod, exc) from exc
     yield 0.0
     return read(path)

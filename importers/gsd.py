@@ -115,7 +115,7 @@ class GSDFile:
 
 def read_frame(g: GSDFile, i: int) -> PointSet:
     n_chunk = g.chunk(i, "particles/N")
-    n = int(n_chunk[0, 0]) if n_chunk is not None else 0
+    n = int(n_chunk[0, 0]) if n_chunk is not None and n_chunk.size else 0
     pos = g.chunk(i, "particles/position")
     if pos is None or len(pos) != n or pos.shape[1] != 3:
         raise ReaderError(g.path, f"frame {i}: no particles/position for {n} particles")
@@ -123,11 +123,12 @@ def read_frame(g: GSDFile, i: int) -> PointSet:
     types = g.chunk(i, "particles/types")
     names = [bytes(r).split(b"\0")[0].decode() for r in types] if types is not None else ["A"]
     typeid = g.chunk(i, "particles/typeid")
-    typeid = typeid[:, 0].astype(np.int32) if typeid is not None and len(typeid) == n else np.zeros(n, np.int32)
+    typeid = typeid[:, 0].astype(np.int32) if typeid is not None and len(typeid) == n and typeid.size else \
+        np.zeros(n, np.int32)  # fmt: skip
     attrs["typeid"] = typeid
     meta["type_names"] = names
     diam = g.chunk(i, "particles/diameter")
-    if diam is not None and len(diam) == n:
+    if diam is not None and len(diam) == n and diam.shape[1] >= 1:
         radii = diam[:, 0] * 0.5
     else:  # the schema's default diameter is 1; element names get van der Waals radii
         table = np.array([element_radius(t) or 0.5 for t in names], np.float32)
@@ -135,13 +136,13 @@ def read_frame(g: GSDFile, i: int) -> PointSet:
     for name, key in (("velocity", "particles/velocity"), ("mass", "particles/mass"),
                       ("charge", "particles/charge"), ("image", "particles/image")):  # fmt: skip
         v = g.chunk(i, key)
-        if v is not None and len(v) == n:
+        if v is not None and len(v) == n and v.shape[1] >= 1:
             attrs[name] = v[:, 0] if v.shape[1] == 1 else v
     box = g.chunk(i, "configuration/box")
     if box is not None:
         meta["box"] = box.ravel().astype(float).tolist()
     step = g.chunk(i, "configuration/step")
-    if step is not None:
+    if step is not None and step.size:
         meta["step"] = int(step[0, 0])
     return PointSet(pos.astype(np.float64), radii=radii, attributes=attrs, metadata=meta)
 

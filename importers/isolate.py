@@ -172,7 +172,9 @@ def child_main(req) -> int:
     except ReaderError as exc:
         print("error " + json.dumps(exc.problem), flush=True)
         return 0
-    except Exception as exc:
+    except BaseException as exc:  # a Rust panic is a BaseException
+        if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+            raise
         print("error " + json.dumps(pkg._unforeseen(path, mod, exc).problem), flush=True)
         return 0
     print("ok", flush=True)

@@ -124,6 +124,13 @@ def check_header(path, f, size: int) -> Layout:
         if laszip is None or len(laszip) < 16:
             raise ReaderError(path, "a LAZ file without its laszip record (or with a damaged one)")
         lay.chunk_size = struct.unpack_from("<I", laszip, 12)[0]
+        if lay.chunk_size == 0:  # lazrs divides by it
+            raise ReaderError(path, "the LAZ record is damaged (a chunk size of 0 points)")
+        items = struct.unpack_from("<H", laszip, 32)[0] if len(laszip) >= 34 else 0
+        sizes = [struct.unpack_from("<H", laszip, 34 + 6 * k + 2)[0] for k in range(items) if 40 + 6 * k <= len(laszip)]
+        if not items or len(sizes) != items or 0 in sizes or sum(sizes) != record_length:
+            raise ReaderError(path, f"the LAZ record is damaged ({items} items of {sum(sizes)} bytes for points of "
+                                    f"{record_length} bytes)")  # fmt: skip
         _check_chunk_table(path, f, size, lay)
     return lay
 
@@ -255,7 +262,9 @@ def read_steps(path, every_nth=1, crop=None):
                 yield at / max(n, 1)
     except ReaderError:
         raise
-    except Exception as exc:  # laspy raises its own errors for broken headers and data
+    except BaseException as exc:  # laspy's own errors; lazrs's Rust panics (a BaseException)
+        if isinstance(exc, (KeyboardInterrupt, SystemExit, GeneratorExit)):
+            raise
         raise ReaderError(
             path, in_user_words(exc) or f"cannot be read as LAS/LAZ ({type(exc).__name__}: {exc})"
         ) from None

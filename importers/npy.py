@@ -15,13 +15,20 @@ def check_header(path):
     import os
 
     fmt = np.lib.format
+    with open(path, "rb") as f:
+        head = f.read(12)
+    if len(head) < 10 or head[:6] != b"\x93NUMPY":
+        raise ReaderError(path, "not a .npy array (no '\\x93NUMPY' signature)")
+    length = int.from_bytes(head[8:10] if head[6] == 1 else head[8:12], "little")
+    if length > 10000:
+        raise ReaderError(path, f"the .npy header is damaged (a header of {length:,} bytes announced)")
     try:
         with open(path, "rb") as f:
             version = fmt.read_magic(f)
             read_header = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
             shape, _fortran, dtype = read_header(f, max_header_size=10000)
             start = f.tell()
-    except (ValueError, OSError, EOFError, SyntaxError, TypeError) as exc:
+    except Exception as exc:  # NumPy's header parser raises ValueError, SyntaxError, tokenize errors
         raise ReaderError(path, f"not a readable .npy array ({exc})") from None
     if any(int(d) < 0 for d in shape):
         raise ReaderError(path, f"the .npy header is damaged (shape {shape})")

@@ -75,6 +75,13 @@ def read(path) -> PointSet:
     return read_mapped(path, _read)
 
 
+def _int(words, default):
+    try:
+        return int(words[0])
+    except (TypeError, ValueError, IndexError):
+        return default
+
+
 def _read(path, data) -> PointSet:
     header, pos = {}, 0
     while True:
@@ -102,6 +109,10 @@ def _read(path, data) -> PointSet:
         raise ReaderError(path, f"PCD header is damaged ({n:,} points, counts {counts})")
     if not (len(fields) == len(sizes) == len(types) == len(counts)):
         raise ReaderError(path, "FIELDS, SIZE, TYPE and COUNT have different lengths")
+    if len(set(fields)) != len(fields) or any(c != 1 for f, c in zip(fields, counts, strict=True) if f in "xyz"):
+        raise ReaderError(path, f"PCD header is damaged (FIELDS {' '.join(fields)}, COUNT {counts})")
+    if n * sum(s * c for s, c in zip(sizes, counts, strict=True)) > len(data) * (LZF_MAX_RATIO + 1):
+        raise ReaderError(path, f"file is truncated: {n:,} points announced in a file of {len(data):,} bytes")
     try:
         kinds = [KINDS[(t, s)] for t, s in zip(types, sizes, strict=True)]
     except KeyError:
@@ -171,7 +182,7 @@ def _read(path, data) -> PointSet:
             packed = packed.view(np.uint32) if packed.dtype == np.float32 else packed.astype(np.uint32)
             channels = [((packed >> shift) & 255).astype(np.uint8) for shift in (16, 8, 0)]
             colors = rgb8_to_linear(*channels, ((packed >> 24) & 255).astype(np.uint8) if key == "rgba" else None)
-    meta = {"format": f"pcd ({mode})", "width": int(header.get("WIDTH", [n])[0]),
-            "height": int(header.get("HEIGHT", [1])[0]), "viewpoint": header.get("VIEWPOINT")}  # fmt: skip
+    meta = {"format": f"pcd ({mode})", "width": _int(header.get("WIDTH"), n), "height": _int(header.get("HEIGHT"), 1),
+            "viewpoint": header.get("VIEWPOINT")}  # fmt: skip
     attrs = {k: np.array(v) for k, v in cols.items() if k != "_"}  # copies: nothing may point into the map
     return PointSet(positions, colors=colors, attributes=attrs, metadata=meta)

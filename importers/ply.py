@@ -109,7 +109,11 @@ def _read_binary(path, mm, fmt, elements, pos) -> PointSet:
                 return _pointset(path, fmt, vertex, kinds, _positions(path, vertex))
             pos = skip_rows(path, mm, pos, count, props, order)
             continue
+        if len({p[0] for p in props}) != len(props):
+            raise ReaderError(path, f"element {name!r} names a property twice")
         dtype = np.dtype([(p[0], order + p[1]) for p in props])
+        if name == "vertex" and dtype.itemsize == 0:
+            raise ReaderError(path, "vertex element has no properties")
         size = dtype.itemsize * count
         if name != "vertex":
             pos += size

@@ -106,7 +106,10 @@ def parse_properties(spec: str):
     parts = spec.split(":")
     if len(parts) % 3:
         raise ValueError(f"malformed Properties={spec}")
-    return [(parts[i], parts[i + 1].upper(), int(parts[i + 2])) for i in range(0, len(parts), 3)]
+    props = [(parts[i], parts[i + 1].upper(), int(parts[i + 2])) for i in range(0, len(parts), 3)]
+    if any(not 1 <= n <= 1024 for _, _, n in props):
+        raise ValueError(f"a column count out of range in Properties={spec}")
+    return props
 
 
 def read_frame(path, data: bytes, offset: int, count: int, index: int) -> PointSet:
