@@ -782,6 +782,47 @@ class PointAOImportSettings(bpy.types.PropertyGroup):
     }  # fmt: skip
 
 
+def draw_options(layout, st, auto_radius=0.0):
+    """The import options, grouped and shown as the chosen modes need them: the import
+    operator's (in the file browser) and an imported object's (its PointAO Import panel)."""
+    col = layout.column()
+    col.prop(st, "radius_mode")
+    if st.radius_mode == "CONSTANT":
+        col.prop(st, "radius")
+    elif st.radius_mode == "ATTRIBUTE":
+        col.prop(st, "radius_attribute")
+    elif st.radius_mode == "TYPES":
+        col.prop(st, "type_radii")
+    col.prop(st, "radius_scale")
+    if auto_radius > 0:
+        col.label(text=f"Automatic radius {auto_radius:.4g} (from the point spacing)")
+    col = layout.column()
+    col.prop(st, "color_mode")
+    if st.color_mode == "ATTRIBUTE":
+        col.prop(st, "color_attribute")
+    if st.color_mode == "CONSTANT":
+        col.prop(st, "color_constant")
+    if st.color_mode in ("ATTRIBUTE", "ELEVATION", "AUTO"):
+        col.prop(st, "colormap")
+        col.prop(st, "color_range_user")
+        sub = col.column(align=True)
+        sub.enabled = st.color_range_user
+        sub.prop(st, "color_min")
+        sub.prop(st, "color_max")
+    col = layout.column()
+    col.prop(st, "every_nth")
+    col.prop(st, "fraction")
+    col.prop(st, "max_count")
+    col.prop(st, "use_crop")
+    if st.use_crop:
+        col.prop(st, "crop_min")
+        col.prop(st, "crop_max")
+    col = layout.column()
+    col.prop(st, "forward_axis")
+    col.prop(st, "up_axis")
+    col.prop(st, "mesh_spheres")
+
+
 class IMPORT_SCENE_OT_pointao_points(bpy.types.Operator, ImportHelper):
     """Import particles or a point cloud as spheres (PLY, LAS/LAZ, E57, PCD, XYZ/extended XYZ, PTS, CSV,
     LAMMPS dump, HOOMD GSD, NumPy)"""
@@ -801,6 +842,11 @@ class IMPORT_SCENE_OT_pointao_points(bpy.types.Operator, ImportHelper):
             crop=(tuple(self.crop_min), tuple(self.crop_max)) if self.use_crop else None,
             color_range=(self.color_min, self.color_max) if self.color_range_user else None,
         )
+
+    def draw(self, context):
+        self.layout.use_property_split = True
+        self.layout.use_property_decorate = False
+        draw_options(self.layout, self)
 
     def execute(self, context):
         try:
@@ -940,42 +986,7 @@ class OBJECT_PT_pointao_import(bpy.types.Panel):
         for key in ("pointao_frames_note", "pointao_frame_error"):
             if key in ob:
                 layout.label(text=str(ob[key]), icon="ERROR")
-        col = layout.column()
-        col.prop(st, "radius_mode")
-        if st.radius_mode == "CONSTANT":
-            col.prop(st, "radius")
-        elif st.radius_mode == "ATTRIBUTE":
-            col.prop(st, "radius_attribute")
-        elif st.radius_mode == "TYPES":
-            col.prop(st, "type_radii")
-        col.prop(st, "radius_scale")
-        if st.auto_radius > 0:
-            col.label(text=f"Automatic radius {st.auto_radius:.4g} (from the point spacing)")
-        col = layout.column()
-        col.prop(st, "color_mode")
-        if st.color_mode == "ATTRIBUTE":
-            col.prop(st, "color_attribute")
-        if st.color_mode == "CONSTANT":
-            col.prop(st, "color_constant")
-        if st.color_mode in ("ATTRIBUTE", "ELEVATION", "AUTO"):
-            col.prop(st, "colormap")
-            col.prop(st, "color_range_user")
-            sub = col.column(align=True)
-            sub.enabled = st.color_range_user
-            sub.prop(st, "color_min")
-            sub.prop(st, "color_max")
-        col = layout.column()
-        col.prop(st, "every_nth")
-        col.prop(st, "fraction")
-        col.prop(st, "max_count")
-        col.prop(st, "use_crop")
-        if st.use_crop:
-            col.prop(st, "crop_min")
-            col.prop(st, "crop_max")
-        col = layout.column()
-        col.prop(st, "forward_axis")
-        col.prop(st, "up_axis")
-        col.prop(st, "mesh_spheres")
+        draw_options(layout, st, st.auto_radius)
         layout.operator(OBJECT_OT_pointao_apply_import.bl_idname, icon="FILE_REFRESH")
 
 

@@ -66,6 +66,23 @@ def steps():
         area.tag_redraw()
         yield 1.5
         result[key] = colour_spread(window, area, region, space)
+    # the object's PointAO Import panel draws its options for every radius and colour mode
+    props = gui_probe.area_of("PROPERTIES")
+    result["import_panel"] = []
+
+    def record(panel, context):
+        st = context.object.pointao_import
+        result["import_panel"].append([st.radius_mode, st.color_mode])
+
+    if props is not None:
+        props.spaces.active.context = "OBJECT"
+        bpy.types.OBJECT_PT_pointao_import.append(record)
+        st = ob.pointao_import
+        for radius_mode, color_mode in (("CONSTANT", "CONSTANT"), ("ATTRIBUTE", "ATTRIBUTE"), ("TYPES", "NONE")):
+            st.radius_mode, st.color_mode = radius_mode, color_mode
+            props.tag_redraw()
+            yield 0.4
+        bpy.types.OBJECT_PT_pointao_import.remove(record)
 
 
 def colour_spread(window, area, region, space):

@@ -42,3 +42,9 @@ def test_solid_attribute_colours_need_mesh_spheres(session):
     Spheres the elevation colours show."""
     one, mesh = session["solid_points"]["spread"], session["solid_mesh_spheres"]["spread"]
     assert one < 0.01 and mesh > 0.04 and mesh > 10 * one, (one, mesh)
+
+
+def test_the_import_panel_draws_every_mode(session):
+    drawn = {tuple(p) for p in session["import_panel"]}
+    assert {("CONSTANT", "CONSTANT"), ("ATTRIBUTE", "ATTRIBUTE"), ("TYPES", "NONE")} <= drawn, drawn
+    assert not errors_in(session["log"]), errors_in(session["log"])
