@@ -782,26 +782,24 @@ class PointAOImportSettings(bpy.types.PropertyGroup):
     }  # fmt: skip
 
 
+# the field each radius and colour mode uses
+RADIUS_FIELD = {"CONSTANT": "radius", "ATTRIBUTE": "radius_attribute", "TYPES": "type_radii"}
+COLOR_FIELD = {"ATTRIBUTE": "color_attribute", "CONSTANT": "color_constant"}
+
+
 def draw_options(layout, st, auto_radius=0.0):
     """The import options, grouped and shown as the chosen modes need them: the import
     operator's (in the file browser) and an imported object's (its PointAO Import panel)."""
     col = layout.column()
-    col.prop(st, "radius_mode")
-    if st.radius_mode == "CONSTANT":
-        col.prop(st, "radius")
-    elif st.radius_mode == "ATTRIBUTE":
-        col.prop(st, "radius_attribute")
-    elif st.radius_mode == "TYPES":
-        col.prop(st, "type_radii")
-    col.prop(st, "radius_scale")
+    for name in ("radius_mode", RADIUS_FIELD.get(st.radius_mode), "radius_scale"):
+        if name:
+            col.prop(st, name)
     if auto_radius > 0:
         col.label(text=f"Automatic radius {auto_radius:.4g} (from the point spacing)")
     col = layout.column()
-    col.prop(st, "color_mode")
-    if st.color_mode == "ATTRIBUTE":
-        col.prop(st, "color_attribute")
-    if st.color_mode == "CONSTANT":
-        col.prop(st, "color_constant")
+    for name in ("color_mode", COLOR_FIELD.get(st.color_mode)):
+        if name:
+            col.prop(st, name)
     if st.color_mode in ("ATTRIBUTE", "ELEVATION", "AUTO"):
         col.prop(st, "colormap")
         col.prop(st, "color_range_user")
