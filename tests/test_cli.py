@@ -68,6 +68,11 @@ def test_render_blend_uses_its_settings_and_flags_override(blender, clean_scene,
     b = json.loads(s2.read_text())
     assert (b["method"], b["width"], b["height"]) == ("phong", 40, 20)
     assert [st["name"] for st in b["stages"]] == ["upload", "gbuffer", "shade", "readback"]  # one frame
+    # a view flag replaces the .blend's camera view: from the top the points frame differently
+    r = run_cli("render", blend, "-o", tmp_path / "c.png", "--method", "phong", "--width", 40, "--view", "top")
+    assert r.returncode == 0, r.stderr
+    top, own = read_png(tmp_path / "c.png").astype(int), read_png(tmp_path / "b.png").astype(int)
+    assert top.shape == own.shape and np.abs(top - own).mean() > 5
 
 
 def test_render_demo(tmp_path):
