@@ -120,8 +120,9 @@ def mesh_to_points_group():
     link(gi.outputs[0], m2p.inputs["Mesh"])
     link(radius.outputs["Attribute"], m2p.inputs["Radius"])
     # the mesh path: an icosphere of radius 1 scaled by 'radius' on every point, realised. The
-    # input mesh joins first, so the result keeps its parameters, the active colour attribute
-    # among them (Workbench reads that one); its loose vertices draw nothing.
+    # input mesh is joined in, so the result keeps the input mesh's parameters, the active
+    # colour attribute among them (Workbench reads that one; without the join it is lost and
+    # Workbench draws the spheres black); the input's loose vertices draw nothing.
     ico = nodes.new("GeometryNodeMeshIcoSphere")
     ico.inputs["Radius"].default_value, ico.inputs["Subdivisions"].default_value = 1.0, 1
     inst = nodes.new("GeometryNodeInstanceOnPoints")
