@@ -308,3 +308,25 @@ def test_animation_render_follows_the_time_series(blender, clean_scene, tmp_path
     bpy.ops.render.render(animation=True)
     a, b = read_png(tmp_path / "anim_0001.png"), read_png(tmp_path / "anim_0002.png")
     assert np.abs(a.astype(int) - b.astype(int)).max() > 50
+
+
+def test_a_node_group_and_material_from_an_older_version_are_rebuilt_in_place(blender, clean_scene, tmp_path):
+    """A .blend saved before Mesh Spheres and the object-colour fallback: its 'PointAO Mesh to
+    Points' group and 'PointAO Point Colour' material are rebuilt under the same names, so
+    objects imported then use the new ones."""
+    from pointao.pointao_addon.importer import GN_GROUP, HAS_COLOR, MATERIAL, MESH_SPHERES
+
+    bpy = blender
+    if GN_GROUP in bpy.data.node_groups:
+        bpy.data.node_groups.remove(bpy.data.node_groups[GN_GROUP])
+    if MATERIAL in bpy.data.materials:
+        bpy.data.materials.remove(bpy.data.materials[MATERIAL])
+    old = bpy.data.node_groups.new(GN_GROUP, "GeometryNodeTree")  # as an older version left it: no switch
+    old.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    old_mat = bpy.data.materials.new(MATERIAL)
+    np.save(tmp_path / "p.npy", np.random.default_rng(1).normal(size=(20, 3)))
+    bpy.ops.import_scene.pointao_points(filepath=str(tmp_path / "p.npy"), mesh_spheres=True)
+    ob = bpy.data.objects["p"]
+    assert ob.modifiers[0].node_group == old and MESH_SPHERES in old.interface.items_tree
+    assert ob.data.materials[0] == old_mat and HAS_COLOR in old_mat.node_tree.nodes
+    assert len(ob.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.polygons) == 20 * 20
