@@ -42,7 +42,8 @@ def test_zip_holds_the_extension_and_nothing_else(built_zip):
     for need in ("blender_manifest.toml", "__init__.py", "pointao_addon/engine.py", "shaders/pointao_frag.glsl",
                  "importers/__init__.py"):  # fmt: skip
         assert need in names
-    assert not any(n.startswith(("tests/", "benchmarks/", "docs/", ".venv", "out/")) for n in names)
+    assert not any(n.startswith(("tests/", "tests_blender/", "tools/", "benchmarks/", "docs/", ".venv", "out/",
+                                 "requirements-")) for n in names)  # fmt: skip
     assert not any("__pycache__" in n for n in names)
     wheels = {n.rsplit("/", 1)[-1] for n in names if n.endswith(".whl")}
     for tag in ("cp311-cp311-manylinux", "cp311-cp311-win_amd64", "cp311-cp311-macosx_11_0_arm64",

@@ -1,0 +1,136 @@
+"""Hostile files (issue 14): every file in tests/data/hostile/ (and the big ones tests/hostile.py
+builds) gives its one-line ReaderError within a second, in a process whose address space is
+capped, so an allocation the checks missed fails the test instead of passing slowly; the
+CLI reports each as one line on stderr with exit code 2."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import hostile  # noqa: E402
+
+HOSTILE = hostile.HERE
+ANY = object()
+MEMORY = 3 << 30  # bytes of address space for the reading process (NumPy and the libraries need ~1 GB)
+
+# one child reads every file under the cap and reports (name, seconds, ReaderError problem or None)
+DRIVER = """
+import json, resource, sys, time
+resource.setrlimit(resource.RLIMIT_AS, ({memory}, {memory}))
+from pointao.importers import ReaderError, read
+out = []
+for path in sys.argv[1:]:
+    t = time.perf_counter()
+    try:
+        ps = read(path)
+        for i in range(1, ps.frame_count):
+            ps.load_frame(i)
+        problem = None
+    except ReaderError as exc:
+        problem = exc.problem
+    except MemoryError:
+        problem = 'MemoryError'
+    out.append((path, time.perf_counter() - t, problem))
+print(json.dumps(out))
+"""
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    """(path, expected words or None for 'any one-line error') of every hostile file."""
+    files = {HOSTILE / name: words for name, words in hostile.EXPECTED.items()}
+    missing = [p.name for p in files if not p.exists()]
+    assert not missing, f"run tests/hostile.py: {missing}"
+    big = hostile.build_big(tmp_path_factory.mktemp("hostile"))
+    files.update({big[name]: words for name, words in hostile.EXPECTED_BIG.items()})
+    # inputs the fuzzing benchmark found: read, or a one-line ReaderError (never worse), quickly
+    files.update({p: ANY for p in sorted((HOSTILE / "fuzz").glob("*")) if p.is_file()})
+    return files
+
+
+def read_all(paths, env=None):
+    r = subprocess.run([sys.executable, "-c", DRIVER.format(memory=MEMORY), *map(str, paths)], capture_output=True,
+                       text=True, timeout=300, env=env)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stderr == "", r.stderr[-2000:]  # nothing on stderr: no warnings, no Rust panic text
+    return {Path(p): (seconds, problem) for p, seconds, problem in json.loads(r.stdout)}
+
+
+def test_every_hostile_file_fails_fast_with_its_words(corpus):
+    results = read_all(corpus)
+    slow, wrong = [], []
+    for path, words in corpus.items():
+        seconds, problem = results[path]
+        if seconds > 1.0:
+            slow.append(f"{path.name}: {seconds:.2f} s")
+        if words is ANY:
+            if problem == "MemoryError" or (problem is not None and "\n" in problem):
+                wrong.append(f"{path.name}: {problem!r}")
+        elif words is None:  # a file that must be read, quickly
+            if problem is not None:
+                wrong.append(f"{path.name}: {problem}")
+        elif problem is None or problem == "MemoryError" or words not in problem or "\n" in problem:
+            wrong.append(f"{path.name}: {problem!r}, expected {words!r}")
+    assert not wrong, wrong
+    assert not slow, slow
+
+
+def test_the_decompression_cap_can_be_lifted(tmp_path):
+    """POINTAO_MAX_EXPANSION raises the cap for people who really have such files: the LZF
+    bomb (120 MB from 1.4 MB, 86x) is then read, at NumPy speed."""
+    big = hostile.build_big(tmp_path)
+    env = dict(os.environ, POINTAO_MAX_EXPANSION="100")
+    seconds, problem = read_all([big["pcd_lzf_bomb.pcd"]], env)[big["pcd_lzf_bomb.pcd"]]
+    assert problem is None
+    assert seconds < 6.0  # 120 MB expanded: 20 MB/s on a loaded two-core machine (docs/security.md)
+
+
+def test_a_truncated_gsd_frame_is_left_out_with_a_note(tmp_path):
+    """Issue 13: every GSD frame's chunks are checked when the file is opened; a cut last
+    frame is not counted, and the note says why."""
+    from pointao.importers import read
+
+    src = Path(__file__).parent / "data" / "mdanalysis" / "example_longer.gsd"
+    if not src.exists():
+        pytest.skip("run tools/fetch_test_data.py")
+    data = src.read_bytes()
+    (tmp_path / "cut.gsd").write_bytes(data[:-100])
+    ps = read(tmp_path / "cut.gsd")
+    whole = read(src)
+    assert ps.frame_count == whole.frame_count - 1
+    assert ps.metadata["frames_note"] == f"frame {whole.frame_count} of {whole.frame_count} is incomplete " \
+        "(truncated) and was left out"  # fmt: skip
+    ps.load_frame(ps.frame_count - 1)  # every counted frame loads
+
+
+CLI_CASES = ["laz_chunk_count.laz", "las14_evlr_count.las", "las_points.las", "e57_record_count.e57",
+             "pcd_usize.pcd", "bomb.txt.bz2", "npy_negative_shape.npy", "lammps_negative_atoms.lammpstrj"]  # fmt: skip
+
+
+def test_the_cli_says_one_line(tmp_path):
+    """`pointao info` on hostile files, a folder, a FIFO, a missing file and a name with a
+    newline: exit 2, exactly one line on stderr naming the file."""
+    fifo = tmp_path / "pipe.las"
+    os.mkfifo(fifo)
+    (tmp_path / "dir.ply").mkdir()
+    odd = tmp_path / "two\nlines.ply"
+    odd.write_bytes(b"ply\n")
+    cases = [(HOSTILE / n, hostile.EXPECTED[n]) for n in CLI_CASES]
+    cases += [(fifo, "named pipe"), (tmp_path / "dir.ply", "is a folder"), (tmp_path / "none.las", "file not found"),
+              (odd, "two\\nlines.ply")]  # fmt: skip
+    exe = Path(sys.executable).parent / "pointao"
+    procs = [(p, words, subprocess.Popen([str(exe), "info", str(p)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                         text=True)) for p, words in cases]  # fmt: skip
+    for path, words, proc in procs:
+        out, err = proc.communicate(timeout=120)
+        assert proc.returncode == 2, (path, out, err)
+        lines = err.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("pointao: ") and words in lines[0], (path, err)
+        assert out == ""
