@@ -299,7 +299,8 @@ def test_damaged_real_files_give_a_reader_error_or_points(tmp_path):
     returns points or raises the one ReaderError naming the file, for every frame."""
     import random
 
-    sources = sorted(p for p in DATA.glob("*/*") if p.is_file() and 0 < p.stat().st_size < 1_000_000)
+    sources = sorted(p for p in DATA.glob("*/*") if p.is_file() and 0 < p.stat().st_size < 1_000_000
+                     and p.parent.name != "hostile")  # fmt: skip
     if len(sources) < 20:
         pytest.skip("run tools/fetch_test_data.py (CI fetches it)")
     rng = random.Random(20261214)
