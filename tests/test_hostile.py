@@ -116,7 +116,8 @@ CLI_CASES = ["laz_chunk_count.laz", "las14_evlr_count.las", "las_points.las", "e
 
 def test_the_cli_says_one_line(tmp_path):
     """`pointao info` on hostile files, a folder, a FIFO, a missing file and a name with a
-    newline: exit 2, exactly one line on stderr naming the file."""
+    newline, `pointao render` with an output it cannot write and out-of-range numbers: exit
+    2, exactly one line on stderr naming the file or the option."""
     fifo = tmp_path / "pipe.las"
     os.mkfifo(fifo)
     (tmp_path / "dir.ply").mkdir()
@@ -125,9 +126,16 @@ def test_the_cli_says_one_line(tmp_path):
     cases = [(HOSTILE / n, hostile.EXPECTED[n]) for n in CLI_CASES]
     cases += [(fifo, "named pipe"), (tmp_path / "dir.ply", "is a folder"), (tmp_path / "none.las", "file not found"),
               (odd, "two\\nlines.ply")]  # fmt: skip
+    runs = [(["info", str(p)], words) for p, words in cases]
+    (tmp_path / "afile").write_bytes(b"x")
+    demo = ["render", "--demo", "argon", "--demo-size", "100"]
+    runs += [(demo + ["-o", str(tmp_path / "afile" / "x.png")], "cannot write"),  # a folder that is a file
+             (demo + ["--frames", "0-10000000000", "-o", str(tmp_path / "x.png")], "--frames 0-10000000000"),
+             (["render", "--demo", "argon", "--demo-size", "99999999999", "-o", str(tmp_path / "x.png")],
+              "--demo-size must be")]  # fmt: skip
     exe = Path(sys.executable).parent / "pointao"
-    procs = [(p, words, subprocess.Popen([str(exe), "info", str(p)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                         text=True)) for p, words in cases]  # fmt: skip
+    procs = [(args, words, subprocess.Popen([str(exe), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                            text=True)) for args, words in runs]  # fmt: skip
     for path, words, proc in procs:
         out, err = proc.communicate(timeout=120)
         assert proc.returncode == 2, (path, out, err)
