@@ -75,14 +75,18 @@ def quiet():
 
 
 def _quiet_steps(steps):
-    """A read_steps generator with every step run under ``quiet``."""
-    while True:
-        with quiet():
-            try:
-                value = next(steps)
-            except StopIteration as done:
-                return done.value
-        yield value
+    """A read_steps generator with every step run under ``quiet`` (closed with it: an isolated
+    read's child process is stopped at once when the import is cancelled)."""
+    try:
+        while True:
+            with quiet():
+                try:
+                    value = next(steps)
+                except StopIteration as done:
+                    return done.value
+            yield value
+    finally:
+        steps.close()
 
 
 def _drain(steps):
