@@ -17,8 +17,8 @@ import gpu
 import numpy as np
 from gpu_extras.batch import batch_for_shader
 
+from . import contact, shader_lib
 from . import reference as ref
-from . import shader_lib
 from .frame import ChainConfig, FrameInput
 
 POINT_TEX_WIDTH = 4096
@@ -32,6 +32,22 @@ def buffer_to_array(buf, shape) -> np.ndarray:
     total = int(np.prod(shape))
     buf.dimensions = total
     return np.array(buf, dtype=np.float32, copy=True).reshape(shape)
+
+
+_DUMMY = {}
+
+
+def bind_sampler(shader, name: str, tex) -> None:
+    """Bind ``tex`` to sampler ``name``, first through a 1x1 texture that outlives every
+    renderer. Blender's GL state cache skips a bind when the unit already holds a texture of
+    the same GL name; a texture freed from Python is deleted later, and a new texture can get
+    the freed one's name, so without this the unit could keep nothing bound and read zeros
+    (seen: every point of a render culled for radius 0, about 1 render in 10 after a
+    Renderer.free())."""
+    if "tex" not in _DUMMY:
+        _DUMMY["tex"] = gpu.types.GPUTexture((1, 1), format="RGBA32F", data=gpu.types.Buffer("FLOAT", 4, [0.0] * 4))
+    shader.uniform_sampler(name, _DUMMY["tex"])
+    shader.uniform_sampler(name, tex)
 
 
 def float_buffer(arr: np.ndarray) -> gpu.types.Buffer:
@@ -90,6 +106,27 @@ class PointBatch:
         cols[:n] = frame.colors[start:end]
         self.points = gpu.types.GPUTexture((width, rows), format="RGBA32F", data=float_buffer(data))
         self.colors = gpu.types.GPUTexture((width, rows), format="RGBA16F", data=float_buffer(cols))
+        self._pts = pts
+        self._contact = None
+        self.contact_seconds = 0.0
+
+    def contact(self):
+        """The two textures of the points' contact visibility (contact.coefficients), made on
+        first use: only PointAO reads them."""
+        if self._contact is None:
+            t0 = time.perf_counter()
+            coef = contact.cached_coefficients(self._pts)
+            n, width = self.count, self.width
+            rows = -(-n // width)
+            packed = np.zeros((2, rows * width, 4), np.float32)
+            packed[0, :n] = coef[:, :4]
+            packed[1, :n] = coef[:, 4:]
+            packed[1, n:, 3] = 1.0
+            self._contact = tuple(
+                gpu.types.GPUTexture((width, rows), format="RGBA16F", data=float_buffer(packed[k])) for k in (0, 1)
+            )
+            self.contact_seconds = time.perf_counter() - t0
+        return self._contact
 
 
 class Target:
@@ -129,10 +166,16 @@ class Pass:
 
 
 class GBufferPass(Pass):
+    """Colour, (z, coverage, normal) and (thickness, contact visibility) of every pixel; the
+    contact term (contact.py) is evaluated only when ``contact`` (PointAO), else it is 1."""
+
     name = "gbuffer"
 
+    def __init__(self, contact=False):
+        self.contact = contact
+
     def run(self, ctx):
-        t = ctx.target("gbuffer", ctx.full_size, ("RGBA16F", "RGBA32F", "R32F"), depth=True)
+        t = ctx.target("gbuffer", ctx.full_size, ("RGBA16F", "RGBA32F", "RG32F"), depth=True)
         with t.fb.bind():
             gpu.state.viewport_set(0, 0, *ctx.full_size)
             t.fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
@@ -142,12 +185,16 @@ class GBufferPass(Pass):
             gpu.state.blend_set("NONE")
             try:
                 if ctx.point_count:
-                    sh = ctx.shader(("points",))
+                    sh = ctx.shader(("points", self.contact))
                     sh.bind()
                     ctx.bind_blocks(sh)
                     for b in ctx.point_batches.values():
-                        sh.uniform_sampler("points_tex", b.points)
-                        sh.uniform_sampler("colors_tex", b.colors)
+                        bind_sampler(sh, "points_tex", b.points)
+                        bind_sampler(sh, "colors_tex", b.colors)
+                        if self.contact:
+                            ca, cb = b.contact()
+                            bind_sampler(sh, "contact_a", ca)
+                            bind_sampler(sh, "contact_b", cb)
                         sh.uniform_int("tex_width", b.width)
                         sh.uniform_float("batch_offset", tuple(b.origin - ctx.origin))
                         ctx.quad_batch.draw_instanced(sh, instance_start=0, instance_count=b.count)
@@ -322,6 +369,8 @@ def ao_is_visible(config: ChainConfig) -> bool:
 
 def stage_params(p: Pass, config: ChainConfig) -> tuple:
     """The settings a stage's output depends on (besides its input): its cache key part."""
+    if isinstance(p, GBufferPass):
+        return (p.contact,)
     if isinstance(p, PyramidPass):
         return (p.levels,)
     if isinstance(p, (PointAOPass, OuterLevelsPass, GTAOPass)):
@@ -336,10 +385,28 @@ def stage_params(p: Pass, config: ChainConfig) -> tuple:
     return ()
 
 
-def build_chain(config: ChainConfig) -> list[Pass]:
+def contact_needed(frame: FrameInput) -> bool:
+    """Whether some sphere may be drawn smaller than CONTACT_PX_HI px in radius (the only
+    case where PointAO reads the contact term): the smallest radius at the far side of the
+    bounding box, a bound that costs nothing per frame."""
+    if not frame.point_count:
+        return False
+    r_min = float(frame.points[:, 3].min())
+    coeff = frame.pixels_per_unit_coeff()
+    if frame.ortho:
+        return r_min * coeff < ref.CONTACT_PX_HI
+    lo, hi = frame.box()
+    corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    z_far = float(np.max(-(corners @ frame.view.T)[:, 2]))
+    return z_far <= 0 or r_min * coeff / z_far < ref.CONTACT_PX_HI
+
+
+def build_chain(config: ChainConfig, frame: FrameInput | None = None) -> list[Pass]:
     """Only the stages the settings call for: no AO stages when the AO term is 1 anyway,
     a pyramid with exactly the levels PointAO reads, the blur only when enabled."""
-    chain: list[Pass] = [GBufferPass()]
+    pointao = config.method == "POINTAO" and ao_is_visible(config)
+    use_contact = pointao and config.contact and (frame is None or contact_needed(frame))
+    chain: list[Pass] = [GBufferPass(contact=use_contact)]
     ao: Pass | None = None
     if not ao_is_visible(config):
         pass
@@ -407,14 +474,20 @@ class Renderer:
         ao_out = (("VEC4", "out_ao"),)
         kind = key[0]
         if kind == "points":
+            with_contact = key[1]
+            samplers = (("FLOAT_2D", "points_tex"), ("FLOAT_2D", "colors_tex"))
+            if with_contact:
+                samplers += (("FLOAT_2D", "contact_a"), ("FLOAT_2D", "contact_b"))
             return shader_lib.build(
-                kind, "gbuffer_points_vert.glsl", "gbuffer_points_frag.glsl",
+                "points_contact" if with_contact else kind, "gbuffer_points_vert.glsl", "gbuffer_points_frag.glsl",
                 vertex_in=(("VEC2", "corner"),),
                 smooth=(("VEC3", "v_q"),),
-                flat=(("VEC3", "v_center"), ("FLOAT", "v_radius"), ("VEC4", "v_color")),
-                samplers=(("FLOAT_2D", "points_tex"), ("FLOAT_2D", "colors_tex")),
-                outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("FLOAT", "out_thick")),
+                flat=(("VEC3", "v_center"), ("FLOAT", "v_radius"), ("VEC4", "v_color"), ("VEC4", "v_contact_a"),
+                      ("VEC4", "v_contact_b")),
+                samplers=samplers,
+                outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("VEC2", "out_thick")),
                 push=(("INT", "tex_width"), ("VEC3", "batch_offset")),
+                defines=(("CONTACT", "1"),) if with_contact else (),
                 depth_write=True,
             )  # fmt: skip
         if kind == "surface":
@@ -422,7 +495,7 @@ class Renderer:
                 kind, "gbuffer_surface_vert.glsl", "gbuffer_surface_frag.glsl",
                 vertex_in=(("VEC3", "pos"), ("VEC3", "nor"), ("VEC4", "col")),
                 smooth=(("VEC3", "v_pos"), ("VEC3", "v_nor"), ("VEC4", "v_color")),
-                outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("FLOAT", "out_thick")),
+                outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("VEC2", "out_thick")),
                 depth_write=True,
             )  # fmt: skip
         if kind == "pyramid":
@@ -469,7 +542,7 @@ class Renderer:
     def quad_batch(self):
         if self._quad is None:
             corners = np.array([(-1, -1), (1, -1), (-1, 1), (1, 1)], np.float32)
-            self._quad = batch_for_shader(self.shader(("points",)), "TRI_STRIP", {"corner": corners})
+            self._quad = batch_for_shader(self.shader(("points", False)), "TRI_STRIP", {"corner": corners})
         return self._quad
 
     def draw_fullscreen(self, target: Target, shader, samplers: dict):
@@ -479,7 +552,7 @@ class Renderer:
             shader.bind()
             self.bind_blocks(shader)
             for name, tex in samplers.items():
-                shader.uniform_sampler(name, tex)
+                bind_sampler(shader, name, tex)
             self.fullscreen(shader)
 
     def fullscreen(self, shader):
@@ -546,7 +619,7 @@ class Renderer:
             self.upload(frame)
             self.geometry_key = frame.geometry_key
             stages.append(("upload", (time.perf_counter() - t0) * 1e3))
-        self.chain = build_chain(config)
+        self.chain = build_chain(config, frame)
         self.frame, self.config = frame, config
         self.ran = []
         key: object = (self.geometry_key, frame.view_key())
@@ -583,7 +656,7 @@ class Renderer:
         geo = None
         if "Depth" in names or "Normal" in names:
             gb = self.targets["gbuffer"]
-            geo = np.concatenate([gb.read(1, 4), gb.read(2, 1)], axis=-1)  # + thickness: the twin's layout
+            geo = np.concatenate([gb.read(1, 4), gb.read(2, 2)], axis=-1)  # + thickness, contact: the twin's layout
         if "AO" in names:
             t = self.ao_target()
             out["AO"] = t.read(0, 2)[..., 0] if t is not None else np.ones((h, w), np.float32)

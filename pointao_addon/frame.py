@@ -38,6 +38,7 @@ class ChainConfig:
     depth_scaling: float = 0.0  # c: the reach grows by 1/(1 - c d) towards the back (paper); 0 = one distance
     blur: bool = True
     half_res_outer: bool = True  # PointAO levels 1..L-1 at half resolution (chain.OuterLevelsPass)
+    contact: bool = True  # PointAO's object-space contact term on sub-pixel spheres (contact.py)
     ssao_radius: float = 0.03
     ssao_strength: float = 1.0
     light_direction: tuple = (0.35, 0.45, 1.0)
@@ -79,6 +80,7 @@ def preview_config(config: ChainConfig) -> ChainConfig:
     c = ChainConfig(**config.__dict__)
     c.levels = min(c.levels, PREVIEW_LIMITS[0])
     c.samples = min(c.samples, PREVIEW_LIMITS[1])
+    c.contact = False  # computed per point set on the CPU: the refined picture has it
     return c
 
 

@@ -112,6 +112,7 @@ class RENDER_PT_pointao(PointAOPanel, bpy.types.Panel):
             col.prop(s, "blur")
             if s.method == "POINTAO":
                 col.prop(s, "half_res_outer")
+                col.prop(s, "contact")
         elif s.method == "SSAO":
             col.prop(s, "samples")
             col.prop(s, "ssao_radius")

@@ -11,6 +11,9 @@ G-buffer (H x W, row 0 = bottom of the image):
     geo[..., 4]    thick  the occluder's thickness: 2 r for a sphere of radius r (the sphere
                           is then known exactly: centre = position - r n), SURFACE_MARK (< 0)
                           for a mesh face, 0 on background
+    geo[..., 5]    vis_c  the sphere's contact visibility at this pixel's normal (contact.py:
+                          object-space occlusion by neighbours within CONTACT_RADII radii);
+                          1 on faces, and when the channel is absent
 Pyramid levels l >= 1 (W/2^l x H/2^l, binomial filter, coverage-weighted):
     (z, cov, thick, 0); a face counts SURFACE_THICKNESS * D thick there.
 
@@ -31,11 +34,14 @@ For a pixel P (view position p, normal n), S rays w_i, cosine-distributed in the
 of n (a Fibonacci set of 16 S directions split over the 4 x 4 pixel tile, so the 4 x 4 blur
 sees all of them):
 
+    contact(P) = V_i(n), sphere i's own visibility function (contact.py): what its neighbours
+        within CONTACT_RADII r_i block, seen in object space, so also inside a pixel
     near(P) = 1/S sum_i [ray i leaves shell 0 unblocked]
         NEAR_STEPS points along the ray in (0, R_0] are looked up at level 0. A looked-up
         sphere is tested against the whole ray segment analytically (its centre and radius
         are in the G-buffer), so a sphere between P and the sample point blocks the ray, and
-        P's own sphere never does. A looked-up face blocks when the ray point lies behind it,
+        P's own sphere never does; a sphere whose near side lies within the contact reach of
+        P is left to contact(P). A looked-up face blocks when the ray point lies behind it,
         by less than SURFACE_THICKNESS * D.
     far(P) = 1/S sum_i prod_{l >= 1} prod_k (1 - sum_q b_q cov_q [z_q < z_s < z_q + depth_q])
     depth_q = max(thick_q, thickness * (R_l - R_{l-1})): the spheres' diameter, or, for what the
@@ -47,7 +53,7 @@ sees all of them):
         points occlude less. Each texel holds only the front layer of its footprint, and a
         texel whose depth is that of P's own sphere under the lookup is skipped (a convex
         sphere never blocks its own outward rays; the deep far-shell thickness would).
-    AO(P) = clamp((near * far) ^ strength, 0, 1).
+    AO(P) = clamp((contact * near * far) ^ strength, 0, 1).
 
 Within a shell group each ray is followed as one ray (a ray blocked near is not counted
 again far); the near and the far group multiply as two independent shells. Strength 1 is
@@ -63,6 +69,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .contact import CONTACT_RADII
+
 F32 = np.float32
 REACH_UNIT = 1.0 / 100.0  # u = radius_scale * D * REACH_UNIT
 DEPTH_BIAS = 2.0e-4  # in units of the scene diameter D
@@ -77,6 +85,8 @@ SURFACE_THICKNESS = 1.0  # a face is solid this many scene diameters behind its 
 BLUR_POWER_MAX = 32.0  # the blur's normal weight max(<n_q, n_P>, 0)^power on resolved spheres and faces
 BLUR_SPHERE_PX = 2.0  # sphere radius in pixels from which the blur keeps the crevices sharp
 LAYER_TEXELS = 2.0  # the pyramid's front layer is at least this many source texels deep
+CONTACT_PX_LO = 1.0  # sphere radius in pixels below which the contact term stands in for the near shell
+CONTACT_PX_HI = 3.0  # ... and from which the screen-space near shell alone is used
 OWN_SPHERE = 0.05  # a looked-up sphere whose centre is within this many radii of P's is P's
 GOLDEN = 0.6180339887498949  # fractional part of the golden ratio
 JITTER = 0.7548776662466927  # 1 / plastic number: step jitter, independent of the directions
@@ -283,7 +293,7 @@ def downsample(geo: np.ndarray, p: AOParams, width: int) -> np.ndarray:
     h, w = geo.shape[:2]
     nh, nw = max(1, (h + 1) // 2), max(1, (w + 1) // 2)
     taps = np.array([1, 3, 3, 1], dtype=F32)
-    th_all = effective_thickness(geo[..., 4], p.diameter) if geo.shape[-1] == 5 else geo[..., 2]
+    th_all = effective_thickness(geo[..., 4], p.diameter) if geo.shape[-1] >= 5 else geo[..., 2]
     iy, ix = np.arange(nh), np.arange(nw)
 
     def tap(k):
@@ -360,18 +370,22 @@ def _ray(i, pos, nrm, frame, cell, samples):
 def near_visibility(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
     """near(P): the share of P's rays that leave the first shell (0, R_0] unblocked, read
     from level 0 with every looked-up sphere tested analytically against the ray segment
-    (module doc). Twin of near_visibility in pointao_frag.glsl."""
+    (module doc); (all spheres, only spheres beyond the contact reach).
+    Twin of near_visibility in pointao_frag.glsl."""
     h, w = geo0.shape[:2]
     size = (w, h)
     frame = tangent_frame(nrm)
     c_own = pos - F32(0.5) * th_own[..., None] * nrm
     own_lim = (F32(OWN_SPHERE * 0.5) * th_own) ** 2
+    reach = F32(CONTACT_RADII * 0.5) * np.maximum(th_own, F32(0))  # the contact term's part
     bias = F32(DEPTH_BIAS * p.diameter)
     solid = F32(SURFACE_THICKNESS * p.diameter)
     free = np.zeros(pos.shape[:-1], F32)
+    free_far = np.zeros(pos.shape[:-1], F32)
     for i in range(p.samples):
         wdir, jitter = _ray(i, pos, nrm, frame, cell, p.samples)
         blocked = np.zeros(pos.shape[:-1], bool)
+        blocked_far = np.zeros(pos.shape[:-1], bool)
         for k in range(NEAR_STEPS):
             t = (F32(k) + jitter) * F32(1.0 / NEAR_STEPS) * r_near
             s = pos + t[..., None] * wdir
@@ -384,6 +398,7 @@ def near_visibility(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
             centre = qpos - rq[..., None] * nq
             own = (th_own > 0) & (np.sum((centre - c_own) ** 2, axis=-1) < own_lim)
             o = pos - centre
+            beyond = np.sqrt(np.sum(o * o, axis=-1)) - rq >= reach
             b = np.sum(o * wdir, axis=-1)
             c = np.sum(o * o, axis=-1) - rq * rq
             disc = b * b - c
@@ -391,9 +406,20 @@ def near_visibility(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
             sphere = (thq > 0) & ~own & (disc > 0) & (sq - b > 0) & (-b - sq < r_near)
             behind = -np.sum((s - qpos) * nq, axis=-1)  # faces are turned towards the eye
             face = (thq < 0) & (behind > bias) & (behind < solid)
-            blocked |= ok & (q[..., 1] > 0) & (sphere | face)
+            # the GPU stops a ray at its first blocked look-up beyond the reach
+            live = ok & (q[..., 1] > 0) & ~blocked_far
+            blocked |= live & (sphere | face)
+            blocked_far |= live & ((sphere & beyond) | face)
         free += (~blocked).astype(F32)
-    return (free / F32(p.samples)).astype(F32)
+        free_far += (~blocked_far).astype(F32)
+    return (free / F32(p.samples)).astype(F32), (free_far / F32(p.samples)).astype(F32)
+
+
+def screen_weight(pos, th_own, p: AOParams):
+    """Weight of the screen-space near shell against the contact term (module doc); twin of
+    screen_weight in pointao_frag.glsl."""
+    rho = F32(0.5) * np.maximum(th_own, F32(0)) * pixels_per_unit(-pos[..., 2], p)
+    return smoothstep(F32(CONTACT_PX_LO), F32(CONTACT_PX_HI), rho).astype(F32)
 
 
 def coarse_occlusion(g, spx, spy, zs, bias, p: AOParams, size, c_own, r_own, clump):
@@ -553,12 +579,17 @@ def pointao(pyramid: list[np.ndarray], p: AOParams, split: bool = False) -> np.n
     fg = g[..., 1] > 0
     cell = pattern_cell(xx, yy)
     radii = shell_radii(g[..., 0], p, len(pyramid))
-    vis = near_visibility(geo0, pos, nrm, th, cell, radii[0], p)
+    full, beyond = near_visibility(geo0, pos, nrm, th, cell, radii[0], p)
+    far = np.ones_like(full)
     if len(pyramid) > 1:
         if split:
-            vis = vis * upsample_outer(outer_levels(pyramid, p), geo0, p)
+            far = upsample_outer(outer_levels(pyramid, p), geo0, p)
         else:
-            vis = vis * far_visibility(pyramid, pos, nrm, th, cell, radii, p)
+            far = far_visibility(pyramid, pos, nrm, th, cell, radii, p)
+    vis_c = geo0[..., 5] if geo0.shape[-1] > 5 else np.ones_like(full)
+    w = screen_weight(pos, th, p)
+    # contact and screen-space shells block mostly the same rays: nested, not independent
+    vis = np.minimum(vis_c, beyond * far) * (1 - w) + (full * far) * w
     ao = np.power(np.clip(vis, 0, 1), F32(p.strength))
     return np.where(fg, np.clip(ao, 0, 1), 1).astype(F32)
 

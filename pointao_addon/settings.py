@@ -64,6 +64,10 @@ class PointAOSettings(bpy.types.PropertyGroup):
     half_res_outer: BoolProperty(name="Half-Resolution Outer Levels", description="Evaluate levels 2 and up at "
                                  "half resolution and upsample them along depth edges (faster; level 1 keeps full "
                                  "resolution for the contact shadows)", default=True)  # fmt: skip
+    contact: BoolProperty(name="Sub-Pixel Contact", description="Occlusion by each sphere's neighbours within "
+                          "2 radii, computed from the points (on the CPU, once per point set: about 1-3 s per "
+                          "100,000 points) where spheres are drawn smaller than 3 pixels, which screen space "
+                          "cannot resolve. Off while the view moves", default=True)  # fmt: skip
     ssao_radius: FloatProperty(name="SSAO Radius", description="Crytek SSAO radius, in scene diameters",
                                default=0.03, min=0.0, soft_max=0.3)  # fmt: skip
     ssao_strength: FloatProperty(name="SSAO Strength", default=1.0, min=0.0, max=8.0)
@@ -94,7 +98,7 @@ class PointAOSettings(bpy.types.PropertyGroup):
             method=self.method, levels=self.levels, samples=self.samples, r0=self.r0,
             radius_scale=self.radius_scale, strength=self.strength, thickness=self.thickness,
             depth_scaling=self.depth_scaling, blur=self.blur,
-            half_res_outer=self.half_res_outer, ssao_radius=self.ssao_radius, ssao_strength=self.ssao_strength,
+            half_res_outer=self.half_res_outer, contact=self.contact, ssao_radius=self.ssao_radius, ssao_strength=self.ssao_strength,
             light_direction=tuple(self.light_direction), ao_only=self.display == "AO",
             transparent=scene.render.film_transparent, background=bg,
             scale_bar=self.show_scale_bar, legend=self.legend(scene) if self.show_legend else None,

@@ -32,6 +32,9 @@ SHARED_DEFINES = (
     ("BLUR_SPHERE_PX", repr(float(ref.BLUR_SPHERE_PX))),
     ("GOLDEN", repr(float(ref.GOLDEN))),
     ("JITTER", repr(float(ref.JITTER))),
+    ("CONTACT_RADII", repr(float(ref.CONTACT_RADII))),
+    ("CONTACT_PX_LO", repr(float(ref.CONTACT_PX_LO))),
+    ("CONTACT_PX_HI", repr(float(ref.CONTACT_PX_HI))),
 )
 
 

@@ -22,6 +22,13 @@ void main()
   }
   gl_FragDepth = (z - near) / (far - near);
   out_color = vec4(v_color.rgb, 1.0);
-  out_geo = vec4(z, 1.0, oct_encode(safe_normalize(rel, vec3(0.0, 0.0, 1.0))));
-  out_thick = 2.0 * r; /* the sphere is known exactly: centre = position - r * normal */
+  vec3 n = safe_normalize(rel, vec3(0.0, 0.0, 1.0));
+  out_geo = vec4(z, 1.0, oct_encode(n));
+  /* contact visibility V(n) = exp(c0 + c1.n + b (a.n)^2), n in world space (twin:
+   * contact.visibility); 1 without the contact term */
+  vec3 nw = transpose(mat3(frame.view)) * n;
+  float an = dot(v_contact_b.yzw, nw);
+  float g = v_contact_a.x + dot(v_contact_a.yzw, nw) + v_contact_b.x * an * an;
+  /* the sphere is known exactly: centre = position - r * normal */
+  out_thick = vec2(2.0 * r, clamp(exp(min(g, 0.0)), 0.0, 1.0));
 }

@@ -30,5 +30,12 @@ void main()
   v_center = c;
   v_radius = r;
   v_color = col;
+#ifdef CONTACT
+  v_contact_a = texelFetch(contact_a, t, 0);
+  v_contact_b = texelFetch(contact_b, t, 0);
+#else
+  v_contact_a = vec4(0.0);
+  v_contact_b = vec4(0.0, 0.0, 0.0, 1.0);
+#endif
   gl_Position = cull ? vec4(2.0, 2.0, 2.0, 1.0) : frame.proj * vec4(c + q, 1.0);
 }

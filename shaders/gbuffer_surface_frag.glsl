@@ -15,5 +15,5 @@ void main()
   gl_FragDepth = (z - near) / (far - near);
   out_color = vec4(v_color.rgb, 1.0);
   out_geo = vec4(z, 1.0, oct_encode(n));
-  out_thick = SURFACE_MARK;
+  out_thick = vec2(SURFACE_MARK, 1.0);
 }

@@ -125,24 +125,27 @@ void main()
  * G-buffer) is tested against the whole ray segment, so spheres between P and the sample
  * point block the ray and P's own sphere never does; a looked-up face blocks when the ray
  * point lies behind its plane (exact on a flat face, whatever its slope to the view).
- * Twin: reference.near_visibility. */
-float near_visibility(vec3 pos, vec3 nrm, float th_own, float cell, float r_near)
+ * Returns (all spheres, only spheres beyond the contact reach): the second is what the
+ * contact term does not hold already. Twin: reference.near_visibility. */
+vec2 near_visibility(vec3 pos, vec3 nrm, float th_own, float cell, float r_near)
 {
   vec3 t, b;
   tangent_frame(nrm, t, b);
   vec3 c_own = pos - 0.5 * th_own * nrm;
   float own_lim = (OWN_SPHERE * 0.5 * th_own) * (OWN_SPHERE * 0.5 * th_own);
+  /* spheres whose near side lies within the contact reach of P are in P's contact term */
+  float reach = CONTACT_RADII * 0.5 * max(th_own, 0.0);
   float bias = frame.scene.w * frame.scene.y;
   float solid = SURFACE_THICKNESS * frame.scene.y;
   ivec2 lmax = ivec2(frame.size.xy) - 1;
   int samples = int(frame.ao2.y);
-  float free_rays = 0.0;
+  vec2 free_rays = vec2(0.0);
   for (int i = 0; i < samples; i++) {
     float jitter;
     vec3 l = ray_local(i, cell, samples, jitter);
     vec3 w = t * l.x + b * l.y + nrm * l.z;
-    bool blocked = false;
-    for (int k = 0; k < NEAR_STEPS && !blocked; k++) {
+    bool blocked = false, blocked_far = false;
+    for (int k = 0; k < NEAR_STEPS && !blocked_far; k++) {
       float tk = (float(k) + jitter) * (1.0 / float(NEAR_STEPS)) * r_near;
       vec3 s = pos + tk * w;
       vec2 sp;
@@ -169,17 +172,31 @@ float near_visibility(vec3 pos, vec3 nrm, float th_own, float cell, float r_near
         float disc = bo * bo - (dot(o, o) - rq * rq);
         if (disc > 0.0) {
           float sq = sqrt(disc);
-          blocked = (sq - bo > 0.0) && (-bo - sq < r_near);
+          bool hit = (sq - bo > 0.0) && (-bo - sq < r_near);
+          blocked = blocked || hit;
+          blocked_far = blocked_far || (hit && length(o) - rq >= reach);
         }
       }
       else {
         float behind = -dot(s - qpos, nq); /* faces are turned towards the eye */
-        blocked = behind > bias && behind < solid;
+        bool hit = behind > bias && behind < solid;
+        blocked = blocked || hit;
+        blocked_far = blocked_far || hit;
       }
     }
-    free_rays += blocked ? 0.0 : 1.0;
+    free_rays += vec2(blocked ? 0.0 : 1.0, blocked_far ? 0.0 : 1.0);
   }
   return free_rays / float(samples);
+}
+
+/* The weight of the screen-space near shell against the contact term: 1 on spheres the
+ * G-buffer resolves (screen radius from CONTACT_PX_HI px), where the screen-space test sees
+ * the neighbours; 0 below CONTACT_PX_LO, where it cannot and the contact term (object space)
+ * stands in for what lies within its reach. */
+float screen_weight(vec3 pos, float th)
+{
+  float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(-pos.z, 1e-20);
+  return smoothstep(CONTACT_PX_LO, CONTACT_PX_HI, 0.5 * max(th, 0.0) * ppu);
 }
 
 #  ifdef SPLIT
@@ -233,13 +250,18 @@ void main()
   vec3 nrm = oct_decode(g0.zw);
   float cell = float(pattern_cell(pix));
   float d = depth_in_slab(g0.x);
-  float th = texelFetch(thick0, pix, 0).x;
-  float vis = near_visibility(pos, nrm, th, cell, shell_radius(0, d));
+  vec2 tc = texelFetch(thick0, pix, 0).xy;
+  float th = tc.x;
+  vec2 nv = near_visibility(pos, nrm, th, cell, shell_radius(0, d));
+  float far = 1.0;
 #  if defined(SPLIT)
-  vis *= upsampled_far(vec2(pix) + 0.5, g0.x);
+  far = upsampled_far(vec2(pix) + 0.5, g0.x);
 #  elif defined(FAR_SHELLS)
-  vis *= far_visibility(pos, nrm, th, cell, d);
+  far = far_visibility(pos, nrm, th, cell, d);
 #  endif
+  /* the rays the contact term blocks are mostly those the screen-space shells block too (into
+   * the surface the sphere sits on): the two combine as nested, not independent */
+  float vis = mix(min(tc.y, nv.y * far), nv.x * far, screen_weight(pos, th));
   /* strength k: visibility through k copies of the occluders; 1 is the physical estimate */
   float ao = clamp(pow(clamp(vis, 0.0, 1.0), frame.ao.z), 0.0, 1.0);
   out_ao = vec4(ao, g0.x, g0.zw);

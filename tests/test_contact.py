@@ -1,0 +1,150 @@
+"""The object-space contact term (pointao_addon/contact.py): against ray casting, its bounds,
+hard inputs, and the G-buffer's per-pixel value against the NumPy evaluation."""
+
+import numpy as np
+import pytest
+
+from pointao.pointao_addon import contact
+from pointao.pointao_addon.frame import ChainConfig, FrameInput, look_at, perspective
+
+
+def ray_cast_visibility(centres, radii, i, normal, reach, rays=512, seed=0):
+    """Cosine-weighted share of rays from sphere i's surface point with ``normal`` that no
+    other sphere blocks within ``reach`` (None when the point is buried)."""
+    rng = np.random.default_rng(seed)
+    p = centres[i] + radii[i] * normal
+    others = np.delete(np.arange(len(centres)), i)
+    c, r = centres[others], radii[others]
+    if np.any(np.linalg.norm(c - p, axis=1) < r):
+        return None
+    a = np.array([1.0, 0, 0]) if abs(normal[0]) < 0.9 else np.array([0, 1.0, 0])
+    t1 = np.cross(normal, a)
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(normal, t1)
+    u = rng.uniform(size=(rays, 2))
+    phi, s = 2 * np.pi * u[:, 0], np.sqrt(u[:, 1])
+    w = (s * np.cos(phi))[:, None] * t1 + (s * np.sin(phi))[:, None] * t2 + np.sqrt(1 - u[:, 1])[:, None] * normal
+    o = p - c
+    b = w @ o.T
+    disc = b * b - ((o * o).sum(1) - r * r)
+    sq = np.sqrt(np.maximum(disc, 0))
+    hit = (disc > 0) & (sq - b > 0) & (-b - sq < reach)
+    return 1.0 - hit.any(1).mean()
+
+
+def sheet(n=14, spacing=1.4, radius=1.0, seed=3):
+    """A jittered square sheet of spheres (a LIDaR ground, a vortex sheet)."""
+    rng = np.random.default_rng(seed)
+    g = np.stack(np.meshgrid(np.arange(n), np.arange(n), indexing="ij"), -1).reshape(-1, 2) * spacing
+    pos = np.column_stack([g, np.zeros(len(g))]) + rng.normal(scale=0.15 * spacing, size=(len(g), 3))
+    return pos, np.full(len(pos), radius)
+
+
+def test_isolated_sphere_is_unoccluded_and_far_neighbours_do_not_count():
+    pts = np.array([[0, 0, 0, 1.0], [10, 0, 0, 1.0]])  # 8 apart from surface to surface: beyond 2 radii
+    coef = contact.coefficients(pts)
+    normals = contact.fibonacci_sphere(64)
+    assert np.allclose(contact.visibility(coef[0], normals), 1.0)
+    assert np.allclose(contact.coefficients(pts[:1]), [[0, 0, 0, 0, 0, 0, 0, 1]])
+
+
+def test_neighbour_shadows_the_side_facing_it():
+    pts = np.array([[0, 0, 0, 1.0], [2.2, 0, 0, 1.0]])
+    v = contact.visibility(contact.coefficients(pts)[0], np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 0, 1.0]]))
+    # the far side is free (1); the degree-2 fit of one neighbour's sharp shadow rings to ~0.89 there
+    assert v[0] < 0.75 and v[1] > 0.85 and v[2] > 0.95  # up: the neighbour sits on its horizon
+
+
+def test_sheet_matches_ray_casting():
+    """The visible normals of a jittered sheet of overlapping spheres (spacing 1.4 r, as the
+    automatic radius gives a LIDaR tile): the fitted visibility against cosine-weighted ray
+    casting within the reach. Measured: mean 0.62 vs 0.71, correlation 0.89; too dark because
+    neighbours that overlap each other in the view from P are counted as independent."""
+    pos, rad = sheet()
+    coef = contact.coefficients(np.column_stack([pos, rad]))
+    normals = contact.fibonacci_sphere(48)
+    inner = np.flatnonzero(np.all(np.abs(pos[:, :2] - pos[:, :2].mean(0)) < 5, axis=1))
+    exact, fit = [], []
+    for i in inner:
+        for k, n in enumerate(normals):
+            v = ray_cast_visibility(pos, rad, i, n, contact.CONTACT_RADII * rad[i], seed=k)
+            if v is not None:
+                exact.append(v)
+                fit.append(contact.visibility(coef[i], n))
+    exact, fit = np.array(exact), np.array(fit)
+    print(f"sheet: mean {fit.mean():.3f} vs ray-cast {exact.mean():.3f}, corr {np.corrcoef(fit, exact)[0, 1]:.2f}")
+    assert -0.11 < fit.mean() - exact.mean() < 0.02
+    assert np.corrcoef(fit, exact)[0, 1] > 0.8
+    assert exact.min() < 0.7  # the sheet really occludes its sides
+
+
+@pytest.mark.parametrize(
+    "pts",
+    [
+        np.zeros((5, 4)) + [1.0, 2.0, 3.0, 0.5],  # the same point five times
+        np.array([[0, 0, 0, 1.0], [0, 0, 1e-12, 1.0], [1e8, 0, 0, 1e-6], [1e8, 0, 1e-6, 1e-6]]),
+        np.column_stack([np.random.default_rng(0).normal(size=(300, 3)) * 0.1, np.full(300, 0.5)]),  # buried
+        np.array([[0, 0, 0, 1e3], [1.5, 0, 0, 1e-3], [0, 1e3, 0, 1.0]]),  # radii 1e6 apart
+    ],
+    ids=["duplicates", "far-apart-scales", "heavily-overlapping", "mixed-radii"],
+)
+def test_hard_inputs_stay_finite_and_bounded(pts):
+    coef = contact.coefficients(pts)
+    assert coef.shape == (len(pts), 8) and np.all(np.isfinite(coef))
+    v = contact.visibility(coef[:, None, :], contact.fibonacci_sphere(32)[None, :, :])
+    assert np.all((v >= 0) & (v <= 1))
+
+
+def test_cache_returns_the_same_coefficients_and_forgets_old_sets(monkeypatch):
+    pos, rad = sheet(6)
+    pts = np.column_stack([pos, rad])
+    a = contact.cached_coefficients(pts)
+    assert contact.cached_coefficients(pts.copy()) is a
+    monkeypatch.setattr(contact, "CACHE_POINTS", len(pts))
+    b = contact.cached_coefficients(pts + [0.0, 0.0, 1.0, 0.0])  # new content: computed, the old set dropped
+    assert b is not a and len(contact._cache) == 1
+
+
+def two_spheres_frame(size=96, distance=12.0, speck=False):
+    """Two touching spheres; with ``speck`` a tiny sphere far behind them as well, which is
+    drawn below a pixel, so the frame calls for the contact term."""
+    pts = np.array([[-1.05, 0, 0, 1.0], [1.05, 0, 0, 1.0]] + ([[0, 25.0, 0, 0.01]] if speck else []))
+    eye = np.array([0.0, -distance, 3.0])
+    proj = perspective(0.5, 1.0, 1.0, 40.0)
+    return FrameInput(size, size, look_at(eye, np.zeros(3)), proj, 1.0, 40.0, False, pts), pts
+
+
+def test_gbuffer_contact_equals_numpy_at_each_pixel_normal(gpu):
+    fr, pts = two_spheres_frame(speck=True)
+    p = gpu(fr, ChainConfig(method="POINTAO"))
+    assert "gbuffer" in p["_stages"]
+    geo = p["_geo"]
+    fg = geo[..., 1] > 0
+    coef = contact.coefficients(pts)
+    n_world = p["Normal"][fg]
+    v = np.stack([contact.visibility(coef[k], n_world) for k in range(3)], axis=-1)
+    got = geo[..., 5][fg]
+    err = np.abs(v - got[:, None]).min(axis=1)  # the pixel shows one of the two spheres
+    assert fg.sum() > 500 and np.quantile(err, 0.99) < 0.01
+    assert got.min() < 0.8 and got.max() > 0.99  # the facing sides are darkened, the outer ones not
+
+
+def test_contact_is_left_out_where_every_sphere_is_resolved_and_for_other_methods(gpu):
+    from pointao.pointao_addon.chain import Renderer
+
+    fr, _ = two_spheres_frame()  # spheres of ~20 px radius
+    r = Renderer()
+    try:
+        r.render(fr, ChainConfig(method="POINTAO"))
+        assert r.chain[0].contact is False
+        geo = r.read_passes(fr, ("Depth",))["_geo"]
+        assert np.all(geo[..., 5][geo[..., 1] > 0] == 1)
+        small, _ = two_spheres_frame(size=64, distance=400.0)  # sub-pixel
+        r.render(small, ChainConfig(method="POINTAO"))
+        assert r.chain[0].contact is True
+        r.render(small, ChainConfig(method="POINTAO", contact=False))
+        assert r.chain[0].contact is False
+        r.render(small, ChainConfig(method="GTAO"))
+        assert r.chain[0].contact is False
+    finally:
+        r.free()
