@@ -39,15 +39,23 @@ _DUMMY = {}
 
 def bind_sampler(shader, name: str, tex) -> None:
     """Bind ``tex`` to sampler ``name``, first through a 1x1 texture that outlives every
-    renderer. Blender's GL state cache skips a bind when the unit already holds a texture of
-    the same GL name; a texture freed from Python is deleted later, and a new texture can get
-    the freed one's name, so without this the unit could keep nothing bound and read zeros
-    (seen: every point of a render culled for radius 0, about 1 render in 10 after a
-    Renderer.free())."""
+    renderer: Blender's GL state cache skips a bind that looks redundant, and a texture made
+    after a Renderer.free() can take a freed one's place (the same hazard as in
+    forget_bound_shader; measured there, guarded here too)."""
     if "tex" not in _DUMMY:
         _DUMMY["tex"] = gpu.types.GPUTexture((1, 1), format="RGBA32F", data=gpu.types.Buffer("FLOAT", 4, [0.0] * 4))
     shader.uniform_sampler(name, _DUMMY["tex"])
     shader.uniform_sampler(name, tex)
+
+
+def forget_bound_shader() -> None:
+    """Bind a built-in shader (it lives as long as Blender) so that the first shader of this
+    render is really bound. A shader compiled after a Renderer.free() can be given the freed
+    one's address; Blender's state cache then takes its bind() as redundant and GL keeps
+    running the old program. Measured on a cycle of 10 configurations with a new Renderer each:
+    without this, 2-3 of 40 renders drew no points (the study's numbers were hit too); with it,
+    0 of 120."""
+    gpu.shader.from_builtin("UNIFORM_COLOR").bind()
 
 
 def float_buffer(arr: np.ndarray) -> gpu.types.Buffer:
@@ -601,6 +609,7 @@ class Renderer:
         from the G-buffer on, and an unchanged redraw runs nothing. Geometry is uploaded
         only when ``frame.geometry_key`` changes. With ``reuse=False`` every stage runs."""
         config = config.clamped()
+        forget_bound_shader()
         if not reuse:
             self.stage_keys.clear()
         stages = []
