@@ -237,15 +237,18 @@ def chain_ao(frame, cfg):
 
 def engine_seconds(bpy, scene, cfg, repeats=3):
     """Wall time of a whole render through the PointAO engine with these settings (sync,
-    upload, chain, read-back, as a user's render), median of ``repeats``."""
+    upload, the contact term, chain, read-back, as a user's first render), median of ``repeats``."""
     s = scene.pointao
     scene.render.engine = "POINTAO"
     s.method, s.levels, s.samples, s.strength = cfg.method, cfg.levels, cfg.samples, cfg.strength
     s.thickness, s.radius_scale, s.ssao_radius, s.ssao_strength = cfg.thickness, cfg.radius_scale, \
         cfg.ssao_radius, cfg.ssao_strength  # fmt: skip
     scene.render.filepath = "/tmp/pointao_study_timing.png"
+    from pointao.pointao_addon import contact
+
     times = []
     for _ in range(repeats):
+        contact._cache.clear()  # every timed render pays for the contact term, as a first render does
         t = time.perf_counter()
         bpy.ops.render.render(write_still=False)
         times.append(time.perf_counter() - t)

@@ -35,13 +35,14 @@ of n (a Fibonacci set of 16 S directions split over the 4 x 4 pixel tile, so the
 sees all of them):
 
     contact(P) = V_i(n), sphere i's own visibility function (contact.py): what its neighbours
-        within CONTACT_RADII r_i block, seen in object space, so also inside a pixel
+        within CONTACT_RADII r_i block, seen in object space, so also inside a pixel; computed
+        only when some sphere may be drawn below CONTACT_PX_HI px (1 otherwise)
     near(P) = 1/S sum_i [ray i leaves shell 0 unblocked]
         NEAR_STEPS points along the ray in (0, R_0] are looked up at level 0. A looked-up
         sphere is tested against the whole ray segment analytically (its centre and radius
         are in the G-buffer), so a sphere between P and the sample point blocks the ray, and
-        P's own sphere never does; a sphere whose near side lies within the contact reach of
-        P is left to contact(P). A looked-up face blocks when the ray point lies behind it,
+        P's own sphere never does (near' leaves out the spheres whose near side lies within
+        the contact reach of P). A looked-up face blocks when the ray point lies behind it,
         by less than SURFACE_THICKNESS * D.
     far(P) = 1/S sum_i prod_{l >= 1} prod_k (1 - sum_q b_q cov_q [z_q < z_s < z_q + depth_q])
     depth_q = max(thick_q, thickness * (R_l - R_{l-1})): the spheres' diameter, or, for what the
@@ -53,7 +54,12 @@ sees all of them):
         points occlude less. Each texel holds only the front layer of its footprint, and a
         texel whose depth is that of P's own sphere under the lookup is skipped (a convex
         sphere never blocks its own outward rays; the deep far-shell thickness would).
-    AO(P) = clamp((contact * near * far) ^ strength, 0, 1).
+    AO(P) = clamp(vis ^ strength, 0, 1),
+    vis = w near * far + (1 - w) min(contact, near' * far),  w = smoothstep(CONTACT_PX_LO,
+        CONTACT_PX_HI, sphere radius in pixels), near' = near without the spheres within the
+        contact reach: on resolved spheres the screen-space shell sees the neighbours; below a
+        pixel the contact term stands in for them, and it nests with the far shells (the rays it
+        blocks, into the surface the sphere sits on, are mostly those the far shells block).
 
 Within a shell group each ray is followed as one ray (a ray blocked near is not counted
 again far); the near and the far group multiply as two independent shells. Strength 1 is
