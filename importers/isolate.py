@@ -82,7 +82,8 @@ def read_steps_isolated(path, mod, every_nth=1, crop=None):
         out = os.path.join(tmp, "points.pickle")
         req = {"name": CHILD_NAME, "init": str(PACKAGE / "__init__.py"), "package": str(PACKAGE),
                "sys_path": [p for p in sys.path if p], "path": str(path), "reader": mod.__name__.rsplit(".", 1)[-1],
-               "every_nth": every_nth, "crop": _plain(crop), "out": out, "memory": memory_cap()}  # fmt: skip
+               "every_nth": every_nth, "crop": _plain(crop), "out": out, "memory": memory_cap(),
+               "chunk": getattr(mod, "CHUNK", None)}  # fmt: skip
         with open(os.path.join(tmp, "stderr"), "w+b") as err:
             env = dict(os.environ, POINTAO_ISOLATE="0", PYTHONWARNINGS="ignore", RUST_BACKTRACE="0")
             proc = subprocess.Popen([exe, "-s", "-c", CHILD], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
@@ -154,6 +155,8 @@ def child_main(req) -> int:
             pass
     pkg = sys.modules[req["name"]]
     mod = importlib.import_module(f"{req['name']}.{req['reader']}")
+    if req.get("chunk"):
+        mod.CHUNK = req["chunk"]  # the parent's chunk size: progress steps as there
     path = Path(req["path"])
     crop = req["crop"]
     try:

@@ -18,7 +18,7 @@ def check_header(path):
     with open(path, "rb") as f:
         head = f.read(12)
     if len(head) < 10 or head[:6] != b"\x93NUMPY":
-        raise ReaderError(path, "not a .npy array (no '\\x93NUMPY' signature)")
+        raise ReaderError(path, "not a readable .npy array (no '\\x93NUMPY' signature)")
     length = int.from_bytes(head[8:10] if head[6] == 1 else head[8:12], "little")
     if length > 10000:
         raise ReaderError(path, f"the .npy header is damaged (a header of {length:,} bytes announced)")
