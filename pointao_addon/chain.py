@@ -123,7 +123,10 @@ class PointBatch:
         first use: only PointAO reads them."""
         if self._contact is None:
             t0 = time.perf_counter()
-            coef = contact.cached_coefficients(self._pts)
+            if self.count <= contact.MAX_POINTS:
+                coef = contact.cached_coefficients(self._pts)
+            else:  # too many to compute at render time: visibility 1
+                coef = np.zeros((self.count, 8), np.float32)
             n, width = self.count, self.width
             rows = -(-n // width)
             packed = np.zeros((2, rows * width, 4), np.float32)

@@ -227,6 +227,29 @@ def _dominant_axis(mat, iterations=12):
     return x, np.einsum("ni,nij,nj->n", x, mat, x)
 
 
+def _add_pairs(acc, c, r, i, j, reach):
+    """Add the unordered pairs (i, j) that are within either one's reach to the moment sums."""
+    v = c[j] - c[i]
+    dist = np.sqrt((v * v).sum(1))
+    ri, rj = r[i], r[j]
+    # i sees j when j's near side is within i's reach, and the other way round
+    near_i = dist < (1 + reach) * ri + rj
+    near_j = dist < (1 + reach) * rj + ri
+    keep = np.flatnonzero((near_i | near_j) & (dist > 1e-6 * np.minimum(ri, rj)))
+    if not len(keep):
+        return
+    i, j, dist, ri, rj = i[keep], j[keep], dist[keep], ri[keep], rj[keep]
+    e = v[keep] / dist[:, None]
+    if np.array_equal(ri, rj):  # one lookup serves both directions (the direction flips, the moments do not)
+        t = _lookup(dist / ri, np.ones_like(ri), reach)
+        _accumulate(acc, i, e, t, 1.0)
+        _accumulate(acc, j, e, t, -1.0)
+        return
+    for own, other, sign, sel in ((i, j, 1.0, near_i[keep]), (j, i, -1.0, near_j[keep])):
+        t = _lookup(dist[sel] / r[own[sel]], r[other[sel]] / r[own[sel]], reach)
+        _accumulate(acc, own[sel], e[sel], t, sign)
+
+
 def coefficients(points: np.ndarray, reach=CONTACT_RADII) -> np.ndarray:
     """(N, 8) float32 per point (xyz + radius, world units): c0, c1 (xyz), b, a (xyz) of
     V(n) = exp(c0 + c1 . n + b (a . n)^2) (module doc). Points without neighbours get
@@ -239,29 +262,23 @@ def coefficients(points: np.ndarray, reach=CONTACT_RADII) -> np.ndarray:
         return out
     c = (pts[:, :3] - pts[:, :3].mean(0)).astype(np.float32)  # relative: float32 is exact enough
     r = pts[:, 3].astype(np.float32)
-    uniform = bool(r.min() == r.max())
-    h = float(r.max()) * (2 + reach)
     acc = (np.zeros(n), np.zeros((n, 3)), np.zeros((n, 6)))  # mean g, mean g n, mean g n n^T
-    for i, j in _pairs(c, h):
-        v = c[j] - c[i]
-        dist = np.sqrt((v * v).sum(1))
-        ri, rj = r[i], r[j]
-        # i sees j when j's near side is within i's reach, and the other way round
-        near_i = dist < (1 + reach) * ri + rj
-        near_j = dist < (1 + reach) * rj + ri
-        keep = (near_i | near_j) & (dist > 1e-6 * np.minimum(ri, rj))
-        i, j, v, dist, ri, rj, near_i, near_j = (a[keep] for a in (i, j, v, dist, ri, rj, near_i, near_j))
-        if not len(i):
-            continue
-        e = v / dist[:, None]
-        if uniform:  # one lookup serves both directions (the direction flips, the moments do not)
-            t = _lookup(dist / ri, rj / ri, reach)
-            _accumulate(acc, i, e, t, 1.0)
-            _accumulate(acc, j, e, t, -1.0)
-            continue
-        for own, other, sign, sel in ((i, j, 1.0, near_i), (j, i, -1.0, near_j)):
-            t = _lookup(dist[sel] / r[own[sel]], r[other[sel]] / r[own[sel]], reach)
-            _accumulate(acc, own[sel], e[sel], t, sign)
+    # cells fit the common radius; the few larger spheres (a probe among atoms) are paired with
+    # every point directly, so one big sphere does not make every cell hold the whole scene
+    r_cell = float(np.quantile(r, 0.98)) if n > 50 else float(r.max())
+    big = np.flatnonzero(r > r_cell)
+    if len(big) * n > 50_000_000:  # many distinct large radii: cells for the largest
+        r_cell, big = float(r.max()), big[:0]
+    small = np.ones(n, bool)
+    small[big] = False
+    for i, j in _pairs(c, r_cell * (2 + reach)):
+        if len(big):
+            both = small[i] & small[j]
+            i, j = i[both], j[both]
+        _add_pairs(acc, c, r, i, j, reach)
+    for k, b in enumerate(big):  # each big sphere with every point, each pair once
+        j = np.delete(np.arange(n), big[: k + 1])
+        _add_pairs(acc, c, r, np.full(len(j), b), j, reach)
     m0, m1, m2 = acc
     mat = np.empty((n, 3, 3))
     for k, (p, q) in enumerate(_PAIRS6):
@@ -280,6 +297,7 @@ def coefficients(points: np.ndarray, reach=CONTACT_RADII) -> np.ndarray:
 
 
 _cache: dict = {}
+MAX_POINTS = 2_000_000  # objects with more points go without the term (it would take ~30 s)
 CACHE_POINTS = 8_000_000  # coefficients kept for this many points in all (256 MB), newest first
 
 

@@ -67,7 +67,8 @@ class PointAOSettings(bpy.types.PropertyGroup):
     contact: BoolProperty(name="Sub-Pixel Contact", description="Occlusion by each sphere's neighbours within "
                           "2 radii, computed from the points (on the CPU, once per point set: about 1-3 s per "
                           "100,000 points) where spheres are drawn smaller than 3 pixels, which screen space "
-                          "cannot resolve. Off while the view moves", default=True)  # fmt: skip
+                          "cannot resolve. Off while the view moves and for objects of more than 2,000,000 points",
+                          default=True)  # fmt: skip
     ssao_radius: FloatProperty(name="SSAO Radius", description="Crytek SSAO radius, in scene diameters",
                                default=0.03, min=0.0, soft_max=0.3)  # fmt: skip
     ssao_strength: FloatProperty(name="SSAO Strength", default=1.0, min=0.0, max=8.0)
