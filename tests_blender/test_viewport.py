@@ -74,8 +74,10 @@ def test_navigation_draws_previews_then_refines(session):
     refined = after[0]
     last_preview = max(d["t0"] for d in draws if not d["full"] and d["t0"] <= refined["t0"])
     waited = refined["t0"] - last_preview
-    # the refine timer: REFINE_DELAY after the last changed view, checked every 0.05 s
-    assert REFINE_DELAY - 0.01 <= waited <= REFINE_DELAY + 0.2, f"refined {waited:.3f} s after the last move"
+    # the refine timer: REFINE_DELAY after the last changed view, checked every 0.05 s; the
+    # upper slack is for a loaded machine (0.63 s seen at load 6.7 on 2 cores): the timer's
+    # logic is tested here, its speed in benchmarks/viewport.py
+    assert REFINE_DELAY - 0.01 <= waited <= REFINE_DELAY + 1.0, f"refined {waited:.3f} s after the last move"
     assert refined["size"] == refined["region"]
     assert len(after) == 1, f"{len(after)} full-quality draws after the view stopped (one expected)"
 
