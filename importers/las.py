@@ -64,6 +64,8 @@ HEADER_14 = 375
 VLR_HEADER = 54
 EVLR_HEADER = 60
 LASZIP_USER, LASZIP_RECORD = b"laszip encoded", 22204
+VARIABLE_CHUNKS = 0xFFFFFFFF  # the chunk size of a LAZ whose chunk table holds each chunk's count
+MAX_CHUNK = 1_000_000  # points; writers use 50,000 (LAStools) to a few hundred thousand
 
 
 class Layout:
@@ -126,6 +128,10 @@ def check_header(path, f, size: int) -> Layout:
         lay.chunk_size = struct.unpack_from("<I", laszip, 12)[0]
         if lay.chunk_size == 0:  # lazrs divides by it
             raise ReaderError(path, "the LAZ record is damaged (a chunk size of 0 points)")
+        if lay.chunk_size != VARIABLE_CHUNKS and lay.chunk_size > max(lay.point_count, MAX_CHUNK):
+            # lazrs allocates by the chunk size (2^31 points: a 2 GB allocation, then an abort)
+            raise ReaderError(path, f"the LAZ record is damaged (chunks of {lay.chunk_size:,} points, "
+                                    f"for {lay.point_count:,} points)")  # fmt: skip
         items = struct.unpack_from("<H", laszip, 32)[0] if len(laszip) >= 34 else 0
         sizes = [struct.unpack_from("<H", laszip, 34 + 6 * k + 2)[0] for k in range(items) if 40 + 6 * k <= len(laszip)]
         if not items or len(sizes) != items or 0 in sizes or sum(sizes) != record_length:

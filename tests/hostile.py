@@ -27,6 +27,7 @@ EXPECTED = {
     "laz_chunk_count.laz": "chunk table announces 4,294,967,295 chunks",
     "laz_chunk_offset.laz": "chunk table is at byte",
     "laz_items.laz": "LAZ record is damaged",
+    "laz_chunk_size.laz": "chunks of 2,147,483,648 points",
     "las14_evlr_count.las": "4,294,967,295 extended records",
     "las14_evlr_length.las": "truncated inside extended record 1",
     "las_points.las": "truncated: 200,000,000 points announced, 10 present",
@@ -173,6 +174,9 @@ def build(folder: Path = HERE):
     at = struct.unpack_from("<H", laz, 94)[0]  # the one VLR: laszip's
     struct.pack_into("<H", f, at + 54 + 32, 0)  # no items
     out["laz_items.laz"] = f
+    f = bytearray(laz)
+    struct.pack_into("<I", f, at + 54 + 12, 2**31)  # the chunk size: lazrs allocated 2 GB and aborted
+    out["laz_chunk_size.laz"] = f
 
     las14 = tiny_las(tmp / "b14.las", version="1.4", fmt=6, evlr=True)
     f = bytearray(las14)
