@@ -243,7 +243,8 @@ def classify(path: Path) -> str:
         ps = read(path)
         for i in range(1, min(ps.frame_count, 50)):
             ps.load_frame(i)
-        float(np.asarray(ps.stored_positions, np.float64).sum())
+        with np.errstate(all="ignore"):  # the harness's own sum of damaged values: no warning of ours
+            float(np.asarray(ps.stored_positions, np.float64).sum())
         return "points"
     except ReaderError as exc:
         if isinstance(exc.__cause__, MemoryError) or "not enough memory" in exc.problem:

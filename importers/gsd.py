@@ -46,7 +46,9 @@ class GSDFile:
             f.seek(at)
             raw = f.read(count * INDEX.itemsize)
             at = int(h["namelist_location"])
-            count = min(int(h["namelist_allocated"]) * 64, max(size - at, 0))  # GSD 2 counts bytes
+            if at >= size:
+                raise ReaderError(path, f"file is truncated before the namelist (at byte {at:,} of {size:,})")
+            count = min(int(h["namelist_allocated"]) * 64, size - at)  # GSD 2 counts bytes
             f.seek(at)
             names = f.read(count)
         index = np.frombuffer(raw, INDEX)
@@ -121,7 +123,7 @@ def read_frame(g: GSDFile, i: int) -> PointSet:
         raise ReaderError(g.path, f"frame {i}: no particles/position for {n} particles")
     attrs, meta = {}, {"format": "gsd (hoomd)", "frame": i}
     types = g.chunk(i, "particles/types")
-    names = [bytes(r).split(b"\0")[0].decode() for r in types] if types is not None else ["A"]
+    names = [bytes(r).split(b"\0")[0].decode("utf-8", "replace") for r in types] if types is not None else ["A"]
     typeid = g.chunk(i, "particles/typeid")
     typeid = typeid[:, 0].astype(np.int32) if typeid is not None and len(typeid) == n and typeid.size else \
         np.zeros(n, np.int32)  # fmt: skip

@@ -109,7 +109,8 @@ def _read(path, data) -> PointSet:
         raise ReaderError(path, f"PCD header is damaged ({n:,} points, counts {counts})")
     if not (len(fields) == len(sizes) == len(types) == len(counts)):
         raise ReaderError(path, "FIELDS, SIZE, TYPE and COUNT have different lengths")
-    if len(set(fields)) != len(fields) or any(c != 1 for f, c in zip(fields, counts, strict=True) if f in "xyz"):
+    if len(set(fields)) != len(fields) or any(c != 1 for f, c in zip(fields, counts, strict=True)
+                                              if f in ("x", "y", "z", "rgb", "rgba")):  # fmt: skip
         raise ReaderError(path, f"PCD header is damaged (FIELDS {' '.join(fields)}, COUNT {counts})")
     if n * sum(s * c for s, c in zip(sizes, counts, strict=True)) > len(data) * (LZF_MAX_RATIO + 1):
         raise ReaderError(path, f"file is truncated: {n:,} points announced in a file of {len(data):,} bytes")

@@ -40,10 +40,12 @@ def _header(path, data: bytes):
                 raise ReaderError(path, f"bad element line {line!r}")
             elements.append([words[1], int(words[2]), []])
         elif words[0] == "property":
+            if len(words) < 3:
+                raise ReaderError(path, f"bad property line {line!r}")
             if not elements:
                 raise ReaderError(path, "property before any element")
             if words[1] == "list":
-                if len(words) < 5:
+                if len(words) < 5 or words[2] not in TYPES or words[3] not in TYPES:
                     raise ReaderError(path, f"bad list property {line!r}")
                 elements[-1][2].append((words[4], "list", words[2], words[3]))
             else:
