@@ -93,7 +93,9 @@ class GSDFile:
             return f"frame {total} of {total} is incomplete (truncated) and was left out"
         return f"frames {first + 1} to {total} of {total} are incomplete or damaged and were left out"
 
-    def chunk(self, frame: int, name: str):
+    def chunk(self, frame: int, name: str, text=False):
+        """The chunk's (N, M) array (of frame 0 where this frame lacks it), or None; a chunk of
+        characters where numbers belong (or numbers where text does) counts as missing."""
         if name not in self.names:
             return None
         cid = self.names.index(name)
@@ -105,6 +107,8 @@ class GSDFile:
         else:
             return None
         dt = np.dtype(TYPES.get(int(e["type"]), "u1"))
+        if dt.kind == "S" and not text or text and dt.itemsize != 1:  # names are bytes (u1 or S1)
+            return None
         count = int(e["N"]) * int(e["M"])
         with open(self.path, "rb") as f:
             f.seek(int(e["location"]))
@@ -122,7 +126,7 @@ def read_frame(g: GSDFile, i: int) -> PointSet:
     if pos is None or len(pos) != n or pos.shape[1] != 3:
         raise ReaderError(g.path, f"frame {i}: no particles/position for {n} particles")
     attrs, meta = {}, {"format": "gsd (hoomd)", "frame": i}
-    types = g.chunk(i, "particles/types")
+    types = g.chunk(i, "particles/types", text=True)
     names = [bytes(r).split(b"\0")[0].decode("utf-8", "replace") for r in types] if types is not None else ["A"]
     typeid = g.chunk(i, "particles/typeid")
     typeid = typeid[:, 0].astype(np.int32) if typeid is not None and len(typeid) == n and typeid.size else \
