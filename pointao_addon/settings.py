@@ -66,7 +66,7 @@ class PointAOSettings(bpy.types.PropertyGroup):
                                  "resolution for the contact shadows)", default=True)  # fmt: skip
     contact: BoolProperty(name="Sub-Pixel Contact", description="Occlusion by each sphere's neighbours within "
                           "2 radii, computed from the points (on the CPU, once per point set: about 1-3 s per "
-                          "100,000 points) where spheres are drawn smaller than 3 pixels, which screen space "
+                          "100,000 points) where spheres are drawn smaller than 2 pixels, which screen space "
                           "cannot resolve. Off while the view moves and for objects of more than 2,000,000 points",
                           default=True)  # fmt: skip
     ssao_radius: FloatProperty(name="SSAO Radius", description="Crytek SSAO radius, in scene diameters",
