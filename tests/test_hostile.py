@@ -142,3 +142,26 @@ def test_the_cli_says_one_line(tmp_path):
         lines = err.splitlines()
         assert len(lines) == 1 and lines[0].startswith("pointao: ") and words in lines[0], (path, err)
         assert out == ""
+
+
+@pytest.mark.parametrize("how", ["abort", "exit"])
+def test_a_reader_process_that_dies_is_one_error(tmp_path, monkeypatch, capfd, how):
+    """What the isolation is for: the child reading a LAZ or E57 file aborts (as lazrs and the
+    E57 libraries did on hostile files) or ends without a result; the caller gets one
+    ReaderError and nothing reaches stderr."""
+    from pointao.importers import ReaderError, isolate, read
+
+    pytest.importorskip("pye57")
+    good = tmp_path / "good.e57"
+    hostile.tiny_e57(good)
+    assert read(good).count == 10
+    if how == "abort":  # the child dies by a signal, as a Rust abort or a C++ segfault would
+        monkeypatch.setattr(isolate, "CHILD", "import os\nos.abort()\n")
+        words = "the E57 decoder crashed on this file (SIGABRT)"
+    else:  # the child ends without a word (killed for its memory, an interpreter error)
+        monkeypatch.setattr(isolate, "CHILD", "import sys\nsys.exit(3)\n")
+        words = "the E57 decoder stopped on this file (exit code 3)"
+    capfd.readouterr()
+    with pytest.raises(ReaderError, match=words.replace("(", r"\(").replace(")", r"\)")):
+        read(good)
+    assert capfd.readouterr().err == ""
