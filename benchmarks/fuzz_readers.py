@@ -1,7 +1,7 @@
 """Fuzzing benchmark of every point reader (issue 14): mutated copies of the real test files,
 each read in a forked child under a memory cap and a time limit, and classified.
 
-    .venv/bin/python benchmarks/fuzz_readers.py [--per-reader 10000] [--jobs 2] [--seed 14]
+    .venv/bin/python benchmarks/fuzz_readers.py [--per-reader 3000] [--jobs 2] [--seed 14]
         [--memory-gb 2] [--timeout 10] [--readers las,laz,...] [--keep DIR] [--report FILE.md]
 
 Mutations: bit flips (half of them in the first 512 bytes, where the headers are), byte
@@ -362,7 +362,9 @@ def fuzz_row(row, files, args, slots, memory, base_rss, notes):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--per-reader", type=int, default=10_000)
+    # 3,000 a reader: about 20 minutes on a loaded two-core machine; docs/benchmarks/fuzz.md has
+    # the issue's 10,000 a reader (--per-reader 10000, about an hour there)
+    ap.add_argument("--per-reader", type=int, default=3_000)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=14)
     ap.add_argument("--memory-gb", type=float, default=2.0)
