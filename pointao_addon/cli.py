@@ -124,11 +124,16 @@ def cmd_info(args) -> int:
         "bounds": [[_short(v) for v in row] for row in ps.bounds()],
         "attributes": names,
     }
+    note = ps.metadata.get("frames_note")
+    if note:  # a cut last frame was left out: say so, as the import report does
+        info["frames_note"] = note
     if args.json:
         print(json.dumps(info))
     else:
         lo, hi = info["bounds"]
         print(f"{path}: {info['format']}, {ps.count:,} points, {ps.frame_count} frame(s)")
+        if note:
+            print(f"  note: {note}")
         print(f"  bounds {lo} .. {hi}")
         print(f"  attributes: {', '.join(names) or '(none)'}")
     return 0
@@ -424,6 +429,8 @@ def cmd_render(args) -> int:
     from .. import pointao_addon as addon
     from . import engine
 
+    if source[0] == "points" and source[1].metadata.get("frames_note"):
+        print(f"pointao: {args.input}: {source[1].metadata['frames_note']}")
     addon.register()
     try:
         scene = build_scene(source, args)

@@ -291,3 +291,15 @@ def test_bad_render_options_exit_2_with_one_line(tmp_path):
         assert not (tmp_path / "o.png").exists()
     r = run_cli("render", "--demo", "argon", "--radius", 1, *out)
     assert r.returncode == 2 and "--radius: for a point file INPUT only" in r.stderr
+
+
+def test_info_names_a_cut_last_frame(tmp_path):
+    from test_real_files import data
+
+    whole = data("mdanalysis", "example_longer.gsd").read_bytes()
+    part = tmp_path / "cut.gsd"
+    part.write_bytes(whole[:-1000])  # the last frame cut short
+    info = json.loads(run_cli("info", part, "--json").stdout)
+    assert info["frames"] == 7 and "of 8 is incomplete" in info["frames_note"]
+    r = run_cli("info", part)
+    assert r.returncode == 0 and "note: frame 8 of 8 is incomplete" in r.stdout
