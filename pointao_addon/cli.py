@@ -13,10 +13,13 @@ Bad input exits with code 2 and one line on stderr naming the file and the probl
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import re
 import statistics
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -412,6 +415,30 @@ def _set_size(scene, args):
 
 
 # --------------------------------------------------------------------------- render
+EGL_NOISE = b"EGL Error (0x3009): EGL_BAD_MATCH"  # Mesa's EGL as Blender's GPU starts, harmless
+
+
+@contextlib.contextmanager
+def without_egl_noise():
+    """Hold back the EGL_BAD_MATCH lines Blender's GPU start prints on Mesa (3 per run), and pass
+    every other line written to stderr on unchanged."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            held.seek(0)
+            rest = [line for line in held.read().splitlines(keepends=True) if not line.startswith(EGL_NOISE)]
+            if rest:
+                sys.stderr.buffer.write(b"".join(rest))
+                sys.stderr.flush()
+
+
 def cmd_render(args) -> int:
     source = load_input(args)
     out = Path(args.output)
@@ -423,7 +450,12 @@ def cmd_render(args) -> int:
         writable(Path(args.passes), is_folder=True)
     if args.stats:
         writable(Path(args.stats))
+    with without_egl_noise():
+        return render_frames(args, source, out, frames)
 
+
+def render_frames(args, source, out: Path, frames) -> int:
+    """The renders of ``pointao render`` once its input and outputs are checked."""
     import bpy
 
     from .. import pointao_addon as addon

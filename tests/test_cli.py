@@ -303,3 +303,11 @@ def test_info_names_a_cut_last_frame(tmp_path):
     assert info["frames"] == 7 and "of 8 is incomplete" in info["frames_note"]
     r = run_cli("info", part)
     assert r.returncode == 0 and "note: frame 8 of 8 is incomplete" in r.stdout
+
+
+def test_a_successful_render_prints_nothing_on_stderr(tmp_path):
+    """Blender's GPU start on Mesa prints EGL_BAD_MATCH lines; the CLI holds back those alone."""
+    r = run_cli("render", "--demo", "argon", "--demo-size", "300", "--width", "48", "--height", "32",
+                "-o", tmp_path / "a.png")  # fmt: skip
+    assert r.returncode == 0 and (tmp_path / "a.png").exists()
+    assert r.stderr == "", r.stderr
