@@ -23,7 +23,26 @@ RADIUS_PER_SPACING = 0.7  # spheres overlap a little: a scanned surface shows no
 SAMPLE = 2000
 MAX_CANDIDATES = 4096  # points examined per query before its cells are made smaller
 _CHUNK = 1 << 20
-_OFFSETS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)], np.int64)
+NEIGHBOUR_CELLS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)], np.int64)
+
+
+def expand_runs(start, count, group=1, chunk=4_000_000):
+    """Yield (owner, index) arrays that list every index of the runs [start, start + count),
+    owner = run // ``group`` (each owner has ``group`` consecutive runs), in chunks of about
+    ``chunk`` indices that never split an owner: the candidate arrays of a grid search stay
+    bounded."""
+    cum = np.cumsum(count.reshape(-1, group).sum(1))
+    owners = len(cum)
+    first = 0
+    while first < owners:
+        last = max(first + 1, int(np.searchsorted(cum, (cum[first - 1] if first else 0) + chunk, "right")))
+        cnt = count[first * group : last * group]
+        total = int(cnt.sum())
+        if total:
+            owner = np.repeat(np.repeat(np.arange(first, last), group), cnt)
+            run_start = np.repeat(np.cumsum(cnt) - cnt, cnt)
+            yield owner, np.repeat(start[first * group : last * group], cnt) + (np.arange(total) - run_start)
+        first = last
 
 
 def _cells(points, lo, h):
@@ -47,7 +66,7 @@ def _search(points, finite_lo, ext, queries, q_index, h, may_shrink):
     dims = np.floor(ext / h).astype(np.int64) + 3
     lo = finite_lo - h  # cell coordinates from 1, so the -1 neighbours stay >= 0
     qcells = _cells(queries, lo, h)
-    nkeys = _key(qcells[:, None, :] + _OFFSETS[None, :, :], dims)  # (m, 27)
+    nkeys = _key(qcells[:, None, :] + NEIGHBOUR_CELLS[None, :, :], dims)  # (m, 27)
     wanted = np.unique(nkeys)
     keys = _key(_cells(points, lo, h), dims)
     near = np.flatnonzero(np.isin(keys, wanted))
@@ -59,24 +78,13 @@ def _search(points, finite_lo, ext, queries, q_index, h, may_shrink):
     skip = may_shrink & (per_query > MAX_CANDIDATES)
     counts = np.where(np.repeat(skip, 27), 0, counts)
     best = np.full(len(queries), np.inf)
-    # gather in batches of queries so the candidate arrays stay bounded
-    cum = np.cumsum(np.where(skip, 0, per_query))
-    first = 0
-    while first < len(queries):
-        last = max(first + 1, int(np.searchsorted(cum, (cum[first - 1] if first else 0) + 4_000_000, "right")))
-        cnt = counts[first * 27 : last * 27]
-        st = starts[first * 27 : last * 27]
-        total = int(cnt.sum())
-        if total:
-            owner = np.repeat(np.repeat(np.arange(first, last), 27), cnt)
-            run_start = np.repeat(np.cumsum(cnt) - cnt, cnt)
-            cand = near[np.repeat(st, cnt) + (np.arange(total) - run_start)]
-            d2 = (np.asarray(points[cand], np.float64) - queries[owner]) ** 2
-            d2 = d2.sum(1)
-            d2[(d2 == 0) | (cand == q_index[owner])] = np.inf
-            group = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])  # owner is sorted
-            best[owner[group]] = np.minimum.reduceat(d2, group)
-        first = last
+    for owner, at in expand_runs(starts, counts, group=len(NEIGHBOUR_CELLS)):
+        cand = near[at]
+        d2 = (np.asarray(points[cand], np.float64) - queries[owner]) ** 2
+        d2 = d2.sum(1)
+        d2[(d2 == 0) | (cand == q_index[owner])] = np.inf
+        group = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])  # owner is sorted
+        best[owner[group]] = np.minimum.reduceat(d2, group)
     return best, per_query
 
 

@@ -116,13 +116,11 @@ class PointBatch:
         self.colors = gpu.types.GPUTexture((width, rows), format="RGBA16F", data=float_buffer(cols))
         self._pts = pts
         self._contact = None
-        self.contact_seconds = 0.0
 
     def contact(self):
         """The two textures of the points' contact visibility (contact.coefficients), made on
         first use: only PointAO reads them."""
         if self._contact is None:
-            t0 = time.perf_counter()
             if self.count <= contact.MAX_POINTS:
                 coef = contact.cached_coefficients(self._pts)
             else:  # too many to compute at render time: visibility 1
@@ -136,7 +134,6 @@ class PointBatch:
             self._contact = tuple(
                 gpu.types.GPUTexture((width, rows), format="RGBA16F", data=float_buffer(packed[k])) for k in (0, 1)
             )
-            self.contact_seconds = time.perf_counter() - t0
         return self._contact
 
 
@@ -399,7 +396,7 @@ def stage_params(p: Pass, config: ChainConfig) -> tuple:
 def contact_needed(frame: FrameInput) -> bool:
     """Whether some sphere may be drawn smaller than CONTACT_PX_HI px in radius (the only
     case where PointAO reads the contact term): the smallest radius at the far side of the
-    bounding box, a bound that costs nothing per frame."""
+    bounding box, a bound that costs one pass over the radii per frame."""
     if not frame.point_count:
         return False
     r_min = float(frame.points[:, 3].min())

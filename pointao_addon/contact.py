@@ -34,6 +34,8 @@ import hashlib
 
 import numpy as np
 
+from ..importers.spacing import NEIGHBOUR_CELLS, expand_runs
+
 CONTACT_RADII = 2.0  # reach of the contact term in radii of the sphere it belongs to
 BURIED_VISIBILITY = 1.0  # a normal buried inside a neighbour is never seen: it counts as free
 _LOG_FLOOR = float(np.log(BURIED_VISIBILITY))  # log V given to buried normals
@@ -41,7 +43,6 @@ _TABLE_X = 96  # table steps in centre distance / r_i
 _TABLE_RHO = np.geomspace(0.25, 4.0, 17)  # neighbour radius / r_i
 _NORMALS = 1024
 _CHUNK = 3_000_000  # candidate pairs per step
-_OFFSETS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)], np.int64)
 _tables: dict = {}
 
 
@@ -135,11 +136,9 @@ def _lookup(x, rho, reach):
     used = np.unique(i0)
     need = set(used) | {k + 1 for k in np.unique(i0[wr > 0])}
     tabs, steps = pair_tables(reach, need)
+    rows = [(i0, 1 - wr)] + ([(i0 + 1, wr)] if np.any(wr > 0) else [])  # equal radii: one row
     out = 0.0
-    for ii, wi in ((i0, 1 - wr), (i0 + 1, wr)):
-        if ii is not i0 and not np.any(wr > 0):
-            break
-        ii = np.minimum(ii, len(grid) - 1)
+    for ii, wi in rows:
         fx = np.clip(x / np.where(steps[ii] > 0, steps[ii], 1), 0, _TABLE_X)
         j0 = np.minimum(np.floor(fx).astype(np.int64), _TABLE_X - 1)
         wx = (fx - j0)[:, None]
@@ -147,7 +146,7 @@ def _lookup(x, rho, reach):
     return out
 
 
-_HALF = np.array([o for o in _OFFSETS if tuple(o) > (0, 0, 0)], np.int64)  # 13 of the 26 neighbours
+_HALF = np.array([o for o in NEIGHBOUR_CELLS if tuple(o) > (0, 0, 0)], np.int64)  # 13 of the 26 neighbours
 
 
 def _pairs(centres, h):
@@ -180,18 +179,8 @@ def _pairs(centres, h):
             cell_count = np.where(hit, run_end[at] - first_of[at], 0)
             start = cell_start[point_cell]
             count = cell_count[point_cell]
-        cum = np.cumsum(count)
-        first = 0
-        while first < n:
-            base = cum[first - 1] if first else 0
-            last = max(first + 1, int(np.searchsorted(cum, base + _CHUNK, "right")))
-            cnt = count[first:last]
-            total = int(cnt.sum())
-            if total:
-                owner = np.repeat(np.arange(first, last), cnt)
-                run = np.repeat(np.cumsum(cnt) - cnt, cnt)
-                yield owner, order[np.repeat(start[first:last], cnt) + (np.arange(total) - run)]
-            first = last
+        for owner, at in expand_runs(start, count, chunk=_CHUNK):
+            yield owner, order[at]
 
 
 _PAIRS6 = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
