@@ -22,7 +22,7 @@ void main()
     return;
   }
   vec3 n = oct_decode(own.zw);
-  float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(own.y, 1e-20);
+  float ppu = pixels_per_unit(own.y);
   float power = blur_normal_power(texelFetch(thick0, pix, 0).x, ppu);
   float lim = frame.shade.z + 8.0 / max(ppu, 1e-30);
   float acc = 0.0;

@@ -34,6 +34,12 @@ bool is_ortho()
   return frame.clip.z > 0.5;
 }
 
+/* Pixels per scene unit at view depth z (twin: reference.pixels_per_unit). */
+float pixels_per_unit(float z)
+{
+  return is_ortho() ? frame.clip.w : frame.clip.w / max(z, 1e-20);
+}
+
 /* Cell 0..15 of a pixel in the 4x4 interleaved tile (twin: pattern_cell). */
 int pattern_cell(ivec2 pix)
 {

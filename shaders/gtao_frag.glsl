@@ -18,7 +18,7 @@ void main()
   float cell = float(pattern_cell(pix));
   float jitter = fract(0.5 + cell * GOLDEN);
   float radius = shell_radius(int(frame.ao2.x) - 1, depth_in_slab(g0.x));
-  float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(g0.x, 1e-20);
+  float ppu = pixels_per_unit(g0.x);
   float r_px = radius * ppu;
   vec3 view = is_ortho() ? vec3(0.0, 0.0, 1.0) : safe_normalize(-pos, vec3(0.0, 0.0, 1.0));
   int slices = max(1, int(frame.ao2.y) / 4);

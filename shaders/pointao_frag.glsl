@@ -31,7 +31,7 @@ float coarse_occlusion(sampler2D lvl, int l, vec2 sp, float zs, float bias, vec3
   float occ = 0.0;
   for (int k = 0; k < 4; k++) {
     ivec2 q = clamp(ivec2(b) + ivec2(k & 1, k >> 1), ivec2(0), lmax);
-    float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(g[k].x, 1e-20);
+    float ppu = pixels_per_unit(g[k].x);
     float foot = texel.y / ppu; /* the texel's size in scene units */
     /* the point must lie behind the texel by more than the texel disagrees with the
      * interpolated depth: exact on a sloped plane (a texel nearer than the plane at sp tests
@@ -195,7 +195,7 @@ vec2 near_visibility(vec3 pos, vec3 nrm, float th_own, float cell, float r_near)
  * stands in for what lies within its reach. */
 float screen_weight(vec3 pos, float th)
 {
-  float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(-pos.z, 1e-20);
+  float ppu = pixels_per_unit(-pos.z);
   return smoothstep(CONTACT_PX_LO, CONTACT_PX_HI, 0.5 * max(th, 0.0) * ppu);
 }
 
@@ -212,7 +212,7 @@ float upsampled_far(vec2 pc, float z0)
   vec2 b = floor(cpos);
   vec2 f = cpos - b;
   ivec2 lmax = ivec2(lsz) - 1;
-  float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(z0, 1e-20);
+  float ppu = pixels_per_unit(z0);
   float lim = frame.shade.z + 16.0 / max(ppu, 1e-30);
   float wsum = 0.0, vsum = 0.0;
   float best = 3.4e38, best_v = 1.0;

@@ -42,7 +42,7 @@ void main()
   for (int k = 0; k < 16; k++) {
     if (tap(o, k, ssz, g, th) && g.y > 0.0 && g.x < zmin) {
       zmin = g.x;
-      float ppu = is_ortho() ? frame.clip.w : frame.clip.w / max(g.x, 1e-20);
+      float ppu = pixels_per_unit(g.x);
       tol = max(th, LAYER_TEXELS * texel / ppu);
     }
   }
