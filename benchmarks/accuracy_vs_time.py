@@ -224,13 +224,12 @@ def eevee_ao(bpy, scene, samples, distance, tmp):
 
 # ------------------------------------------------------------------ the study
 def chain_ao(frame, cfg):
-    """AO of a ChainConfig on a FrameInput (row 0 = bottom)."""
-    from pointao.pointao_addon.chain import Renderer
+    """AO of a ChainConfig on a FrameInput (row 0 = bottom), anti-aliased as a final render is."""
+    from pointao.pointao_addon.chain import Renderer, render_passes
 
     r = Renderer()
     try:
-        r.render(frame, cfg)
-        return r.read_passes(frame, ("AO",))["AO"].copy()
+        return render_passes(r, frame, cfg, ("AO",), limit=1 << 30)[0]["AO"].copy()
     finally:
         r.free()
 
@@ -243,6 +242,7 @@ def engine_seconds(bpy, scene, cfg, repeats=3):
     s.method, s.levels, s.samples, s.strength = cfg.method, cfg.levels, cfg.samples, cfg.strength
     s.thickness, s.radius_scale, s.ssao_radius, s.ssao_strength = cfg.thickness, cfg.radius_scale, \
         cfg.ssao_radius, cfg.ssao_strength  # fmt: skip
+    s.antialias = str(cfg.antialias)
     scene.render.filepath = "/tmp/pointao_study_timing.png"
     from pointao.pointao_addon import contact
 
@@ -257,19 +257,23 @@ def engine_seconds(bpy, scene, cfg, repeats=3):
 
 def configs(presets=None):
     """(family, label, ChainConfig, post-processing) of every screen-space method studied
-    (GTAO and PointAO at ``presets``, default all)."""
+    (GTAO and PointAO at ``presets``, default all), anti-aliased as a final render is by
+    default, plus GTAO and PointAO Medium without anti-aliasing (what it costs and buys)."""
+    from pointao.pointao_addon.frame import FINAL_ANTIALIAS as AA
     from pointao.pointao_addon.frame import PRESETS, ChainConfig
 
     out = [("Phong", "Phong", ChainConfig(method="PHONG"), {})]
     ss, gt = tuned("SSAO"), tuned("GTAO")
-    out.append(("SSAO", "SSAO (tuned)", ChainConfig(method="SSAO", samples=16, ssao_radius=ss["key"]),
+    out.append(("SSAO", "SSAO (tuned)", ChainConfig(method="SSAO", samples=16, ssao_radius=ss["key"], antialias=AA),
                 {"strength": ss["strength"], "offset": ss["offset"]}))  # fmt: skip
     presets = presets or tuple(PRESETS)
+    gpost = {"strength": gt["strength"], "offset": gt["offset"]}
     for p in presets:
-        c = ChainConfig.from_preset(p, method="GTAO")
-        out.append(("GTAO", f"GTAO {p.title()}", c, {"strength": gt["strength"], "offset": gt["offset"]}))
+        out.append(("GTAO", f"GTAO {p.title()}", ChainConfig.from_preset(p, method="GTAO", antialias=AA), gpost))
+    out.append(("GTAO", "GTAO Medium, AA off", ChainConfig.from_preset("MEDIUM", method="GTAO"), gpost))
     for p in presets:
-        out.append(("PointAO", f"PointAO {p.title()}", ChainConfig.from_preset(p), {}))
+        out.append(("PointAO", f"PointAO {p.title()}", ChainConfig.from_preset(p, antialias=AA), {}))
+    out.append(("PointAO", "PointAO Medium, AA off", ChainConfig.from_preset("MEDIUM"), {}))
     return out
 
 
@@ -359,6 +363,7 @@ def tune(scenes, width, height, out=OUT):
     defaults) across all scenes, by the mean RMSE at each scene's Medium distance."""
     import bpy
 
+    from pointao.pointao_addon.frame import FINAL_ANTIALIAS as AA
     from pointao.pointao_addon.frame import ChainConfig
     from pointao.pointao_addon.scene_data import frame_from_scene
 
@@ -400,10 +405,10 @@ def tune(scenes, width, height, out=OUT):
     offsets = [dict(strength=s, offset=o) for s in (0.25, 0.35, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
                for o in (-0.3, -0.2, -0.1, 0.0, 0.1)]  # fmt: skip
     search("SSAO", [0.005, 0.01, 0.02, 0.05, 0.1, 0.2],
-           lambda r, f: ChainConfig(method="SSAO", samples=16, ssao_radius=r), offsets)  # fmt: skip
-    search("GTAO", ["MEDIUM"], lambda p, f: ChainConfig.from_preset(p, method="GTAO"), offsets)
-    search("PointAO", [(s, t) for s in (0.75, 1.0, 1.25, 1.5) for t in (2.0, 4.0, 8.0, 16.0, 32.0)],
-           lambda k, f: ChainConfig.from_preset("MEDIUM", strength=k[0], thickness=k[1]), [{}])  # fmt: skip
+           lambda r, f: ChainConfig(method="SSAO", samples=16, ssao_radius=r, antialias=AA), offsets)  # fmt: skip
+    search("GTAO", ["MEDIUM"], lambda p, f: ChainConfig.from_preset(p, method="GTAO", antialias=AA), offsets)
+    search("PointAO", [(s, t) for s in (0.75, 1.0, 1.25, 1.5) for t in (0.5, 1.0, 2.0, 4.0)],
+           lambda k, f: ChainConfig.from_preset("MEDIUM", strength=k[0], thickness=k[1], antialias=AA), [{}])  # fmt: skip
     (Path(out) / "tuning.json").write_text(json.dumps(report, indent=1) + "\n")
     return report
 

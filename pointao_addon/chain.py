@@ -21,6 +21,8 @@ from . import contact, shader_lib
 from . import reference as ref
 from .frame import ChainConfig, FrameInput
 
+PASS_BACKGROUND_DEPTH = np.float32(1e10)  # the Depth pass on background (Blender's convention)
+
 POINT_TEX_WIDTH = 4096
 FRAME_FLOATS = 16 * 2 + 4 * 8 + 4 * ref.MAX_LEVELS
 KERNEL_FLOATS = 4 * ref.MAX_LEVELS * ref.MAX_SAMPLES
@@ -670,7 +672,7 @@ class Renderer:
             t = self.ao_target()
             out["AO"] = t.read(0, 2)[..., 0] if t is not None else np.ones((h, w), np.float32)
         if "Depth" in names:
-            out["Depth"] = np.where(geo[..., 1] > 0, geo[..., 0], np.float32(1e10)).astype(np.float32)
+            out["Depth"] = np.where(geo[..., 1] > 0, geo[..., 0], PASS_BACKGROUND_DEPTH).astype(np.float32)
         if "Normal" in names:
             n_view = ref.oct_decode(geo[..., 2:4])
             rot = frame.view[:3, :3].T  # view -> world for a rigid view matrix
@@ -737,3 +739,78 @@ def render_tiled(renderer: Renderer, frame: FrameInput, config: ChainConfig, nam
                 xe, ye = min(x + step, w), min(y + step, h)
                 out[name][y:ye, x:xe] = arr[y - ey0 : ye - ey0, x - ex0 : xe - ex0]
     return out
+
+
+# ----------------------------------------------------------------------------- anti-aliasing
+AA_TILE_PIXELS = 4096 * 4096  # a supersampled frame larger than this is rendered in tiles (bounded memory)
+
+
+def supersampled(frame: FrameInput, factor: int) -> FrameInput:
+    """The same camera and geometry at ``factor`` times the width and height: each pixel
+    becomes factor x factor sub-pixels. The projection is in NDC, so it is unchanged; the
+    geometry key is kept, so the upload cache still holds."""
+    if factor <= 1:
+        return frame
+    big = FrameInput.__new__(FrameInput)
+    big.__dict__.update(frame.__dict__)
+    big.width, big.height = frame.width * factor, frame.height * factor
+    return big
+
+
+def downsample_passes(passes: dict, factor: int) -> dict:
+    """Passes of a supersampled render brought to the image size (row 0 = bottom): Combined
+    and AO are the means of each pixel's factor x factor sub-pixels (a box filter of one pixel:
+    background AO is 1, Combined is premultiplied, so silhouettes blend). Depth and Normal are
+    never blended with the background: a pixel at least half covered has the nearest covered
+    sub-pixel's depth and the renormalised mean of the covered normals, as the silhouette of
+    Combined's alpha at 0.5; a pixel less than half covered is background (1e10, normal 0)."""
+    if factor <= 1:
+        return passes
+    out = {}
+    covered = None
+    if "Depth" in passes:
+        d = passes["Depth"]
+        h, w = d.shape[0] // factor, d.shape[1] // factor
+        blocks = d[: h * factor, : w * factor].reshape(h, factor, w, factor)
+        fg = blocks < PASS_BACKGROUND_DEPTH
+        covered = 2 * fg.sum(axis=(1, 3)) >= factor * factor
+        nearest = np.where(fg, blocks, np.inf).min(axis=(1, 3))
+        out["Depth"] = np.where(covered, nearest, PASS_BACKGROUND_DEPTH).astype(np.float32)
+    for name, arr in passes.items():
+        if name.startswith("_") or name == "Depth":
+            continue
+        h, w = arr.shape[0] // factor, arr.shape[1] // factor
+        blocks = arr[: h * factor, : w * factor].reshape((h, factor, w, factor) + arr.shape[2:])
+        if name == "Normal":
+            s = blocks.sum(axis=(1, 3), dtype=np.float64)
+            n = np.linalg.norm(s, axis=-1, keepdims=True)
+            keep = (n > 1e-12) if covered is None else (n > 1e-12) & covered[..., None]
+            out[name] = np.where(keep, s / np.maximum(n, 1e-12), 0.0).astype(np.float32)
+        else:
+            out[name] = blocks.mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
+    return out
+
+
+def render_passes(renderer: Renderer, frame: FrameInput, config: ChainConfig, names, limit: int,
+                  timing: bool = False) -> tuple[dict, list]:  # fmt: skip
+    """A final render's passes at the frame's size and its [(stage, ms)]: supersampled by
+    ``config.antialias`` (sub-pixels per side), in tiles when the (supersampled) image is
+    larger than the GPU's largest texture ``limit`` or than AA_TILE_PIXELS, then filtered
+    down. The AO reach is in scene units, so it does not change with the sub-pixel size."""
+    factor = config.clamped().antialias
+    big = supersampled(frame, factor)
+    tile = min(limit, int(np.sqrt(AA_TILE_PIXELS))) if factor > 1 else limit
+    t0 = time.perf_counter()
+    if max(big.width, big.height) > tile:
+        passes = render_tiled(renderer, big, config, names, tile)
+        stages = [("tiles", (time.perf_counter() - t0) * 1e3)]
+    else:
+        stages = renderer.render(big, config, timing=timing, reuse=False)
+        t0 = time.perf_counter()
+        passes = renderer.read_passes(big, names)
+        stages.append(("readback", (time.perf_counter() - t0) * 1e3))
+    if factor > 1:
+        t0 = time.perf_counter()
+        passes = downsample_passes(passes, factor)
+        stages.append(("downsample", (time.perf_counter() - t0) * 1e3))
+    return passes, stages

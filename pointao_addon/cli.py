@@ -2,7 +2,7 @@
 
     pointao render [INPUT] [--demo NAME] --output OUT.png [--width W] [--height H]
                    [--method phong|ssao|gtao|pointao] [--preset draft|medium|high|ultra]
-                   [--passes DIR] [--stats FILE.json] [--repeat N] [--demo-size N] [--frames A-B]
+                   [--antialias N] [--passes DIR] [--stats FILE.json] [--repeat N] [--demo-size N] [--frames A-B]
                    [--radius R] [--radius-scale S] [--color-by NAME] [--colormap MAP]
                    [--color-range MIN MAX] [--color COLOUR] [--forward-axis AXIS] [--up-axis AXIS]
                    [--view NAME] [--azimuth DEG] [--elevation DEG] [--zoom Z]
@@ -69,6 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--height", type=int)
     r.add_argument("--method", choices=["phong", "ssao", "gtao", "pointao"])
     r.add_argument("--preset", choices=["draft", "medium", "high", "ultra"])
+    r.add_argument("--antialias", type=int, choices=[1, 2, 3, 4], metavar="N", help="N x N sub-pixels per pixel "
+                   "(1 = off; default: the scene's setting, 3 for a new scene)")  # fmt: skip
     r.add_argument("--passes", help="folder for Combined/AO/Depth/Normal .npy and .png")
     r.add_argument("--stats", help="JSON file with frame and stage timings")
     r.add_argument("--repeat", type=int, default=0, help="timed frames after one warm-up frame")
@@ -401,6 +403,8 @@ def build_scene(source, args):
         s.method = args.method.upper()
     if args.preset:
         s.preset = args.preset.upper()
+    if args.antialias:
+        s.antialias = str(args.antialias)
     return scene
 
 
@@ -588,6 +592,7 @@ def write_stats(path: Path, last: dict, scene):
         "preset": scene.pointao.preset.lower(),
         "levels": cfg.levels,
         "samples": cfg.samples,
+        "antialias": cfg.antialias,  # sub-pixels per pixel side
         # the Cycles AO distance the settings correspond to, in scene units (PointAO, GTAO)
         "ao_distance": last["frame"].ao_params(cfg).ao_distance if cfg.method in ("POINTAO", "GTAO") else None,
         "strength": cfg.strength,

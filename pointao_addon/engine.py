@@ -11,7 +11,7 @@ import gpu
 import numpy as np
 from gpu_extras.batch import batch_for_shader
 
-from .chain import Renderer, render_tiled
+from .chain import Renderer, render_passes
 from .frame import preview_config
 from .scene_data import bump_versions, frame_from_scene, frame_from_view, render_size
 
@@ -95,14 +95,8 @@ class PointAORenderEngine(bpy.types.RenderEngine):
                 if self.test_break():
                     break
                 t_frame = time.perf_counter()
-                if max(width, height) > limit:  # larger than the GPU's largest texture: tiles
-                    passes = render_tiled(renderer, frame, config, wanted, limit)
-                    stages = [("tiles", (time.perf_counter() - t_frame) * 1e3)]
-                else:
-                    stages = renderer.render(frame, config, timing=bool(HOOKS["timing"]), reuse=False)
-                    t_read = time.perf_counter()
-                    passes = renderer.read_passes(frame, wanted)
-                    stages.append(("readback", (time.perf_counter() - t_read) * 1e3))
+                # sub-pixels (Anti-Aliasing), tiles above the GPU's largest texture
+                passes, stages = render_passes(renderer, frame, config, wanted, limit, timing=bool(HOOKS["timing"]))
                 frames.append({"stages": stages, "ms": (time.perf_counter() - t_frame) * 1e3})
                 self.update_progress((i + 1) / (1 + max(0, int(HOOKS["repeat"]))))
             stage_names = [p.name for p in renderer.chain]

@@ -16,6 +16,8 @@ from . import reference as ref
 
 _SERIAL = itertools.count()
 METHODS = ("PHONG", "SSAO", "GTAO", "POINTAO")
+MAX_ANTIALIAS = 4  # sub-pixels per pixel side in final renders
+FINAL_ANTIALIAS = 3  # the final render's default (Anti-Aliasing setting): the accuracy study's choice
 PRESETS = {  # (levels, samples per level): the same S on every level (paper section 4)
     "DRAFT": (2, 8),
     "MEDIUM": (3, 12),
@@ -39,6 +41,7 @@ class ChainConfig:
     blur: bool = True
     half_res_outer: bool = True  # PointAO levels 1..L-1 at half resolution (chain.OuterLevelsPass)
     contact: bool = True  # PointAO's object-space contact term on sub-pixel spheres (contact.py)
+    antialias: int = 1  # final renders: n x n sub-pixels per pixel, box-filtered (chain.render_passes); 1 = off
     ssao_radius: float = 0.03
     ssao_strength: float = 1.0
     light_direction: tuple = (0.35, 0.45, 1.0)
@@ -62,6 +65,7 @@ class ChainConfig:
         if c.method not in METHODS:
             raise ValueError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
         c.levels = int(min(max(c.levels, 1), ref.MAX_LEVELS))
+        c.antialias = int(min(max(int(c.antialias), 1), MAX_ANTIALIAS))
         c.samples = int(min(max(c.samples, 1), ref.MAX_SAMPLES))
         for name in ("r0", "radius_scale", "strength", "thickness", "ssao_radius", "ssao_strength"):
             v = float(getattr(c, name))

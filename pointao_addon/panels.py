@@ -118,6 +118,7 @@ class RENDER_PT_pointao(PointAOPanel, bpy.types.Panel):
             col.prop(s, "ssao_radius")
             col.prop(s, "ssao_strength")
             col.prop(s, "blur")
+        layout.prop(s, "antialias")  # every method: Combined's silhouettes too
         layout.separator()
         layout.prop(s, "default_radius")
         layout.prop(s, "light_direction")

@@ -6,7 +6,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty
 
 from . import reference as ref
-from .frame import PRESETS, ChainConfig
+from .frame import FINAL_ANTIALIAS, PRESETS, ChainConfig
 
 METHOD_ITEMS = (
     ("PHONG", "Phong", "Blinn-Phong shaded spheres, no ambient occlusion"),
@@ -20,6 +20,12 @@ PRESET_ITEMS = (
     ("HIGH", "High", "4 levels x 24 samples"),
     ("ULTRA", "Ultra", "5 levels x 32 samples"),
     ("CUSTOM", "Custom", "Levels and samples set by hand"),
+)
+AA_ITEMS = (
+    ("1", "Off", "One sample per pixel, at its centre"),
+    ("2", "2 x 2", "4 sub-pixels per pixel"),
+    ("3", "3 x 3", "9 sub-pixels per pixel (the study's default: docs/accuracy)"),
+    ("4", "4 x 4", "16 sub-pixels per pixel"),
 )
 DISPLAY_ITEMS = (
     ("COMBINED", "Combined", "Lit colour times AO"),
@@ -69,6 +75,9 @@ class PointAOSettings(bpy.types.PropertyGroup):
                           "100,000 points) where spheres are drawn smaller than 2 pixels, which screen space "
                           "cannot resolve. Off while the view moves and for objects of more than 2,000,000 points",
                           default=True)  # fmt: skip
+    antialias: EnumProperty(name="Anti-Aliasing", items=AA_ITEMS, default=str(FINAL_ANTIALIAS), description="Final renders: each "
+                            "pixel is the mean of n x n sub-pixels (as Cycles and EEVEE filter theirs); the cost "
+                            "grows about as n^2. The viewport draws without it")  # fmt: skip
     ssao_radius: FloatProperty(name="SSAO Radius", description="Crytek SSAO radius, in scene diameters",
                                default=0.03, min=0.0, soft_max=0.3)  # fmt: skip
     ssao_strength: FloatProperty(name="SSAO Strength", default=1.0, min=0.0, max=8.0)
@@ -99,7 +108,7 @@ class PointAOSettings(bpy.types.PropertyGroup):
             method=self.method, levels=self.levels, samples=self.samples, r0=self.r0,
             radius_scale=self.radius_scale, strength=self.strength, thickness=self.thickness,
             depth_scaling=self.depth_scaling, blur=self.blur,
-            half_res_outer=self.half_res_outer, contact=self.contact, ssao_radius=self.ssao_radius, ssao_strength=self.ssao_strength,
+            half_res_outer=self.half_res_outer, contact=self.contact, antialias=int(self.antialias), ssao_radius=self.ssao_radius, ssao_strength=self.ssao_strength,
             light_direction=tuple(self.light_direction), ao_only=self.display == "AO",
             transparent=scene.render.film_transparent, background=bg,
             scale_bar=self.show_scale_bar, legend=self.legend(scene) if self.show_legend else None,

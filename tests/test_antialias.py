@@ -1,0 +1,96 @@
+"""Anti-aliasing of final renders: n x n sub-pixels per pixel, box-filtered after read-back
+(chain.render_passes). Cycles' and EEVEE's passes are pixel-filtered; without it PointAO
+point-samples a picture whose sphere-scale detail is finer than a pixel."""
+
+import bpy  # noqa: F401  (imported first: it provides the gpu module chain.py needs)
+import numpy as np
+import pytest
+
+from pointao.pointao_addon.chain import Renderer, downsample_passes, render_passes, supersampled
+from pointao.pointao_addon.frame import FINAL_ANTIALIAS, ChainConfig
+
+from scenes import frame
+
+
+def test_downsample_filters_each_pass_as_its_meaning_asks():
+    ao = np.array([[0.2, 0.4, 1.0, 1.0], [0.6, 0.8, 1.0, 1.0]], np.float32)
+    depth = np.array([[3.0, 2.0, 1e10, 1e10], [5.0, 4.0, 1e10, 1e10]], np.float32)
+    depth[0, 2] = 6.0  # a quarter of the second pixel is covered: less than half, so background
+    normal = np.zeros((2, 4, 3), np.float32)
+    normal[:, :2] = (1.0, 0.0, 0.0)
+    normal[0, 1] = (0.0, 1.0, 0.0)
+    combined = np.zeros((2, 4, 4), np.float32)
+    combined[:, :2] = (0.4, 0.2, 0.1, 1.0)
+    combined[0, 2] = (0.4, 0.2, 0.1, 1.0)  # the sub-pixel at depth 6
+    normal[0, 2] = (0.0, 0.0, 1.0)
+    out = downsample_passes({"AO": ao, "Depth": depth, "Normal": normal, "Combined": combined, "_geo": ao}, 2)
+    assert set(out) == {"AO", "Depth", "Normal", "Combined"}  # raw G-buffer data has no meaning at pixel size
+    assert out["AO"].shape == (1, 2) and np.allclose(out["AO"], [[0.5, 1.0]])
+    # the nearest covered sub-pixel where at least half is covered, never a blend with the background
+    assert np.allclose(out["Depth"], [[2.0, 1e10]])
+    half = downsample_passes({"Depth": np.array([[1e10, 7.0], [8.0, 1e10]], np.float32)}, 2)["Depth"]
+    assert np.allclose(half, [[7.0]])
+    n = 3.0 / np.sqrt(10.0)  # (3, 1, 0) normalised
+    assert np.allclose(out["Normal"][0, 0], [n, n / 3.0, 0.0], atol=1e-6) and np.all(out["Normal"][0, 1] == 0)
+    assert np.allclose(out["Combined"][0, 1], [0.1, 0.05, 0.025, 0.25])  # premultiplied: a quarter covered
+
+
+def test_a_new_scene_renders_anti_aliased(clean_scene):
+    assert clean_scene.pointao.antialias == str(FINAL_ANTIALIAS) and FINAL_ANTIALIAS > 1
+    assert clean_scene.pointao.chain_config(clean_scene).antialias == FINAL_ANTIALIAS
+    assert ChainConfig(antialias=0).clamped().antialias == 1 and ChainConfig(antialias=9).clamped().antialias == 4
+
+
+@pytest.fixture
+def lattice():
+    """A square sheet of touching spheres seen from the front, about 2 px a sphere at 48 x 48:
+    crevices finer than a pixel."""
+    g = np.stack(np.meshgrid(np.arange(-6, 7), np.arange(-6, 7), indexing="ij"), -1).reshape(-1, 2) * 0.5
+    pts = np.column_stack([g[:, 0], np.zeros(len(g)), g[:, 1], np.full(len(g), 0.25)])
+    back = np.column_stack([g[:, 0] + 0.25, np.full(len(g), 0.45), g[:, 1] + 0.25, np.full(len(g), 0.25)])
+    return np.vstack([pts, back])
+
+
+def test_anti_aliased_ao_converges_to_the_pixel_average(gpu, lattice):
+    """Each pixel's AO tends to the mean over its area: the 8 x 8 block means of a render at 8x
+    the size. Point-sampled (antialias 1) it is off by the crevices' sub-pixel detail; 2 x 2 and
+    4 x 4 get closer, in that order."""
+    size = 48
+    cfg = ChainConfig.from_preset("DRAFT", blur=False)
+    fr = frame(lattice, size, size, eye=(0.0, -8.0, 0.0), fov=0.75)
+    r = Renderer()
+    try:
+        fine = render_passes(r, supersampled(fr, 8), cfg, ("AO", "Depth"), limit=1 << 14)[0]
+        target = downsample_passes({"AO": fine["AO"]}, 8)["AO"]
+        err = {}
+        for n in (1, 2, 4):
+            p, _ = render_passes(r, fr, ChainConfig.from_preset("DRAFT", blur=False, antialias=n), ("AO", "Depth"),
+                                 limit=1 << 14)  # fmt: skip
+            assert p["AO"].shape == (size, size) and np.all(np.isfinite(p["AO"]))
+            assert p["AO"].min() >= 0.0 and p["AO"].max() <= 1.0
+            covered = downsample_passes({"Depth": fine["Depth"]}, 8)["Depth"] < 1e9
+            err[n] = float(np.sqrt(np.mean((p["AO"] - target)[covered] ** 2)))
+    finally:
+        r.free()
+    assert err[4] < err[2] < err[1], err
+    assert err[4] < 0.5 * err[1], err
+
+
+def test_anti_aliased_silhouettes_blend_and_equal_the_filtered_big_render(gpu, lattice):
+    cfg = ChainConfig.from_preset("DRAFT", antialias=3, transparent=True)
+    fr = frame(lattice, 40, 40, eye=(0.0, -8.0, 0.0), fov=0.75)
+    r = Renderer()
+    try:
+        aa, stages = render_passes(r, fr, cfg, ("Combined", "AO"), limit=1 << 14)
+        big = supersampled(fr, 3)
+        r.render(big, cfg, reuse=False)
+        manual = downsample_passes(r.read_passes(big, ("Combined", "AO")), 3)
+        plain, _ = render_passes(r, fr, ChainConfig.from_preset("DRAFT", transparent=True), ("Combined",), 1 << 14)
+    finally:
+        r.free()
+    assert [n for n, _ in stages][-2:] == ["readback", "downsample"]
+    assert np.allclose(aa["AO"], manual["AO"], atol=1e-6) and np.allclose(aa["Combined"], manual["Combined"], atol=1e-6)
+    alpha = aa["Combined"][..., 3]
+    partial = (alpha > 0.05) & (alpha < 0.95)
+    assert partial.sum() > 20  # the sheet's edge pixels are partly covered
+    assert set(np.unique(np.round(plain["Combined"][..., 3], 3))) <= {0.0, 1.0}  # one sample: all or nothing
