@@ -791,21 +791,43 @@ def downsample_passes(passes: dict, factor: int) -> dict:
     return out
 
 
+def overlay_furniture(frame: FrameInput, config: ChainConfig, combined: np.ndarray) -> np.ndarray:
+    """The scale bar and legend drawn over a finished Combined pass (row 0 = bottom) at the
+    image's own size: once, not per tile, and at the pixel size the image has, not the
+    sub-pixels'."""
+    from . import furniture
+
+    h, w = combined.shape[:2]
+    canvas = Target.__new__(Target)
+    canvas.size, canvas.depth = (w, h), None
+    canvas.textures = [gpu.types.GPUTexture((w, h), format="RGBA32F", data=float_buffer(combined))]
+    canvas.fb = gpu.types.GPUFrameBuffer(color_slots=tuple(canvas.textures))
+    try:
+        furniture.draw(canvas, frame, config)
+        return canvas.read(0, 4)
+    finally:
+        canvas.fb = canvas.textures = None
+
+
 def render_passes(renderer: Renderer, frame: FrameInput, config: ChainConfig, names, limit: int,
                   timing: bool = False) -> tuple[dict, list]:  # fmt: skip
     """A final render's passes at the frame's size and its [(stage, ms)]: supersampled by
     ``config.antialias`` (sub-pixels per side), in tiles when the (supersampled) image is
     larger than the GPU's largest texture ``limit`` or than AA_TILE_PIXELS, then filtered
-    down. The AO reach is in scene units, so it does not change with the sub-pixel size."""
+    down. The AO reach is in scene units, so it does not change with the sub-pixel size.
+    Figure furniture is drawn last, on the image at its own size."""
     factor = config.clamped().antialias
     big = supersampled(frame, factor)
     tile = min(limit, int(np.sqrt(AA_TILE_PIXELS))) if factor > 1 else limit
+    tiled = max(big.width, big.height) > tile
+    furnish = (factor > 1 or tiled) and bool(config.scale_bar or config.legend) and "Combined" in names
+    run_config = ChainConfig(**{**config.__dict__, "scale_bar": False, "legend": None}) if furnish else config
     t0 = time.perf_counter()
-    if max(big.width, big.height) > tile:
-        passes = render_tiled(renderer, big, config, names, tile)
+    if tiled:
+        passes = render_tiled(renderer, big, run_config, names, tile)
         stages = [("tiles", (time.perf_counter() - t0) * 1e3)]
     else:
-        stages = renderer.render(big, config, timing=timing, reuse=False)
+        stages = renderer.render(big, run_config, timing=timing, reuse=False)
         t0 = time.perf_counter()
         passes = renderer.read_passes(big, names)
         stages.append(("readback", (time.perf_counter() - t0) * 1e3))
@@ -813,4 +835,8 @@ def render_passes(renderer: Renderer, frame: FrameInput, config: ChainConfig, na
         t0 = time.perf_counter()
         passes = downsample_passes(passes, factor)
         stages.append(("downsample", (time.perf_counter() - t0) * 1e3))
+    if furnish:
+        t0 = time.perf_counter()
+        passes["Combined"] = overlay_furniture(frame, config, passes["Combined"])
+        stages.append(("furniture", (time.perf_counter() - t0) * 1e3))
     return passes, stages

@@ -99,7 +99,7 @@ class PointAORenderEngine(bpy.types.RenderEngine):
                 passes, stages = render_passes(renderer, frame, config, wanted, limit, timing=bool(HOOKS["timing"]))
                 frames.append({"stages": stages, "ms": (time.perf_counter() - t_frame) * 1e3})
                 self.update_progress((i + 1) / (1 + max(0, int(HOOKS["repeat"]))))
-            stage_names = [p.name for p in renderer.chain]
+            stage_names = [p.name for p in renderer.chain] + [n for n, _ in stages if n == "furniture"]
             draw_calls = renderer.draw_calls
         finally:
             renderer.free()

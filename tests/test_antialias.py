@@ -94,3 +94,25 @@ def test_anti_aliased_silhouettes_blend_and_equal_the_filtered_big_render(gpu, l
     partial = (alpha > 0.05) & (alpha < 0.95)
     assert partial.sum() > 20  # the sheet's edge pixels are partly covered
     assert set(np.unique(np.round(plain["Combined"][..., 3], 3))) <= {0.0, 1.0}  # one sample: all or nothing
+
+
+def test_furniture_is_drawn_once_at_the_image_size_over_tiles_and_sub_pixels(gpu, lattice):
+    """The scale bar of an anti-aliased render that needs tiles (192 x 128 sub-pixels in tiles
+    of 128) covers what it covers in a plain render: one bar, not one per tile, not shrunk to
+    the sub-pixels' size."""
+    fr = frame(lattice, 96, 64, eye=(0.0, -8.0, 0.0), fov=0.75)
+    r = Renderer()
+
+    def bar(**kw):
+        with_bar, _ = render_passes(r, fr, ChainConfig(method="PHONG", scale_bar=True, **kw), ("Combined",), 128)
+        without, _ = render_passes(r, fr, ChainConfig(method="PHONG", **kw), ("Combined",), 128)
+        return np.abs(with_bar["Combined"] - without["Combined"]).max(axis=2) > 0.2
+
+    try:
+        plain, aa = bar(), bar(antialias=2)
+    finally:
+        r.free()
+    assert plain.sum() > 20
+    rows, cols = np.nonzero(aa)
+    assert rows.max() < 64 // 2 and cols.max() < 96 // 2  # one bar and label, bottom left (row 0 = bottom)
+    assert abs(int(aa.sum()) - int(plain.sum())) < 0.35 * plain.sum()
