@@ -11,9 +11,11 @@ hemisphere free of geometry within the world's AO distance, which is what PointA
 renders Cycles at 0.25x, 0.5x, 2x and 4x the Medium preset's distance and at the scene
 diameter, to show which distance each preset matches best.
 
-Pixels compared: foreground pixels whose 3 x 3 neighbourhood is foreground too, so the
-silhouette pixels that Cycles' filter mixes with the background (its AO pass is
-premultiplied there) do not count against any method.
+Pixels compared: pixels fully covered at the anti-aliased render's 3 x 3 sub-pixels whose
+3 x 3 neighbourhood is covered too, so the silhouette and hole pixels that Cycles' filter
+mixes with the background (its AO pass is premultiplied there) do not count against any
+method. Every screen-space method is anti-aliased as a final render is by default (3 x 3
+sub-pixels, box-filtered); the rows "AA off" show what that costs and buys.
 
 Metrics: RMSE; RMSE after the best affine fit a*AO + b (what no strength or offset can fix);
 correlation; low-pass and high-pass error (Gaussian, sigma 2 px, split of the error image);
@@ -74,6 +76,27 @@ def interior(fg):
         for dx in range(3):
             out &= p[dy : dy + h, dx : dx + w]
     return out
+
+
+def compared_pixels(frame):
+    """Pixels every method is compared on: fully covered by the scene at the anti-aliased
+    render's sub-pixels (where Cycles' AO pass, premultiplied by coverage, is not darkened by
+    the background and PointAO's is not lightened by it) and whose 3 x 3 neighbourhood is
+    foreground too (the silhouettes Cycles' 1.5-pixel filter blends)."""
+    from pointao.pointao_addon.chain import Renderer, supersampled
+    from pointao.pointao_addon.frame import FINAL_ANTIALIAS as AA
+    from pointao.pointao_addon.frame import ChainConfig
+
+    big = supersampled(frame, AA)
+    r = Renderer()
+    try:
+        r.render(big, ChainConfig(method="PHONG"))
+        depth = r.read_passes(big, ("Depth",))["Depth"]
+    finally:
+        r.free()
+    h, w = frame.height, frame.width
+    full = (depth < 1e9).reshape(h, AA, w, AA).all(axis=(1, 3))
+    return interior(full)
 
 
 def metrics(ao, ref, mask):
@@ -323,15 +346,7 @@ def study(
             d_own = dist.get(preset, medium)
             rows.append(dict(family=family, label=label, cfg=cfg, distance=d_own, ao=ao))
         # foreground from the depth pass of one render
-        from pointao.pointao_addon.chain import Renderer
-
-        r = Renderer()
-        try:
-            r.render(frame, ChainConfig(method="PHONG"))
-            depth = r.read_passes(frame, ("Depth",))["Depth"]
-        finally:
-            r.free()
-        mask = interior(depth < 1e9)
+        mask = compared_pixels(frame)
         for row in rows:
             ref = refs[min(refs, key=lambda d, row=row: abs(d - row["distance"]))]
             m = mask & np.isfinite(ref)
@@ -376,15 +391,7 @@ def tune(scenes, width, height, out=OUT):
         frame = frame_from_scene(bpy.context.evaluated_depsgraph_get(), width, height)
         medium = frame.ao_params(ChainConfig.from_preset("MEDIUM")).ao_distance
         ref, _ = cycles_ao(bpy, scene, 1024, medium, tmp, tag=name)
-        depth_cfg = ChainConfig(method="PHONG")
-        from pointao.pointao_addon.chain import Renderer
-
-        r = Renderer()
-        try:
-            r.render(frame, depth_cfg)
-            mask = interior(r.read_passes(frame, ("Depth",))["Depth"] < 1e9) & np.isfinite(ref)
-        finally:
-            r.free()
+        mask = compared_pixels(frame) & np.isfinite(ref)
         data.append((name, frame, ref, mask))
     report = {}
 

@@ -60,9 +60,10 @@ def build_series_scene(blend: Path, xyz: Path, size=(128, 96)) -> Path:
 
 
 def render_in_process(blend: Path, frame: int, png: Path | None = None, size=None,
-                      passes=("Combined", "AO")) -> dict:  # fmt: skip
+                      passes=("Combined", "AO"), antialias: str | None = None) -> dict:  # fmt: skip
     """Render ``frame`` of ``blend`` in this Blender (bpy.ops.render.render), optionally to a
-    PNG; returns the float passes the engine produced (its capture hook)."""
+    PNG, with the file's Anti-Aliasing unless ``antialias`` is given; returns the float passes
+    the engine produced (its capture hook)."""
     import bpy
 
     engine = extension("pointao_addon.engine")
@@ -70,6 +71,8 @@ def render_in_process(blend: Path, frame: int, png: Path | None = None, size=Non
     scene = bpy.context.scene
     if size:
         scene.render.resolution_x, scene.render.resolution_y = size
+    if antialias is not None:
+        scene.pointao.antialias = antialias
     scene.frame_set(frame)
     engine.HOOKS["capture"] = True
     try:

@@ -4,7 +4,8 @@ all the checks here: gui_viewport.py).
 The viewport's picture is read from the engine's own renderer after its full-quality draw (a
 wrapper around view_draw), looking through the scene camera with the render size set to the
 viewport region's size, and compared with a final render of the same frame at that size in
-this Blender: float passes within FLOAT_TOL (conftest)."""
+this Blender, Anti-Aliasing off (the viewport draws one sample per pixel): float passes within
+FLOAT_TOL (conftest)."""
 
 import numpy as np
 import pytest
@@ -44,7 +45,7 @@ def test_camera_view_fills_the_region(session):
 def test_viewport_equals_the_final_render(session, out_dir, frame):
     blend, data = session
     vp = viewport(out_dir, f"f{frame}")
-    ref = render_in_process(blend, frame, size=tuple(data["region"]), passes=("Combined", "AO", "Depth"))
+    ref = render_in_process(blend, frame, size=tuple(data["region"]), passes=("Combined", "AO", "Depth"), antialias="1")
     fg = ref["Depth"] < 1e9
     assert 0.05 < fg.mean() < 0.95, f"foreground covers {fg.mean():.1%} of the picture"
     np.testing.assert_array_equal(vp["Depth"] < 1e9, fg)
