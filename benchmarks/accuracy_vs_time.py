@@ -11,11 +11,14 @@ hemisphere free of geometry within the world's AO distance, which is what PointA
 renders Cycles at 0.25x, 0.5x, 2x and 4x the Medium preset's distance and at the scene
 diameter, to show which distance each preset matches best.
 
-Pixels compared: pixels fully covered at the anti-aliased render's 3 x 3 sub-pixels whose
-3 x 3 neighbourhood is covered too, so the silhouette and hole pixels that Cycles' filter
-mixes with the background (its AO pass is premultiplied there) do not count against any
-method. Every screen-space method is anti-aliased as a final render is by default (3 x 3
-sub-pixels, box-filtered); the rows "AA off" show what that costs and buys.
+Pixels compared: foreground pixels whose 3 x 3 neighbourhood is foreground too (no
+silhouettes) and which are at least half covered in Cycles (its filtered alpha, rendered
+once per scene) and in PointAO's anti-aliased render. Both sides are compared as the AO of
+the surface alone: Cycles' AO pass is premultiplied by the pixel's coverage and divided by
+it here; a screen-space method's AO pass has AO 1 on the background and is unmixed by its
+own coverage (Combined's alpha). Every screen-space method is anti-aliased as a final render
+is by default (3 x 3 sub-pixels, box-filtered); the rows "AA off" show what that costs and
+buys.
 
 Metrics: RMSE; RMSE after the best affine fit a*AO + b (what no strength or offset can fix);
 correlation; low-pass and high-pass error (Gaussian, sigma 2 px, split of the error image);
@@ -78,25 +81,33 @@ def interior(fg):
     return out
 
 
-def compared_pixels(frame):
-    """Pixels every method is compared on: fully covered by the scene at the anti-aliased
-    render's sub-pixels (where Cycles' AO pass, premultiplied by coverage, is not darkened by
-    the background and PointAO's is not lightened by it) and whose 3 x 3 neighbourhood is
-    foreground too (the silhouettes Cycles' 1.5-pixel filter blends)."""
-    from pointao.pointao_addon.chain import Renderer, supersampled
+def compared_pixels(frame, cycles_alpha):
+    """Pixels every method is compared on: foreground pixels whose 3 x 3 neighbourhood is
+    foreground too (no silhouettes, which Cycles' 1.5-pixel filter blends with the
+    background) and that are at least half covered both in Cycles (its filtered alpha) and in
+    PointAO's anti-aliased render, so that dividing by the coverage (``surface_ao``) is well
+    conditioned where points leave holes smaller than a pixel (autzen at 320 px)."""
+    from pointao.pointao_addon.chain import Renderer, render_passes
     from pointao.pointao_addon.frame import FINAL_ANTIALIAS as AA
     from pointao.pointao_addon.frame import ChainConfig
 
-    big = supersampled(frame, AA)
     r = Renderer()
     try:
-        r.render(big, ChainConfig(method="PHONG"))
-        depth = r.read_passes(big, ("Depth",))["Depth"]
+        r.render(frame, ChainConfig(method="PHONG"))
+        fg = r.read_passes(frame, ("Depth",))["Depth"] < 1e9
+        alpha = render_passes(r, frame, ChainConfig(method="PHONG", antialias=AA, transparent=True), ("Combined",),
+                              limit=1 << 30)[0]["Combined"][..., 3]  # fmt: skip
     finally:
         r.free()
-    h, w = frame.height, frame.width
-    full = (depth < 1e9).reshape(h, AA, w, AA).all(axis=(1, 3))
-    return interior(full)
+    return interior(fg) & (alpha >= 0.5) & (cycles_alpha >= 0.5)
+
+
+def surface_ao(ao, alpha, background):
+    """The AO of the surface alone in a partly covered pixel: ``ao`` mixes it with the
+    background's value (Cycles' AO pass: 0, premultiplied; PointAO's: 1) in proportion to the
+    pixel's coverage ``alpha``."""
+    a = np.maximum(alpha, 1e-6)
+    return np.where(alpha > 0, (ao - background * (1 - alpha)) / a, ao).astype(np.float32)
 
 
 def metrics(ao, ref, mask):
@@ -234,6 +245,27 @@ def cycles_ao(bpy, scene, spp, distance, tmp, cache=True, tag=""):
     return ao, seconds
 
 
+def cycles_alpha(bpy, scene, tmp, tag=""):
+    """Cycles' pixel coverage (the transparent film's alpha, 256 spp, through its 1.5-pixel
+    filter), cached by study scene and size: what its AO pass is premultiplied by."""
+    key = tmp / f"alpha_{(tag.split() or ['scene'])[0]}_{scene.render.resolution_x}.npz"
+    if key.exists():
+        return np.load(key)["alpha"]
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 256
+    scene.cycles.use_denoising = False
+    scene.cycles.use_adaptive_sampling = False
+    film = scene.render.film_transparent
+    scene.render.film_transparent = True
+    try:
+        alpha, _ = read_pass_exr(bpy, scene, "Alpha", tmp / "cycles_alpha.exr")
+    finally:
+        scene.render.film_transparent = film
+    np.savez(key, alpha=alpha)
+    return alpha
+
+
 def eevee_ao(bpy, scene, samples, distance, tmp):
     """EEVEE's AO pass (what a Blender user would pick), same AO distance; the engine name is
     chosen by what this Blender offers (BLENDER_EEVEE_NEXT in 4.2-4.5, BLENDER_EEVEE in 5.0)."""
@@ -247,12 +279,15 @@ def eevee_ao(bpy, scene, samples, distance, tmp):
 
 # ------------------------------------------------------------------ the study
 def chain_ao(frame, cfg):
-    """AO of a ChainConfig on a FrameInput (row 0 = bottom), anti-aliased as a final render is."""
+    """The surface AO of a ChainConfig on a FrameInput (row 0 = bottom), anti-aliased as a
+    final render is, divided by the pixel's coverage (``surface_ao``)."""
     from pointao.pointao_addon.chain import Renderer, render_passes
 
     r = Renderer()
     try:
-        return render_passes(r, frame, cfg, ("AO",), limit=1 << 30)[0]["AO"].copy()
+        cover = type(cfg)(**{**cfg.__dict__, "transparent": True})
+        p = render_passes(r, frame, cover, ("AO", "Combined"), limit=1 << 30)[0]
+        return surface_ao(p["AO"], p["Combined"][..., 3], 1.0)
     finally:
         r.free()
 
@@ -333,8 +368,9 @@ def study(
         else:
             ref_dist = sorted({round(medium * f, 9) for f in factors} | {round(d, 9) for d in dist.values()}
                               | {round(diameter, 9)})  # fmt: skip
-        refs = {d: cycles_ao(bpy, scene, ref_spp[0] if abs(d - medium) < 1e-9 else ref_spp[1], d, tmp, tag=name)[0]
-                for d in ref_dist}  # fmt: skip
+        alpha = cycles_alpha(bpy, scene, tmp, tag=name)
+        refs = {d: surface_ao(cycles_ao(bpy, scene, ref_spp[0] if abs(d - medium) < 1e-9 else ref_spp[1], d, tmp,
+                                        tag=name)[0], alpha, 0.0) for d in ref_dist}  # fmt: skip
         rows = []
         images = {}
         for family, label, cfg, post in configs(presets):
@@ -345,8 +381,7 @@ def study(
             preset = label.split()[-1].upper()
             d_own = dist.get(preset, medium)
             rows.append(dict(family=family, label=label, cfg=cfg, distance=d_own, ao=ao))
-        # foreground from the depth pass of one render
-        mask = compared_pixels(frame)
+        mask = compared_pixels(frame, alpha)
         for row in rows:
             ref = refs[min(refs, key=lambda d, row=row: abs(d - row["distance"]))]
             m = mask & np.isfinite(ref)
@@ -357,6 +392,7 @@ def study(
         cyc = {}
         for spp in spp_list:
             ao, s = cycles_ao(bpy, scene, spp, medium, tmp, cache=False)
+            ao = surface_ao(ao, alpha, 0.0)
             cyc[spp] = ao
             rows.append(dict(family="Cycles", label=f"Cycles {spp} spp", ms=s * 1e3, distance=medium,
                              **metrics(ao, ref_med, mask)))  # fmt: skip
@@ -390,8 +426,9 @@ def tune(scenes, width, height, out=OUT):
         scene.render.engine = "POINTAO"
         frame = frame_from_scene(bpy.context.evaluated_depsgraph_get(), width, height)
         medium = frame.ao_params(ChainConfig.from_preset("MEDIUM")).ao_distance
-        ref, _ = cycles_ao(bpy, scene, 1024, medium, tmp, tag=name)
-        mask = compared_pixels(frame) & np.isfinite(ref)
+        alpha = cycles_alpha(bpy, scene, tmp, tag=name)
+        ref = surface_ao(cycles_ao(bpy, scene, 1024, medium, tmp, tag=name)[0], alpha, 0.0)
+        mask = compared_pixels(frame, alpha) & np.isfinite(ref)
         data.append((name, frame, ref, mask))
     report = {}
 

@@ -21,7 +21,7 @@ from . import contact, shader_lib
 from . import reference as ref
 from .frame import ChainConfig, FrameInput
 
-PASS_BACKGROUND_DEPTH = np.float32(1e10)  # the Depth pass on background (Blender's convention)
+PASS_BACKGROUND_DEPTH = ref.PASS_BACKGROUND_DEPTH
 
 POINT_TEX_WIDTH = 4096
 FRAME_FLOATS = 16 * 2 + 4 * 8 + 4 * ref.MAX_LEVELS
@@ -546,6 +546,15 @@ class Renderer:
             return shader_lib.build("shade_ao" if use_ao else "shade", fragment="shade_frag.glsl",
                                     samplers=tuple(samplers), outputs=(("VEC4", "out_combined"),),
                                     defines=(("USE_AO", "1"),) if use_ao else (), **full)  # fmt: skip
+        if kind == "resolve":
+            factor, use_ao = key[1], key[2]
+            samplers = (("FLOAT_2D", "combined_tex"), ("FLOAT_2D", "geo0")) + (
+                (("FLOAT_2D", "ao_tex"),) if use_ao else ()
+            )
+            return shader_lib.build(f"resolve{factor}", fragment="resolve_frag.glsl", samplers=samplers,
+                                    outputs=(("VEC4", "out_combined"), ("VEC4", "out_geo"), ("VEC4", "out_ao")),
+                                    defines=(("AA_FACTOR", str(int(factor))),) + ((("USE_AO", "1"),) if use_ao else ()),
+                                    **full)  # fmt: skip
         raise KeyError(key)
 
     @property
@@ -655,22 +664,39 @@ class Renderer:
                 return p.output(self)
         return None
 
-    def read_passes(self, frame: FrameInput, names=("Combined", "AO", "Depth", "Normal")) -> dict:
+    def read_passes(self, frame: FrameInput, names=("Combined", "AO", "Depth", "Normal"), factor: int = 1) -> dict:
         """Passes as float32 arrays, row 0 = bottom (Blender's render-result order).
 
         Depth is the view-space distance along the view axis (Blender's Z convention,
-        1e10 on background); Normal is the world-space unit normal (0 on background)."""
+        1e10 on background); Normal is the world-space unit normal (0 on background). With
+        ``factor`` > 1 the frame was rendered with factor x factor sub-pixels per pixel: the
+        resolve stage filters them down on the GPU (resolve_frag.glsl) and only the image's
+        own size is read back."""
         out = {}
-        w, h = self.full_size
+        w, h = self.full_size[0] // factor, self.full_size[1] // factor
+        ao_t = self.ao_target()
+        if factor > 1:
+            t = self.resolve(factor, ao_t if "AO" in names else None)
+            combined, geo_src, ao_src, thick = (t, 0), (t, 1), (t, 2) if ao_t is not None else None, None
+        else:
+            gb = self.targets["gbuffer"]
+            combined, geo_src, ao_src, thick = (
+                (self.targets["combined"], 0),
+                (gb, 1),
+                (ao_t, 0) if ao_t else None,
+                (gb, 2),
+            )
         if "Combined" in names:
-            out["Combined"] = self.targets["combined"].read(0, 4)
+            out["Combined"] = combined[0].read(combined[1], 4)
         geo = None
         if "Depth" in names or "Normal" in names:
-            gb = self.targets["gbuffer"]
-            geo = np.concatenate([gb.read(1, 4), gb.read(2, 2)], axis=-1)  # + thickness, contact: the twin's layout
+            geo = geo_src[0].read(geo_src[1], 4)
+            if thick is not None:
+                geo = np.concatenate(
+                    [geo, thick[0].read(thick[1], 2)], axis=-1
+                )  # + thickness, contact: the twin's layout
         if "AO" in names:
-            t = self.ao_target()
-            out["AO"] = t.read(0, 2)[..., 0] if t is not None else np.ones((h, w), np.float32)
+            out["AO"] = ao_src[0].read(ao_src[1], 2)[..., 0] if ao_src is not None else np.ones((h, w), np.float32)
         if "Depth" in names:
             out["Depth"] = np.where(geo[..., 1] > 0, geo[..., 0], PASS_BACKGROUND_DEPTH).astype(np.float32)
         if "Normal" in names:
@@ -678,9 +704,20 @@ class Renderer:
             rot = frame.view[:3, :3].T  # view -> world for a rigid view matrix
             n_world = (n_view.reshape(-1, 3) @ rot.T.astype(np.float32)).reshape(h, w, 3)
             out["Normal"] = np.where(geo[..., 1:2] > 0, n_world, 0).astype(np.float32)
-        if geo is not None:
+        if geo is not None and thick is not None:
             out["_geo"] = geo
         return out
+
+    def resolve(self, factor: int, ao: Target | None) -> Target:
+        """The image-size target of the last render's sub-pixels filtered down: (Combined,
+        G-buffer-style geometry (nearest depth, coverage, mean normal), AO)."""
+        w, h = self.full_size[0] // factor, self.full_size[1] // factor
+        t = self.target("resolve", (w, h), ("RGBA32F", "RGBA32F", "RGBA32F"))
+        samplers = {"combined_tex": self.targets["combined"].textures[0], "geo0": self.targets["gbuffer"].textures[1]}
+        if ao is not None:
+            samplers["ao_tex"] = ao.textures[0]
+        self.draw_fullscreen(t, self.shader(("resolve", factor, ao is not None)), samplers)
+        return t
 
     def free(self):
         """Release every GPU object this renderer made (call inside the GPU context)."""
@@ -714,30 +751,37 @@ def tile_frame(frame: FrameInput, x0: int, y0: int, x1: int, y1: int) -> FrameIn
     return sub
 
 
-def render_tiled(renderer: Renderer, frame: FrameInput, config: ChainConfig, names, limit: int, margin: int = 256):
+def render_tiled(renderer: Renderer, frame: FrameInput, config: ChainConfig, names, limit: int, margin: int = 256,
+                 factor: int = 1):  # fmt: skip
     """Render an image larger than the GPU's largest texture in tiles of at most ``limit``
     pixels a side, each with ``margin`` extra pixels around it so AO samples near a tile's
-    edge see the same neighbours as in one big image; the margins are cut away. Returns the
-    passes at full size (row 0 = bottom)."""
-    margin = max(0, min(margin, (limit - TILE_ALIGN) // 2))
-    step = max(TILE_ALIGN, (limit - 2 * margin) // TILE_ALIGN * TILE_ALIGN)
+    edge see the same neighbours as in one big image; the margins are cut away. ``frame`` may
+    be a supersampled frame (``factor`` sub-pixels per image pixel side): each tile is then
+    resolved on the GPU and only image pixels are read back; tile edges fall on whole pixels.
+    Returns the passes at the image size (row 0 = bottom)."""
+    align = TILE_ALIGN * factor  # a multiple of the pyramid's alignment and of whole pixels
+    limit = max(align, limit // align * align)  # a tile is whole aligned blocks: its margin,
+    margin = -(-max(0, margin) // align) * align  # the step and the margin again
+    margin = min(margin, (limit - align) // 2 // align * align)
+    step = limit - 2 * margin
     w, h = frame.width, frame.height
     out: dict = {}
     for y in range(0, h, step):
         for x in range(0, w, step):
-            ex0 = max(0, (x - margin) // TILE_ALIGN * TILE_ALIGN)
-            ey0 = max(0, (y - margin) // TILE_ALIGN * TILE_ALIGN)
-            ex1, ey1 = min(w, x + step + margin, ex0 + limit), min(h, y + step + margin, ey0 + limit)
+            ex0, ey0 = max(0, x - margin), max(0, y - margin)
+            ex1, ey1 = min(w, x + step + margin), min(h, y + step + margin)
             sub = tile_frame(frame, ex0, ey0, ex1, ey1)
             renderer.render(sub, config, reuse=False)
-            part = renderer.read_passes(sub, names)
+            part = renderer.read_passes(sub, names, factor)
             for name, arr in part.items():
                 if name.startswith("_"):
                     continue
                 if name not in out:
-                    out[name] = np.zeros((h, w) + arr.shape[2:], np.float32)
+                    out[name] = np.zeros((h // factor, w // factor) + arr.shape[2:], np.float32)
                 xe, ye = min(x + step, w), min(y + step, h)
-                out[name][y:ye, x:xe] = arr[y - ey0 : ye - ey0, x - ex0 : xe - ex0]
+                f = factor
+                out[name][y // f : ye // f, x // f : xe // f] = arr[(y - ey0) // f : (ye - ey0) // f,
+                                                                     (x - ex0) // f : (xe - ex0) // f]  # fmt: skip
     return out
 
 
@@ -755,40 +799,6 @@ def supersampled(frame: FrameInput, factor: int) -> FrameInput:
     big.__dict__.update(frame.__dict__)
     big.width, big.height = frame.width * factor, frame.height * factor
     return big
-
-
-def downsample_passes(passes: dict, factor: int) -> dict:
-    """Passes of a supersampled render brought to the image size (row 0 = bottom): Combined
-    and AO are the means of each pixel's factor x factor sub-pixels (a box filter of one pixel:
-    background AO is 1, Combined is premultiplied, so silhouettes blend). Depth and Normal are
-    never blended with the background: a pixel at least half covered has the nearest covered
-    sub-pixel's depth and the renormalised mean of the covered normals, as the silhouette of
-    Combined's alpha at 0.5; a pixel less than half covered is background (1e10, normal 0)."""
-    if factor <= 1:
-        return passes
-    out = {}
-    covered = None
-    if "Depth" in passes:
-        d = passes["Depth"]
-        h, w = d.shape[0] // factor, d.shape[1] // factor
-        blocks = d[: h * factor, : w * factor].reshape(h, factor, w, factor)
-        fg = blocks < PASS_BACKGROUND_DEPTH
-        covered = 2 * fg.sum(axis=(1, 3)) >= factor * factor
-        nearest = np.where(fg, blocks, np.inf).min(axis=(1, 3))
-        out["Depth"] = np.where(covered, nearest, PASS_BACKGROUND_DEPTH).astype(np.float32)
-    for name, arr in passes.items():
-        if name.startswith("_") or name == "Depth":
-            continue
-        h, w = arr.shape[0] // factor, arr.shape[1] // factor
-        blocks = arr[: h * factor, : w * factor].reshape((h, factor, w, factor) + arr.shape[2:])
-        if name == "Normal":
-            s = blocks.sum(axis=(1, 3), dtype=np.float64)
-            n = np.linalg.norm(s, axis=-1, keepdims=True)
-            keep = (n > 1e-12) if covered is None else (n > 1e-12) & covered[..., None]
-            out[name] = np.where(keep, s / np.maximum(n, 1e-12), 0.0).astype(np.float32)
-        else:
-            out[name] = blocks.mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
-    return out
 
 
 def overlay_furniture(frame: FrameInput, config: ChainConfig, combined: np.ndarray) -> np.ndarray:
@@ -812,10 +822,10 @@ def overlay_furniture(frame: FrameInput, config: ChainConfig, combined: np.ndarr
 def render_passes(renderer: Renderer, frame: FrameInput, config: ChainConfig, names, limit: int,
                   timing: bool = False) -> tuple[dict, list]:  # fmt: skip
     """A final render's passes at the frame's size and its [(stage, ms)]: supersampled by
-    ``config.antialias`` (sub-pixels per side), in tiles when the (supersampled) image is
-    larger than the GPU's largest texture ``limit`` or than AA_TILE_PIXELS, then filtered
-    down. The AO reach is in scene units, so it does not change with the sub-pixel size.
-    Figure furniture is drawn last, on the image at its own size."""
+    ``config.antialias`` (sub-pixels per side) and resolved on the GPU, in tiles when the
+    supersampled image is larger than the GPU's largest texture ``limit`` or than
+    AA_TILE_PIXELS. The AO reach is in scene units, so it does not change with the sub-pixel
+    size. Figure furniture is drawn last, on the image at its own size."""
     factor = config.clamped().antialias
     big = supersampled(frame, factor)
     tile = min(limit, int(np.sqrt(AA_TILE_PIXELS))) if factor > 1 else limit
@@ -824,17 +834,13 @@ def render_passes(renderer: Renderer, frame: FrameInput, config: ChainConfig, na
     run_config = ChainConfig(**{**config.__dict__, "scale_bar": False, "legend": None}) if furnish else config
     t0 = time.perf_counter()
     if tiled:
-        passes = render_tiled(renderer, big, run_config, names, tile)
+        passes = render_tiled(renderer, big, run_config, names, tile, factor=factor)
         stages = [("tiles", (time.perf_counter() - t0) * 1e3)]
     else:
         stages = renderer.render(big, run_config, timing=timing, reuse=False)
         t0 = time.perf_counter()
-        passes = renderer.read_passes(big, names)
+        passes = renderer.read_passes(big, names, factor)  # resolved on the GPU when factor > 1
         stages.append(("readback", (time.perf_counter() - t0) * 1e3))
-    if factor > 1:
-        t0 = time.perf_counter()
-        passes = downsample_passes(passes, factor)
-        stages.append(("downsample", (time.perf_counter() - t0) * 1e3))
     if furnish:
         t0 = time.perf_counter()
         passes["Combined"] = overlay_furniture(frame, config, passes["Combined"])

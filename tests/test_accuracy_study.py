@@ -66,3 +66,15 @@ def test_preset_note_scales_with_the_image(tmp_path, monkeypatch):
     assert "error medium" in panels.preset_note("MEDIUM", 2000, 1000)
     assert panels.preset_note("ULTRA", 10, 10) is None
     panels.measured_presets.cache_clear()
+
+
+def test_surface_ao_undoes_each_passes_coverage_mix():
+    """A pixel 60 % covered by a surface of AO 0.4: Cycles' premultiplied pass reads 0.24,
+    a screen-space pass with AO 1 on the background 0.64; both give back 0.4."""
+    import accuracy_vs_time as study
+
+    alpha = np.array([0.6, 1.0, 0.0])
+    cycles = np.array([0.6 * 0.4, 0.7, 0.0])
+    ours = np.array([0.6 * 0.4 + 0.4, 0.7, 1.0])
+    np.testing.assert_allclose(study.surface_ao(cycles, alpha, 0.0), [0.4, 0.7, 0.0], atol=1e-6)
+    np.testing.assert_allclose(study.surface_ao(ours, alpha, 1.0), [0.4, 0.7, 1.0], atol=1e-6)

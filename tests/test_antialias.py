@@ -6,8 +6,9 @@ import bpy  # noqa: F401  (imported first: it provides the gpu module chain.py n
 import numpy as np
 import pytest
 
-from pointao.pointao_addon.chain import Renderer, downsample_passes, render_passes, supersampled
+from pointao.pointao_addon.chain import Renderer, render_passes, supersampled
 from pointao.pointao_addon.frame import FINAL_ANTIALIAS, ChainConfig
+from pointao.pointao_addon.reference import downsample_passes
 
 from scenes import frame
 
@@ -76,20 +77,33 @@ def test_anti_aliased_ao_converges_to_the_pixel_average(gpu, lattice):
     assert err[4] < 0.5 * err[1], err
 
 
-def test_anti_aliased_silhouettes_blend_and_equal_the_filtered_big_render(gpu, lattice):
+def test_anti_aliased_silhouettes_blend_and_the_gpu_resolve_equals_its_twin(gpu, lattice):
+    """The GPU resolve (resolve_frag.glsl, only image pixels read back) against its NumPy twin
+    on the sub-pixels read back whole; in tiles too (3 x 3 sub-pixels of a 150 x 40 image:
+    450 x 120, in two tiles whose edge falls on a whole pixel, 384 sub-pixels from the left)."""
+    names = ("Combined", "AO", "Depth", "Normal")
     cfg = ChainConfig.from_preset("DRAFT", antialias=3, transparent=True)
-    fr = frame(lattice, 40, 40, eye=(0.0, -8.0, 0.0), fov=0.75)
+    fr = frame(lattice, 50, 34, eye=(0.0, -8.0, 0.0), fov=0.75)
     r = Renderer()
     try:
-        aa, stages = render_passes(r, fr, cfg, ("Combined", "AO"), limit=1 << 14)
+        aa, stages = render_passes(r, fr, cfg, names, limit=1 << 14)
         big = supersampled(fr, 3)
         r.render(big, cfg, reuse=False)
-        manual = downsample_passes(r.read_passes(big, ("Combined", "AO")), 3)
+        twin = downsample_passes(r.read_passes(big, names), 3)
+        wide = frame(lattice, 150, 40, eye=(0.0, -8.0, 0.0), fov=0.75)
+        whole, _ = render_passes(r, wide, cfg, names, limit=1 << 14)
+        tiled, tile_stages = render_passes(r, wide, cfg, names, limit=400)
         plain, _ = render_passes(r, fr, ChainConfig.from_preset("DRAFT", transparent=True), ("Combined",), 1 << 14)
     finally:
         r.free()
-    assert [n for n, _ in stages][-2:] == ["readback", "downsample"]
-    assert np.allclose(aa["AO"], manual["AO"], atol=1e-6) and np.allclose(aa["Combined"], manual["Combined"], atol=1e-6)
+    assert [n for n, _ in stages][-1] == "readback" and [n for n, _ in tile_stages] == ["tiles"]
+    for name in names:
+        assert aa[name].shape == twin[name].shape == (34, 50) + twin[name].shape[2:]
+        tol = 1e-3 if name == "Normal" else 1e-5  # the normal goes through the octahedral encoding once more
+        np.testing.assert_allclose(aa[name], twin[name], atol=tol, rtol=1e-6, err_msg=name)
+    for name in ("Depth", "Normal", "Combined"):  # AO near tile edges may differ (fewer neighbours seen)
+        np.testing.assert_allclose(tiled[name], whole[name], atol=1e-3, rtol=1e-5, err_msg=f"tiled {name}")
+    assert np.abs(tiled["AO"] - whole["AO"]).mean() < 0.02
     alpha = aa["Combined"][..., 3]
     partial = (alpha > 0.05) & (alpha < 0.95)
     assert partial.sum() > 20  # the sheet's edge pixels are partly covered

@@ -43,8 +43,8 @@ def test_render_npy_with_passes_and_stats(points_file, tmp_path):
     assert s["frames"] == 2 and s["frame_ms_median"] > 0
     names = [st["name"] for st in s["stages"]]
     # the timed frames reuse the uploaded points: upload ran once, in the warm-up frame
-    # a new scene's final render is anti-aliased (3 x 3 sub-pixels): the passes are filtered down after read-back
-    assert names == ["gbuffer", "pyramid", "pointao_outer", "pointao", "blur", "shade", "readback", "downsample"]
+    # a new scene's final render is anti-aliased (3 x 3 sub-pixels), resolved on the GPU before read-back
+    assert names == ["gbuffer", "pyramid", "pointao_outer", "pointao", "blur", "shade", "readback"]
     assert s["antialias"] == 3
     assert s["upload_ms"] > 0
     assert all(st["ms_median"] >= 0 for st in s["stages"])
@@ -69,7 +69,7 @@ def test_render_blend_uses_its_settings_and_flags_override(blender, clean_scene,
     assert r.returncode == 0, r.stderr
     b = json.loads(s2.read_text())
     assert (b["method"], b["width"], b["height"]) == ("phong", 40, 20)
-    assert [st["name"] for st in b["stages"]] == ["upload", "gbuffer", "shade", "readback", "downsample"]  # one frame
+    assert [st["name"] for st in b["stages"]] == ["upload", "gbuffer", "shade", "readback"]  # one frame
     # a view flag replaces the .blend's camera view: from the top the points frame differently
     r = run_cli("render", blend, "-o", tmp_path / "c.png", "--method", "phong", "--width", 40, "--view", "top")
     assert r.returncode == 0, r.stderr
