@@ -37,7 +37,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -617,3 +619,8 @@ def main(argv=None):
 
 if __name__ == "__main__":
     main()
+    # the bpy module can wait forever on its GPU worker threads while exiting (seen after a
+    # long run): everything is written, so leave without its exit handlers
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
