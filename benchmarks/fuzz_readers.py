@@ -18,7 +18,7 @@ process the readers use in Blender and the CLI. E57 inputs alternate between pye
 bundled e57 package. Classes: points (read, every frame loaded), ReaderError, other
 exception (anything but a ReaderError escaping importers.read), crash (killed by a signal),
 hang (over the time limit), over memory (MemoryError, or an allocation failure abort).
-Every input that was not 'points' or a clean ReaderError is saved with --keep.
+Every input that was not 'points' or a clean ReaderError (a wrapped one included) is saved with --keep.
 
 Needs tools/fetch_test_data.py's files in tests/data. Not part of the test suite."""
 
@@ -332,14 +332,16 @@ def fuzz_row(row, files, args, slots, memory, base_rss, notes):
         if noise.strip():
             stats["noisy"] += 1
             notes.append((row, "stderr", meta[1], f"{seconds:.2f} s", noise.decode("utf-8", "replace")[-200:]))
-        if cls == "ReaderError" and detail.startswith("["):
+        wrapped = cls == "ReaderError" and detail.startswith("[")
+        if wrapped:
             stats["wrapped"] += 1
             notes.append((row, "wrapped", meta[1], f"{seconds:.2f} s", detail[:200]))
-        if cls not in ("points", "ReaderError") or seconds > 1.0:
+        if cls not in ("points", "ReaderError") or seconds > 1.0 or wrapped:
             notes.append((row, cls, meta[1], f"{seconds:.2f} s", detail[:200]))
             if args.keep:
                 args.keep.mkdir(parents=True, exist_ok=True)
-                name = f"{row}-{meta[0]:05d}-{cls.replace(' ', '_')}{slot.path.name[5:]}"
+                label = "wrapped" if wrapped else cls.replace(" ", "_")
+                name = f"{row}-{meta[0]:05d}-{label}{slot.path.name[5:]}"
                 (args.keep / name).write_bytes(slot.data)
 
     while queue or running:
@@ -370,7 +372,7 @@ def main(argv=None):
     ap.add_argument("--memory-gb", type=float, default=2.0)
     ap.add_argument("--timeout", type=float, default=10.0)
     ap.add_argument("--readers", help="comma-separated rows (default: all)")
-    ap.add_argument("--keep", type=Path, help="folder for every input that was not points or a clean ReaderError")
+    ap.add_argument("--keep", type=Path, help="folder for the inputs not read cleanly (wrapped errors too)")
     ap.add_argument("--report", type=Path, help="write the Markdown table here")
     args = ap.parse_args(argv)
     work = Path(tempfile.mkdtemp(prefix="pointao-fuzz-"))
