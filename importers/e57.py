@@ -101,6 +101,8 @@ def _parse_xml(path, xml: bytes):
         parser.close()
     except ElementTree.ParseError as exc:
         raise ReaderError(path, f"E57 XML is damaged ({exc})") from None
+    except (LookupError, ValueError) as exc:  # <?xml encoding="..."?> names no encoding expat can use
+        raise ReaderError(path, f"E57 XML declares a character encoding that cannot be read ({exc})") from None
     if root is None:
         raise ReaderError(path, "E57 XML section is empty")
     return root

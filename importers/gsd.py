@@ -124,7 +124,7 @@ def read_frame(g: GSDFile, i: int) -> PointSet:
     n = int(n_chunk[0, 0]) if n_chunk is not None and n_chunk.size else 0
     pos = g.chunk(i, "particles/position")
     if pos is None or len(pos) != n or pos.shape[1] != 3:
-        raise ReaderError(g.path, f"frame {i}: no particles/position for {n} particles")
+        raise ReaderError(g.path, f"frame {i + 1}: no particles/position for {n} particles")
     attrs, meta = {}, {"format": "gsd (hoomd)", "frame": i}
     types = g.chunk(i, "particles/types", text=True)
     names = [bytes(r).split(b"\0")[0].decode("utf-8", "replace") for r in types] if types is not None else ["A"]

@@ -138,6 +138,10 @@ def read_frame(path, data: bytes, offset: int, count: int, index: int) -> PointS
                 raise ReaderError(
                     path, f"frame {index + 1}: column {name!r} holds something that is not a number"
                 ) from None
+            except OverflowError:  # an integer column's value past 64 bits
+                raise ReaderError(
+                    path, f"frame {index + 1}: column {name!r} holds an integer too large for 64 bits"
+                ) from None
             if kind == "L":
                 arr = np.isin(np.char.upper(arr.astype(str)), ["T", "TRUE", "1"])
             cols[name] = arr[:, 0] if n == 1 else arr

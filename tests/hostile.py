@@ -50,6 +50,14 @@ EXPECTED = {
     "gsd_index.gsd": "truncated inside the index",
     "ply_faces_count.ply": "truncated",
 }
+# tests/data/hostile/fuzz/ inputs whose error once was a library's words wrapped in one line
+# (importers._unforeseen); the others there need only a one-line error that is not wrapped
+EXPECTED_FUZZ = {
+    "xyz-00734-wrapped.xyz": "frame 1: column 'molid' holds an integer too large for 64 bits",
+    "e57-01756-wrapped.e57": "E57 XML declares a character encoding that cannot be read (unknown encoding: UTF-1)",
+    "gsd-08997-wrapped.gsd": "frame 1: no particles/position for 490 particles",  # its positions are characters
+    "gsd-09390-wrapped.gsd": None,  # read: its type ids are characters, so they count as missing
+}
 # built when the test runs (megabytes)
 EXPECTED_BIG = {
     "e57_deep_xml.e57": "nests deeper than 64 levels",

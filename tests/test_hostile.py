@@ -51,7 +51,9 @@ def corpus(tmp_path_factory):
     big = hostile.build_big(tmp_path_factory.mktemp("hostile"))
     files.update({big[name]: words for name, words in hostile.EXPECTED_BIG.items()})
     # inputs the fuzzing benchmark found: read, or a one-line ReaderError (never worse), quickly
-    files.update({p: ANY for p in sorted((HOSTILE / "fuzz").glob("*")) if p.is_file()})
+    files.update({p: hostile.EXPECTED_FUZZ.get(p.name, ANY) for p in sorted((HOSTILE / "fuzz").glob("*"))
+                  if p.is_file()})  # fmt: skip
+    assert all((HOSTILE / "fuzz" / name).exists() for name in hostile.EXPECTED_FUZZ)
     return files
 
 
@@ -70,8 +72,9 @@ def test_every_hostile_file_fails_fast_with_its_words(corpus):
         seconds, problem = results[path]
         if seconds > 1.0:
             slow.append(f"{path.name}: {seconds:.2f} s")
-        if words is ANY:
-            if problem == "MemoryError" or (problem is not None and "\n" in problem):
+        if words is ANY:  # and not a library's exception wrapped by importers._unforeseen
+            if problem == "MemoryError" or (problem is not None and ("\n" in problem or
+                                                                     "could not be read as" in problem)):  # fmt: skip
                 wrong.append(f"{path.name}: {problem!r}")
         elif words is None:  # a file that must be read, quickly
             if problem is not None:
