@@ -185,10 +185,19 @@ def os_words(exc: OSError) -> str:
     return exc.strerror or str(exc)
 
 
+def save_words(message: str) -> str:
+    """The reason in Blender's message about an image it could not save, in lower case."""
+    import re
+
+    reason = re.search(r"\(([^()]+)\)\s*cannot save", message)
+    return reason.group(1).lower() if reason else message.removeprefix("Error: ").strip()
+
+
 def writable(path: Path, is_folder=False) -> Path:
     """An output's folder made (if missing) and checked for writing before anything is
     rendered: a bad --output, --passes or --stats is one line, not a traceback at the end."""
     import os
+    import tempfile
 
     folder = path if is_folder else path.parent
     try:
@@ -199,6 +208,13 @@ def writable(path: Path, is_folder=False) -> Path:
         raise InputError(f"cannot write {path}: {os_words(exc)}") from None
     if not os.access(folder, os.W_OK | os.X_OK):
         raise InputError(f"cannot write {path}: permission denied")
+    try:  # a file made and removed: what os.access cannot tell (root in /proc, a read-only mount)
+        handle, probe = tempfile.mkstemp(dir=folder, prefix=".pointao-probe-")
+        os.close(handle)
+        os.unlink(probe)
+    except OSError as exc:
+        words = "the folder takes no new files" if isinstance(exc, FileNotFoundError) else os_words(exc)
+        raise InputError(f"cannot write {path}: {words}") from None
     return path
 
 
@@ -478,7 +494,10 @@ def render_frames(args, source, out: Path, frames) -> int:
                 scene.frame_set(f)
             scene.render.filepath = str(frame_path(out, f) if frames else out.resolve())
             engine.LAST.clear()
-            bpy.ops.render.render(write_still=True)
+            try:
+                bpy.ops.render.render(write_still=True)
+            except RuntimeError as exc:  # "Error: Render error (No space left on device) cannot save: '...'"
+                raise InputError(f"cannot write {scene.render.filepath}: {save_words(str(exc))}") from None
             if frames:
                 print(f"pointao: frame {f} -> {scene.render.filepath}")
         last = dict(engine.LAST)

@@ -313,3 +313,13 @@ def test_a_successful_render_prints_nothing_on_stderr(tmp_path):
                 "-o", tmp_path / "a.png")  # fmt: skip
     assert r.returncode == 0 and (tmp_path / "a.png").exists()
     assert r.stderr == "", r.stderr
+
+
+def test_a_failed_save_is_said_in_a_few_words():
+    """An image Blender cannot save after the output checks passed (a disk filling up during
+    the render) raises RuntimeError with Blender's words; the CLI keeps only the reason."""
+    from pointao.pointao_addon.cli import save_words
+
+    blender = "Error: Render error (No space left on device) cannot save: '/mnt/full/x.png'\n"
+    assert save_words(blender) == "no space left on device"
+    assert save_words("Error: Cannot render, no camera\n") == "Cannot render, no camera"

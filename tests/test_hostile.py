@@ -136,6 +136,8 @@ def test_the_cli_says_one_line(tmp_path):
              (demo + ["--frames", "0-10000000000", "-o", str(tmp_path / "x.png")], "--frames 0-10000000000"),
              (["render", "--demo", "argon", "--demo-size", "99999999999", "-o", str(tmp_path / "x.png")],
               "--demo-size must be")]  # fmt: skip
+    if Path("/proc/self").is_dir():  # a folder that takes no files, even for root (Blender failed to save)
+        runs.append((demo + ["-o", "/proc/x.png"], "cannot write /proc/x.png: the folder takes no new files"))
     exe = Path(sys.executable).parent / "pointao"
     procs = [(args, words, subprocess.Popen([str(exe), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                             text=True)) for args, words in runs]  # fmt: skip
