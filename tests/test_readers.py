@@ -416,6 +416,73 @@ def test_lzf_back_references_overlap():
     assert lzf_decompress(src, 8) == b"abababab"
 
 
+def lzf_cases():
+    """Data of every kind LZF meets: float columns of a smooth scan (short matches between
+    literals), runs, random bytes, a repeated short pattern, a copy from 8,192 bytes back,
+    and a mix."""
+    rng = np.random.default_rng(14)
+    u = np.arange(3000, dtype=np.float64)
+    scan = b"".join(c.astype("<f4").tobytes() for c in (u * 0.01, np.sin(u / 50), np.round(1.5 + u / 1e4, 3)))
+    runs = bytes(5000) + b"\x07" * 3000
+    noise = rng.integers(0, 256, 4000, dtype=np.uint8).tobytes()
+    pattern = (b"xyz" * 2000)[:5999]
+    far = rng.integers(0, 256, 8192, dtype=np.uint8).tobytes()
+    far += far[:300]  # a copy from the longest distance LZF has
+    return {"scan": scan, "runs": runs, "noise": noise, "pattern": pattern, "far": far,
+            "mix": scan[:3000] + runs[:2000] + noise[:1000] + pattern[:3000] + scan[3000:6000]}  # fmt: skip
+
+
+LZF_PATHS = {
+    "defaults": {},
+    "no stored blocks": {"STORED_RUN": 10**9},  # every literal byte a Huffman code
+    "every literal run stored": {"STORED_RUN": 1, "STORED_TOKENS": 3},  # and many blocks of few tokens
+    "small segments": {"SEGMENT": 509},  # the bit stream carried across segments every ~100 tokens
+}
+
+
+@pytest.mark.parametrize("path", LZF_PATHS)
+def test_lzf_decodes_what_an_lzf_compressor_writes(monkeypatch, path):
+    """Streams from a liblzf-format compressor (tests/lzf.py) decode to the original bytes
+    by each of the decoder's ways of writing the literals: DEFLATE codes, stored blocks (of
+    at most 3 tokens, so long runs are cut into several), and segments of 509 input bytes."""
+    from lzf import lzf_compress
+
+    from pointao.importers import pcd
+
+    for name, value in LZF_PATHS[path].items():
+        monkeypatch.setattr(pcd, name, value)
+    for name, raw in lzf_cases().items():
+        for min_match in (3, 6):
+            comp = lzf_compress(raw, min_match)
+            assert len(comp) < len(raw) or name == "noise", name
+            assert pcd.lzf_decompress(comp, len(raw)) == raw, (name, min_match)
+
+
+def test_lzf_damaged_streams_are_value_errors():
+    from lzf import lzf_compress
+
+    from pointao.importers.pcd import lzf_decompress
+
+    raw = lzf_cases()["mix"]
+    comp = lzf_compress(raw)
+    cases = {"cut in a token": (comp[:-1], len(raw)), "one byte short": (comp, len(raw) + 1),
+             "one byte over": (comp, len(raw) - 1), "reference before the start": (b"\x20\x05", 3),
+             "literal past the end": (b"\x05ab", 6), "cut reference": (b"\x00a\xe0\x01", 10)}  # fmt: skip
+    for name, (src, size) in cases.items():
+        with pytest.raises(ValueError, match="LZF"):
+            lzf_decompress(src, size)
+            pytest.fail(name)
+    rng = np.random.default_rng(3)
+    for _ in range(300):  # random damage: the original bytes or a ValueError, never anything else
+        bad = bytearray(comp)
+        bad[rng.integers(len(bad))] = rng.integers(256)
+        try:
+            got = lzf_decompress(bytes(bad), len(raw))
+        except ValueError:
+            continue
+        assert len(got) == len(raw)
+
+
 @pytest.mark.parametrize("mode", ["ascii", "binary", "binary_compressed"])
 def test_pcd_modes_packed_rgb_count_and_organized(tmp_path, mode):
     n = 4  # an organized 2 x 2 cloud with one NaN hole
