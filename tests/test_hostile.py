@@ -92,7 +92,7 @@ def test_the_decompression_cap_can_be_lifted(tmp_path):
     env = dict(os.environ, POINTAO_MAX_EXPANSION="100")
     seconds, problem = read_all([big["pcd_lzf_bomb.pcd"]], env)[big["pcd_lzf_bomb.pcd"]]
     assert problem is None
-    assert seconds < 6.0  # 120 MB expanded: 20 MB/s on a loaded two-core machine (docs/security.md)
+    assert seconds < 6.0  # 120 MB of 264-byte copies: about 200 MB/s on the loaded two-core machine (docs/security.md)
 
 
 def test_a_truncated_gsd_frame_is_left_out_with_a_note(tmp_path):
