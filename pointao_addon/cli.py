@@ -162,7 +162,10 @@ def main(argv=None) -> int:
     except MemoryError:
         message = "not enough memory"
     except OSError as exc:  # writing an output the checks could not foresee (a full disk)
-        message = f"{exc.filename or 'output'}: {os_words(exc)}"
+        words = os_words(exc)
+        message = (
+            f"{exc.filename}: {words}" if exc.filename else f"cannot write the output: {words[:1].lower()}{words[1:]}"
+        )
     print(f"pointao: {one_line(message)}", file=sys.stderr)
     return 2
 

@@ -1,6 +1,7 @@
 """The `pointao` command line contract, run as a user runs it (a subprocess)."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -323,3 +324,20 @@ def test_a_failed_save_is_said_in_a_few_words():
     blender = "Error: Render error (No space left on device) cannot save: '/mnt/full/x.png'\n"
     assert save_words(blender) == "no space left on device"
     assert save_words("Error: Cannot render, no camera\n") == "Cannot render, no camera"
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
+def test_a_full_standard_output_is_one_line(tmp_path):
+    """`pointao info` printing into a full disk (here /dev/full): exit 2 and one line, no
+    traceback."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    np.save(tmp_path / "p.npy", np.zeros((10, 3), np.float32))
+    exe = Path(sys.executable).parent / "pointao"
+    with open("/dev/full", "w") as full:
+        r = subprocess.run([str(exe), "info", str(tmp_path / "p.npy")], stdout=full, stderr=subprocess.PIPE,
+                           text=True, timeout=120)  # fmt: skip
+    assert r.returncode == 2
+    assert r.stderr.splitlines() == ["pointao: cannot write the output: no space left on device"]
