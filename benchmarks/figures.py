@@ -1,4 +1,5 @@
-"""README figures: Phong / SSAO / GTAO / PointAO side by side for each built-in demo, at the defaults.
+"""README figures: Phong / SSAO / GTAO / PointAO side by side for each built-in demo, at the
+defaults of a final render (anti-aliased).
 
     .venv/bin/python benchmarks/figures.py [--width 640 --height 360]
 
@@ -33,8 +34,8 @@ def main(argv=None):
 
     addon = init_gpu()  # imports bpy, which provides the gpu module
     from pointao.pointao_addon import demos
-    from pointao.pointao_addon.chain import Renderer
-    from pointao.pointao_addon.frame import ChainConfig
+    from pointao.pointao_addon.chain import Renderer, render_passes
+    from pointao.pointao_addon.frame import FINAL_ANTIALIAS, ChainConfig
     from pointao.pointao_addon.images import linear_to_srgb
 
     try:
@@ -46,10 +47,10 @@ def main(argv=None):
                                ("GTAO (Medium)", ChainConfig.from_preset("MEDIUM", method="GTAO")),
                                ("PointAO (Medium)", ChainConfig.from_preset("MEDIUM"))]:  # fmt: skip
                 cfg.background = bg
+                cfg.antialias = FINAL_ANTIALIAS  # a final render's default
                 r = Renderer()
                 try:
-                    r.render(frame, cfg)
-                    p = r.read_passes(frame, ("Combined", "AO"))
+                    p = render_passes(r, frame, cfg, ("Combined", "AO"), limit=1 << 30)[0]
                 finally:
                     r.free()
                 panels.append((label, linear_to_srgb(p["Combined"][::-1, :, :3]), p["AO"][::-1]))
