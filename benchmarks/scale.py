@@ -7,6 +7,8 @@ density and radius, uniform positions), at each size and resolution (16:9), on t
 chain (Mesa llvmpipe here), every repetition runs side by side, in this order:
 - the G-buffer stage alone (Renderer.render of a Phong frame with ``timing=True``: its
   "gbuffer" stage, the GPU finished);
+- the same with the point sprites off (``Renderer.use_sprites = False``): one instanced quad
+  per point, the G-buffer as it was before the sprites (``--no-quads`` leaves it out);
 - a whole PointAO Medium frame (every stage from the G-buffer to the shaded image, the GPU
   finished after each; read back not included);
 - a bare point-sprite baseline of this script's own (shaders/bench_sprite_*.glsl): one POINTS
@@ -103,14 +105,14 @@ class SpriteBaseline:
         return (time.perf_counter() - t0) * 1e3
 
 
-def measure(frame, reps: int) -> dict:
+def measure(frame, reps: int, quads: bool = True) -> dict:
     from pointao.pointao_addon.chain import Renderer
     from pointao.pointao_addon.frame import ChainConfig
 
     phong = ChainConfig(method="PHONG")
     medium = ChainConfig.from_preset("MEDIUM", method="POINTAO")
     r = Renderer()
-    runs = {"gbuffer": [], "frame": [], "frame_gbuffer": [], "sprite": []}
+    runs = {"gbuffer": [], "frame": [], "frame_gbuffer": [], "sprite": [], "quads": []}
     stages: dict[str, list] = {}
     try:
         t0 = time.perf_counter()
@@ -119,6 +121,10 @@ def measure(frame, reps: int) -> dict:
         base = None
         for rep in range(reps + 1):  # repetition 0 warms up
             st = dict(r.render(frame, phong, timing=True, upload=False, reuse=False))
+            if quads:  # the instanced quads alone, as before the sprites
+                r.use_sprites = False
+                quad_ms = dict(r.render(frame, phong, timing=True, upload=False, reuse=False))["gbuffer"]
+                r.use_sprites = True
             full = r.render(frame, medium, timing=True, upload=False, reuse=False)
             if base is None:
                 base = SpriteBaseline(r, frame)
@@ -129,11 +135,13 @@ def measure(frame, reps: int) -> dict:
             runs["frame"].append(sum(ms for _, ms in full))
             runs["frame_gbuffer"].append(dict(full)["gbuffer"])
             runs["sprite"].append(sprite)
+            if quads:
+                runs["quads"].append(quad_ms)
             for name, ms in full:
                 stages.setdefault(name, []).append(ms)
     finally:
         r.free()
-    out = {k: statistics.median(v) for k, v in runs.items()}
+    out = {k: statistics.median(v) if v else float("nan") for k, v in runs.items()}
     out["ratio"] = statistics.median(g / s for g, s in zip(runs["gbuffer"], runs["sprite"], strict=True))
     out["stages"] = {k: statistics.median(v) for k, v in stages.items()}
     out["upload"] = upload_ms
@@ -182,14 +190,15 @@ def write_report(results, args, renderer_name, out: Path):
         "ratios. us/point = G-buffer time / points. The frame excludes the upload (once per scene) and the "
         "read back. See the docstring of benchmarks/scale.py for what the baseline is.",
         "",
-        "| scene | points | image | G-buffer ms | us/point | sprite ms | sprite us/point | x sprite | "
-        "PointAO Medium frame ms | its G-buffer ms |",
-        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| scene | points | image | G-buffer ms | us/point | quads only ms | quads us/point | sprite baseline ms "
+        "| baseline us/point | G-buffer / baseline | PointAO Medium frame ms | its G-buffer ms |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in results:
         w, h = r["size"]
         lines.append(
             f"| {r['scene']} | {r['points']:,} | {w} x {h} | {r['gbuffer']:.0f} | {r['gbuffer'] * 1e3 / r['points']:.2f} "
+            f"| {r['quads']:.0f} | {r['quads'] * 1e3 / r['points']:.2f} "
             f"| {r['sprite']:.0f} | {r['sprite'] * 1e3 / r['points']:.2f} | {r['ratio']:.2f} | {r['frame']:.0f} "
             f"| {r['frame_gbuffer']:.0f} |"
         )
@@ -205,6 +214,7 @@ def main(argv=None):
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--out", default=str(OUT))
     ap.add_argument("--json", default=str(ROOT / "out" / "scale.json"))
+    ap.add_argument("--no-quads", action="store_true", help="leave out the instanced-quads-only G-buffer")
     ap.add_argument("--no-report", action="store_true", help="print only (no scale.md / scale.png)")
     args = ap.parse_args(argv)
     import pointao.pointao_addon as addon
@@ -225,7 +235,7 @@ def main(argv=None):
                     w, h = RESOLUTIONS[res]
                     frame = make_frame(pts, w, h, angles)
                     frame.colors = np.ascontiguousarray(cols, np.float32)
-                    m = measure(frame, args.reps)
+                    m = measure(frame, args.reps, quads=not args.no_quads)
                     m.update(scene=scene, points=frame.point_count, res=res, size=(w, h))
                     results.append(m)
                     print(json.dumps({k: (round(v, 2) if isinstance(v, float) else v) for k, v in m.items()

@@ -60,6 +60,40 @@ def forget_bound_shader() -> None:
     gpu.shader.from_builtin("UNIFORM_COLOR").bind()
 
 
+SPRITES = True  # draw points as point sprites where they fit (False: instanced quads only)
+PROBE_WIDTH = 4096
+_PROBE: dict = {}
+
+
+def sprite_limit() -> float:
+    """The largest point-sprite side in pixels this GPU draws (0: it ignores gl_PointSize),
+    measured once per process: a point of side 2 * PROBE_WIDTH centred on the left edge of a
+    PROBE_WIDTH x 1 target covers half its side. The probe's shader and target are kept (see
+    forget_bound_shader for why a freed shader is a hazard)."""
+    if "limit" not in _PROBE:
+        sh = _PROBE["shader"] = shader_lib.build(
+            "sprite_probe", "sprite_probe_vert.glsl", "sprite_probe_frag.glsl",
+            vertex_in=(("VEC2", "pos"),), push=(("FLOAT", "probe_size"),),
+        )  # fmt: skip
+        t = _PROBE["target"] = Target((PROBE_WIDTH, 1), ("RGBA16F",))
+        batch = _PROBE["batch"] = batch_for_shader(sh, "POINTS", {"pos": [(-1.0, 0.0)]})
+        with t.fb.bind():
+            gpu.state.viewport_set(0, 0, PROBE_WIDTH, 1)
+            t.fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+            gpu.state.depth_test_set("NONE")
+            gpu.state.program_point_size_set(True)
+            try:
+                sh.bind()
+                sh.uniform_float("probe_size", 2.0 * PROBE_WIDTH)
+                batch.draw(sh)
+            finally:
+                gpu.state.program_point_size_set(False)
+        covered = int(np.count_nonzero(t.read(0, 4)[..., 0] > 0.5))
+        # a little under what was drawn: the side is not known to the pixel
+        _PROBE["limit"] = float(2 * covered - 4) if covered >= 8 else 0.0
+    return _PROBE["limit"]
+
+
 def float_buffer(arr: np.ndarray) -> gpu.types.Buffer:
     flat = np.ascontiguousarray(arr, dtype=np.float32).ravel()
     return gpu.types.Buffer("FLOAT", flat.size, flat)
@@ -100,43 +134,113 @@ def pack_kernel(config: ChainConfig) -> np.ndarray:
     return out.ravel()
 
 
+def half_rounded(arr: np.ndarray) -> np.ndarray:
+    """float32 values rounded to float16 and back: what an RGBA16F texture held, so colours and
+    contact coefficients from a vertex buffer are those of the textures they replace."""
+    return np.ascontiguousarray(arr, np.float32).astype(np.float16).astype(np.float32)
+
+
+def vertex_buffer(attrs: dict) -> gpu.types.GPUVertBuf:
+    """One vertex buffer of float32 vec4 attributes {name: (n, 4) array}."""
+    fmt = gpu.types.GPUVertFormat()
+    for name in attrs:
+        fmt.attr_add(id=name, comp_type="F32", len=4, fetch_mode="FLOAT")
+    n = len(next(iter(attrs.values())))
+    vbo = gpu.types.GPUVertBuf(fmt, n)
+    for name, arr in attrs.items():
+        vbo.attr_fill(name, np.ascontiguousarray(arr, np.float32))
+    return vbo
+
+
 class PointBatch:
-    """One group of points on the GPU: xyz + radius and colour textures, local origin."""
+    """One group of points on the GPU, stored relative to a local origin: a vertex buffer of
+    xyz + radius and colour for the point sprites; the textures of the instanced quads and the
+    contact coefficients are made on first use."""
 
     def __init__(self, frame: FrameInput, start: int, end: int):
         pts = frame.points[start:end]
         self.count = n = len(pts)
         self.origin = np.round(0.5 * (pts[:, :3].min(0) + pts[:, :3].max(0)))
-        self.width = width = min(n, POINT_TEX_WIDTH)
-        rows = -(-n // width)
-        data = np.zeros((rows * width, 4), np.float32)
-        data[:n, :3] = pts[:, :3] - self.origin
-        data[:n, 3] = pts[:, 3]
-        cols = np.zeros((rows * width, 4), np.float32)
-        cols[:n] = frame.colors[start:end]
-        self.points = gpu.types.GPUTexture((width, rows), format="RGBA32F", data=float_buffer(data))
-        self.colors = gpu.types.GPUTexture((width, rows), format="RGBA16F", data=float_buffer(cols))
+        self.width = min(n, POINT_TEX_WIDTH)
+        local = np.empty((n, 4), np.float32)
+        local[:, :3] = pts[:, :3] - self.origin
+        local[:, 3] = pts[:, 3]
+        self.lo, self.hi = local[:, :3].min(0).astype(np.float64), local[:, :3].max(0).astype(np.float64)
+        self.r_max = float(local[:, 3].max())
+        self._local = local
+        self._colors = half_rounded(frame.colors[start:end])
+        self._vbo = vertex_buffer({"pos_r": local, "col": self._colors})
+        self._batches = {}
+        self._textures = None
         self._pts = pts
         self._contact = None
 
+    def texture(self, arr: np.ndarray, fmt: str) -> gpu.types.GPUTexture:
+        """(n, 4) per-point values as a POINT_TEX_WIDTH-wide texture (texel i = point i)."""
+        n, width = self.count, self.width
+        rows = -(-n // width)
+        data = np.zeros((rows * width, 4), np.float32)
+        data[:n] = arr
+        return gpu.types.GPUTexture((width, rows), format=fmt, data=float_buffer(data))
+
+    def textures(self):
+        """Position + radius and colour textures, read by the instanced quads (by gl_InstanceID)."""
+        if self._textures is None:
+            self._textures = (self.texture(self._local, "RGBA32F"), self.texture(self._colors, "RGBA16F"))
+        return self._textures
+
+    def contact_coefficients(self) -> np.ndarray:
+        """(n, 8) float32: the points' contact visibility (contact.coefficients), rounded as
+        the RGBA16F textures hold them; with too many points to compute at render time,
+        visibility 1."""
+        if self.count <= contact.MAX_POINTS:
+            coef = contact.cached_coefficients(self._pts)
+        else:
+            coef = np.zeros((self.count, 8), np.float32)
+        return half_rounded(coef)
+
     def contact(self):
-        """The two textures of the points' contact visibility (contact.coefficients), made on
-        first use: only PointAO reads them."""
+        """The two textures of the contact coefficients, made on first use: only PointAO's
+        quads read them (the sprites take them from a vertex buffer, batch(True))."""
         if self._contact is None:
-            if self.count <= contact.MAX_POINTS:
-                coef = contact.cached_coefficients(self._pts)
-            else:  # too many to compute at render time: visibility 1
-                coef = np.zeros((self.count, 8), np.float32)
-            n, width = self.count, self.width
-            rows = -(-n // width)
-            packed = np.zeros((2, rows * width, 4), np.float32)
-            packed[0, :n] = coef[:, :4]
-            packed[1, :n] = coef[:, 4:]
-            packed[1, n:, 3] = 1.0
-            self._contact = tuple(
-                gpu.types.GPUTexture((width, rows), format="RGBA16F", data=float_buffer(packed[k])) for k in (0, 1)
-            )
+            coef = self.contact_coefficients()
+            self._contact_coef = coef
+            self._contact = (self.texture(coef[:, :4], "RGBA16F"), self.texture(coef[:, 4:], "RGBA16F"))
         return self._contact
+
+    def batch(self, with_contact: bool) -> gpu.types.GPUBatch:
+        """The points as POINTS; with the contact coefficients as two more attributes."""
+        b = self._batches.get(with_contact)
+        if b is None:
+            b = self._batches[with_contact] = gpu.types.GPUBatch(type="POINTS", buf=self._vbo)
+            if with_contact:
+                coef = getattr(self, "_contact_coef", None)
+                coef = self.contact_coefficients() if coef is None else coef
+                self._contact_coef = coef
+                self._contact_vbo = vertex_buffer({"contact_a": coef[:, :4], "contact_b": coef[:, 4:]})
+                b.vertbuf_add(self._contact_vbo)
+        return b
+
+    def sprite_bound(self, frame: FrameInput, offset) -> float:
+        """An upper bound of the sprite side (pixels, sprite_side in common.glsl) of any of
+        these points in ``frame``; inf when a sphere may reach the plane of the eye. The
+        batch's spheres have centres in the box [lo, hi] + offset (frame-local) and radius
+        <= r_max: depth is least and distance greatest at a corner of the box."""
+        lo, hi = self.lo + offset, self.hi + offset
+        corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        view = corners @ frame.view_local().T
+        r = self.r_max
+        px = max(abs(frame.proj[0, 0]) * frame.width, abs(frame.proj[1, 1]) * frame.height) / 2
+        if frame.ortho:
+            extent = 2 * r * px
+        else:
+            b_min = float(np.min(-view[:, 2]))
+            den = b_min * b_min - r * r
+            if b_min <= 0 or den <= 1e-6 * b_min * b_min:
+                return float("inf")
+            extent = 2 * r * float(np.linalg.norm(view[:, :3], axis=1).max()) / den * px
+        # the centre moved into the image at most doubles the side; one pixel of margin
+        return 2 * extent * (1 + 1e-4) + 1.0
 
 
 class Target:
@@ -195,20 +299,7 @@ class GBufferPass(Pass):
             gpu.state.blend_set("NONE")
             try:
                 if ctx.point_count:
-                    sh = ctx.shader(("points", self.contact))
-                    sh.bind()
-                    ctx.bind_blocks(sh)
-                    for b in ctx.point_batches.values():
-                        bind_sampler(sh, "points_tex", b.points)
-                        bind_sampler(sh, "colors_tex", b.colors)
-                        if self.contact:
-                            ca, cb = b.contact()
-                            bind_sampler(sh, "contact_a", ca)
-                            bind_sampler(sh, "contact_b", cb)
-                        sh.uniform_int("tex_width", b.width)
-                        sh.uniform_float("batch_offset", tuple(b.origin - ctx.origin))
-                        ctx.quad_batch.draw_instanced(sh, instance_start=0, instance_count=b.count)
-                        ctx.draw_calls += 1
+                    self.draw_points(ctx)
                 if ctx.surface_batch is not None:
                     sh = ctx.shader(("surface",))
                     sh.bind()
@@ -218,6 +309,49 @@ class GBufferPass(Pass):
             finally:
                 gpu.state.depth_test_set("NONE")
                 gpu.state.depth_mask_set(False)
+
+    def draw_points(self, ctx):
+        """Point sprites for every batch (spheres whose sprite would exceed the GPU's point
+        size are skipped there), then instanced quads for the batches that may hold such
+        spheres, drawing only those; with sprites off (limit 0), quads for every point."""
+        limit = ctx.sprite_limit
+        offsets = {key: tuple(b.origin - ctx.origin) for key, b in ctx.point_batches.items()}
+        if limit > 0:
+            sh = ctx.shader(("sprites", self.contact))
+            sh.bind()
+            ctx.bind_blocks(sh)
+            sh.uniform_float("sprite_limit", limit)
+            gpu.state.program_point_size_set(True)
+            try:
+                for key, b in ctx.point_batches.items():
+                    sh.uniform_float("batch_offset", offsets[key])
+                    b.batch(self.contact).draw(sh)
+                    ctx.draw_calls += 1
+            finally:
+                gpu.state.program_point_size_set(False)
+        quads = [
+            (key, b)
+            for key, b in ctx.point_batches.items()
+            if limit <= 0 or b.sprite_bound(ctx.frame, np.asarray(offsets[key])) > 0.9 * limit
+        ]
+        if not quads:
+            return
+        sh = ctx.shader(("points", self.contact))
+        sh.bind()
+        ctx.bind_blocks(sh)
+        sh.uniform_float("sprite_limit", limit)
+        for key, b in quads:
+            points_tex, colors_tex = b.textures()
+            bind_sampler(sh, "points_tex", points_tex)
+            bind_sampler(sh, "colors_tex", colors_tex)
+            if self.contact:
+                ca, cb = b.contact()
+                bind_sampler(sh, "contact_a", ca)
+                bind_sampler(sh, "contact_b", cb)
+            sh.uniform_int("tex_width", b.width)
+            sh.uniform_float("batch_offset", offsets[key])
+            ctx.quad_batch.draw_instanced(sh, instance_start=0, instance_count=b.count)
+            ctx.draw_calls += 1
 
     def output(self, ctx):
         return ctx.targets["gbuffer"]
@@ -461,6 +595,8 @@ class Renderer:
         self.stage_keys: dict[str, object] = {}
         self.geometry_key = None
         self.draw_calls = 0
+        self.use_sprites = SPRITES
+        self.sprite_limit = 0.0  # side limit of the point sprites this render (0: quads only)
         self.full_size = (1, 1)
         self.sizes = [(1, 1)]
 
@@ -496,10 +632,28 @@ class Renderer:
                       ("VEC4", "v_contact_b")),
                 samplers=samplers,
                 outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("VEC2", "out_thick")),
-                push=(("INT", "tex_width"), ("VEC3", "batch_offset")),
+                push=(("INT", "tex_width"), ("VEC3", "batch_offset"), ("FLOAT", "sprite_limit")),
                 defines=(("CONTACT", "1"),) if with_contact else (),
                 depth_write=True,
             )  # fmt: skip
+        if kind == "sprites":
+            with_contact = key[1]
+            attrs = (("VEC4", "pos_r"), ("VEC4", "col"))
+            if with_contact:
+                attrs += (("VEC4", "contact_a"), ("VEC4", "contact_b"))
+            return shader_lib.build(
+                "sprites_contact" if with_contact else kind, "gbuffer_sprites_vert.glsl", "gbuffer_points_frag.glsl",
+                vertex_in=attrs,
+                flat=(("VEC3", "v_center"), ("FLOAT", "v_radius"), ("VEC2", "v_px"), ("VEC4", "v_color"),
+                      ("VEC4", "v_contact_a"), ("VEC4", "v_contact_b")),
+                outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("VEC2", "out_thick")),
+                push=(("VEC3", "batch_offset"), ("FLOAT", "sprite_limit")),
+                defines=(("SPRITE", "1"),) + ((("CONTACT", "1"),) if with_contact else ()),
+                depth_write=True,
+            )  # fmt: skip
+        if kind == "sprite_probe":
+            return shader_lib.build(kind, "sprite_probe_vert.glsl", "sprite_probe_frag.glsl",
+                                    vertex_in=(("VEC2", "pos"),), push=(("FLOAT", "probe_size"),))  # fmt: skip
         if kind == "surface":
             return shader_lib.build(
                 kind, "gbuffer_surface_vert.glsl", "gbuffer_surface_frag.glsl",
@@ -620,6 +774,7 @@ class Renderer:
         from the G-buffer on, and an unchanged redraw runs nothing. Geometry is uploaded
         only when ``frame.geometry_key`` changes. With ``reuse=False`` every stage runs."""
         config = config.clamped()
+        self.sprite_limit = sprite_limit() if self.use_sprites else 0.0
         forget_bound_shader()
         if not reuse:
             self.stage_keys.clear()

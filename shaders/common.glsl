@@ -115,3 +115,45 @@ float depth_in_slab(float z)
 {
   return clamp((z - frame.scene.x) * frame.scene.z, 0.0, 1.0);
 }
+
+/* Window-space (pixel) bounding box [lo, hi] of the sphere with view-space centre c and
+ * radius r: in a perspective view the tangent planes through the eye containing the y axis
+ * (x extent) and the x axis (y extent), x / depth = (a b +- r sqrt(a^2 + b^2 - r^2)) /
+ * (b^2 - r^2) with a = c.x, b = -c.z; in an orthographic view c +- r. False when there is no
+ * finite box: the sphere reaches the plane of the eye (twin: chain.sprite_bound bounds it). */
+bool sphere_pixel_box(vec3 c, float r, out vec2 lo, out vec2 hi)
+{
+  mat4 pm = frame.proj;
+  vec2 scale = vec2(pm[0][0], pm[1][1]);
+  vec2 ndc_lo, ndc_hi;
+  lo = vec2(0.0);
+  hi = vec2(0.0);
+  if (is_ortho()) {
+    vec2 ndc = scale * c.xy + vec2(pm[2][0], pm[2][1]) * c.z + vec2(pm[3][0], pm[3][1]);
+    ndc_lo = ndc - abs(scale) * r;
+    ndc_hi = ndc + abs(scale) * r;
+  }
+  else {
+    float b = -c.z;
+    float den = b * b - r * r;
+    if (!(b > 0.0 && den > 0.0)) {
+      return false;
+    }
+    vec2 root = r * sqrt(c.xy * c.xy + den);
+    ndc_lo = scale * ((c.xy * b - root) / den) - vec2(pm[2][0], pm[2][1]);
+    ndc_hi = scale * ((c.xy * b + root) / den) - vec2(pm[2][0], pm[2][1]);
+  }
+  vec2 p0 = (ndc_lo * 0.5 + 0.5) * frame.size.xy;
+  vec2 p1 = (ndc_hi * 0.5 + 0.5) * frame.size.xy;
+  lo = min(p0, p1);
+  hi = max(p0, p1);
+  return true;
+}
+
+/* Side in pixels of the point sprite centred at `mid` that covers [lo, hi] (one pixel of
+ * margin: the square covers the pixel centres strictly inside it). */
+float sprite_side(vec2 lo, vec2 hi, vec2 mid)
+{
+  vec2 ext = max(hi - mid, mid - lo);
+  return 2.0 * max(ext.x, ext.y) + 1.0;
+}

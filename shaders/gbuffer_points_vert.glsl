@@ -1,4 +1,5 @@
-/* Sphere impostors, one instanced quad per point.
+/* Sphere impostors, one instanced quad per point: every point (sprite_limit 0), or only those
+ * the point sprites cannot draw (see gbuffer_sprites_vert.glsl).
  * The quad lies in the plane through the sphere centre perpendicular to the eye ray (or
  * to the view axis for orthographic views) and has half-size r*L/sqrt(L^2 - r^2): the
  * cross-section of the sphere's tangent cone, so the quad covers the exact silhouette. */
@@ -24,6 +25,14 @@ void main()
     e1 = normalize(cross(a, dir));
     e2 = cross(dir, e1);
     s = r * sqrt(l2 / max(l2 - r * r, 1e-30));
+  }
+  if (sprite_limit > 0.0 && !cull) {
+    /* drawn as a point sprite (gbuffer_sprites_vert.glsl) unless it has no finite box or is
+     * near the sprites' size limit (drawn by both there: no gap from rounding) */
+    vec2 lo, hi;
+    if (sphere_pixel_box(c, r, lo, hi)) {
+      cull = sprite_side(lo, hi, clamp(0.5 * (lo + hi), vec2(0.0), frame.size.xy)) <= 0.9 * sprite_limit;
+    }
   }
   vec3 q = (corner.x * e1 + corner.y * e2) * s;
   v_q = q;

@@ -1,0 +1,36 @@
+/* Sphere impostors, one point sprite per point (POINTS, attributes from the vertex buffer).
+ * The sprite is the square around the sphere's exact pixel bounding box (sphere_pixel_box),
+ * its centre moved into the image when the box sticks out (a point whose vertex is outside
+ * the clip volume is not drawn), the side grown to match. The fragment shader ray-casts the
+ * sphere from gl_FragCoord. Spheres with no finite box or a side above sprite_limit are left
+ * to the instanced quads (gbuffer_points_vert.glsl, drawn only where they may occur). */
+void main()
+{
+  vec3 c = (frame.view * vec4(pos_r.xyz + batch_offset, 1.0)).xyz;
+  float r = pos_r.w;
+  vec2 lo, hi;
+  bool keep = r > 0.0 && sphere_pixel_box(c, r, lo, hi);
+  /* nothing of the box on the image */
+  keep = keep && all(lessThan(lo, frame.size.xy)) && all(greaterThan(hi, vec2(0.0)));
+  vec2 mid = clamp(0.5 * (lo + hi), vec2(0.0), frame.size.xy);
+  float side = sprite_side(lo, hi, mid);
+  keep = keep && side <= sprite_limit;
+  /* the centre's pixel position, from the same linear map the fragment shader inverts */
+  mat4 pm = frame.proj;
+  vec2 scale = vec2(pm[0][0], pm[1][1]);
+  vec2 ndc = is_ortho() ? scale * c.xy + vec2(pm[2][0], pm[2][1]) * c.z + vec2(pm[3][0], pm[3][1]) :
+                          scale * (c.xy / -c.z) - vec2(pm[2][0], pm[2][1]);
+  v_px = (ndc * 0.5 + 0.5) * frame.size.xy;
+  v_center = c;
+  v_radius = r;
+  v_color = col;
+#ifdef CONTACT
+  v_contact_a = contact_a;
+  v_contact_b = contact_b;
+#else
+  v_contact_a = vec4(0.0);
+  v_contact_b = vec4(0.0, 0.0, 0.0, 1.0);
+#endif
+  gl_PointSize = keep ? side : 1.0;
+  gl_Position = keep ? vec4(mid * frame.size.zw * 2.0 - 1.0, 0.0, 1.0) : vec4(2.0, 2.0, 2.0, 1.0);
+}

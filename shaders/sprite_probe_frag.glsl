@@ -1,0 +1,4 @@
+void main()
+{
+  out_color = vec4(1.0);
+}
