@@ -239,8 +239,8 @@ class PointBatch:
             if b_min <= 0 or den <= 1e-6 * b_min * b_min:
                 return float("inf")
             extent = 2 * r * float(np.linalg.norm(view[:, :3], axis=1).max()) / den * px
-        # the centre moved into the image at most doubles the side; one pixel of margin
-        return 2 * extent * (1 + 1e-4) + 1.0
+        # the centre moved into the image at most doubles the side
+        return 2 * extent * (1 + 1e-4) + shader_lib.SPRITE_MARGIN
 
 
 class Target:
@@ -619,38 +619,8 @@ class Renderer:
         full = dict(vertex="fullscreen_vert.glsl", vertex_in=(("VEC2", "pos"),))
         ao_out = (("VEC4", "out_ao"),)
         kind = key[0]
-        if kind == "points":
-            with_contact = key[1]
-            samplers = (("FLOAT_2D", "points_tex"), ("FLOAT_2D", "colors_tex"))
-            if with_contact:
-                samplers += (("FLOAT_2D", "contact_a"), ("FLOAT_2D", "contact_b"))
-            return shader_lib.build(
-                "points_contact" if with_contact else kind, "gbuffer_points_vert.glsl", "gbuffer_points_frag.glsl",
-                vertex_in=(("VEC2", "corner"),),
-                smooth=(("VEC3", "v_q"),),
-                flat=(("VEC3", "v_center"), ("FLOAT", "v_radius"), ("VEC4", "v_color"), ("VEC4", "v_contact_a"),
-                      ("VEC4", "v_contact_b")),
-                samplers=samplers,
-                outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("VEC2", "out_thick")),
-                push=(("INT", "tex_width"), ("VEC3", "batch_offset"), ("FLOAT", "sprite_limit")),
-                defines=(("CONTACT", "1"),) if with_contact else (),
-                depth_write=True,
-            )  # fmt: skip
-        if kind == "sprites":
-            with_contact = key[1]
-            attrs = (("VEC4", "pos_r"), ("VEC4", "col"))
-            if with_contact:
-                attrs += (("VEC4", "contact_a"), ("VEC4", "contact_b"))
-            return shader_lib.build(
-                "sprites_contact" if with_contact else kind, "gbuffer_sprites_vert.glsl", "gbuffer_points_frag.glsl",
-                vertex_in=attrs,
-                flat=(("VEC3", "v_center"), ("FLOAT", "v_radius"), ("VEC2", "v_px"), ("VEC4", "v_color"),
-                      ("VEC4", "v_contact_a"), ("VEC4", "v_contact_b")),
-                outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("VEC2", "out_thick")),
-                push=(("VEC3", "batch_offset"), ("FLOAT", "sprite_limit")),
-                defines=(("SPRITE", "1"),) + ((("CONTACT", "1"),) if with_contact else ()),
-                depth_write=True,
-            )  # fmt: skip
+        if kind in ("points", "sprites"):
+            return self._compile_points(kind == "sprites", key[1])
         if kind == "sprite_probe":
             return shader_lib.build(kind, "sprite_probe_vert.glsl", "sprite_probe_frag.glsl",
                                     vertex_in=(("VEC2", "pos"),), push=(("FLOAT", "probe_size"),))  # fmt: skip
@@ -710,6 +680,33 @@ class Renderer:
                                     defines=(("AA_FACTOR", str(int(factor))),) + ((("USE_AO", "1"),) if use_ao else ()),
                                     **full)  # fmt: skip
         raise KeyError(key)
+
+    @staticmethod
+    def _compile_points(sprite: bool, with_contact: bool):
+        """The G-buffer's sphere impostors: point sprites (attributes from the vertex buffer)
+        or instanced quads (from textures by gl_InstanceID); the same fragment shader."""
+        flat = (("VEC4", "v_sphere"), ("VEC3", "v_color"))
+        contact_in = (("VEC4", "contact_a"), ("VEC4", "contact_b")) if with_contact else ()
+        if with_contact:
+            flat += (("VEC4", "v_contact_a"), ("VEC4", "v_contact_b"))
+        if sprite:
+            stage = dict(vertex_in=(("VEC4", "pos_r"), ("VEC4", "col")) + contact_in, flat=flat + (("VEC4", "v_pixel"),),
+                         push=(("VEC3", "batch_offset"), ("FLOAT", "sprite_limit")))  # fmt: skip
+        else:
+            samplers = (("FLOAT_2D", "points_tex"), ("FLOAT_2D", "colors_tex"))
+            stage = dict(vertex_in=(("VEC2", "corner"),), smooth=(("VEC3", "v_q"),), flat=flat,
+                         samplers=samplers + tuple(("FLOAT_2D", name) for _, name in contact_in),
+                         push=(("INT", "tex_width"), ("VEC3", "batch_offset"), ("FLOAT", "sprite_limit")))  # fmt: skip
+        kind = "sprites" if sprite else "points"
+        return shader_lib.build(
+            f"{kind}_contact" if with_contact else kind,
+            f"gbuffer_{kind}_vert.glsl",
+            "gbuffer_points_frag.glsl",
+            outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("VEC2", "out_thick")),
+            defines=((("SPRITE", "1"),) if sprite else ()) + ((("CONTACT", "1"),) if with_contact else ()),
+            depth_write=True,
+            **stage,
+        )
 
     @property
     def quad_batch(self):

@@ -17,6 +17,8 @@ def glsl(name: str) -> str:
     return (SHADER_DIR / name).read_text(encoding="utf-8")
 
 
+SPRITE_MARGIN = 0.25  # pixels added to a point sprite's side for rounding (common.glsl sprite_side)
+
 # Constants the GLSL stages share with their NumPy twin, defined once in reference.py.
 SHARED_DEFINES = (
     ("BACKGROUND_Z", f"{ref.BACKGROUND_Z:.6e}"),
@@ -35,6 +37,7 @@ SHARED_DEFINES = (
     ("CONTACT_RADII", repr(float(ref.CONTACT_RADII))),
     ("CONTACT_PX_LO", repr(float(ref.CONTACT_PX_LO))),
     ("CONTACT_PX_HI", repr(float(ref.CONTACT_PX_HI))),
+    ("SPRITE_MARGIN", repr(SPRITE_MARGIN)),
 )
 
 

@@ -150,10 +150,10 @@ bool sphere_pixel_box(vec3 c, float r, out vec2 lo, out vec2 hi)
   return true;
 }
 
-/* Side in pixels of the point sprite centred at `mid` that covers [lo, hi] (one pixel of
- * margin: the square covers the pixel centres strictly inside it). */
+/* Side in pixels of the point sprite centred at `mid` that covers [lo, hi], with a quarter
+ * pixel of margin for rounding (the square covers the pixel centres inside it). */
 float sprite_side(vec2 lo, vec2 hi, vec2 mid)
 {
   vec2 ext = max(hi - mid, mid - lo);
-  return 2.0 * max(ext.x, ext.y) + 1.0;
+  return 2.0 * max(ext.x, ext.y) + SPRITE_MARGIN;
 }

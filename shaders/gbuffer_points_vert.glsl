@@ -36,15 +36,11 @@ void main()
   }
   vec3 q = (corner.x * e1 + corner.y * e2) * s;
   v_q = q;
-  v_center = c;
-  v_radius = r;
-  v_color = col;
+  v_sphere = vec4(c, r);
+  v_color = col.rgb;
 #ifdef CONTACT
   v_contact_a = texelFetch(contact_a, t, 0);
   v_contact_b = texelFetch(contact_b, t, 0);
-#else
-  v_contact_a = vec4(0.0);
-  v_contact_b = vec4(0.0, 0.0, 0.0, 1.0);
 #endif
   gl_Position = cull ? vec4(2.0, 2.0, 2.0, 1.0) : frame.proj * vec4(c + q, 1.0);
 }

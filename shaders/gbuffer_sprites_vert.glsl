@@ -2,7 +2,8 @@
  * The sprite is the square around the sphere's exact pixel bounding box (sphere_pixel_box),
  * its centre moved into the image when the box sticks out (a point whose vertex is outside
  * the clip volume is not drawn), the side grown to match. The fragment shader ray-casts the
- * sphere from gl_FragCoord. Spheres with no finite box or a side above sprite_limit are left
+ * sphere from gl_FragCoord (see
+ * gbuffer_points_frag.glsl). Spheres with no finite box or a side above sprite_limit are left
  * to the instanced quads (gbuffer_points_vert.glsl, drawn only where they may occur). */
 void main()
 {
@@ -20,16 +21,14 @@ void main()
   vec2 scale = vec2(pm[0][0], pm[1][1]);
   vec2 ndc = is_ortho() ? scale * c.xy + vec2(pm[2][0], pm[2][1]) * c.z + vec2(pm[3][0], pm[3][1]) :
                           scale * (c.xy / -c.z) - vec2(pm[2][0], pm[2][1]);
-  v_px = (ndc * 0.5 + 0.5) * frame.size.xy;
-  v_center = c;
-  v_radius = r;
-  v_color = col;
+  /* and the offset of the eye rays per pixel at the centre's depth, in the plane z = c.z */
+  vec2 per_pixel = 2.0 * frame.size.zw / scale * (is_ortho() ? 1.0 : -c.z);
+  v_pixel = vec4((ndc * 0.5 + 0.5) * frame.size.xy, per_pixel);
+  v_sphere = vec4(c, r);
+  v_color = col.rgb;
 #ifdef CONTACT
   v_contact_a = contact_a;
   v_contact_b = contact_b;
-#else
-  v_contact_a = vec4(0.0);
-  v_contact_b = vec4(0.0, 0.0, 0.0, 1.0);
 #endif
   gl_PointSize = keep ? side : 1.0;
   gl_Position = keep ? vec4(mid * frame.size.zw * 2.0 - 1.0, 0.0, 1.0) : vec4(2.0, 2.0, 2.0, 1.0);
