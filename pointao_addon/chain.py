@@ -152,23 +152,57 @@ def vertex_buffer(attrs: dict) -> gpu.types.GPUVertBuf:
     return vbo
 
 
+CHUNK_POINTS = 32768  # points per spatial chunk on average (the unit of frustum culling)
+
+
+def grid_chunks(xyz: np.ndarray, target: int) -> tuple[np.ndarray, np.ndarray]:
+    """Points sorted into the cells of a grid over their box with about ``target`` points a
+    cell on average: (order, starts), order a stable permutation (points of one cell keep
+    their order, so duplicates stay in one chunk in their order), starts the first index of
+    each non-empty cell in that order and len(xyz) at the end."""
+    n = len(xyz)
+    cells_wanted = max(1, n // max(target, 1))
+    if cells_wanted == 1:
+        return np.arange(n), np.array([0, n])
+    lo, hi = xyz.min(0), xyz.max(0)
+    ext = np.maximum(hi - lo, 1e-6 * max(float(np.max(hi - lo)), 1e-30))
+    side = float(np.prod(ext) / cells_wanted) ** (1 / 3)
+    for _ in range(40):  # a flat axis holds one cell: grow the cells there, shrink the others
+        dims = np.maximum(1, np.ceil(ext / side)).astype(np.int64)
+        ratio = float(np.prod(dims)) / cells_wanted
+        if 0.5 < ratio < 2:
+            break
+        side *= ratio ** (1 / 3)
+    idx = np.minimum(((xyz - lo) / ext * dims).astype(np.int64), dims - 1)
+    cell = (idx[:, 0] * dims[1] + idx[:, 1]) * dims[2] + idx[:, 2]
+    order = np.argsort(cell, kind="stable")
+    counts = np.bincount(cell, minlength=int(np.prod(dims)))
+    counts = counts[counts > 0]
+    return order, np.concatenate([[0], np.cumsum(counts)])
+
+
 class PointBatch:
-    """One group of points on the GPU, stored relative to a local origin: a vertex buffer of
-    xyz + radius and colour for the point sprites; the textures of the instanced quads and the
-    contact coefficients are made on first use."""
+    """One group of points on the GPU, stored relative to a local origin and sorted into
+    spatial chunks (grid_chunks) with their bounds: a vertex buffer of xyz + radius and colour
+    for the point sprites; the textures of the instanced quads and the contact coefficients
+    are made on first use."""
 
     def __init__(self, frame: FrameInput, start: int, end: int):
         pts = frame.points[start:end]
         self.count = n = len(pts)
         self.origin = np.round(0.5 * (pts[:, :3].min(0) + pts[:, :3].max(0)))
         self.width = min(n, POINT_TEX_WIDTH)
+        order, self.starts = grid_chunks(pts[:, :3], CHUNK_POINTS)
+        self.order = order
         local = np.empty((n, 4), np.float32)
-        local[:, :3] = pts[:, :3] - self.origin
-        local[:, 3] = pts[:, 3]
-        self.lo, self.hi = local[:, :3].min(0).astype(np.float64), local[:, :3].max(0).astype(np.float64)
-        self.r_max = float(local[:, 3].max())
+        local[:, :3] = pts[order, :3] - self.origin
+        local[:, 3] = pts[order, 3]
+        first = self.starts[:-1]
+        self.chunk_lo = np.minimum.reduceat(local[:, :3], first).astype(np.float64)
+        self.chunk_hi = np.maximum.reduceat(local[:, :3], first).astype(np.float64)
+        self.chunk_r = np.maximum.reduceat(local[:, 3], first).astype(np.float64)
         self._local = local
-        self._colors = half_rounded(frame.colors[start:end])
+        self._colors = half_rounded(frame.colors[start:end][order])
         self._vbo = vertex_buffer({"pos_r": local, "col": self._colors})
         self._batches = {}
         self._textures = None
@@ -194,7 +228,7 @@ class PointBatch:
         the RGBA16F textures hold them; with too many points to compute at render time,
         visibility 1."""
         if self.count <= contact.MAX_POINTS:
-            coef = contact.cached_coefficients(self._pts)
+            coef = contact.cached_coefficients(self._pts)[self.order]
         else:
             coef = np.zeros((self.count, 8), np.float32)
         return half_rounded(coef)
@@ -221,26 +255,43 @@ class PointBatch:
                 b.vertbuf_add(self._contact_vbo)
         return b
 
-    def sprite_bound(self, frame: FrameInput, offset) -> float:
-        """An upper bound of the sprite side (pixels, sprite_side in common.glsl) of any of
-        these points in ``frame``; inf when a sphere may reach the plane of the eye. The
-        batch's spheres have centres in the box [lo, hi] + offset (frame-local) and radius
-        <= r_max: depth is least and distance greatest at a corner of the box."""
-        lo, hi = self.lo + offset, self.hi + offset
-        corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-        view = corners @ frame.view_local().T
-        r = self.r_max
+    def chunk_views(self, frame: FrameInput, offset) -> tuple[np.ndarray, np.ndarray]:
+        """(visible, sprite_bound) per chunk in ``frame``. visible: some corner of the chunk's
+        box grown by its largest radius is inside every clip plane's half-space (a convex box
+        outside one plane holds no visible sphere; the fragment shader discards outside
+        [near, far] anyway). sprite_bound: an upper bound of the sprite side (pixels,
+        sprite_side in common.glsl) of its points, inf when a sphere may reach the plane of the
+        eye: depth is least and distance greatest at a corner of the box of centres."""
+        lo, hi, r = self.chunk_lo + offset, self.chunk_hi + offset, self.chunk_r
+        pick = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], bool)  # corner k takes hi where set
+        centres = np.where(pick[None], hi[:, None], lo[:, None])  # (chunks, 8, 3)
+        grown = np.where(pick[None], (hi + r[:, None])[:, None], (lo - r[:, None])[:, None])
+        view = frame.view_local()
+        clip = np.concatenate([grown, np.ones(grown.shape[:2] + (1,))], axis=-1) @ (frame.proj @ view).T
+        x, y, z, w = np.moveaxis(clip, -1, 0)
+        visible = ~(np.all(x > w, 1) | np.all(x < -w, 1) | np.all(y > w, 1) | np.all(y < -w, 1) | np.all(z < -w, 1)
+                    | np.all(z > w, 1))  # fmt: skip
+        cv = centres @ view[:3, :3].T + view[:3, 3]
         px = max(abs(frame.proj[0, 0]) * frame.width, abs(frame.proj[1, 1]) * frame.height) / 2
         if frame.ortho:
             extent = 2 * r * px
         else:
-            b_min = float(np.min(-view[:, 2]))
+            b_min = np.min(-cv[..., 2], axis=1)
             den = b_min * b_min - r * r
-            if b_min <= 0 or den <= 1e-6 * b_min * b_min:
-                return float("inf")
-            extent = 2 * r * float(np.linalg.norm(view[:, :3], axis=1).max()) / den * px
+            far_l = np.linalg.norm(cv, axis=-1).max(1)
+            ok = (b_min > 0) & (den > 1e-6 * b_min * b_min)
+            extent = np.where(ok, 2 * r * far_l / np.where(ok, den, 1.0) * px, np.inf)
         # the centre moved into the image at most doubles the side
-        return 2 * extent * (1 + 1e-4) + shader_lib.SPRITE_MARGIN
+        return visible, 2 * extent * (1 + 1e-4) + shader_lib.SPRITE_MARGIN
+
+    def runs(self, mask: np.ndarray):
+        """(first point, count) of each run of consecutive chunks where ``mask`` is set."""
+        m = np.concatenate([[False], mask, [False]])
+        edges = np.flatnonzero(m[1:] != m[:-1])
+        return [
+            (int(self.starts[a]), int(self.starts[b] - self.starts[a]))
+            for a, b in zip(edges[::2], edges[1::2], strict=True)
+        ]
 
 
 class Target:
@@ -311,36 +362,44 @@ class GBufferPass(Pass):
                 gpu.state.depth_mask_set(False)
 
     def draw_points(self, ctx):
-        """Point sprites for every batch (spheres whose sprite would exceed the GPU's point
-        size are skipped there), then instanced quads for the batches that may hold such
-        spheres, drawing only those; with sprites off (limit 0), quads for every point."""
+        """Point sprites for the chunks in view (spheres whose sprite would exceed the GPU's
+        point size are skipped there), then instanced quads for the chunks in view that may
+        hold such spheres, drawing only those; with sprites off (limit 0), quads for every
+        chunk in view."""
         limit = ctx.sprite_limit
-        offsets = {key: tuple(b.origin - ctx.origin) for key, b in ctx.point_batches.items()}
-        if limit > 0:
+        plan = []
+        ctx.chunks_drawn = ctx.chunks_total = 0
+        for b in ctx.point_batches.values():
+            offset = b.origin - ctx.origin
+            visible, bound = b.chunk_views(ctx.frame, offset)
+            quads = visible & (bound > 0.9 * limit) if limit > 0 else visible
+            plan.append((b, tuple(offset), b.runs(visible) if limit > 0 else [], b.runs(quads)))
+            ctx.chunks_drawn += int(visible.sum())
+            ctx.chunks_total += len(visible)
+        if any(sprites for _, _, sprites, _ in plan):
             sh = ctx.shader(("sprites", self.contact))
             sh.bind()
             ctx.bind_blocks(sh)
             sh.uniform_float("sprite_limit", limit)
             gpu.state.program_point_size_set(True)
             try:
-                for key, b in ctx.point_batches.items():
-                    sh.uniform_float("batch_offset", offsets[key])
-                    b.batch(self.contact).draw(sh)
-                    ctx.draw_calls += 1
+                for b, offset, sprites, _ in plan:
+                    sh.uniform_float("batch_offset", offset)
+                    batch = b.batch(self.contact)
+                    for first, count in sprites:
+                        batch.draw_range(sh, elem_start=first, elem_count=count)
+                        ctx.draw_calls += 1
             finally:
                 gpu.state.program_point_size_set(False)
-        quads = [
-            (key, b)
-            for key, b in ctx.point_batches.items()
-            if limit <= 0 or b.sprite_bound(ctx.frame, np.asarray(offsets[key])) > 0.9 * limit
-        ]
-        if not quads:
+        if not any(quads for *_, quads in plan):
             return
         sh = ctx.shader(("points", self.contact))
         sh.bind()
         ctx.bind_blocks(sh)
         sh.uniform_float("sprite_limit", limit)
-        for key, b in quads:
+        for b, offset, _, quads in plan:
+            if not quads:
+                continue
             points_tex, colors_tex = b.textures()
             bind_sampler(sh, "points_tex", points_tex)
             bind_sampler(sh, "colors_tex", colors_tex)
@@ -349,9 +408,11 @@ class GBufferPass(Pass):
                 bind_sampler(sh, "contact_a", ca)
                 bind_sampler(sh, "contact_b", cb)
             sh.uniform_int("tex_width", b.width)
-            sh.uniform_float("batch_offset", offsets[key])
-            ctx.quad_batch.draw_instanced(sh, instance_start=0, instance_count=b.count)
-            ctx.draw_calls += 1
+            sh.uniform_float("batch_offset", offset)
+            for first, count in quads:
+                sh.uniform_int("first_point", first)
+                ctx.quad_batch.draw_instanced(sh, instance_start=0, instance_count=count)
+                ctx.draw_calls += 1
 
     def output(self, ctx):
         return ctx.targets["gbuffer"]
@@ -596,6 +657,7 @@ class Renderer:
         self.geometry_key = None
         self.draw_calls = 0
         self.use_sprites = SPRITES
+        self.chunks_drawn = self.chunks_total = 0  # spatial chunks in view / in all, last G-buffer
         self.sprite_limit = 0.0  # side limit of the point sprites this render (0: quads only)
         self.full_size = (1, 1)
         self.sizes = [(1, 1)]
@@ -696,7 +758,8 @@ class Renderer:
             samplers = (("FLOAT_2D", "points_tex"), ("FLOAT_2D", "colors_tex"))
             stage = dict(vertex_in=(("VEC2", "corner"),), smooth=(("VEC3", "v_q"),), flat=flat,
                          samplers=samplers + tuple(("FLOAT_2D", name) for _, name in contact_in),
-                         push=(("INT", "tex_width"), ("VEC3", "batch_offset"), ("FLOAT", "sprite_limit")))  # fmt: skip
+                         push=(("INT", "tex_width"), ("INT", "first_point"), ("VEC3", "batch_offset"),
+                               ("FLOAT", "sprite_limit")))  # fmt: skip
         kind = "sprites" if sprite else "points"
         return shader_lib.build(
             f"{kind}_contact" if with_contact else kind,

@@ -5,7 +5,7 @@
  * cross-section of the sphere's tangent cone, so the quad covers the exact silhouette. */
 void main()
 {
-  int id = gl_InstanceID;
+  int id = first_point + gl_InstanceID; /* a run of chunks: gl_InstanceID counts from 0 */
   ivec2 t = ivec2(id % tex_width, id / tex_width);
   vec4 pr = texelFetch(points_tex, t, 0);
   vec4 col = texelFetch(colors_tex, t, 0);

@@ -1,0 +1,123 @@
+"""Point sprites against instanced quads, spatial chunks and their frustum culling."""
+
+import numpy as np
+import pytest
+
+from pointao.pointao_addon import demos
+from pointao.pointao_addon.frame import ChainConfig, FrameInput, look_at, perspective
+
+from scenes import frame
+
+PHONG = ChainConfig(method="PHONG")
+
+
+def render(fr, cfg, sprites=True):
+    from pointao.pointao_addon.chain import Renderer
+
+    r = Renderer()
+    r.use_sprites = sprites
+    try:
+        r.render(fr, cfg, timing=True)
+        out = r.read_passes(fr)
+        out["_stats"] = (r.draw_calls, r.chunks_drawn, r.chunks_total, r.sprite_limit)
+        return out
+    finally:
+        r.free()
+
+
+def argon_views(n=20000, w=160, h=100):
+    d = demos.argon(n)
+    pts = np.column_stack([d.positions, d.radii])
+    aspect = w / h
+    views = {
+        "outside": (np.array([-40.0, -45.0, 30.0]), np.zeros(3), 0.6),
+        "inside": (np.array([3.0, 2.0, 1.0]), np.array([12.0, 4.0, -1.0]), 1.2),  # eye among the atoms
+        "edge": (np.array([-30.0, -20.0, 10.0]), np.array([10.0, 5.0, 0.0]), 0.3),  # the block cut by the frame
+    }
+    for name, (eye, target, fov) in views.items():
+        fr = FrameInput(w, h, look_at(eye, target), perspective(fov, aspect, 0.05, 300.0), 0.05, 300.0, False, pts,
+                        d.colors)  # fmt: skip
+        yield name, fr
+
+
+@pytest.fixture
+def small_chunks(monkeypatch):
+    from pointao.pointao_addon import chain
+
+    monkeypatch.setattr(chain, "CHUNK_POINTS", 700)
+
+
+def test_the_gpu_draws_point_sprites(gpu):
+    from pointao.pointao_addon.chain import sprite_limit
+
+    assert sprite_limit() >= 32  # llvmpipe: 250 (it draws up to 255)
+
+
+@pytest.mark.parametrize("cfg", [PHONG, ChainConfig(method="POINTAO")], ids=["phong", "pointao"])
+def test_sprites_and_quads_give_the_same_gbuffer(gpu, small_chunks, cfg):
+    for name, fr in argon_views():
+        q, s = render(fr, cfg, sprites=False), render(fr, cfg, sprites=True)
+        cq, cs = q["Depth"] < 1e9, s["Depth"] < 1e9
+        # a grazing pixel or two: the quad's edge is tangent to the silhouette (the sprite
+        # has a margin; the float64 ray cast sides with the sprite there)
+        assert np.count_nonzero(cq != cs) <= 3, name
+        both = cq & cs
+        dz = np.abs(q["Depth"] - s["Depth"])[both]
+        assert np.count_nonzero(dz > 1e-4 * q["Depth"][both]) <= 3, name
+        cos = np.sum(q["Normal"][both] * s["Normal"][both], axis=-1)
+        assert np.count_nonzero(cos < 0.9999) <= 3, name
+        assert np.percentile(np.abs(q["AO"] - s["AO"]), 99.9) < 0.01, name
+
+
+def test_frustum_culling_drops_chunks_out_of_view_and_nothing_else(gpu, small_chunks, monkeypatch):
+    from pointao.pointao_addon import chain
+
+    views = dict(argon_views())
+    for name in ("inside", "edge"):
+        fr = views[name]
+        culled = render(fr, PHONG)
+        calls, drawn, total, _ = culled["_stats"]
+        assert total > 20 and drawn < total, name
+        monkeypatch.setattr(chain.PointBatch, "chunk_views", _everything_in_view(chain.PointBatch.chunk_views))
+        full = render(fr, PHONG)
+        monkeypatch.undo()
+        monkeypatch.setattr(chain, "CHUNK_POINTS", 700)
+        assert full["_stats"][1] == total
+        np.testing.assert_array_equal(culled["Depth"], full["Depth"])
+        np.testing.assert_array_equal(culled["Combined"], full["Combined"])
+
+
+def _everything_in_view(chunk_views):
+    def every_chunk(self, fr, offset):
+        visible, bound = chunk_views(self, fr, offset)
+        return np.ones_like(visible), bound
+
+    return every_chunk
+
+
+def test_spheres_larger_than_a_sprite_fall_back_to_quads(gpu):
+    from pointao.pointao_addon.chain import sprite_limit
+
+    # a sphere filling most of a 600 x 400 image (> the sprite limit) and small ones around it
+    pts = [[0.0, -3.0, 0.0, 1.5], [2.0, 2.0, 0.5, 0.2], [-2.5, 3.0, -0.8, 0.3]]
+    fr = frame(pts, width=600, height=400)
+    q, s = render(fr, PHONG, sprites=False), render(fr, PHONG, sprites=True)
+    assert 2 * 1.5 * fr.pixels_per_unit_coeff() / 3.0 > sprite_limit()
+    assert s["_stats"][0] == 3  # sprites, quads, shade
+    cq, cs = q["Depth"] < 1e9, s["Depth"] < 1e9
+    assert np.count_nonzero(cq != cs) <= 3
+    np.testing.assert_allclose(s["Depth"][cq & cs], q["Depth"][cq & cs], rtol=1e-5)
+
+
+def test_grid_chunks_is_a_stable_permutation():
+    from pointao.pointao_addon.chain import grid_chunks
+
+    rng = np.random.default_rng(0)
+    xyz = np.concatenate([rng.uniform(0, 10, (5000, 3)), np.tile([[1.0, 1.0, 1.0]], (5, 1))])  # + duplicates
+    xyz[:, 2] *= 1e-9  # a flat cloud (one cell thick)
+    order, starts = grid_chunks(xyz, 400)
+    assert sorted(order.tolist()) == list(range(len(xyz)))
+    assert starts[0] == 0 and starts[-1] == len(xyz) and np.all(np.diff(starts) > 0)
+    assert 5 <= len(starts) - 1 <= 60
+    dup = np.flatnonzero(np.isin(order, np.arange(5000, 5005)))
+    assert np.all(np.diff(order[dup]) == 1)  # duplicates in their order, side by side
