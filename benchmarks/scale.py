@@ -105,44 +105,91 @@ class SpriteBaseline:
         return (time.perf_counter() - t0) * 1e3
 
 
-def measure(frame, reps: int, quads: bool = True) -> dict:
+class Before:
+    """The G-buffer of an earlier revision, in this process: its pointao_addon/chain.py and
+    shaders/ read from git (``git show REV:...``), the rest of the package as it is now, so its
+    stage runs beside this one's on the same data and load."""
+
+    def __init__(self, rev: str):
+        import subprocess
+        import types
+
+        from pointao.pointao_addon import shader_lib
+
+        def show(path):
+            return subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:{path}"], check=True,
+                                  capture_output=True, text=True).stdout  # fmt: skip
+
+        self.rev = rev
+        self.sources = {}
+        self._show = show
+        self._lib = shader_lib
+        mod = types.ModuleType("pointao.pointao_addon._chain_before")
+        mod.__package__ = "pointao.pointao_addon"
+        exec(compile(show("pointao_addon/chain.py"), f"{rev}:pointao_addon/chain.py", "exec"), mod.__dict__)
+        self.module = mod
+
+    def glsl(self, name):
+        if name not in self.sources:
+            self.sources[name] = self._show(f"shaders/{name}")
+        return self.sources[name]
+
+    def run(self, fn):
+        """Call fn with the earlier revision's shaders in place (they are compiled lazily)."""
+        now = self._lib.glsl
+        self._lib.glsl = self.glsl
+        try:
+            return fn()
+        finally:
+            self._lib.glsl = now
+
+
+def measure(frame, reps: int, quads: bool = True, before: Before | None = None) -> dict:
     from pointao.pointao_addon.chain import Renderer
     from pointao.pointao_addon.frame import ChainConfig
 
     phong = ChainConfig(method="PHONG")
     medium = ChainConfig.from_preset("MEDIUM", method="POINTAO")
     r = Renderer()
-    runs = {"gbuffer": [], "frame": [], "frame_gbuffer": [], "sprite": [], "quads": []}
+    old = before.run(before.module.Renderer) if before else None
+    runs = {"gbuffer": [], "frame": [], "frame_gbuffer": [], "sprite": [], "quads": [], "before": []}
     stages: dict[str, list] = {}
     try:
         t0 = time.perf_counter()
         r.upload(frame)
         upload_ms = (time.perf_counter() - t0) * 1e3
+        if old is not None:
+            before.run(lambda: old.upload(frame))
         base = None
         for rep in range(reps + 1):  # repetition 0 warms up
-            st = dict(r.render(frame, phong, timing=True, upload=False, reuse=False))
-            if quads:  # the instanced quads alone, as before the sprites
+            one = {"gbuffer": dict(r.render(frame, phong, timing=True, upload=False, reuse=False))["gbuffer"]}
+            if quads:  # the instanced quads alone (use_sprites off)
                 r.use_sprites = False
-                quad_ms = dict(r.render(frame, phong, timing=True, upload=False, reuse=False))["gbuffer"]
+                one["quads"] = dict(r.render(frame, phong, timing=True, upload=False, reuse=False))["gbuffer"]
                 r.use_sprites = True
+            if old is not None:
+                st = before.run(lambda: old.render(frame, phong, timing=True, upload=False, reuse=False))
+                one["before"] = dict(st)["gbuffer"]
             full = r.render(frame, medium, timing=True, upload=False, reuse=False)
+            one["frame"] = sum(ms for _, ms in full)
+            one["frame_gbuffer"] = dict(full)["gbuffer"]
             if base is None:
                 base = SpriteBaseline(r, frame)
-            sprite = base.draw()
+            one["sprite"] = base.draw()
             if rep == 0:
                 continue
-            runs["gbuffer"].append(st["gbuffer"])
-            runs["frame"].append(sum(ms for _, ms in full))
-            runs["frame_gbuffer"].append(dict(full)["gbuffer"])
-            runs["sprite"].append(sprite)
-            if quads:
-                runs["quads"].append(quad_ms)
+            for k, v in one.items():
+                runs[k].append(v)
             for name, ms in full:
                 stages.setdefault(name, []).append(ms)
     finally:
         r.free()
+        if old is not None:
+            before.run(old.free)
     out = {k: statistics.median(v) if v else float("nan") for k, v in runs.items()}
     out["ratio"] = statistics.median(g / s for g, s in zip(runs["gbuffer"], runs["sprite"], strict=True))
+    if runs["before"]:
+        out["speedup"] = statistics.median(b / g for b, g in zip(runs["before"], runs["gbuffer"], strict=True))
     out["stages"] = {k: statistics.median(v) for k, v in stages.items()}
     out["upload"] = upload_ms
     return out
@@ -156,7 +203,8 @@ def chart(results, path):
 
     res_list = sorted({r["res"] for r in results})
     fig, axes = plt.subplots(1, len(res_list), figsize=(5.2 * len(res_list), 4.2), dpi=110, squeeze=False)
-    styles = {"frame": ("PointAO Medium frame", "-"), "gbuffer": ("G-buffer", "--"), "sprite": ("sprite baseline", ":")}
+    styles = {"frame": ("PointAO Medium frame", "-"), "gbuffer": ("G-buffer", "--"), "before": ("G-buffer before", "-."),
+              "sprite": ("sprite baseline", ":")}  # fmt: skip
     for ax, res in zip(axes[0], res_list, strict=True):
         for scene, marker in (("argon", "o"), ("cube", "s")):
             rows = sorted((r for r in results if r["res"] == res and r["scene"] == scene), key=lambda r: r["points"])
@@ -164,6 +212,8 @@ def chart(results, path):
                 continue
             n = [r["points"] for r in rows]
             for key, (label, ls) in styles.items():
+                if all(r[key] != r[key] for r in rows):  # not measured (nan)
+                    continue
                 ax.plot(n, [r[key] for r in rows], ls, marker=marker, label=f"{scene}: {label}")
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -176,33 +226,48 @@ def chart(results, path):
     fig.savefig(path)
 
 
+def per_point(ms, n):
+    return f"{ms * 1e3 / n:.2f}" if ms == ms else "-"
+
+
 def write_report(results, args, renderer_name, out: Path):
+    before = f" --before {args.before}" if args.before else ""
     lines = [
         "# G-buffer and frame cost against point count",
         "",
-        f"Command: `.venv/bin/python benchmarks/scale.py --sizes {args.sizes} --res {args.res} --reps {args.reps}`  ",
+        f"Command: `.venv/bin/python benchmarks/scale.py --sizes {args.sizes} --res {args.res} --reps {args.reps}"
+        f"{before}`  ",
         f"Machine: {platform.machine()}, {renderer_name}, Python {platform.python_version()}; "
         f"run {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} (2 cores shared with other work: noisy).",
         "",
-        f"Median of {args.reps} repetitions after one warm-up; in each repetition the G-buffer alone (a Phong "
-        "frame's gbuffer stage), a whole PointAO Medium frame and the bare sprite baseline run one after "
-        "the other, so load on the machine hits them alike; *x sprite* is the median of the per-repetition "
-        "ratios. us/point = G-buffer time / points. The frame excludes the upload (once per scene) and the "
-        "read back. See the docstring of benchmarks/scale.py for what the baseline is.",
+        f"Median of {args.reps} repetitions after one warm-up. In each repetition the G-buffer alone (a Phong "
+        "frame's gbuffer stage: point sprites, quads only where a sprite cannot be drawn), the same with "
+        "instanced quads only (`Renderer.use_sprites = False`)"
+        + (f", the G-buffer of revision {args.before} (`--before`: its chain.py and shaders, before this work)"
+           if args.before else "")
+        + ", a whole PointAO Medium frame and the bare sprite baseline run one after the other, so load on the "
+        "machine hits them alike. *G-buffer / baseline* and *speed-up* (before / now) are medians of the "
+        "per-repetition ratios. us/point = time / points. The frame excludes the upload (once per scene) and "
+        "the read back; its G-buffer carries the contact term (up to 2,000,000 points). The baseline is a "
+        "floor for one vertex per point, not a renderer (approximate depth and normal; see "
+        "benchmarks/scale.py).",
         "",
-        "| scene | points | image | G-buffer ms | us/point | quads only ms | quads us/point | sprite baseline ms "
-        "| baseline us/point | G-buffer / baseline | PointAO Medium frame ms | its G-buffer ms |",
-        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
-    ]
+        "| scene | points | image | G-buffer ms | us/point | before ms | before us/point | speed-up | quads only "
+        "us/point | baseline ms | baseline us/point | G-buffer / baseline | PointAO Medium frame ms | its G-buffer ms |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]  # fmt: skip
     for r in results:
-        w, h = r["size"]
+        w, h, n = *r["size"], r["points"]
         lines.append(
-            f"| {r['scene']} | {r['points']:,} | {w} x {h} | {r['gbuffer']:.0f} | {r['gbuffer'] * 1e3 / r['points']:.2f} "
-            f"| {r['quads']:.0f} | {r['quads'] * 1e3 / r['points']:.2f} "
-            f"| {r['sprite']:.0f} | {r['sprite'] * 1e3 / r['points']:.2f} | {r['ratio']:.2f} | {r['frame']:.0f} "
-            f"| {r['frame_gbuffer']:.0f} |"
+            f"| {r['scene']} | {n:,} | {w} x {h} | {r['gbuffer']:.0f} | {per_point(r['gbuffer'], n)} "
+            f"| {r['before']:.0f} | {per_point(r['before'], n)} | {r.get('speedup', float('nan')):.2f} "
+            f"| {per_point(r['quads'], n)} | {r['sprite']:.0f} | {per_point(r['sprite'], n)} | {r['ratio']:.2f} "
+            f"| {r['frame']:.0f} | {r['frame_gbuffer']:.0f} |"
         )
     lines += ["", "![scale](scale.png)", ""]
+    notes = ROOT / "benchmarks" / "scale_notes.md"
+    if notes.exists():
+        lines += [notes.read_text(encoding="utf-8")]
     (out / "scale.md").write_text("\n".join(lines))
 
 
@@ -215,6 +280,9 @@ def main(argv=None):
     ap.add_argument("--out", default=str(OUT))
     ap.add_argument("--json", default=str(ROOT / "out" / "scale.json"))
     ap.add_argument("--no-quads", action="store_true", help="leave out the instanced-quads-only G-buffer")
+    ap.add_argument(
+        "--before", metavar="REV", help="also time the G-buffer of git revision REV (its chain.py and shaders)"
+    )
     ap.add_argument("--no-report", action="store_true", help="print only (no scale.md / scale.png)")
     args = ap.parse_args(argv)
     import pointao.pointao_addon as addon
@@ -227,6 +295,7 @@ def main(argv=None):
         import gpu
 
         renderer_name = gpu.platform.renderer_get()
+        before = Before(args.before) if args.before else None
         for scene in args.scenes.split(","):
             for n in (int(float(s)) for s in args.sizes.split(",")):
                 pos, radii, cols, angles = scene_points(scene, n)
@@ -235,7 +304,7 @@ def main(argv=None):
                     w, h = RESOLUTIONS[res]
                     frame = make_frame(pts, w, h, angles)
                     frame.colors = np.ascontiguousarray(cols, np.float32)
-                    m = measure(frame, args.reps, quads=not args.no_quads)
+                    m = measure(frame, args.reps, quads=not args.no_quads, before=before)
                     m.update(scene=scene, points=frame.point_count, res=res, size=(w, h))
                     results.append(m)
                     print(json.dumps({k: (round(v, 2) if isinstance(v, float) else v) for k, v in m.items()
