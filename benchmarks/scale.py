@@ -203,18 +203,18 @@ def chart(results, path):
 
     res_list = sorted({r["res"] for r in results})
     fig, axes = plt.subplots(1, len(res_list), figsize=(5.2 * len(res_list), 4.2), dpi=110, squeeze=False)
-    styles = {"frame": ("PointAO Medium frame", "-"), "gbuffer": ("G-buffer", "--"), "before": ("G-buffer before", "-."),
-              "sprite": ("sprite baseline", ":")}  # fmt: skip
+    styles = {"frame": ("PointAO Medium frame", "-", "C0"), "gbuffer": ("G-buffer", "--", "C1"),
+              "before": ("G-buffer before", "-.", "C3"), "sprite": ("sprite baseline", ":", "C2")}  # fmt: skip
     for ax, res in zip(axes[0], res_list, strict=True):
         for scene, marker in (("argon", "o"), ("cube", "s")):
             rows = sorted((r for r in results if r["res"] == res and r["scene"] == scene), key=lambda r: r["points"])
             if not rows:
                 continue
             n = [r["points"] for r in rows]
-            for key, (label, ls) in styles.items():
+            for key, (label, ls, color) in styles.items():
                 if all(r[key] != r[key] for r in rows):  # not measured (nan)
                     continue
-                ax.plot(n, [r[key] for r in rows], ls, marker=marker, label=f"{scene}: {label}")
+                ax.plot(n, [r[key] for r in rows], ls, color=color, marker=marker, label=f"{scene}: {label}")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("points")
@@ -230,7 +230,7 @@ def per_point(ms, n):
     return f"{ms * 1e3 / n:.2f}" if ms == ms else "-"
 
 
-def write_report(results, args, renderer_name, out: Path):
+def write_report(results, args, renderer_name, measured, out: Path):
     before = f" --before {args.before}" if args.before else ""
     lines = [
         "# G-buffer and frame cost against point count",
@@ -238,7 +238,7 @@ def write_report(results, args, renderer_name, out: Path):
         f"Command: `.venv/bin/python benchmarks/scale.py --sizes {args.sizes} --res {args.res} --reps {args.reps}"
         f"{before}`  ",
         f"Machine: {platform.machine()}, {renderer_name}, Python {platform.python_version()}; "
-        f"run {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} (2 cores shared with other work: noisy).",
+        f"run {measured} (2 cores shared with other work: noisy).",
         "",
         f"Median of {args.reps} repetitions after one warm-up. In each repetition the G-buffer alone (a Phong "
         "frame's gbuffer stage: point sprites, quads only where a sprite cannot be drawn), the same with "
@@ -283,11 +283,16 @@ def main(argv=None):
     ap.add_argument(
         "--before", metavar="REV", help="also time the G-buffer of git revision REV (its chain.py and shaders)"
     )
-    ap.add_argument("--no-report", action="store_true", help="print only (no scale.md / scale.png)")
+    ap.add_argument("--from-json", metavar="PATH", help="no measuring: the report and plot from a saved --json")
+    ap.add_argument("--no-report", action="store_true", help="print and save the --json only (no scale.md / .png)")
     args = ap.parse_args(argv)
     import pointao.pointao_addon as addon
     from pointao.pointao_addon.headless import initialise_gpu
 
+    if args.from_json:
+        saved = json.loads(Path(args.from_json).read_text())
+        write_outputs(saved["results"], args, saved["renderer"], saved["when"])
+        return
     addon.register()
     results = []
     try:
@@ -312,12 +317,19 @@ def main(argv=None):
     finally:
         addon.unregister()
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.json).write_text(json.dumps(results, indent=1))
-    if args.no_report:
-        return
+    Path(args.json).write_text(json.dumps({"renderer": renderer_name, "when": when(), "results": results}, indent=1))
+    if not args.no_report:
+        write_outputs(results, args, renderer_name, when())
+
+
+def when():
+    return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+
+
+def write_outputs(results, args, renderer_name, measured):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    write_report(results, args, renderer_name, out)
+    write_report(results, args, renderer_name, measured, out)
     try:
         chart(results, out / "scale.png")
     except ImportError:

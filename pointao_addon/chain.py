@@ -207,6 +207,7 @@ class PointBatch:
         self._batches = {}
         self._textures = None
         self._pts = pts
+        self._coef = None
         self._contact = None
 
     def texture(self, arr: np.ndarray, fmt: str) -> gpu.types.GPUTexture:
@@ -224,33 +225,32 @@ class PointBatch:
         return self._textures
 
     def contact_coefficients(self) -> np.ndarray:
-        """(n, 8) float32: the points' contact visibility (contact.coefficients), rounded as
-        the RGBA16F textures hold them; with too many points to compute at render time,
-        visibility 1."""
-        if self.count <= contact.MAX_POINTS:
-            coef = contact.cached_coefficients(self._pts)[self.order]
-        else:
-            coef = np.zeros((self.count, 8), np.float32)
-        return half_rounded(coef)
+        """(n, 8) float32 in chunk order: the points' contact visibility (contact.coefficients),
+        rounded as the RGBA16F textures held them; with too many points to compute at render
+        time, visibility 1. Computed on first use: only PointAO reads them."""
+        if self._coef is None:
+            if self.count <= contact.MAX_POINTS:
+                coef = contact.cached_coefficients(self._pts)[self.order]
+            else:
+                coef = np.zeros((self.count, 8), np.float32)
+            self._coef = half_rounded(coef)
+        return self._coef
 
     def contact(self):
-        """The two textures of the contact coefficients, made on first use: only PointAO's
-        quads read them (the sprites take them from a vertex buffer, batch(True))."""
+        """The two textures of the contact coefficients, for the instanced quads."""
         if self._contact is None:
             coef = self.contact_coefficients()
-            self._contact_coef = coef
             self._contact = (self.texture(coef[:, :4], "RGBA16F"), self.texture(coef[:, 4:], "RGBA16F"))
         return self._contact
 
     def batch(self, with_contact: bool) -> gpu.types.GPUBatch:
-        """The points as POINTS; with the contact coefficients as two more attributes."""
+        """The points as POINTS; with the contact coefficients as two more attributes (a
+        second vertex buffer)."""
         b = self._batches.get(with_contact)
         if b is None:
             b = self._batches[with_contact] = gpu.types.GPUBatch(type="POINTS", buf=self._vbo)
             if with_contact:
-                coef = getattr(self, "_contact_coef", None)
-                coef = self.contact_coefficients() if coef is None else coef
-                self._contact_coef = coef
+                coef = self.contact_coefficients()
                 self._contact_vbo = vertex_buffer({"contact_a": coef[:, :4], "contact_b": coef[:, 4:]})
                 b.vertbuf_add(self._contact_vbo)
         return b
@@ -683,9 +683,6 @@ class Renderer:
         kind = key[0]
         if kind in ("points", "sprites"):
             return self._compile_points(kind == "sprites", key[1])
-        if kind == "sprite_probe":
-            return shader_lib.build(kind, "sprite_probe_vert.glsl", "sprite_probe_frag.glsl",
-                                    vertex_in=(("VEC2", "pos"),), push=(("FLOAT", "probe_size"),))  # fmt: skip
         if kind == "surface":
             return shader_lib.build(
                 kind, "gbuffer_surface_vert.glsl", "gbuffer_surface_frag.glsl",
@@ -857,7 +854,7 @@ class Renderer:
         self.chain = build_chain(config, frame)
         self.frame, self.config = frame, config
         self.ran = []
-        key: object = (self.geometry_key, frame.view_key())
+        key: object = (self.geometry_key, frame.view_key(), self.sprite_limit)
         fresh = False
         for p in self.chain:
             key = (key, p.name, stage_params(p, config))
