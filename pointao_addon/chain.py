@@ -135,8 +135,9 @@ def pack_kernel(config: ChainConfig) -> np.ndarray:
 
 
 def half_rounded(arr: np.ndarray) -> np.ndarray:
-    """float32 values rounded to float16 and back: what an RGBA16F texture held, so colours and
-    contact coefficients from a vertex buffer are those of the textures they replace."""
+    """float32 values rounded to float16 and back: what an RGBA16F texture held, so contact
+    coefficients from a vertex buffer are those of the textures they replace (colours are
+    taken as they are: the float16 rounding, ~3e-4, costs more time than it is worth)."""
     return np.ascontiguousarray(arr, np.float32).astype(np.float16).astype(np.float32)
 
 
@@ -155,16 +156,17 @@ def vertex_buffer(attrs: dict) -> gpu.types.GPUVertBuf:
 CHUNK_POINTS = 32768  # points per spatial chunk on average (the unit of frustum culling)
 
 
-def grid_chunks(xyz: np.ndarray, target: int) -> tuple[np.ndarray, np.ndarray]:
-    """Points sorted into the cells of a grid over their box with about ``target`` points a
-    cell on average: (order, starts), order a stable permutation (points of one cell keep
-    their order, so duplicates stay in one chunk in their order), starts the first index of
-    each non-empty cell in that order and len(xyz) at the end."""
+def grid_chunks(xyz: np.ndarray, target: int, lo=None, hi=None) -> tuple[np.ndarray, np.ndarray]:
+    """Points sorted into the cells of a grid over their box [lo, hi] (computed when not given)
+    with about ``target`` points a cell on average: (order, starts), order a stable permutation
+    (points of one cell keep their order, so duplicates stay in one chunk in their order),
+    starts the first index of each non-empty cell in that order and len(xyz) at the end."""
     n = len(xyz)
     cells_wanted = max(1, n // max(target, 1))
     if cells_wanted == 1:
         return np.arange(n), np.array([0, n])
-    lo, hi = xyz.min(0), xyz.max(0)
+    lo = xyz.min(0) if lo is None else np.asarray(lo)
+    hi = xyz.max(0) if hi is None else np.asarray(hi)
     ext = np.maximum(hi - lo, 1e-6 * max(float(np.max(hi - lo)), 1e-30))
     side = float(np.prod(ext) / cells_wanted) ** (1 / 3)
     for _ in range(40):  # a flat axis holds one cell: grow the cells there, shrink the others
@@ -173,8 +175,15 @@ def grid_chunks(xyz: np.ndarray, target: int) -> tuple[np.ndarray, np.ndarray]:
         if 0.5 < ratio < 2:
             break
         side *= ratio ** (1 / 3)
-    idx = np.minimum(((xyz - lo) / ext * dims).astype(np.int64), dims - 1)
-    cell = (idx[:, 0] * dims[1] + idx[:, 1]) * dims[2] + idx[:, 2]
+    small = np.prod(dims) <= 1 << 16  # NumPy's stable sort of 16-bit integers is a radix sort
+    cell = np.zeros(n, np.int64)
+    for axis in range(3):
+        scale = np.float32(dims[axis] / ext[axis])
+        i = ((xyz[:, axis] - np.float32(lo[axis])) * scale).astype(np.int64)
+        np.clip(i, 0, dims[axis] - 1, out=i)
+        cell = cell * dims[axis] + i
+    if small:
+        cell = cell.astype(np.uint16)
     order = np.argsort(cell, kind="stable")
     counts = np.bincount(cell, minlength=int(np.prod(dims)))
     counts = counts[counts > 0]
@@ -190,19 +199,20 @@ class PointBatch:
     def __init__(self, frame: FrameInput, start: int, end: int):
         pts = frame.points[start:end]
         self.count = n = len(pts)
-        self.origin = np.round(0.5 * (pts[:, :3].min(0) + pts[:, :3].max(0)))
+        lo, hi = pts.min(0)[:3], pts.max(0)[:3]
+        self.origin = np.round(0.5 * (lo + hi))
         self.width = min(n, POINT_TEX_WIDTH)
-        order, self.starts = grid_chunks(pts[:, :3], CHUNK_POINTS)
+        local = np.empty((n, 4), np.float32)  # subtracted in float64, then rounded (one pass)
+        np.subtract(pts, np.append(self.origin, 0.0), out=local, casting="unsafe")
+        order, self.starts = grid_chunks(local, CHUNK_POINTS, lo - self.origin, hi - self.origin)
         self.order = order
-        local = np.empty((n, 4), np.float32)
-        local[:, :3] = pts[order, :3] - self.origin
-        local[:, 3] = pts[order, 3]
+        local = np.take(local, order, axis=0)  # (np.take: several times faster than local[order])
         first = self.starts[:-1]
         self.chunk_lo = np.minimum.reduceat(local[:, :3], first).astype(np.float64)
         self.chunk_hi = np.maximum.reduceat(local[:, :3], first).astype(np.float64)
         self.chunk_r = np.maximum.reduceat(local[:, 3], first).astype(np.float64)
         self._local = local
-        self._colors = half_rounded(frame.colors[start:end][order])
+        self._colors = np.take(np.asarray(frame.colors[start:end], np.float32), order, axis=0)
         self._vbo = vertex_buffer({"pos_r": local, "col": self._colors})
         self._batches = {}
         self._textures = None
@@ -230,7 +240,7 @@ class PointBatch:
         time, visibility 1. Computed on first use: only PointAO reads them."""
         if self._coef is None:
             if self.count <= contact.MAX_POINTS:
-                coef = contact.cached_coefficients(self._pts)[self.order]
+                coef = np.take(contact.cached_coefficients(self._pts), self.order, axis=0)
             else:
                 coef = np.zeros((self.count, 8), np.float32)
             self._coef = half_rounded(coef)
