@@ -294,6 +294,31 @@ class PointBatch:
         # the centre moved into the image at most doubles the side
         return visible, 2 * extent * (1 + 1e-4) + shader_lib.SPRITE_MARGIN
 
+    def chunk_screen(self, frame: FrameInput, offset) -> tuple[np.ndarray, np.ndarray]:
+        """(nearest, rect) per chunk: the least view depth z any of its spheres can have, and the
+        pixel rectangle (x0, y0, x1, y1, inclusive,
+        clamped to the image) its spheres can cover, from the corners of its box grown by its
+        largest radius (depth is linear in the box, and the box's image is the hull of its
+        corners'). A chunk reaching the plane of the eye gets nearest -inf and the whole image."""
+        grow = self.chunk_r[:, None]
+        lo, hi = self.chunk_lo + offset - grow, self.chunk_hi + offset + grow
+        pick = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], bool)
+        corners = np.where(pick[None], hi[:, None], lo[:, None])
+        h = np.concatenate([corners, np.ones(corners.shape[:2] + (1,))], axis=-1)
+        view = h @ frame.view_local().T
+        clip = view @ frame.proj.T
+        depth = -view[..., 2]
+        nearest = depth.min(1)
+        w = clip[..., 3]
+        ok = np.all(w > 1e-9 * np.abs(clip[..., :3]).max(-1), axis=1) & (nearest > 0)
+        size = np.array([frame.width, frame.height], np.float64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            px = (clip[..., :2] / np.where(ok[:, None], w, 1.0)[..., None] * 0.5 + 0.5) * size
+        rect = np.concatenate([np.floor(px.min(1)) - 1, np.ceil(px.max(1)) + 1], axis=1)
+        rect = np.clip(np.nan_to_num(rect), 0, np.tile(size - 1, 2)).astype(np.int64)
+        rect[~ok] = (0, 0, frame.width - 1, frame.height - 1)
+        return np.where(ok, nearest, -np.inf), rect
+
     def runs(self, mask: np.ndarray):
         """(first point, count) of each run of consecutive chunks where ``mask`` is set."""
         m = np.concatenate([[False], mask, [False]])
@@ -340,6 +365,24 @@ class Pass:
         raise NotImplementedError
 
 
+OCCLUSION = True  # occlusion culling of chunks (Renderer.occlusion)
+OCCLUSION_ROUNDS = 3  # groups of chunks, nearest first, with a depth read back between them
+OCCLUSION_TILE = 16  # pixels a side of the read-back depth's tiles (their farthest depth)
+OCCLUSION_EPS = 1e-5  # relative to depth: float32 rounding of a fragment's depth, with room
+
+
+def depth_tiles(ctx) -> np.ndarray:
+    """The farthest view depth in each OCCLUSION_TILE square of the G-buffer drawn so far
+    (shaders/occlusion_tiles_frag.glsl; 3e38 where background shows), read back: a small
+    image, rows from the bottom. Leaves the G-buffer's framebuffer bound with its viewport."""
+    w, h = ctx.full_size
+    t = ctx.target("occlusion_tiles", (-(-w // OCCLUSION_TILE), -(-h // OCCLUSION_TILE)), ("R32F",))
+    ctx.draw_fullscreen(t, ctx.shader(("occlusion_tiles",)), {"geo": ctx.targets["gbuffer"].textures[1]})
+    tiles = t.read(0, 1)[..., 0]
+    gpu.state.viewport_set(0, 0, w, h)
+    return tiles
+
+
 class GBufferPass(Pass):
     """Colour, (z, coverage, normal) and (thickness, contact visibility) of every pixel; the
     contact term (contact.py) is evaluated only when ``contact`` (PointAO), else it is 1."""
@@ -375,41 +418,73 @@ class GBufferPass(Pass):
         """Point sprites for the chunks in view (spheres whose sprite would exceed the GPU's
         point size are skipped there), then instanced quads for the chunks in view that may
         hold such spheres, drawing only those; with sprites off (limit 0), quads for every
-        chunk in view."""
+        chunk in view. With ``ctx.occlusion``, chunks go nearest first in OCCLUSION_ROUNDS
+        groups; before each later group the depth is read back and every chunk whose nearest
+        possible depth lies behind everything already drawn over its rectangle is dropped:
+        none of its fragments could pass the depth test."""
         limit = ctx.sprite_limit
-        plan = []
-        ctx.chunks_drawn = ctx.chunks_total = 0
+        plans = []
         for b in ctx.point_batches.values():
             offset = b.origin - ctx.origin
             visible, bound = b.chunk_views(ctx.frame, offset)
             quads = visible & (bound > 0.9 * limit) if limit > 0 else visible
-            plan.append((b, tuple(offset), b.runs(visible) if limit > 0 else [], b.runs(quads)))
-            ctx.chunks_drawn += int(visible.sum())
-            ctx.chunks_total += len(visible)
-        if any(sprites for _, _, sprites, _ in plan):
+            plans.append((b, offset, visible, quads))
+        ctx.chunks_total = sum(len(v) for _, _, v, _ in plans)
+        ctx.chunks_drawn = in_view = sum(int(v.sum()) for _, _, v, _ in plans)
+        if not (ctx.occlusion and in_view >= OCCLUSION_ROUNDS):
+            self.draw_chunks(ctx, [(b, tuple(o), v, q & v) for b, o, v, q in plans], limit)
+            return
+        todo = []  # (nearest, plan, chunk) of every chunk in view
+        screens = []
+        for k, (b, offset, visible, _) in enumerate(plans):
+            nearest, rect = b.chunk_screen(ctx.frame, offset)
+            screens.append(rect)
+            todo += [(float(nearest[c]), k, int(c)) for c in np.flatnonzero(visible)]
+        todo.sort()
+        group_size = -(-len(todo) // OCCLUSION_ROUNDS)
+        while todo:
+            group, todo = todo[:group_size], todo[group_size:]
+            masks = [np.zeros(len(v), bool) for _, _, v, _ in plans]
+            for _, k, c in group:
+                masks[k][c] = True
+            self.draw_chunks(ctx, [(b, tuple(o), m, q & m) for (b, o, _, q), m in zip(plans, masks, strict=True)],
+                             limit)  # fmt: skip
+            if todo:
+                tiles = depth_tiles(ctx)
+                kept = []
+                for item in todo:
+                    x0, y0, x1, y1 = screens[item[1]][item[2]] // OCCLUSION_TILE
+                    if not tiles[y0 : y1 + 1, x0 : x1 + 1].max() < item[0] * (1 - OCCLUSION_EPS):
+                        kept.append(item)
+                ctx.chunks_drawn -= len(todo) - len(kept)
+                todo = kept
+
+    def draw_chunks(self, ctx, plans, limit):
+        """Sprites for the chunks of each (batch, offset, sprite mask, quad mask), then quads."""
+        sprite_runs = [(b, o, b.runs(m)) for b, o, m, _ in plans if limit > 0 and m.any()]
+        quad_runs = [(b, o, b.runs(q)) for b, o, _, q in plans if q.any()]
+        if sprite_runs:
             sh = ctx.shader(("sprites", self.contact))
             sh.bind()
             ctx.bind_blocks(sh)
             sh.uniform_float("sprite_limit", limit)
             gpu.state.program_point_size_set(True)
             try:
-                for b, offset, sprites, _ in plan:
+                for b, offset, runs in sprite_runs:
                     sh.uniform_float("batch_offset", offset)
                     batch = b.batch(self.contact)
-                    for first, count in sprites:
+                    for first, count in runs:
                         batch.draw_range(sh, elem_start=first, elem_count=count)
                         ctx.draw_calls += 1
             finally:
                 gpu.state.program_point_size_set(False)
-        if not any(quads for *_, quads in plan):
+        if not quad_runs:
             return
         sh = ctx.shader(("points", self.contact))
         sh.bind()
         ctx.bind_blocks(sh)
         sh.uniform_float("sprite_limit", limit)
-        for b, offset, _, quads in plan:
-            if not quads:
-                continue
+        for b, offset, runs in quad_runs:
             points_tex, colors_tex = b.textures()
             bind_sampler(sh, "points_tex", points_tex)
             bind_sampler(sh, "colors_tex", colors_tex)
@@ -419,7 +494,7 @@ class GBufferPass(Pass):
                 bind_sampler(sh, "contact_b", cb)
             sh.uniform_int("tex_width", b.width)
             sh.uniform_float("batch_offset", offset)
-            for first, count in quads:
+            for first, count in runs:
                 sh.uniform_int("first_point", first)
                 ctx.quad_batch.draw_instanced(sh, instance_start=0, instance_count=count)
                 ctx.draw_calls += 1
@@ -667,6 +742,7 @@ class Renderer:
         self.geometry_key = None
         self.draw_calls = 0
         self.use_sprites = SPRITES
+        self.occlusion = OCCLUSION
         self.chunks_drawn = self.chunks_total = 0  # spatial chunks in view / in all, last G-buffer
         self.sprite_limit = 0.0  # side limit of the point sprites this render (0: quads only)
         self.full_size = (1, 1)
@@ -725,6 +801,10 @@ class Renderer:
                 defines=(("SPLIT", "1"),) if split else (),
                 frag_prefix="" if split else shader_lib.far_shells_source(range(1, levels)), **full,
             )  # fmt: skip
+        if kind == "occlusion_tiles":
+            return shader_lib.build(kind, fragment="occlusion_tiles_frag.glsl", samplers=(("FLOAT_2D", "geo"),),
+                                    outputs=(("VEC4", "out_tile"),),
+                                    defines=(("OCCLUSION_TILE", str(OCCLUSION_TILE)),), **full)  # fmt: skip
         if kind in ("ssao", "gtao"):
             return shader_lib.build(kind, fragment=f"{kind}_frag.glsl", samplers=(("FLOAT_2D", "geo0"),),
                                     outputs=ao_out, **full)  # fmt: skip

@@ -121,3 +121,27 @@ def test_grid_chunks_is_a_stable_permutation():
     assert 5 <= len(starts) - 1 <= 60
     dup = np.flatnonzero(np.isin(order, np.arange(5000, 5005)))
     assert np.all(np.diff(order[dup]) == 1)  # duplicates in their order, side by side
+
+
+def test_occlusion_culling_drops_hidden_chunks_and_changes_no_pixel(gpu, small_chunks):
+    from pointao.pointao_addon.chain import Renderer
+
+    rng = np.random.default_rng(5)
+    side = (30000 / 0.8) ** (1 / 3)
+    pts = np.column_stack([rng.uniform(-side / 2, side / 2, (30000, 3)), np.full(30000, 0.5)])
+    fr = FrameInput(320, 200, look_at(np.array([-2.0, -2.5, 1.5]) * side, np.zeros(3)),
+                    perspective(0.5, 1.6, 1.0, 10 * side), 1.0, 10 * side, False, pts)  # fmt: skip
+    out = {}
+    for occlusion in (True, False):
+        r = Renderer()
+        r.occlusion = occlusion
+        try:
+            r.render(fr, ChainConfig(method="POINTAO"), timing=True)
+            out[occlusion] = (r.read_passes(fr), r.chunks_drawn, r.chunks_total)
+        finally:
+            r.free()
+    (culled, drawn, total), (full, all_drawn, _) = out[True], out[False]
+    print(f"chunks drawn {drawn} of {total}")
+    assert all_drawn == total and drawn < total  # the cube's front chunks hide some behind them
+    for name in ("Combined", "AO", "Depth", "Normal"):
+        np.testing.assert_array_equal(culled[name], full[name])
