@@ -8,7 +8,8 @@ chain (Mesa llvmpipe here), every repetition runs side by side, in this order:
 - the G-buffer stage alone (Renderer.render of a Phong frame with ``timing=True``: its
   "gbuffer" stage, the GPU finished);
 - the same with the point sprites off (``Renderer.use_sprites = False``): one instanced quad
-  per point, the G-buffer as it was before the sprites (``--no-quads`` leaves it out);
+  per point (with the culling and the fragment shader of now; ``--no-quads`` leaves it out);
+- with ``--before REV``, the G-buffer of git revision REV (its chain.py and shaders);
 - a whole PointAO Medium frame (every stage from the G-buffer to the shaded image, the GPU
   finished after each; read back not included);
 - a bare point-sprite baseline of this script's own (shaders/bench_sprite_*.glsl): one POINTS
@@ -163,6 +164,7 @@ def measure(frame, reps: int, quads: bool = True, before: Before | None = None) 
         base = None
         for rep in range(reps + 1):  # repetition 0 warms up
             one = {"gbuffer": dict(r.render(frame, phong, timing=True, upload=False, reuse=False))["gbuffer"]}
+            chunks = f"{r.chunks_drawn} / {r.chunks_total}"
             if quads:  # the instanced quads alone (use_sprites off)
                 r.use_sprites = False
                 one["quads"] = dict(r.render(frame, phong, timing=True, upload=False, reuse=False))["gbuffer"]
@@ -192,6 +194,7 @@ def measure(frame, reps: int, quads: bool = True, before: Before | None = None) 
         out["speedup"] = statistics.median(b / g for b, g in zip(runs["before"], runs["gbuffer"], strict=True))
     out["stages"] = {k: statistics.median(v) for k, v in stages.items()}
     out["upload"] = upload_ms
+    out["chunks"] = chunks
     return out
 
 
@@ -241,7 +244,8 @@ def write_report(results, args, renderer_name, measured, out: Path):
         f"run {measured} (2 cores shared with other work: noisy).",
         "",
         f"Median of {args.reps} repetitions after one warm-up. In each repetition the G-buffer alone (a Phong "
-        "frame's gbuffer stage: point sprites, quads only where a sprite cannot be drawn), the same with "
+        "frame's gbuffer stage: point sprites, quads only where a sprite cannot be drawn, chunks out of view "
+        "or hidden skipped; *chunks drawn* of all), the same with "
         "instanced quads only (`Renderer.use_sprites = False`)"
         + (f", the G-buffer of revision {args.before} (`--before`: its chain.py and shaders, before this work)"
            if args.before else "")
@@ -252,14 +256,16 @@ def write_report(results, args, renderer_name, measured, out: Path):
         "floor for one vertex per point, not a renderer (approximate depth and normal; see "
         "benchmarks/scale.py).",
         "",
-        "| scene | points | image | G-buffer ms | us/point | before ms | before us/point | speed-up | quads only "
-        "us/point | baseline ms | baseline us/point | G-buffer / baseline | PointAO Medium frame ms | its G-buffer ms |",
-        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| scene | points | image | G-buffer ms | us/point | chunks drawn | before ms | before us/point | speed-up "
+        "| quads only us/point | baseline ms | baseline us/point | G-buffer / baseline | PointAO Medium frame ms "
+        "| its G-buffer ms |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]  # fmt: skip
     for r in results:
         w, h, n = *r["size"], r["points"]
         lines.append(
             f"| {r['scene']} | {n:,} | {w} x {h} | {r['gbuffer']:.0f} | {per_point(r['gbuffer'], n)} "
+            f"| {r.get('chunks', '-')} "
             f"| {r['before']:.0f} | {per_point(r['before'], n)} | {r.get('speedup', float('nan')):.2f} "
             f"| {per_point(r['quads'], n)} | {r['sprite']:.0f} | {per_point(r['sprite'], n)} | {r['ratio']:.2f} "
             f"| {r['frame']:.0f} | {r['frame_gbuffer']:.0f} |"

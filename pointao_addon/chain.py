@@ -367,6 +367,8 @@ class Pass:
 
 OCCLUSION = True  # occlusion culling of chunks (Renderer.occlusion)
 OCCLUSION_ROUNDS = 3  # groups of chunks, nearest first, with a depth read back between them
+OCCLUSION_MIN_CHUNKS = 16  # fewer in view: each is a large part of the cloud, seldom hidden (measured:
+# 8 chunks of 100,000 points, none hidden, 3-6 % slower with the read backs)
 OCCLUSION_TILE = 16  # pixels a side of the read-back depth's tiles (their farthest depth)
 OCCLUSION_EPS = 1e-5  # relative to depth: float32 rounding of a fragment's depth, with room
 
@@ -431,7 +433,7 @@ class GBufferPass(Pass):
             plans.append((b, offset, visible, quads))
         ctx.chunks_total = sum(len(v) for _, _, v, _ in plans)
         ctx.chunks_drawn = in_view = sum(int(v.sum()) for _, _, v, _ in plans)
-        if not (ctx.occlusion and in_view >= OCCLUSION_ROUNDS):
+        if not (ctx.occlusion and in_view >= OCCLUSION_MIN_CHUNKS):
             self.draw_chunks(ctx, [(b, tuple(o), v, q & v) for b, o, v, q in plans], limit)
             return
         todo = []  # (nearest, plan, chunk) of every chunk in view
