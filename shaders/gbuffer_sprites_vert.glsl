@@ -2,9 +2,9 @@
  * The sprite is the square around the sphere's exact pixel bounding box (sphere_pixel_box),
  * its centre moved into the image when the box sticks out (a point whose vertex is outside
  * the clip volume is not drawn), the side grown to match. The fragment shader ray-casts the
- * sphere from gl_FragCoord (see
- * gbuffer_points_frag.glsl). Spheres with no finite box or a side above sprite_limit are left
- * to the instanced quads (gbuffer_points_vert.glsl, drawn only where they may occur). */
+ * sphere from gl_FragCoord (see gbuffer_points_frag.glsl). Spheres with no finite box or a
+ * side above sprite_limit are left to the instanced quads (gbuffer_points_vert.glsl, drawn
+ * only for the chunks where they may occur). */
 void main()
 {
   vec3 c = (frame.view * vec4(pos_r.xyz + batch_offset, 1.0)).xyz;
