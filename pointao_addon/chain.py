@@ -680,8 +680,12 @@ def stage_params(p: Pass, config: ChainConfig) -> tuple:
 def contact_needed(frame: FrameInput) -> bool:
     """Whether some sphere may be drawn smaller than CONTACT_PX_HI px in radius (the only
     case where PointAO reads the contact term): the smallest radius at the far side of the
-    bounding box, a bound that costs one pass over the radii per frame."""
+    bounding box, a bound that costs one pass over the radii per frame. False too when every
+    batch has more than contact.MAX_POINTS points: their coefficients are 0, V = 1 exactly, so
+    the contact variant of the G-buffer would only cost time (two attributes more per point)."""
     if not frame.point_count:
+        return False
+    if all(end - start > contact.MAX_POINTS for _, start, end in frame.batch_ranges if end > start):
         return False
     r_min = float(frame.points[:, 3].min())
     coeff = frame.pixels_per_unit_coeff()

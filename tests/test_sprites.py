@@ -145,3 +145,17 @@ def test_occlusion_culling_drops_hidden_chunks_and_changes_no_pixel(gpu, small_c
     assert all_drawn == total and drawn < total  # the cube's front chunks hide some behind them
     for name in ("Combined", "AO", "Depth", "Normal"):
         np.testing.assert_array_equal(culled[name], full[name])
+
+
+def test_batches_too_large_for_the_contact_term_skip_its_variant_and_look_the_same(gpu, monkeypatch):
+    from pointao.pointao_addon import chain, contact
+
+    fr = dict(argon_views(n=4000, w=96, h=64))["outside"]
+    cfg = ChainConfig(method="POINTAO")
+    monkeypatch.setattr(contact, "MAX_POINTS", 1000)  # every batch is larger: coefficients 0, V = 1
+    assert not chain.contact_needed(fr)
+    skipped = render(fr, cfg)
+    monkeypatch.setattr(chain, "contact_needed", lambda frame: True)  # the variant with zero coefficients
+    drawn = render(fr, cfg)
+    for name in ("Combined", "AO", "Depth", "Normal"):
+        np.testing.assert_array_equal(skipped[name], drawn[name])
