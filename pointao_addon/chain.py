@@ -60,6 +60,40 @@ def forget_bound_shader() -> None:
     gpu.shader.from_builtin("UNIFORM_COLOR").bind()
 
 
+SPRITES = True  # draw points as point sprites where they fit (False: instanced quads only)
+PROBE_WIDTH = 4096
+_PROBE: dict = {}
+
+
+def sprite_limit() -> float:
+    """The largest point-sprite side in pixels this GPU draws (0: it ignores gl_PointSize),
+    measured once per process: a point of side 2 * PROBE_WIDTH centred on the left edge of a
+    PROBE_WIDTH x 1 target covers half its side. The probe's shader and target are kept (see
+    forget_bound_shader for why a freed shader is a hazard)."""
+    if "limit" not in _PROBE:
+        sh = _PROBE["shader"] = shader_lib.build(
+            "sprite_probe", "sprite_probe_vert.glsl", "sprite_probe_frag.glsl",
+            vertex_in=(("VEC2", "pos"),), push=(("FLOAT", "probe_size"),),
+        )  # fmt: skip
+        t = _PROBE["target"] = Target((PROBE_WIDTH, 1), ("RGBA16F",))
+        batch = _PROBE["batch"] = batch_for_shader(sh, "POINTS", {"pos": [(-1.0, 0.0)]})
+        with t.fb.bind():
+            gpu.state.viewport_set(0, 0, PROBE_WIDTH, 1)
+            t.fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+            gpu.state.depth_test_set("NONE")
+            gpu.state.program_point_size_set(True)
+            try:
+                sh.bind()
+                sh.uniform_float("probe_size", 2.0 * PROBE_WIDTH)
+                batch.draw(sh)
+            finally:
+                gpu.state.program_point_size_set(False)
+        covered = int(np.count_nonzero(t.read(0, 4)[..., 0] > 0.5))
+        # a little under what was drawn: the side is not known to the pixel
+        _PROBE["limit"] = float(2 * covered - 4) if covered >= 8 else 0.0
+    return _PROBE["limit"]
+
+
 def float_buffer(arr: np.ndarray) -> gpu.types.Buffer:
     flat = np.ascontiguousarray(arr, dtype=np.float32).ravel()
     return gpu.types.Buffer("FLOAT", flat.size, flat)
@@ -100,43 +134,199 @@ def pack_kernel(config: ChainConfig) -> np.ndarray:
     return out.ravel()
 
 
+def half_rounded(arr: np.ndarray) -> np.ndarray:
+    """float32 values rounded to float16 and back: what an RGBA16F texture held, so contact
+    coefficients from a vertex buffer are those of the textures they replace (colours are
+    taken as they are: the float16 rounding, ~3e-4, costs more time than it is worth)."""
+    return np.ascontiguousarray(arr, np.float32).astype(np.float16).astype(np.float32)
+
+
+def vertex_buffer(attrs: dict) -> gpu.types.GPUVertBuf:
+    """One vertex buffer of float32 vec4 attributes {name: (n, 4) array}."""
+    fmt = gpu.types.GPUVertFormat()
+    for name in attrs:
+        fmt.attr_add(id=name, comp_type="F32", len=4, fetch_mode="FLOAT")
+    n = len(next(iter(attrs.values())))
+    vbo = gpu.types.GPUVertBuf(fmt, n)
+    for name, arr in attrs.items():
+        vbo.attr_fill(name, np.ascontiguousarray(arr, np.float32))
+    return vbo
+
+
+CHUNK_POINTS = 32768  # points per spatial chunk on average (the unit of frustum culling)
+
+
+def grid_chunks(xyz: np.ndarray, target: int, lo=None, hi=None) -> tuple[np.ndarray, np.ndarray]:
+    """Points sorted into the cells of a grid over their box [lo, hi] (computed when not given)
+    with about ``target`` points a cell on average: (order, starts), order a stable permutation
+    (points of one cell keep their order, so duplicates stay in one chunk in their order),
+    starts the first index of each non-empty cell in that order and len(xyz) at the end."""
+    n = len(xyz)
+    cells_wanted = max(1, n // max(target, 1))
+    if cells_wanted == 1:
+        return np.arange(n), np.array([0, n])
+    lo = xyz.min(0) if lo is None else np.asarray(lo)
+    hi = xyz.max(0) if hi is None else np.asarray(hi)
+    ext = np.maximum(hi - lo, 1e-6 * max(float(np.max(hi - lo)), 1e-30))
+    side = float(np.prod(ext) / cells_wanted) ** (1 / 3)
+    for _ in range(40):  # a flat axis holds one cell: grow the cells there, shrink the others
+        dims = np.maximum(1, np.ceil(ext / side)).astype(np.int64)
+        ratio = float(np.prod(dims)) / cells_wanted
+        if 0.5 < ratio < 2:
+            break
+        side *= ratio ** (1 / 3)
+    small = np.prod(dims) <= 1 << 16  # NumPy's stable sort of 16-bit integers is a radix sort
+    cell = np.zeros(n, np.int64)
+    for axis in range(3):
+        scale = np.float32(dims[axis] / ext[axis])
+        i = ((xyz[:, axis] - np.float32(lo[axis])) * scale).astype(np.int64)
+        np.clip(i, 0, dims[axis] - 1, out=i)
+        cell = cell * dims[axis] + i
+    if small:
+        cell = cell.astype(np.uint16)
+    order = np.argsort(cell, kind="stable")
+    counts = np.bincount(cell, minlength=int(np.prod(dims)))
+    counts = counts[counts > 0]
+    return order, np.concatenate([[0], np.cumsum(counts)])
+
+
 class PointBatch:
-    """One group of points on the GPU: xyz + radius and colour textures, local origin."""
+    """One group of points on the GPU, stored relative to a local origin and sorted into
+    spatial chunks (grid_chunks) with their bounds: a vertex buffer of xyz + radius and colour
+    for the point sprites; the textures of the instanced quads and the contact coefficients
+    are made on first use."""
 
     def __init__(self, frame: FrameInput, start: int, end: int):
         pts = frame.points[start:end]
         self.count = n = len(pts)
-        self.origin = np.round(0.5 * (pts[:, :3].min(0) + pts[:, :3].max(0)))
-        self.width = width = min(n, POINT_TEX_WIDTH)
-        rows = -(-n // width)
-        data = np.zeros((rows * width, 4), np.float32)
-        data[:n, :3] = pts[:, :3] - self.origin
-        data[:n, 3] = pts[:, 3]
-        cols = np.zeros((rows * width, 4), np.float32)
-        cols[:n] = frame.colors[start:end]
-        self.points = gpu.types.GPUTexture((width, rows), format="RGBA32F", data=float_buffer(data))
-        self.colors = gpu.types.GPUTexture((width, rows), format="RGBA16F", data=float_buffer(cols))
+        lo, hi = pts.min(0)[:3], pts.max(0)[:3]
+        self.origin = np.round(0.5 * (lo + hi))
+        self.width = min(n, POINT_TEX_WIDTH)
+        local = np.empty((n, 4), np.float32)  # subtracted in float64, then rounded (one pass)
+        np.subtract(pts, np.append(self.origin, 0.0), out=local, casting="unsafe")
+        order, self.starts = grid_chunks(local, CHUNK_POINTS, lo - self.origin, hi - self.origin)
+        self.order = order
+        local = np.take(local, order, axis=0)  # (np.take: several times faster than local[order])
+        first = self.starts[:-1]
+        self.chunk_lo = np.minimum.reduceat(local[:, :3], first).astype(np.float64)
+        self.chunk_hi = np.maximum.reduceat(local[:, :3], first).astype(np.float64)
+        self.chunk_r = np.maximum.reduceat(local[:, 3], first).astype(np.float64)
+        self._local = local
+        self._colors = np.take(np.asarray(frame.colors[start:end], np.float32), order, axis=0)
+        self._vbo = vertex_buffer({"pos_r": local, "col": self._colors})
+        self._batches = {}
+        self._textures = None
         self._pts = pts
+        self._coef = None
         self._contact = None
 
-    def contact(self):
-        """The two textures of the points' contact visibility (contact.coefficients), made on
-        first use: only PointAO reads them."""
-        if self._contact is None:
+    def texture(self, arr: np.ndarray, fmt: str) -> gpu.types.GPUTexture:
+        """(n, 4) per-point values as a POINT_TEX_WIDTH-wide texture (texel i = point i)."""
+        n, width = self.count, self.width
+        rows = -(-n // width)
+        data = np.zeros((rows * width, 4), np.float32)
+        data[:n] = arr
+        return gpu.types.GPUTexture((width, rows), format=fmt, data=float_buffer(data))
+
+    def textures(self):
+        """Position + radius and colour textures, read by the instanced quads (by gl_InstanceID)."""
+        if self._textures is None:
+            self._textures = (self.texture(self._local, "RGBA32F"), self.texture(self._colors, "RGBA16F"))
+        return self._textures
+
+    def contact_coefficients(self) -> np.ndarray:
+        """(n, 8) float32 in chunk order: the points' contact visibility (contact.coefficients),
+        rounded as the RGBA16F textures held them; with too many points to compute at render
+        time, visibility 1. Computed on first use: only PointAO reads them."""
+        if self._coef is None:
             if self.count <= contact.MAX_POINTS:
-                coef = contact.cached_coefficients(self._pts)
-            else:  # too many to compute at render time: visibility 1
+                coef = np.take(contact.cached_coefficients(self._pts), self.order, axis=0)
+            else:
                 coef = np.zeros((self.count, 8), np.float32)
-            n, width = self.count, self.width
-            rows = -(-n // width)
-            packed = np.zeros((2, rows * width, 4), np.float32)
-            packed[0, :n] = coef[:, :4]
-            packed[1, :n] = coef[:, 4:]
-            packed[1, n:, 3] = 1.0
-            self._contact = tuple(
-                gpu.types.GPUTexture((width, rows), format="RGBA16F", data=float_buffer(packed[k])) for k in (0, 1)
-            )
+            self._coef = half_rounded(coef)
+        return self._coef
+
+    def contact(self):
+        """The two textures of the contact coefficients, for the instanced quads."""
+        if self._contact is None:
+            coef = self.contact_coefficients()
+            self._contact = (self.texture(coef[:, :4], "RGBA16F"), self.texture(coef[:, 4:], "RGBA16F"))
         return self._contact
+
+    def batch(self, with_contact: bool) -> gpu.types.GPUBatch:
+        """The points as POINTS; with the contact coefficients as two more attributes (a
+        second vertex buffer)."""
+        b = self._batches.get(with_contact)
+        if b is None:
+            b = self._batches[with_contact] = gpu.types.GPUBatch(type="POINTS", buf=self._vbo)
+            if with_contact:
+                coef = self.contact_coefficients()
+                self._contact_vbo = vertex_buffer({"contact_a": coef[:, :4], "contact_b": coef[:, 4:]})
+                b.vertbuf_add(self._contact_vbo)
+        return b
+
+    def chunk_views(self, frame: FrameInput, offset) -> tuple[np.ndarray, np.ndarray]:
+        """(visible, sprite_bound) per chunk in ``frame``. visible: some corner of the chunk's
+        box grown by its largest radius is inside every clip plane's half-space (a convex box
+        outside one plane holds no visible sphere; the fragment shader discards outside
+        [near, far] anyway). sprite_bound: an upper bound of the sprite side (pixels,
+        sprite_side in common.glsl) of its points, inf when a sphere may reach the plane of the
+        eye: depth is least and distance greatest at a corner of the box of centres."""
+        lo, hi, r = self.chunk_lo + offset, self.chunk_hi + offset, self.chunk_r
+        pick = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], bool)  # corner k takes hi where set
+        centres = np.where(pick[None], hi[:, None], lo[:, None])  # (chunks, 8, 3)
+        grown = np.where(pick[None], (hi + r[:, None])[:, None], (lo - r[:, None])[:, None])
+        view = frame.view_local()
+        clip = np.concatenate([grown, np.ones(grown.shape[:2] + (1,))], axis=-1) @ (frame.proj @ view).T
+        x, y, z, w = np.moveaxis(clip, -1, 0)
+        visible = ~(np.all(x > w, 1) | np.all(x < -w, 1) | np.all(y > w, 1) | np.all(y < -w, 1) | np.all(z < -w, 1)
+                    | np.all(z > w, 1))  # fmt: skip
+        cv = centres @ view[:3, :3].T + view[:3, 3]
+        px = max(abs(frame.proj[0, 0]) * frame.width, abs(frame.proj[1, 1]) * frame.height) / 2
+        if frame.ortho:
+            extent = 2 * r * px
+        else:
+            b_min = np.min(-cv[..., 2], axis=1)
+            den = b_min * b_min - r * r
+            far_l = np.linalg.norm(cv, axis=-1).max(1)
+            ok = (b_min > 0) & (den > 1e-6 * b_min * b_min)
+            extent = np.where(ok, 2 * r * far_l / np.where(ok, den, 1.0) * px, np.inf)
+        # the centre moved into the image at most doubles the side
+        return visible, 2 * extent * (1 + 1e-4) + shader_lib.SPRITE_MARGIN
+
+    def chunk_screen(self, frame: FrameInput, offset) -> tuple[np.ndarray, np.ndarray]:
+        """(nearest, rect) per chunk: the least view depth z any of its spheres can have, and the
+        pixel rectangle (x0, y0, x1, y1, inclusive,
+        clamped to the image) its spheres can cover, from the corners of its box grown by its
+        largest radius (depth is linear in the box, and the box's image is the hull of its
+        corners'). A chunk reaching the plane of the eye gets nearest -inf and the whole image."""
+        grow = self.chunk_r[:, None]
+        lo, hi = self.chunk_lo + offset - grow, self.chunk_hi + offset + grow
+        pick = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], bool)
+        corners = np.where(pick[None], hi[:, None], lo[:, None])
+        h = np.concatenate([corners, np.ones(corners.shape[:2] + (1,))], axis=-1)
+        view = h @ frame.view_local().T
+        clip = view @ frame.proj.T
+        depth = -view[..., 2]
+        nearest = depth.min(1)
+        w = clip[..., 3]
+        ok = np.all(w > 1e-9 * np.abs(clip[..., :3]).max(-1), axis=1) & (nearest > 0)
+        size = np.array([frame.width, frame.height], np.float64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            px = (clip[..., :2] / np.where(ok[:, None], w, 1.0)[..., None] * 0.5 + 0.5) * size
+        rect = np.concatenate([np.floor(px.min(1)) - 1, np.ceil(px.max(1)) + 1], axis=1)
+        rect = np.clip(np.nan_to_num(rect), 0, np.tile(size - 1, 2)).astype(np.int64)
+        rect[~ok] = (0, 0, frame.width - 1, frame.height - 1)
+        return np.where(ok, nearest, -np.inf), rect
+
+    def runs(self, mask: np.ndarray):
+        """(first point, count) of each run of consecutive chunks where ``mask`` is set."""
+        m = np.concatenate([[False], mask, [False]])
+        edges = np.flatnonzero(m[1:] != m[:-1])
+        return [
+            (int(self.starts[a]), int(self.starts[b] - self.starts[a]))
+            for a, b in zip(edges[::2], edges[1::2], strict=True)
+        ]
 
 
 class Target:
@@ -175,6 +365,26 @@ class Pass:
         raise NotImplementedError
 
 
+OCCLUSION = True  # occlusion culling of chunks (Renderer.occlusion)
+OCCLUSION_ROUNDS = 3  # groups of chunks, nearest first, with a depth read back between them
+OCCLUSION_MIN_CHUNKS = 16  # fewer in view: each is a large part of the cloud, seldom hidden (measured:
+# 8 chunks of 100,000 points, none hidden, 3-6 % slower with the read backs)
+OCCLUSION_TILE = 16  # pixels a side of the read-back depth's tiles (their farthest depth)
+OCCLUSION_EPS = 1e-5  # relative to depth: float32 rounding of a fragment's depth, with room
+
+
+def depth_tiles(ctx) -> np.ndarray:
+    """The farthest view depth in each OCCLUSION_TILE square of the G-buffer drawn so far
+    (shaders/occlusion_tiles_frag.glsl; 3e38 where background shows), read back: a small
+    image, rows from the bottom. Leaves the G-buffer's framebuffer bound with its viewport."""
+    w, h = ctx.full_size
+    t = ctx.target("occlusion_tiles", (-(-w // OCCLUSION_TILE), -(-h // OCCLUSION_TILE)), ("R32F",))
+    ctx.draw_fullscreen(t, ctx.shader(("occlusion_tiles",)), {"geo": ctx.targets["gbuffer"].textures[1]})
+    tiles = t.read(0, 1)[..., 0]
+    gpu.state.viewport_set(0, 0, w, h)
+    return tiles
+
+
 class GBufferPass(Pass):
     """Colour, (z, coverage, normal) and (thickness, contact visibility) of every pixel; the
     contact term (contact.py) is evaluated only when ``contact`` (PointAO), else it is 1."""
@@ -195,20 +405,7 @@ class GBufferPass(Pass):
             gpu.state.blend_set("NONE")
             try:
                 if ctx.point_count:
-                    sh = ctx.shader(("points", self.contact))
-                    sh.bind()
-                    ctx.bind_blocks(sh)
-                    for b in ctx.point_batches.values():
-                        bind_sampler(sh, "points_tex", b.points)
-                        bind_sampler(sh, "colors_tex", b.colors)
-                        if self.contact:
-                            ca, cb = b.contact()
-                            bind_sampler(sh, "contact_a", ca)
-                            bind_sampler(sh, "contact_b", cb)
-                        sh.uniform_int("tex_width", b.width)
-                        sh.uniform_float("batch_offset", tuple(b.origin - ctx.origin))
-                        ctx.quad_batch.draw_instanced(sh, instance_start=0, instance_count=b.count)
-                        ctx.draw_calls += 1
+                    self.draw_points(ctx)
                 if ctx.surface_batch is not None:
                     sh = ctx.shader(("surface",))
                     sh.bind()
@@ -218,6 +415,91 @@ class GBufferPass(Pass):
             finally:
                 gpu.state.depth_test_set("NONE")
                 gpu.state.depth_mask_set(False)
+
+    def draw_points(self, ctx):
+        """Point sprites for the chunks in view (spheres whose sprite would exceed the GPU's
+        point size are skipped there), then instanced quads for the chunks in view that may
+        hold such spheres, drawing only those; with sprites off (limit 0), quads for every
+        chunk in view. With ``ctx.occlusion``, chunks go nearest first in OCCLUSION_ROUNDS
+        groups; before each later group the depth is read back and every chunk whose nearest
+        possible depth lies behind everything already drawn over its rectangle is dropped:
+        none of its fragments could pass the depth test."""
+        limit = ctx.sprite_limit
+        plans = []
+        for b in ctx.point_batches.values():
+            offset = b.origin - ctx.origin
+            visible, bound = b.chunk_views(ctx.frame, offset)
+            quads = visible & (bound > 0.9 * limit) if limit > 0 else visible
+            plans.append((b, offset, visible, quads))
+        ctx.chunks_total = sum(len(v) for _, _, v, _ in plans)
+        ctx.chunks_drawn = in_view = sum(int(v.sum()) for _, _, v, _ in plans)
+        if not (ctx.occlusion and in_view >= OCCLUSION_MIN_CHUNKS):
+            self.draw_chunks(ctx, [(b, tuple(o), v, q & v) for b, o, v, q in plans], limit)
+            return
+        todo = []  # (nearest, plan, chunk) of every chunk in view
+        screens = []
+        for k, (b, offset, visible, _) in enumerate(plans):
+            nearest, rect = b.chunk_screen(ctx.frame, offset)
+            screens.append(rect)
+            todo += [(float(nearest[c]), k, int(c)) for c in np.flatnonzero(visible)]
+        todo.sort()
+        group_size = -(-len(todo) // OCCLUSION_ROUNDS)
+        while todo:
+            group, todo = todo[:group_size], todo[group_size:]
+            masks = [np.zeros(len(v), bool) for _, _, v, _ in plans]
+            for _, k, c in group:
+                masks[k][c] = True
+            self.draw_chunks(ctx, [(b, tuple(o), m, q & m) for (b, o, _, q), m in zip(plans, masks, strict=True)],
+                             limit)  # fmt: skip
+            if todo:
+                tiles = depth_tiles(ctx)
+                kept = []
+                for item in todo:
+                    x0, y0, x1, y1 = screens[item[1]][item[2]] // OCCLUSION_TILE
+                    if not tiles[y0 : y1 + 1, x0 : x1 + 1].max() < item[0] * (1 - OCCLUSION_EPS):
+                        kept.append(item)
+                ctx.chunks_drawn -= len(todo) - len(kept)
+                todo = kept
+
+    def draw_chunks(self, ctx, plans, limit):
+        """Sprites for the chunks of each (batch, offset, sprite mask, quad mask), then quads."""
+        sprite_runs = [(b, o, b.runs(m)) for b, o, m, _ in plans if limit > 0 and m.any()]
+        quad_runs = [(b, o, b.runs(q)) for b, o, _, q in plans if q.any()]
+        if sprite_runs:
+            sh = ctx.shader(("sprites", self.contact))
+            sh.bind()
+            ctx.bind_blocks(sh)
+            sh.uniform_float("sprite_limit", limit)
+            gpu.state.program_point_size_set(True)
+            try:
+                for b, offset, runs in sprite_runs:
+                    sh.uniform_float("batch_offset", offset)
+                    batch = b.batch(self.contact)
+                    for first, count in runs:
+                        batch.draw_range(sh, elem_start=first, elem_count=count)
+                        ctx.draw_calls += 1
+            finally:
+                gpu.state.program_point_size_set(False)
+        if not quad_runs:
+            return
+        sh = ctx.shader(("points", self.contact))
+        sh.bind()
+        ctx.bind_blocks(sh)
+        sh.uniform_float("sprite_limit", limit)
+        for b, offset, runs in quad_runs:
+            points_tex, colors_tex = b.textures()
+            bind_sampler(sh, "points_tex", points_tex)
+            bind_sampler(sh, "colors_tex", colors_tex)
+            if self.contact:
+                ca, cb = b.contact()
+                bind_sampler(sh, "contact_a", ca)
+                bind_sampler(sh, "contact_b", cb)
+            sh.uniform_int("tex_width", b.width)
+            sh.uniform_float("batch_offset", offset)
+            for first, count in runs:
+                sh.uniform_int("first_point", first)
+                ctx.quad_batch.draw_instanced(sh, instance_start=0, instance_count=count)
+                ctx.draw_calls += 1
 
     def output(self, ctx):
         return ctx.targets["gbuffer"]
@@ -398,8 +680,12 @@ def stage_params(p: Pass, config: ChainConfig) -> tuple:
 def contact_needed(frame: FrameInput) -> bool:
     """Whether some sphere may be drawn smaller than CONTACT_PX_HI px in radius (the only
     case where PointAO reads the contact term): the smallest radius at the far side of the
-    bounding box, a bound that costs one pass over the radii per frame."""
+    bounding box, a bound that costs one pass over the radii per frame. False too when every
+    batch has more than contact.MAX_POINTS points: their coefficients are 0, V = 1 exactly, so
+    the contact variant of the G-buffer would only cost time (two attributes more per point)."""
     if not frame.point_count:
+        return False
+    if all(end - start > contact.MAX_POINTS for _, start, end in frame.batch_ranges if end > start):
         return False
     r_min = float(frame.points[:, 3].min())
     coeff = frame.pixels_per_unit_coeff()
@@ -461,6 +747,10 @@ class Renderer:
         self.stage_keys: dict[str, object] = {}
         self.geometry_key = None
         self.draw_calls = 0
+        self.use_sprites = SPRITES
+        self.occlusion = OCCLUSION
+        self.chunks_drawn = self.chunks_total = 0  # spatial chunks in view / in all, last G-buffer
+        self.sprite_limit = 0.0  # side limit of the point sprites this render (0: quads only)
         self.full_size = (1, 1)
         self.sizes = [(1, 1)]
 
@@ -483,23 +773,8 @@ class Renderer:
         full = dict(vertex="fullscreen_vert.glsl", vertex_in=(("VEC2", "pos"),))
         ao_out = (("VEC4", "out_ao"),)
         kind = key[0]
-        if kind == "points":
-            with_contact = key[1]
-            samplers = (("FLOAT_2D", "points_tex"), ("FLOAT_2D", "colors_tex"))
-            if with_contact:
-                samplers += (("FLOAT_2D", "contact_a"), ("FLOAT_2D", "contact_b"))
-            return shader_lib.build(
-                "points_contact" if with_contact else kind, "gbuffer_points_vert.glsl", "gbuffer_points_frag.glsl",
-                vertex_in=(("VEC2", "corner"),),
-                smooth=(("VEC3", "v_q"),),
-                flat=(("VEC3", "v_center"), ("FLOAT", "v_radius"), ("VEC4", "v_color"), ("VEC4", "v_contact_a"),
-                      ("VEC4", "v_contact_b")),
-                samplers=samplers,
-                outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("VEC2", "out_thick")),
-                push=(("INT", "tex_width"), ("VEC3", "batch_offset")),
-                defines=(("CONTACT", "1"),) if with_contact else (),
-                depth_write=True,
-            )  # fmt: skip
+        if kind in ("points", "sprites"):
+            return self._compile_points(kind == "sprites", key[1])
         if kind == "surface":
             return shader_lib.build(
                 kind, "gbuffer_surface_vert.glsl", "gbuffer_surface_frag.glsl",
@@ -532,6 +807,10 @@ class Renderer:
                 defines=(("SPLIT", "1"),) if split else (),
                 frag_prefix="" if split else shader_lib.far_shells_source(range(1, levels)), **full,
             )  # fmt: skip
+        if kind == "occlusion_tiles":
+            return shader_lib.build(kind, fragment="occlusion_tiles_frag.glsl", samplers=(("FLOAT_2D", "geo"),),
+                                    outputs=(("VEC4", "out_tile"),),
+                                    defines=(("OCCLUSION_TILE", str(OCCLUSION_TILE)),), **full)  # fmt: skip
         if kind in ("ssao", "gtao"):
             return shader_lib.build(kind, fragment=f"{kind}_frag.glsl", samplers=(("FLOAT_2D", "geo0"),),
                                     outputs=ao_out, **full)  # fmt: skip
@@ -556,6 +835,34 @@ class Renderer:
                                     defines=(("AA_FACTOR", str(int(factor))),) + ((("USE_AO", "1"),) if use_ao else ()),
                                     **full)  # fmt: skip
         raise KeyError(key)
+
+    @staticmethod
+    def _compile_points(sprite: bool, with_contact: bool):
+        """The G-buffer's sphere impostors: point sprites (attributes from the vertex buffer)
+        or instanced quads (from textures by gl_InstanceID); the same fragment shader."""
+        flat = (("VEC4", "v_sphere"), ("VEC3", "v_color"))
+        contact_in = (("VEC4", "contact_a"), ("VEC4", "contact_b")) if with_contact else ()
+        if with_contact:
+            flat += (("VEC4", "v_contact_a"), ("VEC4", "v_contact_b"))
+        if sprite:
+            stage = dict(vertex_in=(("VEC4", "pos_r"), ("VEC4", "col")) + contact_in, flat=flat + (("VEC4", "v_pixel"),),
+                         push=(("VEC3", "batch_offset"), ("FLOAT", "sprite_limit")))  # fmt: skip
+        else:
+            samplers = (("FLOAT_2D", "points_tex"), ("FLOAT_2D", "colors_tex"))
+            stage = dict(vertex_in=(("VEC2", "corner"),), smooth=(("VEC3", "v_q"),), flat=flat,
+                         samplers=samplers + tuple(("FLOAT_2D", name) for _, name in contact_in),
+                         push=(("INT", "tex_width"), ("INT", "first_point"), ("VEC3", "batch_offset"),
+                               ("FLOAT", "sprite_limit")))  # fmt: skip
+        kind = "sprites" if sprite else "points"
+        return shader_lib.build(
+            f"{kind}_contact" if with_contact else kind,
+            f"gbuffer_{kind}_vert.glsl",
+            "gbuffer_points_frag.glsl",
+            outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("VEC2", "out_thick")),
+            defines=((("SPRITE", "1"),) if sprite else ()) + ((("CONTACT", "1"),) if with_contact else ()),
+            depth_write=True,
+            **stage,
+        )
 
     @property
     def quad_batch(self):
@@ -620,6 +927,7 @@ class Renderer:
         from the G-buffer on, and an unchanged redraw runs nothing. Geometry is uploaded
         only when ``frame.geometry_key`` changes. With ``reuse=False`` every stage runs."""
         config = config.clamped()
+        self.sprite_limit = sprite_limit() if self.use_sprites else 0.0
         forget_bound_shader()
         if not reuse:
             self.stage_keys.clear()
@@ -642,7 +950,7 @@ class Renderer:
         self.chain = build_chain(config, frame)
         self.frame, self.config = frame, config
         self.ran = []
-        key: object = (self.geometry_key, frame.view_key())
+        key: object = (self.geometry_key, frame.view_key(), self.sprite_limit)
         fresh = False
         for p in self.chain:
             key = (key, p.name, stage_params(p, config))

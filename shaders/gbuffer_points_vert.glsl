@@ -1,10 +1,11 @@
-/* Sphere impostors, one instanced quad per point.
+/* Sphere impostors, one instanced quad per point: every point (sprite_limit 0), or only those
+ * the point sprites cannot draw (see gbuffer_sprites_vert.glsl).
  * The quad lies in the plane through the sphere centre perpendicular to the eye ray (or
  * to the view axis for orthographic views) and has half-size r*L/sqrt(L^2 - r^2): the
  * cross-section of the sphere's tangent cone, so the quad covers the exact silhouette. */
 void main()
 {
-  int id = gl_InstanceID;
+  int id = first_point + gl_InstanceID; /* a run of chunks: gl_InstanceID counts from 0 */
   ivec2 t = ivec2(id % tex_width, id / tex_width);
   vec4 pr = texelFetch(points_tex, t, 0);
   vec4 col = texelFetch(colors_tex, t, 0);
@@ -25,17 +26,21 @@ void main()
     e2 = cross(dir, e1);
     s = r * sqrt(l2 / max(l2 - r * r, 1e-30));
   }
+  if (sprite_limit > 0.0 && !cull) {
+    /* drawn as a point sprite (gbuffer_sprites_vert.glsl) unless it has no finite box or is
+     * near the sprites' size limit (drawn by both there: no gap from rounding) */
+    vec2 lo, hi;
+    if (sphere_pixel_box(c, r, lo, hi)) {
+      cull = sprite_side(lo, hi, clamp(0.5 * (lo + hi), vec2(0.0), frame.size.xy)) <= 0.9 * sprite_limit;
+    }
+  }
   vec3 q = (corner.x * e1 + corner.y * e2) * s;
   v_q = q;
-  v_center = c;
-  v_radius = r;
-  v_color = col;
+  v_sphere = vec4(c, r);
+  v_color = col.rgb;
 #ifdef CONTACT
   v_contact_a = texelFetch(contact_a, t, 0);
   v_contact_b = texelFetch(contact_b, t, 0);
-#else
-  v_contact_a = vec4(0.0);
-  v_contact_b = vec4(0.0, 0.0, 0.0, 1.0);
 #endif
   gl_Position = cull ? vec4(2.0, 2.0, 2.0, 1.0) : frame.proj * vec4(c + q, 1.0);
 }

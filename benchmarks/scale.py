@@ -1,0 +1,347 @@
+"""G-buffer and whole-frame cost against point count and resolution, beside a bare sprite baseline.
+
+    .venv/bin/python benchmarks/scale.py [--sizes 100000,1000000,3500000] [--res 480,1080] [--reps 3]
+
+For the argon demo (demos.make("argon", n)) and n random spheres in a cube (the argon demo's
+density and radius, uniform positions), at each size and resolution (16:9), on the real GPU
+chain (Mesa llvmpipe here), every repetition runs side by side, in this order:
+- the G-buffer stage alone (Renderer.render of a Phong frame with ``timing=True``: its
+  "gbuffer" stage, the GPU finished);
+- the same with the point sprites off (``Renderer.use_sprites = False``): one instanced quad
+  per point (with the culling and the fragment shader of now; ``--no-quads`` leaves it out);
+- with ``--before REV``, the G-buffer of git revision REV (its chain.py and shaders);
+- a whole PointAO Medium frame (every stage from the G-buffer to the shaded image, the GPU
+  finished after each; read back not included);
+- a bare point-sprite baseline of this script's own (shaders/bench_sprite_*.glsl): one POINTS
+  vertex per sphere with position, radius and colour as vertex attributes, gl_PointSize the
+  diameter at the centre's depth, the sphere shaded from gl_PointCoord, depth written, into a
+  target of the G-buffer's formats. It is approximate (no exact silhouette, depth or normal):
+  a floor for what one vertex per point costs, not a renderer.
+Medians over ``--reps`` repetitions after one warm-up (shader compiles, upload, the contact
+coefficients). Writes docs/benchmarks/scale.md, scale.png and out/scale.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "docs" / "benchmarks"
+RESOLUTIONS = {480: (854, 480), 720: (1280, 720), 1080: (1920, 1080), 2160: (3840, 2160)}
+
+
+def cube_points(n: int, seed: int = 3):
+    """n spheres of radius 0.5 uniformly in a cube at the argon demo's number density (0.8)."""
+    rng = np.random.default_rng(seed)
+    side = (n / 0.8) ** (1 / 3)
+    pos = rng.uniform(-side / 2, side / 2, size=(n, 3))
+    cols = np.tile(np.array([0.42, 0.58, 0.85, 1.0], np.float32), (n, 1))
+    return pos, np.full(n, 0.5), cols, (-45.0, 30.0)
+
+
+def scene_points(name: str, n: int):
+    if name == "cube":
+        return cube_points(n)
+    from pointao.pointao_addon import demos
+
+    d = demos.make(name, n)
+    return d.positions, d.radii, d.colors, (d.azimuth, d.elevation)
+
+
+def make_frame(pts, width, height, view_angles):
+    from pointao.pointao_addon.frame import FrameInput, perspective, three_quarter_view
+
+    fov = 0.4
+    lo, hi = pts[:, :3].min(0) - pts[:, 3].max(), pts[:, :3].max(0) + pts[:, 3].max()
+    _, view, near, far = three_quarter_view(lo, hi, fov, width / height, *view_angles)
+    return FrameInput(width, height, view, perspective(fov, width / height, near, far), near, far, False, pts)
+
+
+class SpriteBaseline:
+    """The bare sprite G-buffer (see the module docstring)."""
+
+    def __init__(self, renderer, frame):
+        from gpu_extras.batch import batch_for_shader
+
+        from pointao.pointao_addon import shader_lib
+
+        self.shader = shader_lib.build(
+            "bench_sprite", "bench_sprite_vert.glsl", "bench_sprite_frag.glsl",
+            vertex_in=(("VEC4", "pos_r"), ("VEC4", "col")),
+            flat=(("FLOAT", "v_center_z"), ("FLOAT", "v_radius"), ("VEC4", "v_color")),
+            outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("VEC2", "out_thick")),
+            depth_write=True,
+        )  # fmt: skip
+        pos_r = np.column_stack([frame.points[:, :3] - frame.origin(), frame.points[:, 3]]).astype(np.float32)
+        self.batch = batch_for_shader(self.shader, "POINTS", {"pos_r": pos_r, "col": frame.colors})
+        self.renderer = renderer
+
+    def draw(self):
+        import gpu
+
+        r = self.renderer
+        t = r.target("sprite", r.full_size, ("RGBA16F", "RGBA32F", "RG32F"), depth=True)
+        t0 = time.perf_counter()
+        with t.fb.bind():
+            gpu.state.viewport_set(0, 0, *r.full_size)
+            t.fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+            gpu.state.depth_test_set("LESS_EQUAL")
+            gpu.state.depth_mask_set(True)
+            gpu.state.program_point_size_set(True)
+            self.shader.bind()
+            r.bind_blocks(self.shader)
+            self.batch.draw(self.shader)
+            gpu.state.program_point_size_set(False)
+            gpu.state.depth_test_set("NONE")
+            gpu.state.depth_mask_set(False)
+        t.finish()
+        return (time.perf_counter() - t0) * 1e3
+
+
+class Before:
+    """The G-buffer of an earlier revision, in this process: its pointao_addon/chain.py and
+    shaders/ read from git (``git show REV:...``), the rest of the package as it is now, so its
+    stage runs beside this one's on the same data and load."""
+
+    def __init__(self, rev: str):
+        import subprocess
+        import types
+
+        from pointao.pointao_addon import shader_lib
+
+        def show(path):
+            return subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:{path}"], check=True,
+                                  capture_output=True, text=True).stdout  # fmt: skip
+
+        self.rev = rev
+        self.sources = {}
+        self._show = show
+        self._lib = shader_lib
+        mod = types.ModuleType("pointao.pointao_addon._chain_before")
+        mod.__package__ = "pointao.pointao_addon"
+        exec(compile(show("pointao_addon/chain.py"), f"{rev}:pointao_addon/chain.py", "exec"), mod.__dict__)
+        self.module = mod
+
+    def glsl(self, name):
+        if name not in self.sources:
+            self.sources[name] = self._show(f"shaders/{name}")
+        return self.sources[name]
+
+    def run(self, fn):
+        """Call fn with the earlier revision's shaders in place (they are compiled lazily)."""
+        now = self._lib.glsl
+        self._lib.glsl = self.glsl
+        try:
+            return fn()
+        finally:
+            self._lib.glsl = now
+
+
+def measure(frame, reps: int, quads: bool = True, before: Before | None = None) -> dict:
+    from pointao.pointao_addon.chain import Renderer
+    from pointao.pointao_addon.frame import ChainConfig
+
+    phong = ChainConfig(method="PHONG")
+    medium = ChainConfig.from_preset("MEDIUM", method="POINTAO")
+    r = Renderer()
+    old = before.run(before.module.Renderer) if before else None
+    runs = {"gbuffer": [], "frame": [], "frame_gbuffer": [], "sprite": [], "quads": [], "before": []}
+    stages: dict[str, list] = {}
+    try:
+        t0 = time.perf_counter()
+        r.upload(frame)
+        upload_ms = (time.perf_counter() - t0) * 1e3
+        if old is not None:
+            before.run(lambda: old.upload(frame))
+        base = None
+        for rep in range(reps + 1):  # repetition 0 warms up
+            one = {"gbuffer": dict(r.render(frame, phong, timing=True, upload=False, reuse=False))["gbuffer"]}
+            chunks = f"{r.chunks_drawn} / {r.chunks_total}"
+            if quads:  # the instanced quads alone (use_sprites off)
+                r.use_sprites = False
+                one["quads"] = dict(r.render(frame, phong, timing=True, upload=False, reuse=False))["gbuffer"]
+                r.use_sprites = True
+            if old is not None:
+                st = before.run(lambda: old.render(frame, phong, timing=True, upload=False, reuse=False))
+                one["before"] = dict(st)["gbuffer"]
+            full = r.render(frame, medium, timing=True, upload=False, reuse=False)
+            one["frame"] = sum(ms for _, ms in full)
+            one["frame_gbuffer"] = dict(full)["gbuffer"]
+            if base is None:
+                base = SpriteBaseline(r, frame)
+            one["sprite"] = base.draw()
+            if rep == 0:
+                continue
+            for k, v in one.items():
+                runs[k].append(v)
+            for name, ms in full:
+                stages.setdefault(name, []).append(ms)
+    finally:
+        r.free()
+        if old is not None:
+            before.run(old.free)
+    out = {k: statistics.median(v) if v else float("nan") for k, v in runs.items()}
+    out["ratio"] = statistics.median(g / s for g, s in zip(runs["gbuffer"], runs["sprite"], strict=True))
+    if runs["before"]:
+        out["speedup"] = statistics.median(b / g for b, g in zip(runs["before"], runs["gbuffer"], strict=True))
+    out["stages"] = {k: statistics.median(v) for k, v in stages.items()}
+    out["upload"] = upload_ms
+    out["chunks"] = chunks
+    return out
+
+
+def chart(results, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    res_list = sorted({r["res"] for r in results})
+    fig, axes = plt.subplots(1, len(res_list), figsize=(5.2 * len(res_list), 4.2), dpi=110, squeeze=False)
+    styles = {"frame": ("PointAO Medium frame", "-", "C0"), "gbuffer": ("G-buffer", "--", "C1"),
+              "before": ("G-buffer before", "-.", "C3"), "sprite": ("sprite baseline", ":", "C2")}  # fmt: skip
+    for ax, res in zip(axes[0], res_list, strict=True):
+        for scene, marker in (("argon", "o"), ("cube", "s")):
+            rows = sorted((r for r in results if r["res"] == res and r["scene"] == scene), key=lambda r: r["points"])
+            if not rows:
+                continue
+            n = [r["points"] for r in rows]
+            for key, (label, ls, color) in styles.items():
+                if all(r[key] != r[key] for r in rows):  # not measured (nan)
+                    continue
+                ax.plot(n, [r[key] for r in rows], ls, color=color, marker=marker, label=f"{scene}: {label}")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("points")
+        ax.set_ylabel("ms (median)")
+        ax.set_title(f"{res}p, Mesa llvmpipe (2 cores)")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def per_point(ms, n):
+    return f"{ms * 1e3 / n:.2f}" if ms == ms else "-"
+
+
+def write_report(results, args, renderer_name, measured, out: Path):
+    before = f" --before {args.before}" if args.before else ""
+    lines = [
+        "# G-buffer and frame cost against point count",
+        "",
+        f"Command: `.venv/bin/python benchmarks/scale.py --sizes {args.sizes} --res {args.res} --reps {args.reps}"
+        f"{before}`  ",
+        f"Machine: {platform.machine()}, {renderer_name}, Python {platform.python_version()}; "
+        f"run {measured} (2 cores shared with other work: noisy).",
+        "",
+        f"Median of {args.reps} repetitions after one warm-up. In each repetition the G-buffer alone (a Phong "
+        "frame's gbuffer stage: point sprites, quads only where a sprite cannot be drawn, chunks out of view "
+        "or hidden skipped; *chunks drawn* of all), the same with "
+        "instanced quads only (`Renderer.use_sprites = False`)"
+        + (f", the G-buffer of revision {args.before} (`--before`: its chain.py and shaders, before this work)"
+           if args.before else "")
+        + ", a whole PointAO Medium frame and the bare sprite baseline run one after the other, so load on the "
+        "machine hits them alike. *G-buffer / baseline* and *speed-up* (before / now) are medians of the "
+        "per-repetition ratios. us/point = time / points. The frame excludes the upload (once per scene) and "
+        "the read back; its G-buffer carries the contact term (up to 2,000,000 points). The baseline is a "
+        "floor for one vertex per point, not a renderer (approximate depth and normal; see "
+        "benchmarks/scale.py).",
+        "",
+        "| scene | points | image | G-buffer ms | us/point | chunks drawn | before ms | before us/point | speed-up "
+        "| quads only us/point | baseline ms | baseline us/point | G-buffer / baseline | PointAO Medium frame ms "
+        "| its G-buffer ms |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]  # fmt: skip
+    for r in results:
+        w, h, n = *r["size"], r["points"]
+        lines.append(
+            f"| {r['scene']} | {n:,} | {w} x {h} | {r['gbuffer']:.0f} | {per_point(r['gbuffer'], n)} "
+            f"| {r.get('chunks', '-')} "
+            f"| {r['before']:.0f} | {per_point(r['before'], n)} | {r.get('speedup', float('nan')):.2f} "
+            f"| {per_point(r['quads'], n)} | {r['sprite']:.0f} | {per_point(r['sprite'], n)} | {r['ratio']:.2f} "
+            f"| {r['frame']:.0f} | {r['frame_gbuffer']:.0f} |"
+        )
+    lines += ["", "![scale](scale.png)", ""]
+    notes = ROOT / "benchmarks" / "scale_notes.md"
+    if notes.exists():
+        lines += [notes.read_text(encoding="utf-8")]
+    (out / "scale.md").write_text("\n".join(lines))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="100000,1000000,3500000")
+    ap.add_argument("--res", default="480,1080", help=f"comma-separated heights, of {sorted(RESOLUTIONS)}")
+    ap.add_argument("--scenes", default="argon,cube")
+    ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--out", default=str(OUT))
+    ap.add_argument("--json", default=str(ROOT / "out" / "scale.json"))
+    ap.add_argument("--no-quads", action="store_true", help="leave out the instanced-quads-only G-buffer")
+    ap.add_argument(
+        "--before", metavar="REV", help="also time the G-buffer of git revision REV (its chain.py and shaders)"
+    )
+    ap.add_argument("--from-json", metavar="PATH", help="no measuring: the report and plot from a saved --json")
+    ap.add_argument("--no-report", action="store_true", help="print and save the --json only (no scale.md / .png)")
+    args = ap.parse_args(argv)
+    import pointao.pointao_addon as addon
+    from pointao.pointao_addon.headless import initialise_gpu
+
+    if args.from_json:
+        saved = json.loads(Path(args.from_json).read_text())
+        write_outputs(saved["results"], args, saved["renderer"], saved["when"])
+        return
+    addon.register()
+    results = []
+    try:
+        initialise_gpu()
+        import gpu
+
+        renderer_name = gpu.platform.renderer_get()
+        before = Before(args.before) if args.before else None
+        for scene in args.scenes.split(","):
+            for n in (int(float(s)) for s in args.sizes.split(",")):
+                pos, radii, cols, angles = scene_points(scene, n)
+                pts = np.column_stack([pos, radii])
+                for res in (int(s) for s in args.res.split(",")):
+                    w, h = RESOLUTIONS[res]
+                    frame = make_frame(pts, w, h, angles)
+                    frame.colors = np.ascontiguousarray(cols, np.float32)
+                    m = measure(frame, args.reps, quads=not args.no_quads, before=before)
+                    m.update(scene=scene, points=frame.point_count, res=res, size=(w, h))
+                    results.append(m)
+                    print(json.dumps({k: (round(v, 2) if isinstance(v, float) else v) for k, v in m.items()
+                                      if k != "stages"}), flush=True)  # fmt: skip
+    finally:
+        addon.unregister()
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps({"renderer": renderer_name, "when": when(), "results": results}, indent=1))
+    if not args.no_report:
+        write_outputs(results, args, renderer_name, when())
+
+
+def when():
+    return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+
+
+def write_outputs(results, args, renderer_name, measured):
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_report(results, args, renderer_name, measured, out)
+    try:
+        chart(results, out / "scale.png")
+    except ImportError:
+        print("matplotlib is not installed: no chart (pip install -r requirements-bench.txt)", file=sys.stderr)
+    print(f"wrote {out / 'scale.md'}")
+
+
+if __name__ == "__main__":
+    main()
