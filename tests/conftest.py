@@ -13,6 +13,56 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 VENV_BIN = Path(sys.executable).parent
+DATA = ROOT / "tests" / "data"  # real files from their projects, fetched by tools/fetch_test_data.py
+
+
+def data(source, name):
+    """A fetched test file; missing, it fails the test in CI and skips it elsewhere."""
+    path = DATA / source / name
+    if not path.exists():
+        message = f"{path} missing: run tools/fetch_test_data.py (make test does)"
+        if os.environ.get("CI"):
+            pytest.fail(message)
+        pytest.skip(message)
+    return path
+
+
+# small text files shared by the reader, import and CLI tests
+EXTXYZ = """3
+Lattice="10.0 0 0 0 11.0 0 0 0 12.0" Properties=species:S:1:pos:R:3:mass:R:1:fixed:L:1 Time=0.5
+Ar 0.0 1.0 2.0 39.9 T
+Ar 3.5 -4.25 5.0 39.9 F
+X1 1000 0.002 -7 1.0 F
+2
+Lattice="10.0 0 0 0 11.0 0 0 0 12.0" Properties=species:S:1:pos:R:3:mass:R:1:fixed:L:1 Time=1.0
+Ar 0.5 1.5 2.5 39.9 T
+X1 9 9 9 1.0 F
+"""
+
+DUMP = """ITEM: TIMESTEP
+100
+ITEM: NUMBER OF ATOMS
+3
+ITEM: BOX BOUNDS pp pp pp
+0.0 10.0
+-5.0 5.0
+0.0 20.0
+ITEM: ATOMS id type x y z ix iy iz element q
+3 2 1.0 2.0 3.0 0 0 1 O -0.8
+1 1 0.5 0.5 0.5 1 0 0 H 0.4
+2 1 9.5 -4.5 19.5 0 -1 0 H 0.4
+ITEM: TIMESTEP
+200
+ITEM: NUMBER OF ATOMS
+2
+ITEM: BOX BOUNDS pp pp pp
+0.0 10.0
+-5.0 5.0
+0.0 20.0
+ITEM: ATOMS id type x y z ix iy iz element q
+2 1 9.0 -4.0 19.0 0 0 0 H 0.4
+1 1 0.6 0.6 0.6 0 0 0 H 0.4
+"""
 
 
 @pytest.fixture(scope="session")

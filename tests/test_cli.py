@@ -134,7 +134,7 @@ def test_info_json(tmp_path):
 
 
 def test_info_json_on_real_files():
-    from test_real_files import data
+    from conftest import data
 
     traj = data("mdanalysis", "2r9r-1b.xyz.bz2")  # compressed, ten frames
     info = json.loads(run_cli("info", traj, "--json").stdout)
@@ -191,7 +191,7 @@ def exr_channels(path):
 
 
 def test_frames_of_a_time_series_and_multilayer_exr(tmp_path):
-    from test_readers import DUMP
+    from conftest import DUMP
 
     (tmp_path / "run.lammpstrj").write_text(DUMP)
     r = run_cli("render", tmp_path / "run.lammpstrj", "--frames", "1-2", "-o", tmp_path / "f_####.png", "--width", 64)
@@ -297,7 +297,7 @@ def test_bad_render_options_exit_2_with_one_line(tmp_path):
 
 
 def test_info_names_a_cut_last_frame(tmp_path):
-    from test_real_files import data
+    from conftest import data
 
     whole = data("mdanalysis", "example_longer.gsd").read_bytes()
     part = tmp_path / "cut.gsd"

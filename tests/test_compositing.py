@@ -23,11 +23,13 @@ def test_ao_composited_over_cycles_lines_up_and_multiplies(blender, clean_scene,
     from pointao.pointao_addon import engine
 
     engine.HOOKS["capture"] = True
-    scene.render.engine = "POINTAO"
-    bpy.ops.render.render()
-    fg_pointao = engine.LAST["passes"]["Depth"] < 1e9
-    engine.HOOKS["capture"] = False
-    engine.LAST.clear()
+    try:
+        scene.render.engine = "POINTAO"
+        bpy.ops.render.render()
+        fg_pointao = engine.LAST["passes"]["Depth"] < 1e9
+    finally:
+        engine.HOOKS["capture"] = False
+        engine.LAST.clear()
 
     scene.render.engine = "CYCLES"
     scene.cycles.samples, scene.cycles.use_denoising, scene.cycles.device = 8, False, "CPU"

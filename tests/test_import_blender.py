@@ -3,7 +3,8 @@ Mesh to Points, exact origins for huge coordinates, time series, and no trace on
 
 import numpy as np
 import pytest
-from test_readers import DUMP, EXTXYZ, LASPY_DATA
+
+from conftest import DUMP, EXTXYZ, data
 
 
 def scene_state(bpy):
@@ -104,7 +105,7 @@ def test_per_type_radii_by_name_and_by_number(blender, clean_scene, tmp_path):
     r = np.empty(3, np.float32)
     bpy.data.objects["w"].data.attributes["radius"].data.foreach_get("value", r)
     np.testing.assert_allclose(r, [1.10, 1.10, 2.5], atol=0.01)  # H keeps its van der Waals radius
-    run_import(bpy, LASPY_DATA / "simple.las", radius_mode="TYPES", type_radii="2=0.9")  # by class number
+    run_import(bpy, data("laspy", "simple.las"), radius_mode="TYPES", type_radii="2=0.9")  # by class number
     mesh = bpy.data.objects["simple"].data
     n = len(mesh.vertices)
     r, cls = np.empty(n, np.float32), np.empty(n, np.int32)
@@ -143,9 +144,9 @@ def test_time_series_follows_the_scene_frame(blender, clean_scene, tmp_path):
 
 
 def test_compressed_real_trajectory_follows_the_scene_frame(blender, clean_scene):
-    from test_real_files import data
-
     from pointao.importers import read
+
+    from conftest import data
 
     bpy = blender
     path = data("mdanalysis", "2r9r-1b.xyz.bz2")  # ten frames, read one at a time from the bz2 stream
@@ -164,7 +165,7 @@ def test_compressed_real_trajectory_follows_the_scene_frame(blender, clean_scene
 
 def test_las_import_carries_classification(blender, clean_scene):
     bpy = blender
-    run_import(bpy, LASPY_DATA / "simple.laz")
+    run_import(bpy, data("laspy", "simple.laz"))
     ob = bpy.data.objects["simple"]
     assert "classification" in ob.data.attributes and "intensity" in ob.data.attributes
     assert len(ob.data.vertices) == 1065
@@ -175,9 +176,9 @@ def test_las_every_nth_and_crop_are_applied_while_reading(blender, clean_scene):
 
     bpy = blender
     lo, hi = (637_000, 849_000, 400), (638_500, 851_000, 600)
-    full = read(LASPY_DATA / "simple.las")
+    full = read(data("laspy", "simple.las"))
     inside = np.flatnonzero(np.all((full.positions >= lo) & (full.positions <= hi), axis=1))
-    run_import(bpy, LASPY_DATA / "simple.las", every_nth=2, use_crop=True, crop_min=lo, crop_max=hi)
+    run_import(bpy, data("laspy", "simple.las"), every_nth=2, use_crop=True, crop_min=lo, crop_max=hi)
     ob = bpy.data.objects["simple"]
     n = len(ob.data.vertices)
     assert n == len(inside[::2])  # the stride and the crop once, not twice
@@ -218,7 +219,7 @@ REAL_BAD = {  # other projects' broken test files (tools/fetch_test_data.py): so
 
 @pytest.mark.parametrize("name", REAL_BAD)
 def test_real_broken_files_leave_the_scene_as_it_was(blender, clean_scene, name):
-    from test_real_files import data
+    from conftest import data
 
     bpy = blender
     source, problem = REAL_BAD[name]
@@ -235,7 +236,7 @@ def test_real_broken_files_leave_the_scene_as_it_was(blender, clean_scene, name)
                                                ("assimp", "issue623.ply", 24),
                                                ("ase", "opls_structure_ext.xyz", 3)])  # fmt: skip
 def test_real_files_import_as_one_object(blender, clean_scene, source, name, count):
-    from test_real_files import data
+    from conftest import data
 
     bpy = blender
     assert run_import(bpy, data(source, name)) == {"FINISHED"}
@@ -274,13 +275,13 @@ def test_stopping_a_chunked_import_leaves_the_scene_as_it_was(blender, clean_sce
 
     monkeypatch.setattr(las, "CHUNK", 100)  # simple.laz has 1065 points: 11 chunks
     before = scene_state(bpy)
-    steps = import_steps(bpy.context, LASPY_DATA / "simple.laz")
+    steps = import_steps(bpy.context, data("laspy", "simple.laz"))
     fractions = [next(steps) for _ in range(5)]
     assert fractions == sorted(fractions) and 0 < fractions[-1] < 0.8
     steps.close()
     assert scene_state(bpy) == before
     # run to the end: the object appears only with the last step
-    steps = import_steps(bpy.context, LASPY_DATA / "simple.laz")
+    steps = import_steps(bpy.context, data("laspy", "simple.laz"))
     seen = []
     while True:
         try:

@@ -4,7 +4,8 @@ after the import are applied from the file."""
 
 import numpy as np
 import pytest
-from test_real_files import data
+
+from conftest import data
 
 
 def run_import(bpy, path, **kw):

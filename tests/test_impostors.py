@@ -65,5 +65,9 @@ def test_points_behind_the_camera_and_camera_inside_a_sphere(gpu):
     for ortho in (False, True):
         p = gpu(frame(pts, ortho=ortho), ChainConfig())
         assert_finite(p)
-        assert p["Depth"][24, 32] > 0
+        # the centre pixel sees through all three to the unit sphere at the origin, 5 units
+        # from the eye: the one behind the eye is not drawn, the one around the eye is culled
+        # (perspective) or cut away by the near plane (orthographic), the tiny one in front of
+        # the near plane is clipped
+        assert p["Depth"][24, 32] == pytest.approx(5.0, rel=1e-3)  # half a pixel off the axis: 5.002
         assert np.all((p["AO"] >= 0) & (p["AO"] <= 1))

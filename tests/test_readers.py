@@ -7,6 +7,8 @@ import pytest
 
 from pointao.importers import ReaderError, read
 
+from conftest import DUMP, EXTXYZ, data
+
 PTS = np.array([[0.0, 1.0, 2.0], [3.5, -4.25, 5.0], [1e3, 2e-3, -7.0]])
 
 
@@ -61,9 +63,9 @@ def test_ply_failures_name_the_problem(tmp_path):
     }
     msgs = {"notply.ply": "signature", "noend.ply": "end_header", "noxyz.ply": "no x, y, z",
             "short.ply": "truncated", "words.ply": "not a number", "badtype.ply": "unknown property type"}  # fmt: skip
-    for name, data in cases.items():
+    for name, content in cases.items():
         p = tmp_path / name
-        p.write_bytes(data)
+        p.write_bytes(content)
         with pytest.raises(ReaderError, match=msgs[name]) as e:
             read(p)
         assert name in str(e.value)
@@ -94,18 +96,6 @@ def test_text_failures(tmp_path):
         (tmp_path / name).write_text(body)
         with pytest.raises(ReaderError, match=msg):
             read(tmp_path / name)
-
-
-EXTXYZ = """3
-Lattice="10.0 0 0 0 11.0 0 0 0 12.0" Properties=species:S:1:pos:R:3:mass:R:1:fixed:L:1 Time=0.5
-Ar 0.0 1.0 2.0 39.9 T
-Ar 3.5 -4.25 5.0 39.9 F
-X1 1000 0.002 -7 1.0 F
-2
-Lattice="10.0 0 0 0 11.0 0 0 0 12.0" Properties=species:S:1:pos:R:3:mass:R:1:fixed:L:1 Time=1.0
-Ar 0.5 1.5 2.5 39.9 T
-X1 9 9 9 1.0 F
-"""
 
 
 def _xyz_index_by_lines(text: bytes):
@@ -185,41 +175,15 @@ def test_plain_xyz_and_failures(tmp_path):
         read(tmp_path / "c.xyz")
 
 
-DUMP = """ITEM: TIMESTEP
-100
-ITEM: NUMBER OF ATOMS
-3
-ITEM: BOX BOUNDS pp pp pp
-0.0 10.0
--5.0 5.0
-0.0 20.0
-ITEM: ATOMS id type x y z ix iy iz element q
-3 2 1.0 2.0 3.0 0 0 1 O -0.8
-1 1 0.5 0.5 0.5 1 0 0 H 0.4
-2 1 9.5 -4.5 19.5 0 -1 0 H 0.4
-ITEM: TIMESTEP
-200
-ITEM: NUMBER OF ATOMS
-2
-ITEM: BOX BOUNDS pp pp pp
-0.0 10.0
--5.0 5.0
-0.0 20.0
-ITEM: ATOMS id type x y z ix iy iz element q
-2 1 9.0 -4.0 19.0 0 0 0 H 0.4
-1 1 0.6 0.6 0.6 0 0 0 H 0.4
-"""
-
-
 @pytest.mark.parametrize("suffix", [".lammpstrj", ".dump.gz", ".lammpstrj.bz2"])
 def test_lammps_dump_frames_ids_images_strings_and_compression(tmp_path, suffix):
     import bz2
     import gzip
 
-    data = DUMP.replace("\n", "\r\n").encode()
+    raw = DUMP.replace("\n", "\r\n").encode()
     path = tmp_path / f"run{suffix}"
     path.write_bytes(
-        gzip.compress(data) if suffix.endswith(".gz") else bz2.compress(data) if suffix.endswith(".bz2") else data
+        gzip.compress(raw) if suffix.endswith(".gz") else bz2.compress(raw) if suffix.endswith(".bz2") else raw
     )
     ps = read(path)
     assert ps.frame_count == 2 and ps.metadata["timestep"] == 100
@@ -294,16 +258,12 @@ def test_lammps_failures(tmp_path):
             read(tmp_path / name)
 
 
-LASPY_DATA = __import__("pathlib").Path(__file__).parent / "data" / "laspy"
-
-
 @pytest.mark.parametrize("name", ["simple.las", "simple.laz", "simple1_4.las", "extrabytes.las", "1_4_w_evlr.laz",
                                   "plane.laz"])  # fmt: skip
 def test_las_and_laz_from_laspys_own_test_data(name):
     import laspy
 
-    path = LASPY_DATA / name
-    assert path.exists(), "run tools/fetch_test_data.py (make test does)"
+    path = data("laspy", name)
     ps = read(path)
     ref = laspy.read(str(path))  # laspy's own full read, as the reference
     assert ps.count == len(ref.points)
@@ -332,8 +292,8 @@ def test_las_colours_16_bit_and_8_bit_in_16_bit_fields(tmp_path):
 
     # laspy's own simple.las stores 8-bit values (at most 249) in the 16-bit fields, as many
     # writers do: read as 8-bit, not as near-black 16-bit
-    ref = laspy.read(str(LASPY_DATA / "simple.las"))
-    ps = read(LASPY_DATA / "simple.las")
+    ref = laspy.read(str(data("laspy", "simple.las")))
+    ps = read(data("laspy", "simple.las"))
     assert int(np.max(ref.red)) <= 255
     np.testing.assert_allclose(ps.colors[:, 0], srgb_to_linear(np.asarray(ref.red) / 255.0), rtol=1e-6)
     assert ps.colors[:, :3].mean() > 0.1 and np.all(ps.colors[:, 3] == 1)
@@ -355,13 +315,13 @@ def test_las_thinning_while_reading_matches_thinning_afterwards(monkeypatch, eve
     from pointao.importers import las, read_steps
 
     monkeypatch.setattr(las, "CHUNK", 97)
-    full = read(LASPY_DATA / "simple.las")
+    full = read(data("laspy", "simple.las"))
     inside = np.ones(full.count, bool)
     if crop is not None:
         inside = np.all((full.positions >= crop[0]) & (full.positions <= crop[1]), axis=1)
     expected = np.flatnonzero(inside)[::every_nth]
     assert 0 < len(expected) < full.count
-    steps = read_steps(LASPY_DATA / "simple.las", every_nth, crop)
+    steps = read_steps(data("laspy", "simple.las"), every_nth, crop)
     fractions = []
     while True:
         try:
@@ -381,7 +341,7 @@ def test_las_failures(tmp_path):
     (tmp_path / "x.las").write_bytes(b"NOPE" + b"\0" * 300)
     with pytest.raises(ReaderError, match="LASF"):
         read(tmp_path / "x.las")
-    good = (LASPY_DATA / "simple.las").read_bytes()
+    good = (data("laspy", "simple.las")).read_bytes()
     (tmp_path / "cut.las").write_bytes(good[: len(good) // 2])
     with pytest.raises(ReaderError, match="cut.las"):
         read(tmp_path / "cut.las")

@@ -6,21 +6,14 @@ atoms lie in their cell, a broken file gets the message that names its problem."
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
 
 import numpy as np
 import pytest
 
 from pointao.importers import ReaderError, read
 
-DATA = Path(__file__).parent / "data"
-
-
-def data(source, name):
-    path = DATA / source / name
-    if not path.exists():
-        pytest.skip(f"{path} missing: run tools/fetch_test_data.py (CI fetches it)")
-    return path
+from conftest import DATA, data
 
 
 def all_frames(ps):
@@ -301,8 +294,11 @@ def test_damaged_real_files_give_a_reader_error_or_points(tmp_path):
 
     sources = sorted(p for p in DATA.glob("*/*") if p.is_file() and 0 < p.stat().st_size < 1_000_000
                      and p.parent.name != "hostile")  # fmt: skip
-    if len(sources) < 20:
-        pytest.skip("run tools/fetch_test_data.py (CI fetches it)")
+    if len(sources) < 20:  # fails in CI, skips elsewhere, as every missing test file (conftest.data)
+        message = "run tools/fetch_test_data.py (make test does)"
+        if os.environ.get("CI"):
+            pytest.fail(message)
+        pytest.skip(message)
     rng = random.Random(20261214)
     outcomes = {"points": 0, "error": 0}
     for trial in range(120):
