@@ -1094,7 +1094,10 @@ def render_tiled(renderer: Renderer, frame: FrameInput, config: ChainConfig, nam
 
 
 # ----------------------------------------------------------------------------- anti-aliasing
-AA_TILE_PIXELS = 4096 * 4096  # a supersampled frame larger than this is rendered in tiles (bounded memory)
+# a supersampled frame of more sub-pixels than this is rendered in tiles (bounded memory: about
+# 2.7 GB for 1920 x 1080 at 3 x 3, 18.7 million sub-pixels, in one pass on llvmpipe)
+AA_TILE_PIXELS = 6144 * 6144
+TILE_MARGIN = 256  # image pixels around a tile (in sub-pixels: times the anti-aliasing factor)
 
 
 def supersampled(frame: FrameInput, factor: int) -> FrameInput:
@@ -1131,18 +1134,19 @@ def render_passes(renderer: Renderer, frame: FrameInput, config: ChainConfig, na
                   timing: bool = False) -> tuple[dict, list]:  # fmt: skip
     """A final render's passes at the frame's size and its [(stage, ms)]: supersampled by
     ``config.antialias`` (sub-pixels per side) and resolved on the GPU, in tiles when the
-    supersampled image is larger than the GPU's largest texture ``limit`` or than
-    AA_TILE_PIXELS. The AO reach is in scene units, so it does not change with the sub-pixel
+    supersampled image is wider or taller than the GPU's largest texture ``limit`` or has more
+    than AA_TILE_PIXELS sub-pixels; a tile's margin is TILE_MARGIN image pixels. The AO reach is in scene units, so it does not change with the sub-pixel
     size. Figure furniture is drawn last, on the image at its own size."""
     factor = config.clamped().antialias
     big = supersampled(frame, factor)
-    tile = min(limit, int(np.sqrt(AA_TILE_PIXELS))) if factor > 1 else limit
-    tiled = max(big.width, big.height) > tile
+    tiled = max(big.width, big.height) > limit or big.width * big.height > AA_TILE_PIXELS
+    # tiles of at most AA_TILE_PIXELS, square, as large as the GPU allows
+    tile = min(limit, int(np.sqrt(AA_TILE_PIXELS)))
     furnish = (factor > 1 or tiled) and bool(config.scale_bar or config.legend) and "Combined" in names
     run_config = ChainConfig(**{**config.__dict__, "scale_bar": False, "legend": None}) if furnish else config
     t0 = time.perf_counter()
     if tiled:
-        passes = render_tiled(renderer, big, run_config, names, tile, factor=factor)
+        passes = render_tiled(renderer, big, run_config, names, tile, margin=TILE_MARGIN * factor, factor=factor)
         stages = [("tiles", (time.perf_counter() - t0) * 1e3)]
     else:
         stages = renderer.render(big, run_config, timing=timing, reuse=False)

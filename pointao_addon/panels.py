@@ -11,6 +11,7 @@ import numpy as np
 
 from . import reference as ref
 from .engine import ENGINE_ID
+from .frame import FINAL_ANTIALIAS
 
 MEASURED = Path(__file__).with_name("measured_presets.json")
 
@@ -24,16 +25,20 @@ def measured_presets() -> dict:
         return {}
 
 
-def preset_note(preset: str, width: int, height: int) -> str | None:
+def preset_note(preset: str, width: int, height: int, antialias: int = FINAL_ANTIALIAS) -> str | None:
     """'~120 ms at 1920 x 1080, error low (RMSE 0.08)': the measured trade-off, scaled to the
-    image size (the AO stages cost per pixel)."""
+    image size and to the anti-aliasing (the AO stages cost per sub-pixel; the study measured
+    at the default FINAL_ANTIALIAS, so another setting's time is a scaled estimate)."""
     m = measured_presets().get(preset)
     if not m:
         return None
-    ms = m["ms_per_megapixel"] * width * height / 1e6
+    ms = m["ms_per_megapixel"] * width * height / 1e6 * (antialias / FINAL_ANTIALIAS) ** 2
     rmse = m["rmse"]
     grade = "low" if rmse < 0.1 else "medium" if rmse < 0.2 else "high"
-    return f"~{ms:.0f} ms at {width} x {height} (llvmpipe), error {grade} (RMSE {rmse:.2f} vs Cycles AO)"
+    aa = f"{FINAL_ANTIALIAS} x {FINAL_ANTIALIAS}"
+    if antialias == FINAL_ANTIALIAS:
+        return f"~{ms:.0f} ms at {width} x {height} (llvmpipe), error {grade} (RMSE {rmse:.2f} vs Cycles AO)"
+    return f"~{ms:.0f} ms at {width} x {height} (llvmpipe, scaled from {aa}), error at {aa}: RMSE {rmse:.2f}"
 
 
 def scene_diameter(scene) -> float | None:
@@ -94,7 +99,7 @@ class RENDER_PT_pointao(PointAOPanel, bpy.types.Panel):
             col.prop(s, "preset")
             r = context.scene.render
             note = preset_note(s.preset, int(r.resolution_x * r.resolution_percentage / 100),
-                               int(r.resolution_y * r.resolution_percentage / 100))  # fmt: skip
+                               int(r.resolution_y * r.resolution_percentage / 100), int(s.antialias))  # fmt: skip
             if note:
                 col.label(text=note, icon="INFO")
             sub = col.column(align=True)

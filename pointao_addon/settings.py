@@ -24,7 +24,7 @@ PRESET_ITEMS = (
 AA_ITEMS = (
     ("1", "Off", "One sample per pixel, at its centre"),
     ("2", "2 x 2", "4 sub-pixels per pixel"),
-    ("3", "3 x 3", "9 sub-pixels per pixel (the study's default: docs/accuracy)"),
+    ("3", "3 x 3", "9 sub-pixels per pixel (default)"),
     ("4", "4 x 4", "16 sub-pixels per pixel"),
 )
 DISPLAY_ITEMS = (

@@ -65,6 +65,9 @@ def test_preset_note_scales_with_the_image(tmp_path, monkeypatch):
     assert panels.preset_note("MEDIUM", 1000, 1000).startswith("~100 ms at 1000 x 1000")
     assert "error medium" in panels.preset_note("MEDIUM", 2000, 1000)
     assert panels.preset_note("ULTRA", 10, 10) is None
+    # measured at the default 3 x 3 anti-aliasing: Off is an estimate a ninth of it, and says so
+    off = panels.preset_note("MEDIUM", 1500, 1000, antialias=1)
+    assert off.startswith("~17 ms at 1500 x 1000") and "scaled from 3 x 3" in off
     panels.measured_presets.cache_clear()
 
 

@@ -1,6 +1,7 @@
-"""Anti-aliasing of final renders: n x n sub-pixels per pixel, box-filtered after read-back
-(chain.render_passes). Cycles' and EEVEE's passes are pixel-filtered; without it PointAO
-point-samples a picture whose sphere-scale detail is finer than a pixel."""
+"""Anti-aliasing of final renders: n x n sub-pixels per pixel, box-filtered on the GPU before
+read-back (chain.render_passes, resolve_frag.glsl). Cycles' and EEVEE's passes are
+pixel-filtered; without it PointAO point-samples a picture whose sphere-scale detail is finer
+than a pixel."""
 
 import bpy  # noqa: F401  (imported first: it provides the gpu module chain.py needs)
 import numpy as np
@@ -130,3 +131,23 @@ def test_furniture_is_drawn_once_at_the_image_size_over_tiles_and_sub_pixels(gpu
     rows, cols = np.nonzero(aa)
     assert rows.max() < 64 // 2 and cols.max() < 96 // 2  # one bar and label, bottom left (row 0 = bottom)
     assert abs(int(aa.sum()) - int(plain.sum())) < 0.35 * plain.sum()
+
+
+def test_tiles_only_above_the_gpu_limit_or_the_sub_pixel_budget(gpu, lattice, monkeypatch):
+    """A supersampled image is one pass while it fits the GPU and AA_TILE_PIXELS (1920 x 1080
+    at 3 x 3 does), tiles beyond either; tiled, the picture is the same."""
+    from pointao.pointao_addon import chain
+
+    fr = frame(lattice, 60, 40, eye=(0.0, -8.0, 0.0), fov=0.75)
+    cfg = ChainConfig(method="PHONG", antialias=3)
+    assert 1920 * 3 * 1080 * 3 <= chain.AA_TILE_PIXELS
+    r = Renderer()
+    try:
+        one, one_stages = render_passes(r, fr, cfg, ("Combined", "Depth"), limit=1 << 14)
+        monkeypatch.setattr(chain, "AA_TILE_PIXELS", 128 * 128)  # 180 x 120 sub-pixels are more
+        tiles, tile_stages = render_passes(r, fr, cfg, ("Combined", "Depth"), limit=1 << 14)
+    finally:
+        r.free()
+    assert [n for n, _ in one_stages][-1] == "readback" and [n for n, _ in tile_stages] == ["tiles"]
+    np.testing.assert_allclose(tiles["Combined"], one["Combined"], atol=1e-5)
+    np.testing.assert_array_equal(tiles["Depth"] < 1e9, one["Depth"] < 1e9)
