@@ -36,6 +36,7 @@ pointao_addon/measured_presets.json.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import statistics
@@ -287,8 +288,7 @@ def chain_ao(frame, cfg):
 
     r = Renderer()
     try:
-        cover = type(cfg)(**{**cfg.__dict__, "transparent": True})
-        p = render_passes(r, frame, cover, ("AO", "Combined"), limit=1 << 30)[0]
+        p = render_passes(r, frame, dataclasses.replace(cfg, transparent=True), ("AO", "Combined"), limit=1 << 30)[0]
         return surface_ao(p["AO"], p["Combined"][..., 3], 1.0)
     finally:
         r.free()

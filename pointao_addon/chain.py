@@ -11,6 +11,7 @@ inside a GPU context (RenderEngine.render with bl_use_gpu_context, or view_draw)
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import gpu
@@ -20,8 +21,6 @@ from gpu_extras.batch import batch_for_shader
 from . import contact, shader_lib
 from . import reference as ref
 from .frame import ChainConfig, FrameInput
-
-PASS_BACKGROUND_DEPTH = ref.PASS_BACKGROUND_DEPTH
 
 POINT_TEX_WIDTH = 4096
 FRAME_FLOATS = 16 * 2 + 4 * 8 + 4 * ref.MAX_LEVELS
@@ -153,6 +152,7 @@ def vertex_buffer(attrs: dict) -> gpu.types.GPUVertBuf:
     return vbo
 
 
+BOX_CORNERS = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], bool)  # corner k: hi where set
 CHUNK_POINTS = 32768  # points per spatial chunk on average (the unit of frustum culling)
 
 
@@ -273,7 +273,7 @@ class PointBatch:
         sprite_side in common.glsl) of its points, inf when a sphere may reach the plane of the
         eye: depth is least and distance greatest at a corner of the box of centres."""
         lo, hi, r = self.chunk_lo + offset, self.chunk_hi + offset, self.chunk_r
-        pick = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], bool)  # corner k takes hi where set
+        pick = BOX_CORNERS
         centres = np.where(pick[None], hi[:, None], lo[:, None])  # (chunks, 8, 3)
         grown = np.where(pick[None], (hi + r[:, None])[:, None], (lo - r[:, None])[:, None])
         view = frame.view_local()
@@ -302,7 +302,7 @@ class PointBatch:
         corners'). A chunk reaching the plane of the eye gets nearest -inf and the whole image."""
         grow = self.chunk_r[:, None]
         lo, hi = self.chunk_lo + offset - grow, self.chunk_hi + offset + grow
-        pick = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], bool)
+        pick = BOX_CORNERS
         corners = np.where(pick[None], hi[:, None], lo[:, None])
         h = np.concatenate([corners, np.ones(corners.shape[:2] + (1,))], axis=-1)
         view = h @ frame.view_local().T
@@ -1006,7 +1006,7 @@ class Renderer:
         if "AO" in names:
             out["AO"] = ao_src[0].read(ao_src[1], 2)[..., 0] if ao_src is not None else np.ones((h, w), np.float32)
         if "Depth" in names:
-            out["Depth"] = np.where(geo[..., 1] > 0, geo[..., 0], PASS_BACKGROUND_DEPTH).astype(np.float32)
+            out["Depth"] = np.where(geo[..., 1] > 0, geo[..., 0], ref.PASS_BACKGROUND_DEPTH).astype(np.float32)
         if "Normal" in names:
             n_view = ref.oct_decode(geo[..., 2:4])
             rot = frame.view[:3, :3].T  # view -> world for a rigid view matrix
@@ -1044,6 +1044,15 @@ class Renderer:
 TILE_ALIGN = 128  # tile origins on multiples of this: the 4x4 rotation tile and every pyramid level line up
 
 
+def frame_like(frame: FrameInput, width: int, height: int, proj: np.ndarray) -> FrameInput:
+    """``frame`` with another image size and projection, sharing its geometry (and geometry
+    key, so the upload cache holds) without filtering the points again."""
+    out = FrameInput.__new__(FrameInput)
+    out.__dict__.update(frame.__dict__)
+    out.width, out.height, out.proj = width, height, proj
+    return out
+
+
 def tile_frame(frame: FrameInput, x0: int, y0: int, x1: int, y1: int) -> FrameInput:
     """The sub-frame of pixels [x0, x1) x [y0, y1) (row 0 = bottom): the same camera with the
     projection narrowed to that rectangle. Pixels per scene unit, hence z(P), stay those of
@@ -1052,11 +1061,7 @@ def tile_frame(frame: FrameInput, x0: int, y0: int, x1: int, y1: int) -> FrameIn
     sx, sy = (x1 - x0) / w, (y1 - y0) / h
     cx, cy = (x0 + x1) / w - 1.0, (y0 + y1) / h - 1.0
     m = np.array([[1 / sx, 0, 0, -cx / sx], [0, 1 / sy, 0, -cy / sy], [0, 0, 1, 0], [0, 0, 0, 1]])
-    sub = FrameInput.__new__(FrameInput)
-    sub.__dict__.update(frame.__dict__)
-    sub.width, sub.height = x1 - x0, y1 - y0
-    sub.proj = m @ frame.proj
-    return sub
+    return frame_like(frame, x1 - x0, y1 - y0, m @ frame.proj)
 
 
 def render_tiled(renderer: Renderer, frame: FrameInput, config: ChainConfig, names, limit: int, margin: int = 256,
@@ -1106,10 +1111,7 @@ def supersampled(frame: FrameInput, factor: int) -> FrameInput:
     geometry key is kept, so the upload cache still holds."""
     if factor <= 1:
         return frame
-    big = FrameInput.__new__(FrameInput)
-    big.__dict__.update(frame.__dict__)
-    big.width, big.height = frame.width * factor, frame.height * factor
-    return big
+    return frame_like(frame, frame.width * factor, frame.height * factor, frame.proj)
 
 
 def overlay_furniture(frame: FrameInput, config: ChainConfig, combined: np.ndarray) -> np.ndarray:
@@ -1143,7 +1145,7 @@ def render_passes(renderer: Renderer, frame: FrameInput, config: ChainConfig, na
     # tiles of at most AA_TILE_PIXELS, square, as large as the GPU allows
     tile = min(limit, int(np.sqrt(AA_TILE_PIXELS)))
     furnish = (factor > 1 or tiled) and bool(config.scale_bar or config.legend) and "Combined" in names
-    run_config = ChainConfig(**{**config.__dict__, "scale_bar": False, "legend": None}) if furnish else config
+    run_config = dataclasses.replace(config, scale_bar=False, legend=None) if furnish else config
     t0 = time.perf_counter()
     if tiled:
         passes = render_tiled(renderer, big, run_config, names, tile, margin=TILE_MARGIN * factor, factor=factor)

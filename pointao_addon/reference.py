@@ -747,34 +747,36 @@ PASS_BACKGROUND_DEPTH = np.float32(1e10)  # the Depth pass on background (Blende
 
 def downsample_passes(passes: dict, factor: int) -> dict:
     """Passes of a supersampled render brought to the image size (row 0 = bottom; twin of
-    resolve_frag.glsl, the GPU's anti-aliasing resolve): Combined
-    and AO are the means of each pixel's factor x factor sub-pixels (a box filter of one pixel:
-    background AO is 1, Combined is premultiplied, so silhouettes blend). Depth and Normal are
-    never blended with the background: a pixel at least half covered has the nearest covered
-    sub-pixel's depth and the renormalised mean of the covered normals, as the silhouette of
-    Combined's alpha at 0.5; a pixel less than half covered is background (1e10, normal 0)."""
+    resolve_frag.glsl, the GPU's anti-aliasing resolve): Combined and AO are the means of each
+    pixel's factor x factor sub-pixels (a box filter of one pixel: background AO is 1, Combined
+    is premultiplied, so silhouettes blend). Depth and Normal are never blended with the
+    background: a pixel at least half covered has the nearest covered sub-pixel's depth and the
+    renormalised mean of the covered normals, as the silhouette of Combined's alpha at 0.5; a
+    pixel less than half covered is background (1e10, normal 0)."""
     if factor <= 1:
         return passes
+
+    def blocks(arr):  # (h, factor, w, factor, channels...)
+        h, w = arr.shape[0] // factor, arr.shape[1] // factor
+        return arr[: h * factor, : w * factor].reshape((h, factor, w, factor) + arr.shape[2:])
+
     out = {}
     covered = None
     if "Depth" in passes:
-        d = passes["Depth"]
-        h, w = d.shape[0] // factor, d.shape[1] // factor
-        blocks = d[: h * factor, : w * factor].reshape(h, factor, w, factor)
-        fg = blocks < PASS_BACKGROUND_DEPTH
+        d = blocks(passes["Depth"])
+        fg = d < PASS_BACKGROUND_DEPTH
         covered = 2 * fg.sum(axis=(1, 3)) >= factor * factor
-        nearest = np.where(fg, blocks, np.inf).min(axis=(1, 3))
+        nearest = np.where(fg, d, np.inf).min(axis=(1, 3))
         out["Depth"] = np.where(covered, nearest, PASS_BACKGROUND_DEPTH).astype(np.float32)
     for name, arr in passes.items():
         if name.startswith("_") or name == "Depth":
             continue
-        h, w = arr.shape[0] // factor, arr.shape[1] // factor
-        blocks = arr[: h * factor, : w * factor].reshape((h, factor, w, factor) + arr.shape[2:])
+        b = blocks(arr)
         if name == "Normal":
-            s = blocks.sum(axis=(1, 3), dtype=np.float64)
+            s = b.sum(axis=(1, 3), dtype=np.float64)
             n = np.linalg.norm(s, axis=-1, keepdims=True)
             keep = (n > 1e-12) if covered is None else (n > 1e-12) & covered[..., None]
             out[name] = np.where(keep, s / np.maximum(n, 1e-12), 0.0).astype(np.float32)
         else:
-            out[name] = blocks.mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
+            out[name] = b.mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
     return out
