@@ -30,7 +30,7 @@ Methods: Phong (AO = 1), Crytek SSAO and GTAO (each tuned by `--tune` across all
 radius x strength x offset, GTAO strength x offset, the offset added after the method), the
 PointAO presets at the defaults, EEVEE's AO pass (same distance), Cycles at 1, 4, 16, 64 spp.
 Writes docs/accuracy/README.md, pareto.png, grid.png, tuning.json (--tune) and
-pointao_addon/measured_presets.json.
+pointao_addon/core/measured_presets.json.
 """
 
 from __future__ import annotations
@@ -90,9 +90,9 @@ def compared_pixels(frame, cycles_alpha):
     background) and that are at least half covered both in Cycles (its filtered alpha) and in
     PointAO's anti-aliased render, so that dividing by the coverage (``surface_ao``) is well
     conditioned where points leave holes smaller than a pixel (autzen at 320 px)."""
-    from pointao.pointao_addon.chain import Renderer, render_passes
-    from pointao.pointao_addon.frame import FINAL_ANTIALIAS as AA
-    from pointao.pointao_addon.frame import ChainConfig
+    from pointao.pointao_addon.core.frame import FINAL_ANTIALIAS as AA
+    from pointao.pointao_addon.core.frame import ChainConfig
+    from pointao.pointao_addon.gpu.chain import Renderer, render_passes
 
     r = Renderer()
     try:
@@ -170,16 +170,17 @@ def build_scene(name, width, height, size=None):
     scene's surfaces; returns it and the scene diameter."""
     import bpy
 
-    from pointao.pointao_addon import blender_scene as bs
-    from pointao.pointao_addon import demos, headless, importer
+    from pointao.pointao_addon.blender import blender_scene as bs
+    from pointao.pointao_addon.blender import headless, importer
+    from pointao.pointao_addon.core import demos, points
 
     scene = headless.empty_scene(width, height)
     if name == "autzen (real LIDaR)":
         from pointao.importers import read
 
         ps = read(ROOT / "tests" / "data" / "laspy" / "autzen_trim.laz")
-        idx, _ = importer.select(ps)
-        pos, radii, colors, _attrs, bounds, _ = importer.point_values(ps, idx, importer.Options(), "autzen")
+        idx, _ = points.select(ps)
+        pos, radii, colors, _attrs, bounds, _ = points.point_values(ps, idx, points.Options(), "autzen")
         ob = importer.build_object(bpy.context, "autzen", pos, radii, colors, {}, bounds)
         pos = pos - importer.world_offset(ob)  # where the object lies in the scene
         surfaces, view = [], (-35.0, 35.0)
@@ -202,8 +203,8 @@ def build_scene(name, width, height, size=None):
 
 def read_pass_exr(bpy, scene, pass_name, path):
     """Render with the scene's engine, the pass wired to the compositor output, as EXR."""
-    from pointao.pointao_addon.compositor import compositor_tree, render_layers_node
-    from pointao.pointao_addon.headless import read_image
+    from pointao.pointao_addon.blender.compositor import compositor_tree, render_layers_node
+    from pointao.pointao_addon.blender.headless import read_image
 
     tree = compositor_tree(scene)
     rl = render_layers_node(scene)
@@ -284,7 +285,7 @@ def eevee_ao(bpy, scene, samples, distance, tmp):
 def chain_ao(frame, cfg):
     """The surface AO of a ChainConfig on a FrameInput (row 0 = bottom), anti-aliased as a
     final render is, divided by the pixel's coverage (``surface_ao``)."""
-    from pointao.pointao_addon.chain import Renderer, render_passes
+    from pointao.pointao_addon.gpu.chain import Renderer, render_passes
 
     r = Renderer()
     try:
@@ -304,7 +305,7 @@ def engine_seconds(bpy, scene, cfg, repeats=3):
         cfg.ssao_radius, cfg.ssao_strength  # fmt: skip
     s.antialias = str(cfg.antialias)
     scene.render.filepath = "/tmp/pointao_study_timing.png"
-    from pointao.pointao_addon import contact
+    from pointao.pointao_addon.core import contact
 
     times = []
     for _ in range(repeats):
@@ -319,8 +320,8 @@ def configs(presets=None):
     """(family, label, ChainConfig, post-processing) of every screen-space method studied
     (GTAO and PointAO at ``presets``, default all), anti-aliased as a final render is by
     default, plus GTAO and PointAO Medium without anti-aliasing (what it costs and buys)."""
-    from pointao.pointao_addon.frame import FINAL_ANTIALIAS as AA
-    from pointao.pointao_addon.frame import PRESETS, ChainConfig
+    from pointao.pointao_addon.core.frame import FINAL_ANTIALIAS as AA
+    from pointao.pointao_addon.core.frame import PRESETS, ChainConfig
 
     out = [("Phong", "Phong", ChainConfig(method="PHONG"), {})]
     ss, gt = tuned("SSAO"), tuned("GTAO")
@@ -352,8 +353,8 @@ def study(
 ):
     import bpy
 
-    from pointao.pointao_addon.frame import PRESETS, ChainConfig
-    from pointao.pointao_addon.scene_data import frame_from_scene
+    from pointao.pointao_addon.blender.scene_data import frame_from_scene
+    from pointao.pointao_addon.core.frame import PRESETS, ChainConfig
 
     tmp = Path(out) / "_tmp"
     tmp.mkdir(parents=True, exist_ok=True)
@@ -416,9 +417,9 @@ def tune(scenes, width, height, out=OUT):
     defaults) across all scenes, by the mean RMSE at each scene's Medium distance."""
     import bpy
 
-    from pointao.pointao_addon.frame import FINAL_ANTIALIAS as AA
-    from pointao.pointao_addon.frame import ChainConfig
-    from pointao.pointao_addon.scene_data import frame_from_scene
+    from pointao.pointao_addon.blender.scene_data import frame_from_scene
+    from pointao.pointao_addon.core.frame import FINAL_ANTIALIAS as AA
+    from pointao.pointao_addon.core.frame import ChainConfig
 
     tmp = Path(out) / "_tmp"
     tmp.mkdir(parents=True, exist_ok=True)
@@ -470,7 +471,7 @@ def pareto(rows):
     return out
 
 
-def write_report(results, args, out=OUT, presets_path=ROOT / "pointao_addon" / "measured_presets.json"):
+def write_report(results, args, out=OUT, presets_path=ROOT / "pointao_addon" / "core" / "measured_presets.json"):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -486,7 +487,7 @@ def write_report(results, args, out=OUT, presets_path=ROOT / "pointao_addon" / "
         flags += f" --scenes '{getattr(args, 'scenes', '')}' --out {Path(args.out).resolve().relative_to(ROOT)}"
     cmd = (f"`.venv/bin/python benchmarks/accuracy_vs_time.py --width {args.width} --height {args.height}{flags}`"
            f" ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; Mesa llvmpipe and Cycles on the CPU, 2 cores)")  # fmt: skip
-    from pointao.pointao_addon.frame import ChainConfig
+    from pointao.pointao_addon.core.frame import ChainConfig
 
     DEFAULTS = ChainConfig()  # noqa: N806 (the settings the study renders PointAO with)
     doc = __doc__.split("\n\n", 1)[1]
@@ -567,7 +568,7 @@ def write_report(results, args, out=OUT, presets_path=ROOT / "pointao_addon" / "
     # measured cost and error per preset for the panel: medians over the scenes
     npx = args.width * args.height
     table = {}
-    from pointao.pointao_addon.frame import PRESETS
+    from pointao.pointao_addon.core.frame import PRESETS
 
     for p in PRESETS:
         rs = [r for res in results.values() for r in res["rows"] if r["label"] == f"PointAO {p.title()}"]
@@ -593,7 +594,7 @@ def main(argv=None):
                     "no EEVEE; Cycles at 1, 4, 16 spp")  # fmt: skip
     args = ap.parse_args(argv)
     import pointao.pointao_addon as addon
-    from pointao.pointao_addon.headless import initialise_gpu
+    from pointao.pointao_addon.blender.headless import initialise_gpu
 
     addon.register()
     try:
@@ -609,7 +610,7 @@ def main(argv=None):
                         factors=(1.0,) if args.fast else DISTANCE_FACTORS, presets=presets,
                         ref_spp=(256, 256) if args.medium_only else (1024, 256))  # fmt: skip
         own = Path(args.out).resolve() == OUT.resolve()
-        table = ROOT / "pointao_addon" / "measured_presets.json" if own else Path(args.out) / "measured_presets.json"
+        table = ROOT / "pointao_addon" / "core" / "measured_presets.json" if own else Path(args.out) / "measured_presets.json"
         summary = write_report(results, args, out=args.out, presets_path=table)
     finally:
         addon.unregister()

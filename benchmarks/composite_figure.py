@@ -16,9 +16,9 @@ def main():
     from accuracy_vs_time import build_scene
 
     import pointao.pointao_addon as addon
-    from pointao.pointao_addon import compositor
-    from pointao.pointao_addon.headless import initialise_gpu, read_image
-    from pointao.pointao_addon.images import side_by_side, to_uint8, write_png
+    from pointao.pointao_addon.blender import compositor
+    from pointao.pointao_addon.blender.headless import initialise_gpu, read_image
+    from pointao.pointao_addon.core.images import side_by_side, to_uint8, write_png
 
     addon.register()
     try:

@@ -39,8 +39,8 @@ def main(argv=None):
     ap.add_argument("--height", type=int, default=1080)
     args = ap.parse_args(argv)
     addon = init_gpu()
-    from pointao.pointao_addon.chain import Renderer
-    from pointao.pointao_addon.frame import ChainConfig, FrameInput, look_at, preview_config
+    from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, preview_config
+    from pointao.pointao_addon.gpu.chain import Renderer
 
     rows = []
     try:

@@ -33,10 +33,10 @@ def main(argv=None):
     import matplotlib.pyplot as plt
 
     addon = init_gpu()  # imports bpy, which provides the gpu module
-    from pointao.pointao_addon import demos
-    from pointao.pointao_addon.chain import Renderer, render_passes
-    from pointao.pointao_addon.frame import FINAL_ANTIALIAS, ChainConfig
-    from pointao.pointao_addon.images import linear_to_srgb
+    from pointao.pointao_addon.core import demos
+    from pointao.pointao_addon.core.frame import FINAL_ANTIALIAS, ChainConfig
+    from pointao.pointao_addon.core.images import linear_to_srgb
+    from pointao.pointao_addon.gpu.chain import Renderer, render_passes
 
     try:
         for name in args.demos.split(","):

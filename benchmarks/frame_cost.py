@@ -24,7 +24,7 @@ OUT = ROOT / "docs" / "benchmarks"
 
 
 def configs():
-    from pointao.pointao_addon.frame import PRESETS, ChainConfig
+    from pointao.pointao_addon.core.frame import PRESETS, ChainConfig
 
     out = [("Phong", ChainConfig(method="PHONG")), ("SSAO", ChainConfig(method="SSAO", samples=16)),
            ("GTAO Medium", ChainConfig.from_preset("MEDIUM", method="GTAO"))]  # fmt: skip
@@ -34,8 +34,8 @@ def configs():
 
 
 def demo_frame(name, width, height):
-    from pointao.pointao_addon import demos
-    from pointao.pointao_addon.frame import FrameInput, perspective, three_quarter_view
+    from pointao.pointao_addon.core import demos
+    from pointao.pointao_addon.core.frame import FrameInput, perspective, three_quarter_view
 
     d = demos.make(name)
     pts = np.column_stack([d.positions, d.radii])
@@ -51,7 +51,7 @@ def demo_frame(name, width, height):
 
 def init_gpu():
     import pointao.pointao_addon as addon
-    from pointao.pointao_addon.headless import initialise_gpu
+    from pointao.pointao_addon.blender.headless import initialise_gpu
 
     addon.register()
     initialise_gpu()
@@ -59,7 +59,7 @@ def init_gpu():
 
 
 def measure(frame, cfgs, n_frames):
-    from pointao.pointao_addon.chain import Renderer
+    from pointao.pointao_addon.gpu.chain import Renderer
 
     r = Renderer()
     t0 = time.perf_counter()

@@ -47,11 +47,12 @@ try:
     elif kind == "blender":
         bpy.ops.wm.ply_import(filepath=path)
     else:  # "floor": Blender's part of our import alone, from arrays already in memory
-        from pointao.pointao_addon import importer
+        from pointao.pointao_addon.blender import importer
+        from pointao.pointao_addon.core import points
         from pointao.importers import read
         ps = read(path)
-        pos, radii, colors, attrs, bounds, _ = importer.point_values(ps, None, importer.Options(), path)
-        local = importer.local_coordinates(pos, importer.exact_origin(*bounds))
+        pos, radii, colors, attrs, bounds, _ = points.point_values(ps, None, points.Options(), path)
+        local = points.local_coordinates(pos, points.exact_origin(*bounds))
         t = time.perf_counter()
         mesh = bpy.data.meshes.new("floor")
         importer.write_points(mesh, local, radii, colors, attrs)

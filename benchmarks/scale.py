@@ -50,14 +50,14 @@ def cube_points(n: int, seed: int = 3):
 def scene_points(name: str, n: int):
     if name == "cube":
         return cube_points(n)
-    from pointao.pointao_addon import demos
+    from pointao.pointao_addon.core import demos
 
     d = demos.make(name, n)
     return d.positions, d.radii, d.colors, (d.azimuth, d.elevation)
 
 
 def make_frame(pts, width, height, view_angles):
-    from pointao.pointao_addon.frame import FrameInput, perspective, three_quarter_view
+    from pointao.pointao_addon.core.frame import FrameInput, perspective, three_quarter_view
 
     fov = 0.4
     lo, hi = pts[:, :3].min(0) - pts[:, 3].max(), pts[:, :3].max(0) + pts[:, 3].max()
@@ -71,7 +71,7 @@ class SpriteBaseline:
     def __init__(self, renderer, frame):
         from gpu_extras.batch import batch_for_shader
 
-        from pointao.pointao_addon import shader_lib
+        from pointao.pointao_addon.gpu import shader_lib
 
         self.shader = shader_lib.build(
             "bench_sprite", "bench_sprite_vert.glsl", "bench_sprite_frag.glsl",
@@ -115,7 +115,7 @@ class Before:
         import subprocess
         import types
 
-        from pointao.pointao_addon import shader_lib
+        from pointao.pointao_addon.gpu import shader_lib
 
         def show(path):
             return subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:{path}"], check=True,
@@ -146,8 +146,8 @@ class Before:
 
 
 def measure(frame, reps: int, quads: bool = True, before: Before | None = None) -> dict:
-    from pointao.pointao_addon.chain import Renderer
-    from pointao.pointao_addon.frame import ChainConfig
+    from pointao.pointao_addon.core.frame import ChainConfig
+    from pointao.pointao_addon.gpu.chain import Renderer
 
     phong = ChainConfig(method="PHONG")
     medium = ChainConfig.from_preset("MEDIUM", method="POINTAO")
@@ -293,7 +293,7 @@ def main(argv=None):
     ap.add_argument("--no-report", action="store_true", help="print and save the --json only (no scale.md / .png)")
     args = ap.parse_args(argv)
     import pointao.pointao_addon as addon
-    from pointao.pointao_addon.headless import initialise_gpu
+    from pointao.pointao_addon.blender.headless import initialise_gpu
 
     if args.from_json:
         saved = json.loads(Path(args.from_json).read_text())

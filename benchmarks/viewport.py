@@ -43,9 +43,9 @@ def build(name: str, blend: str, laz: str | None):
     from mathutils import Vector
 
     ext = "bl_ext.user_default.pointao.pointao_addon"
-    demos = importlib.import_module(f"{ext}.demos")
-    bs = importlib.import_module(f"{ext}.blender_scene")
-    importer = importlib.import_module(f"{ext}.importer")
+    demos = importlib.import_module(f"{ext}.core.demos")
+    bs = importlib.import_module(f"{ext}.blender.blender_scene")
+    importer = importlib.import_module(f"{ext}.blender.importer")
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     scene.render.engine = "POINTAO"

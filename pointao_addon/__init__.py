@@ -1,7 +1,13 @@
-"""Blender-facing side of PointAO. Nothing here imports bpy at import time, so the pure
-modules (reference, frame, demos, colour maps) can be used and tested without Blender."""
+"""PointAO's code, in three layers (README, "How the code is laid out"):
 
-_MODULES = ("settings", "engine", "operators", "panels", "importer")
+- core/: NumPy only (frames, the AO reference, colour maps, demos, point preparation);
+- gpu/: the chain of passes on Blender's gpu module (no bpy);
+- blender/: engine, properties, panels, operators, import, compositor (bpy);
+- cli.py: the ``pointao`` command, which drives Blender's bpy module.
+
+Nothing here imports bpy at import time, so core/ can be used and tested without Blender."""
+
+_MODULES = ("blender.properties", "blender.engine", "blender.operators", "blender.panels", "blender.importer")
 
 
 def _modules():

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import colormaps, demos
+from .core import colormaps, demos
 
 AXIS_CHOICES = ("X", "Y", "Z", "-X", "-Y", "-Z")
 VIEWS = {  # name: (azimuth, elevation) in degrees, as three_quarter_view takes them
@@ -300,7 +300,7 @@ def parse_color(text: str) -> tuple:
 
 
 def import_options(args) -> dict:
-    """The import operator's options (importer.Options keywords) that the flags give."""
+    """The import operator's options (core.points.Options keywords) that the flags give."""
     kw = {}
     if args.radius is not None:
         if not args.radius > 0:
@@ -361,7 +361,7 @@ def view_given(args) -> bool:
 def build_scene(source, args):
     import bpy
 
-    from . import blender_scene as bs
+    from .blender import blender_scene as bs
 
     kind = source[0]
     if kind == "blend":
@@ -389,7 +389,8 @@ def build_scene(source, args):
             positions, radii = d.positions, d.radii
         else:  # a point file: through the importer, so time series follow the frame
             from ..importers import ReaderError
-            from .importer import Options, import_points
+            from .blender.importer import import_points
+            from .core.points import Options
 
             opt = Options(**import_options(args))
             try:
@@ -405,14 +406,14 @@ def build_scene(source, args):
         bs.frame_camera(scene, *bs.bounds_of(positions, radii, extra), *view_of(args, view), zoom=args.zoom or 1.0)
     scene.render.engine = "POINTAO"
     if args.passes or kind != "blend":
-        from .headless import enable_passes
+        from .blender.headless import enable_passes
 
         enable_passes(scene)
     if kind == "blend":
         if args.width or args.height:
             _set_size(scene, args)
         if scene.camera is None or view_given(args):  # frame everything (from a three-quarter view)
-            from .scene_data import collect_geometry
+            from .blender.scene_data import collect_geometry
 
             pts, _, tris, _, _ = collect_geometry(bpy.context.evaluated_depsgraph_get(), scene.pointao.default_radius)
             bs.frame_camera(scene, *bs.bounds_of(pts[:, :3], pts[:, 3], [tris]), *view_of(args, (-50.0, 28.0)),
@@ -482,7 +483,7 @@ def render_frames(args, source, out: Path, frames) -> int:
     import bpy
 
     from .. import pointao_addon as addon
-    from . import engine
+    from .blender import engine
 
     if source[0] == "points" and source[1].metadata.get("frames_note"):
         print(f"pointao: {args.input}: {source[1].metadata['frames_note']}")
@@ -564,7 +565,7 @@ def set_output_format(scene, suffix: str):
         else:
             st.file_format = "OPEN_EXR_MULTILAYER"
         st.color_depth = "32"
-        from .headless import enable_passes
+        from .blender.headless import enable_passes
 
         enable_passes(scene)
     else:
@@ -576,7 +577,7 @@ def set_output_format(scene, suffix: str):
 
 def write_passes(folder: Path, passes: dict):
     """Combined (H x W x 4), AO, Depth (H x W), Normal (H x W x 3), float32, row 0 = top."""
-    from .images import to_uint8, write_png
+    from .core.images import to_uint8, write_png
 
     folder.mkdir(parents=True, exist_ok=True)
     for name in ("Combined", "AO", "Depth", "Normal"):

@@ -81,7 +81,7 @@ def blender():
 @pytest.fixture
 def clean_scene(blender):
     """An empty scene with a camera, the PointAO engine and a 64 x 48 image."""
-    from pointao.pointao_addon.headless import empty_scene
+    from pointao.pointao_addon.blender.headless import empty_scene
 
     return empty_scene(64, 48)
 
@@ -90,7 +90,7 @@ def clean_scene(blender):
 def gpu(blender):
     """A GPU context for the rest of the process (in the bpy module the gpu module works only
     after a GPU render). Returns run_chain."""
-    from pointao.pointao_addon.headless import initialise_gpu
+    from pointao.pointao_addon.blender.headless import initialise_gpu
 
     initialise_gpu()
     return run_chain
@@ -99,7 +99,7 @@ def gpu(blender):
 def run_chain(frame, config, keep=False):
     """Run the GPU chain on a FrameInput; returns the passes (row 0 = bottom), the stage
     list and, with keep, the still-allocated renderer (caller frees it)."""
-    from pointao.pointao_addon.chain import Renderer
+    from pointao.pointao_addon.gpu.chain import Renderer
 
     r = Renderer()
     try:

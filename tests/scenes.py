@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pointao.pointao_addon.frame import FrameInput, look_at, orthographic, perspective
+from pointao.pointao_addon.core.frame import FrameInput, look_at, orthographic, perspective
 
 
 def camera(

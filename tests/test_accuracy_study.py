@@ -57,7 +57,7 @@ def test_metrics_split_the_error_and_ignore_silhouettes():
 
 
 def test_preset_note_scales_with_the_image(tmp_path, monkeypatch):
-    from pointao.pointao_addon import panels
+    from pointao.pointao_addon.blender import panels
 
     panels.measured_presets.cache_clear()
     monkeypatch.setattr(panels, "MEASURED", tmp_path / "m.json")

@@ -7,9 +7,9 @@ import bpy  # noqa: F401  (imported first: it provides the gpu module chain.py n
 import numpy as np
 import pytest
 
-from pointao.pointao_addon.chain import Renderer, render_passes, supersampled
-from pointao.pointao_addon.frame import FINAL_ANTIALIAS, ChainConfig
-from pointao.pointao_addon.reference import downsample_passes
+from pointao.pointao_addon.core.frame import FINAL_ANTIALIAS, ChainConfig
+from pointao.pointao_addon.core.reference import downsample_passes
+from pointao.pointao_addon.gpu.chain import Renderer, render_passes, supersampled
 
 from scenes import frame
 
@@ -136,7 +136,7 @@ def test_furniture_is_drawn_once_at_the_image_size_over_tiles_and_sub_pixels(gpu
 def test_tiles_only_above_the_gpu_limit_or_the_sub_pixel_budget(gpu, lattice, monkeypatch):
     """A supersampled image is one pass while it fits the GPU and AA_TILE_PIXELS (1920 x 1080
     at 3 x 3 does), tiles beyond either; tiled, the picture is the same."""
-    from pointao.pointao_addon import chain
+    from pointao.pointao_addon.gpu import chain
 
     fr = frame(lattice, 60, 40, eye=(0.0, -8.0, 0.0), fov=0.75)
     cfg = ChainConfig(method="PHONG", antialias=3)

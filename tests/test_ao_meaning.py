@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from pointao.pointao_addon import demos
-from pointao.pointao_addon.frame import ChainConfig, FrameInput, look_at, perspective
+from pointao.pointao_addon.core import demos
+from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, perspective
 
 from conftest import assert_finite
 from scenes import frame

@@ -6,7 +6,7 @@ import os
 import numpy as np
 import pytest
 
-from pointao.pointao_addon.images import linear_to_srgb, read_png
+from pointao.pointao_addon.core.images import linear_to_srgb, read_png
 
 from conftest import run_cli
 
@@ -53,7 +53,7 @@ def test_render_npy_with_passes_and_stats(points_file, tmp_path):
 
 def test_render_blend_uses_its_settings_and_flags_override(blender, clean_scene, tmp_path):
     bpy = blender
-    from pointao.pointao_addon.blender_scene import frame_camera, points_object
+    from pointao.pointao_addon.blender.blender_scene import frame_camera, points_object
 
     points_object("p", np.random.default_rng(2).normal(size=(500, 3)), 0.1)
     clean_scene.pointao.method = "SSAO"

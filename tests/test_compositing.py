@@ -6,8 +6,8 @@ import pytest
 
 def test_ao_composited_over_cycles_lines_up_and_multiplies(blender, clean_scene, tmp_path):
     bpy = blender
-    from pointao.pointao_addon import compositor, importer
-    from pointao.pointao_addon.blender_scene import frame_camera
+    from pointao.pointao_addon.blender import compositor, importer
+    from pointao.pointao_addon.blender.blender_scene import frame_camera
 
     rng = np.random.default_rng(4)
     pts = rng.normal(size=(300, 3)) * (1.5, 1.5, 0.6)
@@ -20,7 +20,7 @@ def test_ao_composited_over_cycles_lines_up_and_multiplies(blender, clean_scene,
     ao = np.empty(96 * 64 * 4, np.float32)
     ao_img.pixels.foreach_get(ao)
     ao = ao.reshape(64, 96, 4)[..., 0]
-    from pointao.pointao_addon import engine
+    from pointao.pointao_addon.blender import engine
 
     engine.HOOKS["capture"] = True
     try:
@@ -44,7 +44,7 @@ def test_ao_composited_over_cycles_lines_up_and_multiplies(blender, clean_scene,
     group.inputs["Strength"].default_value = 0.0
     scene.render.filepath = str(tmp_path / "plain.exr")
     bpy.ops.render.render(write_still=True)
-    from pointao.pointao_addon.headless import read_image
+    from pointao.pointao_addon.blender.headless import read_image
 
     with_ao, plain = read_image(tmp_path / "with_ao.exr"), read_image(tmp_path / "plain.exr")
 
@@ -58,7 +58,7 @@ def test_ao_composited_over_cycles_lines_up_and_multiplies(blender, clean_scene,
 
 
 def test_compositing_twice_reuses_its_nodes(blender, clean_scene):
-    from pointao.pointao_addon.compositor import composite_ao_over_render, compositor_tree
+    from pointao.pointao_addon.blender.compositor import composite_ao_over_render, compositor_tree
 
     bpy = blender
     img = bpy.data.images.new("ao", 4, 4, float_buffer=True)

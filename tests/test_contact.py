@@ -4,8 +4,8 @@ hard inputs, and the G-buffer's per-pixel value against the NumPy evaluation."""
 import numpy as np
 import pytest
 
-from pointao.pointao_addon import contact
-from pointao.pointao_addon.frame import ChainConfig, FrameInput, look_at, perspective
+from pointao.pointao_addon.core import contact
+from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, perspective
 
 
 def ray_cast_visibility(centres, radii, i, normal, reach, rays=512, seed=0):
@@ -130,7 +130,7 @@ def test_gbuffer_contact_equals_numpy_at_each_pixel_normal(gpu):
 
 
 def test_contact_is_left_out_where_every_sphere_is_resolved_and_for_other_methods(gpu):
-    from pointao.pointao_addon.chain import Renderer
+    from pointao.pointao_addon.gpu.chain import Renderer
 
     fr, _ = two_spheres_frame()  # spheres of ~20 px radius
     r = Renderer()

@@ -5,8 +5,8 @@ import bpy  # noqa: F401  (imported first: it provides the gpu module chain.py n
 import numpy as np
 import pytest
 
-from pointao.pointao_addon.chain import Renderer, build_chain
-from pointao.pointao_addon.frame import ChainConfig, FrameInput
+from pointao.pointao_addon.core.frame import ChainConfig, FrameInput
+from pointao.pointao_addon.gpu.chain import Renderer, build_chain
 
 from scenes import frame
 
@@ -160,7 +160,7 @@ def test_tiled_render_matches_one_big_image(gpu):
     """Above the GPU's largest texture the image is rendered in tiles with margins; forced
     here with a 512-pixel limit on a 1100 x 300 image (margins of 192 pixels cover the AO
     radii of this scene, which reach about 150 pixels)."""
-    from pointao.pointao_addon.chain import render_tiled
+    from pointao.pointao_addon.gpu.chain import render_tiled
 
     rng = np.random.default_rng(2)
     pts = np.column_stack([rng.uniform(-3, 3, (3000, 2)), rng.normal(0, 0.3, 3000), np.full(3000, 0.08)])

@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
-from pointao.pointao_addon import engine
-from pointao.pointao_addon.compositor import render_layers_node
+from pointao.pointao_addon.blender import engine
+from pointao.pointao_addon.blender.compositor import render_layers_node
 
 SOCKET_CHANNELS = {"VALUE": 1, "VECTOR": 3, "RGBA": 4}
 
 
 def add_points(bpy, scene, pts, radius=None):
-    from pointao.pointao_addon.blender_scene import points_object
+    from pointao.pointao_addon.blender.blender_scene import points_object
 
     return points_object("pts", pts, radius)
 
@@ -18,7 +18,7 @@ def add_points(bpy, scene, pts, radius=None):
 def aim_camera(scene, eye=(0.0, -8.0, 0.0)):
     from mathutils import Matrix
 
-    from pointao.pointao_addon.frame import look_at
+    from pointao.pointao_addon.core.frame import look_at
 
     scene.camera.matrix_world = Matrix(np.linalg.inv(look_at(eye, (0, 0, 0))).tolist())
     scene.camera.data.clip_start, scene.camera.data.clip_end = 0.1, 100.0
@@ -108,7 +108,7 @@ def test_radius_attribute_object_default_and_skipped_points(clean_scene, blender
 
 def test_mesh_faces_are_surfaces_and_take_part_in_ao(clean_scene, blender, captured):
     bpy = blender
-    from pointao.pointao_addon.blender_scene import surface_object
+    from pointao.pointao_addon.blender.blender_scene import surface_object
 
     # a floor under a sphere: the floor is darker right under the sphere than far from it
     floor = [(-4, -4, -1), (4, -4, -1), (4, 4, -1), (-4, -4, -1), (4, 4, -1), (-4, 4, -1)]
@@ -144,7 +144,7 @@ def test_passes_reach_the_compositor(clean_scene, blender, captured, tmp_path, n
     """A pass wired from the Render Layers node into the Composite output comes out in the
     written image exactly as the engine computed it."""
     bpy = blender
-    from pointao.pointao_addon.compositor import compositor_tree, render_layers_node
+    from pointao.pointao_addon.blender.compositor import compositor_tree, render_layers_node
 
     add_points(bpy, clean_scene, np.random.default_rng(1).normal(size=(300, 3)), radius=0.3)
     aim_camera(clean_scene)
@@ -162,7 +162,7 @@ def test_passes_reach_the_compositor(clean_scene, blender, captured, tmp_path, n
     clean_scene.render.filepath = str(tmp_path / f"{name}.exr")
     clean_scene.render.use_file_extension = False
     bpy.ops.render.render(write_still=True)
-    from pointao.pointao_addon.headless import read_image
+    from pointao.pointao_addon.blender.headless import read_image
 
     px = read_image(tmp_path / f"{name}.exr")
     ref = captured["passes"][name]
@@ -190,7 +190,7 @@ def test_output_goes_through_blenders_image_settings(clean_scene, blender, tmp_p
     """16-bit PNG and the view transform come from Blender's own output settings."""
     import struct
 
-    from pointao.pointao_addon.images import read_png
+    from pointao.pointao_addon.core.images import read_png
 
     bpy = blender
     add_points(bpy, clean_scene, [[0, 0, 0], [1, 0, 0.5]], radius=0.8)
@@ -236,7 +236,7 @@ def test_scale_bar_and_legend_are_drawn_into_combined_only_when_asked(clean_scen
                                         color_attribute="value", colormap="viridis")  # fmt: skip
     ob = bpy.data.objects["v"]
     assert ob["pointao_colormap"] == "viridis" and list(ob["pointao_color_range"]) == [-20.0, 20.0]
-    from pointao.pointao_addon.blender_scene import frame_camera
+    from pointao.pointao_addon.blender.blender_scene import frame_camera
 
     clean_scene.render.resolution_x, clean_scene.render.resolution_y = 240, 135
     frame_camera(clean_scene, (-11, -11, -1), (11, 11, 1), 0.0, 60.0)
@@ -252,7 +252,7 @@ def test_scale_bar_and_legend_are_drawn_into_combined_only_when_asked(clean_scen
     h, w = changed.shape
     assert changed[: h // 3, : w // 3].any()  # the scale bar, bottom left (row 0 = bottom)
     assert changed[:, -w // 8 :].sum() > 100  # the legend ramp on the right
-    from pointao.pointao_addon import colormaps
+    from pointao.pointao_addon.core import colormaps
 
     top = colormaps.apply([1.0], "viridis", 0, 1)[0, :3]  # the ramp's top colour appears
     bottom = colormaps.apply([0.0], "viridis", 0, 1)[0, :3]  # linear colours, as the map gives them

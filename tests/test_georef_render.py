@@ -12,7 +12,7 @@ def run_import(bpy, path, **kw):
 
 
 def render(bpy, scene, path, engine="CYCLES"):
-    from pointao.pointao_addon.images import read_png
+    from pointao.pointao_addon.core.images import read_png
 
     scene.render.engine = engine
     if engine == "CYCLES":
@@ -180,7 +180,7 @@ def test_adjacent_tiles_line_up_to_a_millimetre(blender, clean_scene, tmp_path):
 
 
 def test_command_line_frames_utm_data_as_it_frames_the_same_data_at_the_origin(blender, tmp_path):
-    from pointao.pointao_addon.blender_scene import bounds_of
+    from pointao.pointao_addon.blender.blender_scene import bounds_of
 
     rng = np.random.default_rng(2)
     pts = rng.uniform(0, 2.6, (50, 3))

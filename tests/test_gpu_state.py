@@ -2,14 +2,14 @@
 
 import numpy as np
 
-from pointao.pointao_addon.frame import ChainConfig, FrameInput, look_at, perspective
+from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, perspective
 
 
 def test_every_render_after_a_free_draws_the_points(gpu):
     """A new Renderer per render, cycling through the methods and presets, as the engine and the
     study do. Without chain.forget_bound_shader (and bind_sampler) some of these 30 renders drew
     no point at all (failed 5 runs of 5): the points were drawn with a freed shader's program."""
-    from pointao.pointao_addon.chain import Renderer
+    from pointao.pointao_addon.gpu.chain import Renderer
 
     g = np.stack(np.meshgrid(np.arange(8), np.arange(8), np.arange(4), indexing="ij"), -1).reshape(-1, 3)
     pts = np.column_stack([g - [3.5, 3.5, 1.5], np.full(len(g), 0.5)])

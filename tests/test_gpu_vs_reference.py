@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from pointao.pointao_addon import demos
-from pointao.pointao_addon import reference as ref
-from pointao.pointao_addon.frame import ChainConfig, FrameInput, look_at, orthographic, perspective
+from pointao.pointao_addon.core import demos
+from pointao.pointao_addon.core import reference as ref
+from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, orthographic, perspective
 
 
 def argon_frame(width, height, ortho=False, n=4000):

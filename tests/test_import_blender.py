@@ -271,7 +271,7 @@ def test_stopping_a_chunked_import_leaves_the_scene_as_it_was(blender, clean_sce
     """The modal path (ESC) stops between chunks: close the step generator half-way."""
     bpy = blender
     from pointao.importers import las
-    from pointao.pointao_addon.importer import import_steps
+    from pointao.pointao_addon.blender.importer import import_steps
 
     monkeypatch.setattr(las, "CHUNK", 100)  # simple.laz has 1065 points: 11 chunks
     before = scene_state(bpy)
@@ -296,8 +296,8 @@ def test_stopping_a_chunked_import_leaves_the_scene_as_it_was(blender, clean_sce
 def test_animation_render_follows_the_time_series(blender, clean_scene, tmp_path):
     """What `blender -b file.blend -a` runs: every frame loads its own data from disk."""
     bpy = blender
-    from pointao.pointao_addon.blender_scene import frame_camera
-    from pointao.pointao_addon.images import read_png
+    from pointao.pointao_addon.blender.blender_scene import frame_camera
+    from pointao.pointao_addon.core.images import read_png
 
     (tmp_path / "run.lammpstrj").write_text(DUMP)
     run_import(bpy, tmp_path / "run.lammpstrj")
@@ -315,7 +315,7 @@ def test_a_node_group_and_material_from_an_older_version_are_rebuilt_in_place(bl
     """A .blend saved before Mesh Spheres and the object-colour fallback: its 'PointAO Mesh to
     Points' group and 'PointAO Point Colour' material are rebuilt under the same names, so
     objects imported then use the new ones."""
-    from pointao.pointao_addon.importer import GN_GROUP, HAS_COLOR, MATERIAL, MESH_SPHERES
+    from pointao.pointao_addon.blender.importer import GN_GROUP, HAS_COLOR, MATERIAL, MESH_SPHERES
 
     bpy = blender
     if GN_GROUP in bpy.data.node_groups:
@@ -331,3 +331,29 @@ def test_a_node_group_and_material_from_an_older_version_are_rebuilt_in_place(bl
     assert ob.modifiers[0].node_group == old and MESH_SPHERES in old.interface.items_tree
     assert ob.data.materials[0] == old_mat and HAS_COLOR in old_mat.node_tree.nodes
     assert len(ob.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.polygons) == 20 * 20
+
+
+def test_axis_matrix_is_blenders_axis_conversion(blender):
+    """core.points.axis_matrix (NumPy, so the point preparation needs no Blender) equals the
+    matrix Blender's importers use for every valid (forward, up) pair, and rejects the rest."""
+    from bpy_extras.io_utils import axis_conversion
+
+    from pointao.importers import ReaderError
+    from pointao.pointao_addon.core.points import AXES, Options, axis_matrix
+
+    def short(a):
+        return "-" + a[-1] if a.startswith("NEGATIVE_") else a
+
+    pairs = 0
+    for fwd in AXES:
+        for up in AXES:
+            opt = Options(forward_axis=fwd, up_axis=up)
+            if fwd[-1] == up[-1]:
+                with pytest.raises(ReaderError, match="must differ"):
+                    axis_matrix(opt, "f.ply")
+                continue
+            ours = axis_matrix(opt, "f.ply")
+            theirs = np.array(axis_conversion(from_forward=short(fwd), from_up=short(up)), np.float64)
+            assert np.array_equal(np.eye(3) if ours is None else ours, theirs), (fwd, up)
+            pairs += 1
+    assert pairs == 24

@@ -72,7 +72,7 @@ def test_crop_max_count_and_constant_radius_survive_frame_changes(blender, clean
 
 def test_colour_by_attribute_follows_the_data_over_frame_0s_range(blender, clean_scene):
     from pointao.importers import read
-    from pointao.pointao_addon import colormaps
+    from pointao.pointao_addon.core import colormaps
 
     bpy = blender
     path = data("mdanalysis", "image_vf.lammpstrj")

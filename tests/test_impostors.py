@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pointao.pointao_addon.frame import ChainConfig
+from pointao.pointao_addon.core.frame import ChainConfig
 
 from conftest import assert_finite
 from scenes import analytic_depth, frame

@@ -39,7 +39,7 @@ def test_zip_holds_the_extension_and_nothing_else(built_zip):
     import zipfile
 
     names = set(zipfile.ZipFile(built_zip).namelist())
-    for need in ("blender_manifest.toml", "__init__.py", "pointao_addon/engine.py", "shaders/pointao_frag.glsl",
+    for need in ("blender_manifest.toml", "__init__.py", "pointao_addon/blender/engine.py", "pointao_addon/core/measured_presets.json", "shaders/pointao_frag.glsl",
                  "importers/__init__.py"):  # fmt: skip
         assert need in names
     assert not any(n.startswith(("tests/", "tests_blender/", "tools/", "benchmarks/", "docs/", ".venv", "out/",
@@ -60,7 +60,7 @@ bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
 mod = "bl_ext.user_default.pointao"
 import addon_utils
 assert addon_utils.check(mod)[1], "extension not enabled"
-engine = sys.modules[mod + ".pointao_addon.engine"]
+engine = sys.modules[mod + ".pointao_addon.blender.engine"]
 scene = bpy.context.scene
 for ob in list(scene.objects):
     bpy.data.objects.remove(ob)

@@ -5,8 +5,8 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pointao.pointao_addon import demos
-from pointao.pointao_addon.frame import (
+from pointao.pointao_addon.core import demos
+from pointao.pointao_addon.core.frame import (
     ChainConfig,
     FrameInput,
     look_at,

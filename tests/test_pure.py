@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from pointao.importers import ReaderError, read
-from pointao.pointao_addon import demos
-from pointao.pointao_addon.frame import (
+from pointao.pointao_addon.core import demos
+from pointao.pointao_addon.core.frame import (
     ChainConfig,
     FrameInput,
     clip_from_projection,
@@ -14,7 +14,7 @@ from pointao.pointao_addon.frame import (
     perspective,
     three_quarter_view,
 )  # fmt: skip
-from pointao.pointao_addon.images import read_png, to_uint8, write_png
+from pointao.pointao_addon.core.images import read_png, to_uint8, write_png
 
 
 def test_argon_has_a_sparse_bubble_and_a_cut_corner():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pointao.pointao_addon import reference as ref
+from pointao.pointao_addon.core import reference as ref
 
 
 def flat_geo(h, w, z=5.0, normal=(0, 0, 1), cov=None):

@@ -82,7 +82,8 @@ def test_blender_import_colour_fallbacks(blender, clean_scene, tmp_path):
 
 
 def test_view_clip_range_fits_the_data(blender, clean_scene):
-    from pointao.pointao_addon.importer import frame_new_object, view_clip_range
+    from pointao.pointao_addon.blender.importer import frame_new_object
+    from pointao.pointao_addon.core.points import view_clip_range
 
     start, end = view_clip_range(5_000.0)  # a LIDaR tile of 5 km: the default 1,000 m clip end hides it
     assert end >= 20 * 5_000 and start == pytest.approx(5.0)  # depth steps ~ d^2 / (start 2^24): 1.2 m from 10 km

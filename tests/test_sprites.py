@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from pointao.pointao_addon import demos
-from pointao.pointao_addon.frame import ChainConfig, FrameInput, look_at, perspective
+from pointao.pointao_addon.core import demos
+from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, perspective
 
 from scenes import frame
 
@@ -12,7 +12,7 @@ PHONG = ChainConfig(method="PHONG")
 
 
 def render(fr, cfg, sprites=True):
-    from pointao.pointao_addon.chain import Renderer
+    from pointao.pointao_addon.gpu.chain import Renderer
 
     r = Renderer()
     r.use_sprites = sprites
@@ -42,13 +42,13 @@ def argon_views(n=20000, w=160, h=100):
 
 @pytest.fixture
 def small_chunks(monkeypatch):
-    from pointao.pointao_addon import chain
+    from pointao.pointao_addon.gpu import chain
 
     monkeypatch.setattr(chain, "CHUNK_POINTS", 700)
 
 
 def test_the_gpu_draws_point_sprites(gpu):
-    from pointao.pointao_addon.chain import sprite_limit
+    from pointao.pointao_addon.gpu.chain import sprite_limit
 
     assert sprite_limit() >= 32  # llvmpipe: 250 (it draws up to 255)
 
@@ -70,7 +70,7 @@ def test_sprites_and_quads_give_the_same_gbuffer(gpu, small_chunks, cfg):
 
 
 def test_frustum_culling_drops_chunks_out_of_view_and_nothing_else(gpu, small_chunks, monkeypatch):
-    from pointao.pointao_addon import chain
+    from pointao.pointao_addon.gpu import chain
 
     views = dict(argon_views())
     for name in ("inside", "edge"):
@@ -96,7 +96,7 @@ def _everything_in_view(chunk_views):
 
 
 def test_spheres_larger_than_a_sprite_fall_back_to_quads(gpu):
-    from pointao.pointao_addon.chain import sprite_limit
+    from pointao.pointao_addon.gpu.chain import sprite_limit
 
     # a sphere filling most of a 600 x 400 image (> the sprite limit) and small ones around it
     pts = [[0.0, -3.0, 0.0, 1.5], [2.0, 2.0, 0.5, 0.2], [-2.5, 3.0, -0.8, 0.3]]
@@ -110,7 +110,7 @@ def test_spheres_larger_than_a_sprite_fall_back_to_quads(gpu):
 
 
 def test_grid_chunks_is_a_stable_permutation():
-    from pointao.pointao_addon.chain import grid_chunks
+    from pointao.pointao_addon.gpu.chain import grid_chunks
 
     rng = np.random.default_rng(0)
     xyz = np.concatenate([rng.uniform(0, 10, (5000, 3)), np.tile([[1.0, 1.0, 1.0]], (5, 1))])  # + duplicates
@@ -124,7 +124,7 @@ def test_grid_chunks_is_a_stable_permutation():
 
 
 def test_occlusion_culling_drops_hidden_chunks_and_changes_no_pixel(gpu, small_chunks):
-    from pointao.pointao_addon.chain import Renderer
+    from pointao.pointao_addon.gpu.chain import Renderer
 
     rng = np.random.default_rng(5)
     side = (30000 / 0.8) ** (1 / 3)
@@ -148,7 +148,8 @@ def test_occlusion_culling_drops_hidden_chunks_and_changes_no_pixel(gpu, small_c
 
 
 def test_batches_too_large_for_the_contact_term_skip_its_variant_and_look_the_same(gpu, monkeypatch):
-    from pointao.pointao_addon import chain, contact
+    from pointao.pointao_addon.core import contact
+    from pointao.pointao_addon.gpu import chain
 
     fr = dict(argon_views(n=4000, w=96, h=64))["outside"]
     cfg = ChainConfig(method="POINTAO")

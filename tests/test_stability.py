@@ -5,9 +5,9 @@ parameters. See docs/numerics.md for the guard behind each case."""
 import numpy as np
 import pytest
 
-from pointao.pointao_addon import demos
-from pointao.pointao_addon import reference as ref
-from pointao.pointao_addon.frame import (
+from pointao.pointao_addon.core import demos
+from pointao.pointao_addon.core import reference as ref
+from pointao.pointao_addon.core.frame import (
     ChainConfig,
     FrameInput,
     look_at,
@@ -179,8 +179,8 @@ def test_degenerate_data(gpu, name):
 
 
 def test_empty_object_next_to_a_full_one(blender, clean_scene):
-    from pointao.pointao_addon import engine
-    from pointao.pointao_addon.blender_scene import frame_camera, points_object
+    from pointao.pointao_addon.blender import engine
+    from pointao.pointao_addon.blender.blender_scene import frame_camera, points_object
 
     bpy = blender
     full = cluster(500)

@@ -4,13 +4,13 @@ shell around frame_from_view + the same chain; here that path gets viewport-like
 import numpy as np
 import pytest
 
-from pointao.pointao_addon.frame import ChainConfig, clip_from_projection
+from pointao.pointao_addon.core.frame import ChainConfig, clip_from_projection
 
 from conftest import assert_finite
 
 
 def scene_with_points(bpy, scene, ortho):
-    from pointao.pointao_addon.blender_scene import frame_camera, points_object
+    from pointao.pointao_addon.blender.blender_scene import frame_camera, points_object
 
     rng = np.random.default_rng(3)
     points_object("p", rng.normal(size=(2000, 3)) * (2, 2, 0.5), 0.08)
@@ -24,7 +24,7 @@ def scene_with_points(bpy, scene, ortho):
 
 @pytest.mark.parametrize("ortho", [False, True], ids=["perspective", "orthographic"])
 def test_viewport_matrices_give_the_final_render(blender, clean_scene, gpu, ortho):
-    from pointao.pointao_addon.scene_data import frame_from_scene, frame_from_view
+    from pointao.pointao_addon.blender.scene_data import frame_from_scene, frame_from_view
 
     bpy = blender
     cam = scene_with_points(bpy, clean_scene, ortho)
@@ -70,8 +70,8 @@ def test_odd_region_sizes(gpu, size):
 def test_viewport_reads_only_edited_objects_again(blender, clean_scene):
     """The viewport's geometry cache: depsgraph updates (as view_update receives them) bump
     an edited object's version; other objects are not read from Blender again."""
-    from pointao.pointao_addon.blender_scene import points_object
-    from pointao.pointao_addon.scene_data import bump_versions, collect
+    from pointao.pointao_addon.blender.blender_scene import points_object
+    from pointao.pointao_addon.blender.scene_data import bump_versions, collect
 
     bpy = blender
     a = points_object("a", np.random.default_rng(1).normal(size=(100, 3)), 0.1)
@@ -108,7 +108,7 @@ def test_viewport_reads_only_edited_objects_again(blender, clean_scene):
 
 
 def test_preview_settings_are_cheaper():
-    from pointao.pointao_addon.frame import preview_config
+    from pointao.pointao_addon.core.frame import preview_config
 
     full = ChainConfig.from_preset("ULTRA", strength=1.7)
     p = preview_config(full)

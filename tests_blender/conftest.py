@@ -49,7 +49,7 @@ def errors_in(log: str) -> list[str]:
 
 
 def extension(name: str):
-    """A module of the installed extension, e.g. extension("pointao_addon.engine")."""
+    """A module of the installed extension, e.g. extension("pointao_addon.blender.engine")."""
     import importlib
 
     return importlib.import_module(f"{ADDON}.{name}")

@@ -44,8 +44,8 @@ class Probe:
     def __init__(self):
         import importlib
 
-        self.engine_mod = importlib.import_module(f"{ADDON}.pointao_addon.engine")
-        self.chain_mod = importlib.import_module(f"{ADDON}.pointao_addon.chain")
+        self.engine_mod = importlib.import_module(f"{ADDON}.pointao_addon.blender.engine")
+        self.chain_mod = importlib.import_module(f"{ADDON}.pointao_addon.gpu.chain")
         self.draws: list[dict] = []  # one per view_draw
         self.ticks: list[float] = []  # POST_PIXEL draw handler calls of the 3D viewport
         self.capture_names = None

@@ -47,7 +47,7 @@ def build_series_scene(blend: Path, xyz: Path, size=(128, 96)) -> Path:
     scene.view_layers[0].use_pass_z = True
     assert bpy.ops.import_scene.pointao_points(filepath=str(xyz)) == {"FINISHED"}
     ob = bpy.context.view_layer.objects.active
-    bs = extension("pointao_addon.blender_scene")
+    bs = extension("pointao_addon.blender.blender_scene")
     corners = np.array([ob.matrix_world @ Vector(c) for c in ob.bound_box])
     lo, hi = corners.min(axis=0) - 2.0, corners.max(axis=0) + 2.0
     floor = np.array([[lo[0] - 10, lo[1] - 10, lo[2]], [hi[0] + 10, lo[1] - 10, lo[2]], [hi[0] + 10, hi[1] + 10, lo[2]],
@@ -66,7 +66,7 @@ def render_in_process(blend: Path, frame: int, png: Path | None = None, size=Non
     the engine produced (its capture hook)."""
     import bpy
 
-    engine = extension("pointao_addon.engine")
+    engine = extension("pointao_addon.blender.engine")
     bpy.ops.wm.open_mainfile(filepath=str(blend))
     scene = bpy.context.scene
     if size:

@@ -96,4 +96,4 @@ def test_every_engine_panel_draws_for_every_method_with_and_without_camera(sessi
 
 
 def test_engine_constant_matches_readme():
-    assert extension("pointao_addon.engine").REFINE_DELAY == REFINE_DELAY
+    assert extension("pointao_addon.blender.engine").REFINE_DELAY == REFINE_DELAY

@@ -5,8 +5,8 @@ from __future__ import annotations
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty
 
-from . import reference as ref
-from .frame import FINAL_ANTIALIAS, PRESETS, ChainConfig
+from ..core import reference as ref
+from ..core.frame import FINAL_ANTIALIAS, PRESETS, ChainConfig
 
 METHOD_ITEMS = (
     ("PHONG", "Phong", "Blinn-Phong shaded spheres, no ambient occlusion"),

@@ -11,8 +11,8 @@ import gpu
 import numpy as np
 from gpu_extras.batch import batch_for_shader
 
-from .chain import Renderer, render_passes
-from .frame import preview_config
+from ..core.frame import preview_config
+from ..gpu.chain import Renderer, render_passes
 from .scene_data import bump_versions, frame_from_scene, frame_from_view, render_size
 
 ENGINE_ID = "POINTAO"

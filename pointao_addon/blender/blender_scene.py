@@ -8,14 +8,15 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-from .frame import three_quarter_view
+from ..core.frame import three_quarter_view
 
 
 def points_object(name, positions, radii=None, colors=None, collection=None):
     """A plain mesh object whose vertices are the points (no modifier, as a user's own point
     mesh would be), with 'radius' and 'color' point attributes when given. The same origin
-    rule and attribute writer as the importer (importer.exact_origin, importer.write_points)."""
-    from .importer import exact_origin, write_points
+    rule and attribute writer as the importer (core.points.exact_origin, importer.write_points)."""
+    from ..core.points import exact_origin
+    from .importer import write_points
 
     pos = np.asarray(positions, np.float64).reshape(-1, 3)
     finite = pos[np.all(np.isfinite(pos), axis=1)]

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import gpu
 
-from . import reference as ref
+from ..core import reference as ref
 
-SHADER_DIR = Path(__file__).resolve().parent.parent / "shaders"
+SHADER_DIR = Path(__file__).resolve().parents[2] / "shaders"
 
 
 @cache

@@ -34,7 +34,7 @@ import hashlib
 
 import numpy as np
 
-from ..importers.spacing import NEIGHBOUR_CELLS, expand_runs
+from ...importers.spacing import NEIGHBOUR_CELLS, expand_runs
 
 CONTACT_RADII = 2.0  # reach of the contact term in radii of the sphere it belongs to
 BURIED_VISIBILITY = 1.0  # a normal buried inside a neighbour is never seen: it counts as free

@@ -13,7 +13,7 @@ import numpy as np
 from gpu_extras.batch import batch_for_shader
 from mathutils import Matrix
 
-from . import colormaps
+from ..core import colormaps
 
 
 def nice_length(target: float) -> float:

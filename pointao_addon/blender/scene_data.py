@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from .frame import FrameInput, clip_from_projection, perspective, three_quarter_view
+from ..core.frame import FrameInput, clip_from_projection, perspective, three_quarter_view
 
 COLOR_NAMES = ("color", "Color", "Col", "col")
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..importers.pointset import srgb_to_linear
+from ...importers.pointset import srgb_to_linear
 
 ANCHORS = {  # sRGB hex at evenly spaced positions 0..1
     "viridis": ["440154", "46327e", "365c8d", "277f8e", "1fa187", "4ac16d", "a0da39", "fde725"],

@@ -18,9 +18,10 @@ import gpu
 import numpy as np
 from gpu_extras.batch import batch_for_shader
 
-from . import contact, shader_lib
-from . import reference as ref
-from .frame import ChainConfig, FrameInput
+from ..core import contact
+from ..core import reference as ref
+from ..core.frame import ChainConfig, FrameInput
+from . import shader_lib
 
 POINT_TEX_WIDTH = 4096
 FRAME_FLOATS = 16 * 2 + 4 * 8 + 4 * ref.MAX_LEVELS

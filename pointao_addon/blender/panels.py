@@ -9,11 +9,11 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from . import reference as ref
+from ..core import reference as ref
+from ..core.frame import FINAL_ANTIALIAS
 from .engine import ENGINE_ID
-from .frame import FINAL_ANTIALIAS
 
-MEASURED = Path(__file__).with_name("measured_presets.json")
+MEASURED = Path(__file__).resolve().parents[1] / "core" / "measured_presets.json"
 
 
 @lru_cache(maxsize=1)
