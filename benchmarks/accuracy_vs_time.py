@@ -90,8 +90,8 @@ def compared_pixels(frame, cycles_alpha):
     background) and that are at least half covered both in Cycles (its filtered alpha) and in
     PointAO's anti-aliased render, so that dividing by the coverage (``surface_ao``) is well
     conditioned where points leave holes smaller than a pixel (autzen at 320 px)."""
-    from pointao.pointao_addon.core.frame import FINAL_ANTIALIAS as AA
     from pointao.pointao_addon.core.frame import ChainConfig
+    from pointao.pointao_addon.core.settings import FINAL_ANTIALIAS as AA
     from pointao.pointao_addon.gpu.chain import Renderer, render_passes
 
     r = Renderer()
@@ -320,8 +320,9 @@ def configs(presets=None):
     """(family, label, ChainConfig, post-processing) of every screen-space method studied
     (GTAO and PointAO at ``presets``, default all), anti-aliased as a final render is by
     default, plus GTAO and PointAO Medium without anti-aliasing (what it costs and buys)."""
-    from pointao.pointao_addon.core.frame import FINAL_ANTIALIAS as AA
-    from pointao.pointao_addon.core.frame import PRESETS, ChainConfig
+    from pointao.pointao_addon.core.frame import ChainConfig
+    from pointao.pointao_addon.core.settings import FINAL_ANTIALIAS as AA
+    from pointao.pointao_addon.core.settings import PRESETS
 
     out = [("Phong", "Phong", ChainConfig(method="PHONG"), {})]
     ss, gt = tuned("SSAO"), tuned("GTAO")
@@ -354,7 +355,8 @@ def study(
     import bpy
 
     from pointao.pointao_addon.blender.scene_data import frame_from_scene
-    from pointao.pointao_addon.core.frame import PRESETS, ChainConfig
+    from pointao.pointao_addon.core.frame import ChainConfig
+    from pointao.pointao_addon.core.settings import PRESETS
 
     tmp = Path(out) / "_tmp"
     tmp.mkdir(parents=True, exist_ok=True)
@@ -418,8 +420,8 @@ def tune(scenes, width, height, out=OUT):
     import bpy
 
     from pointao.pointao_addon.blender.scene_data import frame_from_scene
-    from pointao.pointao_addon.core.frame import FINAL_ANTIALIAS as AA
     from pointao.pointao_addon.core.frame import ChainConfig
+    from pointao.pointao_addon.core.settings import FINAL_ANTIALIAS as AA
 
     tmp = Path(out) / "_tmp"
     tmp.mkdir(parents=True, exist_ok=True)
@@ -568,7 +570,7 @@ def write_report(results, args, out=OUT, presets_path=ROOT / "pointao_addon" / "
     # measured cost and error per preset for the panel: medians over the scenes
     npx = args.width * args.height
     table = {}
-    from pointao.pointao_addon.core.frame import PRESETS
+    from pointao.pointao_addon.core.settings import PRESETS
 
     for p in PRESETS:
         rs = [r for res in results.values() for r in res["rows"] if r["label"] == f"PointAO {p.title()}"]

@@ -34,8 +34,9 @@ def main(argv=None):
 
     addon = init_gpu()  # imports bpy, which provides the gpu module
     from pointao.pointao_addon.core import demos
-    from pointao.pointao_addon.core.frame import FINAL_ANTIALIAS, ChainConfig
+    from pointao.pointao_addon.core.frame import ChainConfig
     from pointao.pointao_addon.core.images import linear_to_srgb
+    from pointao.pointao_addon.core.settings import FINAL_ANTIALIAS
     from pointao.pointao_addon.gpu.chain import Renderer, render_passes
 
     try:

@@ -24,7 +24,8 @@ OUT = ROOT / "docs" / "benchmarks"
 
 
 def configs():
-    from pointao.pointao_addon.core.frame import PRESETS, ChainConfig
+    from pointao.pointao_addon.core.frame import ChainConfig
+    from pointao.pointao_addon.core.settings import PRESETS
 
     out = [("Phong", ChainConfig(method="PHONG")), ("SSAO", ChainConfig(method="SSAO", samples=16)),
            ("GTAO Medium", ChainConfig.from_preset("MEDIUM", method="GTAO"))]  # fmt: skip

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .core import colormaps, demos
+from .core import colormaps, demos, settings
 
 AXIS_CHOICES = ("X", "Y", "Z", "-X", "-Y", "-Z")
 VIEWS = {  # name: (azimuth, elevation) in degrees, as three_quarter_view takes them
@@ -67,9 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--output", "-o", required=True, help=".png (8-bit) or .exr (multilayer, every pass) to write")
     r.add_argument("--width", type=int)
     r.add_argument("--height", type=int)
-    r.add_argument("--method", choices=["phong", "ssao", "gtao", "pointao"])
-    r.add_argument("--preset", choices=["draft", "medium", "high", "ultra"])
-    r.add_argument("--antialias", type=int, choices=[1, 2, 3, 4], metavar="N", help="N x N sub-pixels per pixel "
+    r.add_argument("--method", choices=[m.lower() for m in settings.METHOD_NAMES])
+    r.add_argument("--preset", choices=[p.lower() for p in settings.PRESETS])
+    r.add_argument("--antialias", type=int, choices=range(1, settings.MAX_ANTIALIAS + 1), metavar="N", help="N x N sub-pixels per pixel "
                    "(1 = off; default: the scene's setting, 3 for a new scene)")  # fmt: skip
     r.add_argument("--passes", help="folder for Combined/AO/Depth/Normal .npy and .png")
     r.add_argument("--stats", help="JSON file with frame and stage timings")

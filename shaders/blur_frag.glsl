@@ -24,7 +24,7 @@ void main()
   vec3 n = oct_decode(own.zw);
   float ppu = pixels_per_unit(own.y);
   float power = blur_normal_power(texelFetch(thick0, pix, 0).x, ppu);
-  float lim = frame.shade.z + 8.0 / max(ppu, 1e-30);
+  float lim = frame.shade.z + BLUR_GAP_PX / max(ppu, 1e-30);
   float acc = 0.0;
   float wsum = 0.0;
   for (int dy = -2; dy < 2; dy++) {

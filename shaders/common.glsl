@@ -43,14 +43,14 @@ float pixels_per_unit(float z)
 /* Cell 0..15 of a pixel in the 4x4 interleaved tile (twin: pattern_cell). */
 int pattern_cell(ivec2 pix)
 {
-  const int order[16] = int[16](0, 8, 2, 10, 12, 4, 14, 6, 3, 11, 1, 9, 15, 7, 13, 5);
+  const int order[PATTERN_CELLS] = PATTERN;
   return order[(pix.y & 3) * 4 + (pix.x & 3)];
 }
 
 /* Per-pixel kernel rotation of SSAO (twin: rotation_angle). */
 float rotation_angle(ivec2 pix)
 {
-  return (float(pattern_cell(pix)) + 0.5) * (6.283185307179586 / 16.0);
+  return (float(pattern_cell(pix)) + 0.5) * (6.283185307179586 / float(PATTERN_CELLS));
 }
 
 /* View-space position of the surface at pixel centre pc (level-0 pixels), view depth z
@@ -94,8 +94,8 @@ void tangent_frame(vec3 n, out vec3 t, out vec3 b)
  * ray_direction). */
 vec3 ray_local(int i, float cell, int samples, out float jitter)
 {
-  float m = float(i * 16) + cell;
-  float u = (m + 0.5) / float(16 * samples);
+  float m = float(i * PATTERN_CELLS) + cell;
+  float u = (m + 0.5) / float(PATTERN_CELLS * samples);
   float cos_t = sqrt(max(1.0 - u, 0.0));
   float sin_t = sqrt(u);
   float phi = 6.283185307179586 * fract(m * GOLDEN);

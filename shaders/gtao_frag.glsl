@@ -24,7 +24,7 @@ void main()
   int slices = max(1, int(frame.ao2.y) / 4);
   float total = 0.0;
   for (int s = 0; s < slices; s++) {
-    float phi = 3.141592653589793 * (float(s) + (cell + 0.5) / 16.0) / float(slices);
+    float phi = 3.141592653589793 * (float(s) + (cell + 0.5) / float(PATTERN_CELLS)) / float(slices);
     vec2 dir = vec2(cos(phi), sin(phi));
     float horizon[2];
     for (int side = 0; side < 2; side++) {

@@ -213,7 +213,7 @@ float upsampled_far(vec2 pc, float z0)
   vec2 f = cpos - b;
   ivec2 lmax = ivec2(lsz) - 1;
   float ppu = pixels_per_unit(z0);
-  float lim = frame.shade.z + 16.0 / max(ppu, 1e-30);
+  float lim = frame.shade.z + UPSAMPLE_GAP_PX / max(ppu, 1e-30);
   float wsum = 0.0, vsum = 0.0;
   float best = 3.4e38, best_v = 1.0;
   for (int dy = -1; dy < 3; dy++) {
@@ -224,7 +224,7 @@ float upsampled_far(vec2 pc, float z0)
       float gap = abs(c.y - z0);
       bool fg = c.y < BACKGROUND_Z;
       if (fg && gap <= lim) {
-        float wt = wb + 1e-4;
+        float wt = wb + UPSAMPLE_FLOOR;
         wsum += wt;
         vsum += wt * c.x;
       }

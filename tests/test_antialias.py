@@ -7,8 +7,9 @@ import bpy  # noqa: F401  (imported first: it provides the gpu module chain.py n
 import numpy as np
 import pytest
 
-from pointao.pointao_addon.core.frame import FINAL_ANTIALIAS, ChainConfig
+from pointao.pointao_addon.core.frame import ChainConfig
 from pointao.pointao_addon.core.reference import downsample_passes
+from pointao.pointao_addon.core.settings import FINAL_ANTIALIAS
 from pointao.pointao_addon.gpu.chain import Renderer, render_passes, supersampled
 
 from scenes import frame
@@ -94,7 +95,8 @@ def test_anti_aliased_silhouettes_blend_and_the_gpu_resolve_equals_its_twin(gpu,
         wide = frame(lattice, 150, 40, eye=(0.0, -8.0, 0.0), fov=0.75)
         whole, _ = render_passes(r, wide, cfg, names, limit=1 << 14)
         tiled, tile_stages = render_passes(r, wide, cfg, names, limit=400)
-        plain, _ = render_passes(r, fr, ChainConfig.from_preset("DRAFT", transparent=True), ("Combined",), 1 << 14)
+        plain, _ = render_passes(r, fr, ChainConfig.from_preset("DRAFT", antialias=1, transparent=True), ("Combined",),
+                                 1 << 14)  # fmt: skip
     finally:
         r.free()
     assert [n for n, _ in stages][-1] == "readback" and [n for n, _ in tile_stages] == ["tiles"]

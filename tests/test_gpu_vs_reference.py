@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pointao.pointao_addon.core import demos
+from pointao.pointao_addon.core import contract, demos
 from pointao.pointao_addon.core import reference as ref
 from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, orthographic, perspective
 
@@ -114,8 +114,8 @@ def test_half_resolution_outer_levels_match_reference(gpu, width, height, levels
         pyramid = ref.build_pyramid(p["_geo"], levels, params)
         outer = renderer.targets["ao_outer"].read(0, 4)[..., :2]
         want = ref.outer_levels(pyramid, params)
-        fg = want[..., 1] < ref.BACKGROUND_Z
-        assert np.array_equal(outer[..., 1] < ref.BACKGROUND_Z, fg)
+        fg = want[..., 1] < contract.BACKGROUND_Z
+        assert np.array_equal(outer[..., 1] < contract.BACKGROUND_Z, fg)
         assert (np.abs(outer[..., 0] - want[..., 0])[fg] <= 0.02).mean() >= 0.99
         ref_ao = ref.pointao(pyramid, params, split=True)
         ok, share, worst = agree(p["AO"], ref_ao)

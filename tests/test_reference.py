@@ -3,13 +3,14 @@
 import numpy as np
 import pytest
 
+from pointao.pointao_addon.core import contract
 from pointao.pointao_addon.core import reference as ref
 
 
 def flat_geo(h, w, z=5.0, normal=(0, 0, 1), cov=None):
     """A G-buffer (twin layout) of a face at view depth z; background where cov is 0."""
     g = np.zeros((h, w, 5), np.float32)
-    g[..., 4] = ref.SURFACE_MARK if cov is None else np.where(cov > 0, ref.SURFACE_MARK, 0)
+    g[..., 4] = contract.SURFACE_MARK if cov is None else np.where(cov > 0, contract.SURFACE_MARK, 0)
     g[..., 0] = z
     g[..., 1] = 1 if cov is None else cov
     g[..., 2:4] = ref.oct_encode(np.broadcast_to(np.asarray(normal, np.float32), (h, w, 3)))
@@ -100,7 +101,7 @@ def test_shell_radii_follow_the_paper_and_never_divide_by_zero():
 def test_pyramid_keeps_the_front_layer_only():
     # a sheet of spheres (thickness 0.1) at depth 5 over the top half of a wall face at depth 20
     g = flat_geo(16, 16, z=20.0)
-    g[..., 4] = ref.SURFACE_MARK
+    g[..., 4] = contract.SURFACE_MARK
     g[8:, :, 0] = 5.0
     g[8:, :, 4] = 0.1
     p = params(diameter=40.0)
@@ -109,7 +110,7 @@ def test_pyramid_keeps_the_front_layer_only():
         np.testing.assert_allclose(lvl[row, :, 0], 5.0)  # the sheet's depth, not a blend with the wall
         np.testing.assert_allclose(lvl[row, :, 1], share)  # the wall far behind is out of every shell's reach
         np.testing.assert_allclose(lvl[row, :, 2], 0.1)  # and the sheet's thickness
-    np.testing.assert_allclose(lvl[1, :, 2], ref.SURFACE_THICKNESS * p.diameter)  # the wall alone: solid
+    np.testing.assert_allclose(lvl[1, :, 2], contract.SURFACE_THICKNESS * p.diameter)  # the wall alone: solid
     # spheres just behind the front layer are hidden, not holes: they keep the coverage
     g2 = g.copy()
     g2[:8, :, 0], g2[:8, :, 4] = 5.3, 0.1  # a second sheet 0.3 behind the first, under the bottom half
@@ -169,7 +170,7 @@ def test_a_thin_sheet_in_front_of_a_wall_casts_no_halo():
     below = slice(18, 27)  # wall rows just below the sheet's edge
     assert np.abs(with_sheet[below] - alone[below]).max() < 0.02
     solid = sheet.copy()
-    solid[28:, :, 4] = ref.SURFACE_MARK  # the same shape as a solid face does shadow the wall
+    solid[28:, :, 4] = contract.SURFACE_MARK  # the same shape as a solid face does shadow the wall
     assert ref.pointao(ref.build_pyramid(solid, 4, p), p)[below].mean() < alone[below].mean() - 0.02
 
 

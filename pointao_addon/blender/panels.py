@@ -10,7 +10,7 @@ import bpy
 import numpy as np
 
 from ..core import reference as ref
-from ..core.frame import FINAL_ANTIALIAS
+from ..core.settings import FINAL_ANTIALIAS
 from .engine import ENGINE_ID
 
 MEASURED = Path(__file__).resolve().parents[1] / "core" / "measured_presets.json"

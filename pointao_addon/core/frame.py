@@ -7,51 +7,29 @@ matrices, or directly by tests and benchmarks, and then handed to the GPU chain.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, make_dataclass, replace
 from functools import cached_property
 
 import numpy as np
 
+from . import contract
 from . import reference as ref
+from .settings import MAX_ANTIALIAS, MAX_DEPTH_SCALING, METHOD_NAMES, PRESETS, TWIN_FIELDS, chain_fields
+from .settings import preview_limits as _preview_limits
 
 _SERIAL = itertools.count()
-METHODS = ("PHONG", "SSAO", "GTAO", "POINTAO")
-MAX_ANTIALIAS = 4  # sub-pixels per pixel side in final renders
-FINAL_ANTIALIAS = 3  # the final render's default (Anti-Aliasing setting): the accuracy study's choice
-PRESETS = {  # (levels, samples per level): the same S on every level (paper section 4)
-    "DRAFT": (2, 8),
-    "MEDIUM": (3, 12),
-    "HIGH": (4, 24),
-    "ULTRA": (5, 32),
-}
+# (levels, samples) the viewport draws at most while the view moves (settings.PREVIEW_PRESET)
+PREVIEW_LIMITS = _preview_limits()
 
 
-@dataclass
-class ChainConfig:
-    """The shading settings one frame is rendered with."""
-
-    method: str = "POINTAO"
-    levels: int = 3
-    samples: int = 12
-    r0: float = 1.5
-    radius_scale: float = 1.0
-    strength: float = 1.0  # 1 = the physical estimate (reference module doc)
-    thickness: float = 1.0  # far-shell occluder depth: its spheres' diameter or this many shell widths (study)
-    depth_scaling: float = 0.0  # c: the reach grows by 1/(1 - c d) towards the back (paper); 0 = one distance
-    blur: bool = True
-    half_res_outer: bool = True  # PointAO levels 1..L-1 at half resolution (chain.OuterLevelsPass)
-    contact: bool = True  # PointAO's object-space contact term on sub-pixel spheres (contact.py)
-    antialias: int = 1  # final renders: n x n sub-pixels per pixel, box-filtered (chain.render_passes); 1 = off
-    ssao_radius: float = 0.03
-    ssao_strength: float = 1.0
-    light_direction: tuple = (0.35, 0.45, 1.0)
-    ao_only: bool = False
-    scale_bar: bool = False
-    legend: tuple | None = None  # (colour map, min, max, title) for the colour-map legend
-    units: str = ""  # appended to the scale bar's length
-    furniture_color: tuple = (1.0, 1.0, 1.0)
-    transparent: bool = False
-    background: tuple = (0.05, 0.05, 0.05)
+class ChainConfig(make_dataclass("_ChainFields", chain_fields())):
+    """The shading settings one frame is rendered with. Its fields and defaults are
+    core/settings.py's: every setting marked ``chain`` (method, levels, samples, r0,
+    radius_scale, strength, thickness, depth_scaling, blur, half_res_outer, contact,
+    antialias, ssao_radius, ssao_strength, light_direction) and the fields the scene gives
+    (settings.SCENE_FIELDS: ao_only, scale_bar, legend, units, furniture_color, transparent,
+    background). ``antialias`` is read by chain.render_passes only (the Renderer draws the
+    size it is given)."""
 
     @classmethod
     def from_preset(cls, preset: str, **kw) -> ChainConfig:
@@ -60,13 +38,13 @@ class ChainConfig:
 
     def clamped(self) -> ChainConfig:
         """The same settings brought into the ranges the shaders are built for."""
-        c = ChainConfig(**self.__dict__)
+        c = replace(self)
         c.method = c.method.upper()
-        if c.method not in METHODS:
-            raise ValueError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
-        c.levels = int(min(max(c.levels, 1), ref.MAX_LEVELS))
+        if c.method not in METHOD_NAMES:
+            raise ValueError(f"unknown method {self.method!r}; choose one of {', '.join(METHOD_NAMES)}")
+        c.levels = int(min(max(c.levels, 1), contract.MAX_LEVELS))
         c.antialias = int(min(max(int(c.antialias), 1), MAX_ANTIALIAS))
-        c.samples = int(min(max(c.samples, 1), ref.MAX_SAMPLES))
+        c.samples = int(min(max(c.samples, 1), contract.MAX_SAMPLES))
         for name in ("r0", "radius_scale", "strength", "thickness", "ssao_radius", "ssao_strength"):
             v = float(getattr(c, name))
             setattr(c, name, v if np.isfinite(v) and v > 0 else 0.0)
@@ -75,13 +53,9 @@ class ChainConfig:
         return c
 
 
-MAX_DEPTH_SCALING = 0.9  # 1/(1 - c d) stays <= 10 (the paper's c = 1 is infinite at the back)
-PREVIEW_LIMITS = (2, 8)  # levels, samples while the view moves (the Draft preset)
-
-
 def preview_config(config: ChainConfig) -> ChainConfig:
     """The cheaper settings drawn while the viewport navigates (at half resolution)."""
-    c = ChainConfig(**config.__dict__)
+    c = replace(config)
     c.levels = min(c.levels, PREVIEW_LIMITS[0])
     c.samples = min(c.samples, PREVIEW_LIMITS[1])
     c.contact = False  # computed per point set on the CPU: the refined picture has it
@@ -219,21 +193,13 @@ class FrameInput:
     def ao_params(self, config: ChainConfig) -> ref.AOParams:
         z_lo, diameter = self.depth_slab()
         return ref.AOParams(
-            levels=config.levels,
-            samples=config.samples,
-            r0=config.r0,
-            radius_scale=config.radius_scale,
-            strength=config.strength,
-            thickness=config.thickness,
-            depth_scaling=config.depth_scaling,
+            **{name: getattr(config, name) for name in TWIN_FIELDS},
             z_lo=z_lo,
             diameter=diameter,
             ppu_coeff=self.pixels_per_unit_coeff(),
             ortho=bool(self.ortho),
             proj=self.proj,
             near=self.near,
-            ssao_radius=config.ssao_radius,
-            ssao_strength=config.ssao_strength,
         )
 
 

@@ -76,42 +76,47 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .contact import CONTACT_RADII
+from .contract import (
+    BACKGROUND_Z,
+    BLUR_GAP_PX,
+    BLUR_POWER_MAX,
+    BLUR_SPHERE_PX,
+    CONTACT_PX_HI,
+    CONTACT_PX_LO,
+    FAR_STEPS,
+    GOLDEN,
+    GTAO_FADE,
+    GTAO_STEPS,
+    JITTER,
+    LAYER_TEXELS,
+    NEAR_STEPS,
+    OWN_SPHERE,
+    PASS_BACKGROUND_DEPTH,
+    PATTERN,
+    PATTERN_CELLS,
+    SURFACE_THICKNESS,
+    UPSAMPLE_FLOOR,
+    UPSAMPLE_GAP_PX,
+)
+from .settings import DEFAULTS
 
 F32 = np.float32
 REACH_UNIT = 1.0 / 100.0  # u = radius_scale * D * REACH_UNIT
 DEPTH_BIAS = 2.0e-4  # in units of the scene diameter D
-MAX_LEVELS = 8
-BACKGROUND_Z = 3.0e38  # depth the AO stages write on background (common.glsl)
 BLUR_TOLERANCE = 0.01  # in units of D
-MAX_SAMPLES = 64
-NEAR_STEPS = 4  # ray points looked up in the near shell (level 0)
-FAR_STEPS = 3  # ray points looked up in each far shell (levels 1..L-1)
-SURFACE_MARK = -1.0  # thickness a mesh face writes into the G-buffer
-SURFACE_THICKNESS = 1.0  # a face is solid this many scene diameters behind its front
-BLUR_POWER_MAX = 32.0  # the blur's normal weight max(<n_q, n_P>, 0)^power on resolved spheres and faces
-BLUR_SPHERE_PX = 2.0  # sphere radius in pixels from which the blur keeps the crevices sharp
-LAYER_TEXELS = 2.0  # the pyramid's front layer is at least this many source texels deep
-CONTACT_PX_LO = 0.5  # sphere radius in pixels below which the contact term stands in for the near shell
-CONTACT_PX_HI = 2.0  # ... and from which the screen-space near shell alone is used
-OWN_SPHERE = 0.05  # a looked-up sphere whose centre is within this many radii of P's is P's
-GOLDEN = 0.6180339887498949  # fractional part of the golden ratio
-JITTER = 0.7548776662466927  # 1 / plastic number: step jitter, independent of the directions
-GTAO_STEPS = 4  # depth reads per side of a GTAO slice
-GTAO_FADE = 0.4  # GTAO: the last 40 % of the distance fades the horizon out
-PATTERN = (0, 8, 2, 10, 12, 4, 14, 6, 3, 11, 1, 9, 15, 7, 13, 5)  # 4 x 4 interleaved cells
 
 
 @dataclass
 class AOParams:
     """Everything the AO stages read besides the G-buffer."""
 
-    levels: int = 3
-    samples: int = 12
-    r0: float = 1.5
-    radius_scale: float = 1.0
-    strength: float = 1.0
-    thickness: float = 1.0
-    depth_scaling: float = 0.0
+    levels: int = DEFAULTS["levels"]
+    samples: int = DEFAULTS["samples"]
+    r0: float = DEFAULTS["r0"]
+    radius_scale: float = DEFAULTS["radius_scale"]
+    strength: float = DEFAULTS["strength"]
+    thickness: float = DEFAULTS["thickness"]
+    depth_scaling: float = DEFAULTS["depth_scaling"]
     z_lo: float = 0.0  # front of the scene's bounding sphere, view depth
     diameter: float = 1.0  # D: the bounding sphere's diameter
     ppu_coeff: float = 1.0  # (H/2) * P[1][1]
@@ -119,8 +124,8 @@ class AOParams:
     proj: np.ndarray = field(default_factory=lambda: np.eye(4))  # view -> clip
     near: float = 1e-3
     # Crytek SSAO: one radius as a fraction of D
-    ssao_radius: float = 0.03
-    ssao_strength: float = 1.0
+    ssao_radius: float = DEFAULTS["ssao_radius"]
+    ssao_strength: float = DEFAULTS["ssao_strength"]
     seed: int = 7
 
     @property
@@ -176,14 +181,14 @@ def pattern_cell(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 def rotation_angle(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Per-pixel rotation of the SSAO kernel: one of 16 angles by the pixel's tile cell."""
-    return ((pattern_cell(x, y).astype(F32) + F32(0.5)) * F32(2 * np.pi / 16)).astype(F32)
+    return ((pattern_cell(x, y).astype(F32) + F32(0.5)) * F32(2 * np.pi / PATTERN_CELLS)).astype(F32)
 
 
 def ray_direction(i: int, cell: np.ndarray, samples: int):
     """Ray i of a pixel in tile cell ``cell``: member i * 16 + cell of a cosine-distributed
     Fibonacci set of 16 S directions (local frame, z = the normal), and its step jitter."""
-    m = F32(i * 16) + cell.astype(F32)
-    u = (m + F32(0.5)) / F32(16 * samples)
+    m = F32(i * PATTERN_CELLS) + cell.astype(F32)
+    u = (m + F32(0.5)) / F32(PATTERN_CELLS * samples)
     cos_t = np.sqrt(np.maximum(F32(1) - u, F32(0)))
     sin_t = np.sqrt(u)
     phi = F32(2 * np.pi) * np.modf(m * F32(GOLDEN))[0]
@@ -547,7 +552,7 @@ def upsample_outer(outer: np.ndarray, geo0: np.ndarray, p: AOParams) -> np.ndarr
     bx, by = np.floor(cx), np.floor(cy)
     fx, fy = cx - bx, cy - by
     z0 = geo0[..., 0]
-    lim = F32(BLUR_TOLERANCE * p.diameter) + F32(16) / np.maximum(pixels_per_unit(z0, p), F32(1e-30))
+    lim = F32(BLUR_TOLERANCE * p.diameter) + F32(UPSAMPLE_GAP_PX) / np.maximum(pixels_per_unit(z0, p), F32(1e-30))
     wsum = np.zeros((h, w), F32)
     vsum = np.zeros((h, w), F32)
     best = np.full((h, w), np.inf, F32)
@@ -561,7 +566,7 @@ def upsample_outer(outer: np.ndarray, geo0: np.ndarray, p: AOParams) -> np.ndarr
             ty = np.maximum(F32(1) - np.abs(F32(dy) - fy) * F32(0.5), F32(0))
             gap = np.abs(c[..., 1] - z0)
             fg = c[..., 1] < F32(BACKGROUND_Z)
-            wt = np.where(fg & (gap <= lim), tx * ty + F32(1e-4), 0).astype(F32)
+            wt = np.where(fg & (gap <= lim), tx * ty + F32(UPSAMPLE_FLOOR), 0).astype(F32)
             wsum += wt
             vsum += wt * c[..., 0]
             closer = fg & (gap < best)
@@ -619,7 +624,7 @@ def blur(ao: np.ndarray, geo0: np.ndarray, p: AOParams) -> np.ndarray:
     acc = np.zeros((h, w), F32)
     wsum = np.zeros((h, w), F32)
     ppu = pixels_per_unit(z, p)
-    lim = F32(BLUR_TOLERANCE * p.diameter) + F32(8) / np.maximum(ppu, F32(1e-30))
+    lim = F32(BLUR_TOLERANCE * p.diameter) + F32(BLUR_GAP_PX) / np.maximum(ppu, F32(1e-30))
     power = blur_power(geo0[..., 4], ppu)
     for dy in range(-2, 2):
         for dx in range(-2, 2):
@@ -660,7 +665,7 @@ def gtao(geo0: np.ndarray, p: AOParams) -> np.ndarray:
     slices = max(1, p.samples // 4)
     total = np.zeros((h, w), F32)
     for s in range(slices):
-        phi = F32(np.pi) * (F32(s) + (cell + F32(0.5)) / F32(16)) / F32(slices)
+        phi = F32(np.pi) * (F32(s) + (cell + F32(0.5)) / F32(PATTERN_CELLS)) / F32(slices)
         dx, dy = np.cos(phi).astype(F32), np.sin(phi).astype(F32)
         horizon = []
         for side in (1, -1):
@@ -742,7 +747,6 @@ def ssao(geo0: np.ndarray, proj: np.ndarray, p: AOParams) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- anti-aliasing resolve
-PASS_BACKGROUND_DEPTH = np.float32(1e10)  # the Depth pass on background (Blender's convention)
 
 
 def downsample_passes(passes: dict, factor: int) -> dict:

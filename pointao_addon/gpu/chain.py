@@ -18,14 +18,12 @@ import gpu
 import numpy as np
 from gpu_extras.batch import batch_for_shader
 
-from ..core import contact
+from ..core import contact, contract
 from ..core import reference as ref
 from ..core.frame import ChainConfig, FrameInput
 from . import shader_lib
 
 POINT_TEX_WIDTH = 4096
-FRAME_FLOATS = 16 * 2 + 4 * 8 + 4 * ref.MAX_LEVELS
-KERNEL_FLOATS = 4 * ref.MAX_LEVELS * ref.MAX_SAMPLES
 
 
 def buffer_to_array(buf, shape) -> np.ndarray:
@@ -100,35 +98,35 @@ def float_buffer(arr: np.ndarray) -> gpu.types.Buffer:
 
 
 def pack_frame(frame: FrameInput, config: ChainConfig, sizes) -> np.ndarray:
-    """FrameData (shaders/frame_data.glsl) as float32, column-major matrices."""
+    """The FrameData block (core/contract.FRAME_LAYOUT) as float32."""
     p = frame.ao_params(config)
     w, h = frame.width, frame.height
     light = np.asarray(config.light_direction, np.float64)
     norm = np.linalg.norm(light)
     light = light / norm if np.isfinite(norm) and norm > 0 else np.array([0.0, 0.0, 1.0])
     bg = np.zeros(4) if config.transparent else np.append(np.asarray(config.background, np.float64)[:3], 1.0)
-    out = np.zeros(FRAME_FLOATS, np.float32)
-    out[0:16] = frame.view_local().T.ravel()
-    out[16:32] = frame.proj.T.ravel()
-    vecs = [
-        (w, h, 1.0 / w, 1.0 / h),
-        (frame.near, frame.far, 1.0 if frame.ortho else 0.0, p.ppu_coeff),
-        (p.z_lo, p.diameter, 1.0 / p.diameter, ref.DEPTH_BIAS),
-        (p.r0, p.reach_unit, p.strength, p.thickness),
-        (config.levels, config.samples, p.depth_scaling, config.ssao_radius * p.diameter),
-        (light[0], light[1], light[2], config.ssao_strength),
-        tuple(bg),
-        (1.0 if config.ao_only else 0.0, 0.0, ref.BLUR_TOLERANCE * p.diameter, 0.0),
-    ]
-    out[32:64] = np.asarray(vecs, np.float32).ravel()
-    for i, (lw, lh) in enumerate(sizes[: ref.MAX_LEVELS]):
-        out[64 + 4 * i : 64 + 4 * i + 2] = (lw, lh)
+    out = np.zeros(contract.FRAME_FLOATS, np.float32)
+    put = contract.put
+    put(out, "view", frame.view_local())
+    put(out, "proj", frame.proj)
+    put(out, "size", (w, h, 1.0 / w, 1.0 / h))
+    put(out, "clip", (frame.near, frame.far, 1.0 if frame.ortho else 0.0, p.ppu_coeff))
+    put(out, "scene", (p.z_lo, p.diameter, 1.0 / p.diameter, ref.DEPTH_BIAS))
+    put(out, "ao", (p.r0, p.reach_unit, p.strength, p.thickness))
+    put(out, "ao2", (config.levels, config.samples, p.depth_scaling, config.ssao_radius * p.diameter))
+    put(out, "light", (light[0], light[1], light[2], config.ssao_strength))
+    put(out, "background", bg)
+    put(out, "shade", (1.0 if config.ao_only else 0.0, 0.0, ref.BLUR_TOLERANCE * p.diameter, 0.0))
+    level_sizes = np.zeros((contract.MAX_LEVELS, 4))
+    for i, (lw, lh) in enumerate(sizes[: contract.MAX_LEVELS]):
+        level_sizes[i, :2] = (lw, lh)
+    put(out, "level_size", level_sizes)
     return out
 
 
 def pack_kernel(config: ChainConfig) -> np.ndarray:
     """SSAO's sample offsets (PointAO and GTAO make their directions in the shader)."""
-    out = np.zeros((ref.MAX_LEVELS, ref.MAX_SAMPLES, 4), np.float32)
+    out = np.zeros((contract.MAX_LEVELS, contract.MAX_SAMPLES, 4), np.float32)
     if config.method == "SSAO":
         out[0, : config.samples, :3] = ref.ssao_kernel(config.samples)
     return out.ravel()
@@ -691,11 +689,11 @@ def contact_needed(frame: FrameInput) -> bool:
     r_min = float(frame.points[:, 3].min())
     coeff = frame.pixels_per_unit_coeff()
     if frame.ortho:
-        return r_min * coeff < ref.CONTACT_PX_HI
+        return r_min * coeff < contract.CONTACT_PX_HI
     lo, hi = frame.box()
     corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
     z_far = float(np.max(-(corners @ frame.view.T)[:, 2]))
-    return z_far <= 0 or r_min * coeff / z_far < ref.CONTACT_PX_HI
+    return z_far <= 0 or r_min * coeff / z_far < contract.CONTACT_PX_HI
 
 
 def build_chain(config: ChainConfig, frame: FrameInput | None = None) -> list[Pass]:
@@ -1007,7 +1005,7 @@ class Renderer:
         if "AO" in names:
             out["AO"] = ao_src[0].read(ao_src[1], 2)[..., 0] if ao_src is not None else np.ones((h, w), np.float32)
         if "Depth" in names:
-            out["Depth"] = np.where(geo[..., 1] > 0, geo[..., 0], ref.PASS_BACKGROUND_DEPTH).astype(np.float32)
+            out["Depth"] = np.where(geo[..., 1] > 0, geo[..., 0], contract.PASS_BACKGROUND_DEPTH).astype(np.float32)
         if "Normal" in names:
             n_view = ref.oct_decode(geo[..., 2:4])
             rot = frame.view[:3, :3].T  # view -> world for a rigid view matrix

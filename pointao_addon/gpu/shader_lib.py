@@ -7,7 +7,8 @@ from pathlib import Path
 
 import gpu
 
-from ..core import reference as ref
+from ..core import contract
+from ..core.contact import CONTACT_RADII
 
 SHADER_DIR = Path(__file__).resolve().parents[2] / "shaders"
 
@@ -17,27 +18,14 @@ def glsl(name: str) -> str:
     return (SHADER_DIR / name).read_text(encoding="utf-8")
 
 
-SPRITE_MARGIN = 0.25  # pixels added to a point sprite's side for rounding (common.glsl sprite_side)
+SPRITE_MARGIN = contract.SPRITE_MARGIN
 
-# Constants the GLSL stages share with their NumPy twin, defined once in reference.py.
-SHARED_DEFINES = (
-    ("BACKGROUND_Z", f"{ref.BACKGROUND_Z:.6e}"),
-    ("NEAR_STEPS", str(ref.NEAR_STEPS)),
-    ("FAR_STEPS", str(ref.FAR_STEPS)),
-    ("GTAO_STEPS", str(ref.GTAO_STEPS)),
-    ("GTAO_FADE", repr(float(ref.GTAO_FADE))),
-    ("SURFACE_MARK", repr(float(ref.SURFACE_MARK))),
-    ("SURFACE_THICKNESS", repr(float(ref.SURFACE_THICKNESS))),
-    ("OWN_SPHERE", repr(float(ref.OWN_SPHERE))),
-    ("LAYER_TEXELS", repr(float(ref.LAYER_TEXELS))),
-    ("BLUR_POWER_MAX", repr(float(ref.BLUR_POWER_MAX))),
-    ("BLUR_SPHERE_PX", repr(float(ref.BLUR_SPHERE_PX))),
-    ("GOLDEN", repr(float(ref.GOLDEN))),
-    ("JITTER", repr(float(ref.JITTER))),
-    ("CONTACT_RADII", repr(float(ref.CONTACT_RADII))),
-    ("CONTACT_PX_LO", repr(float(ref.CONTACT_PX_LO))),
-    ("CONTACT_PX_HI", repr(float(ref.CONTACT_PX_HI))),
-    ("SPRITE_MARGIN", repr(SPRITE_MARGIN)),
+# Constants the GLSL stages share with their NumPy twin (core/contract.py), and the contact
+# term's reach (core/contact.py).
+SHARED_DEFINES = contract.defines() + (("CONTACT_RADII", contract.glsl_literal(float(CONTACT_RADII))),)
+# The uniform blocks, generated from the same tables that chain.pack_frame packs by.
+BLOCKS_SOURCE = contract.glsl_struct("FrameData", contract.FRAME_LAYOUT) + contract.glsl_struct(
+    "KernelData", contract.KERNEL_LAYOUT
 )
 
 
@@ -66,7 +54,7 @@ def build(
     """One shader from create-info. Every stage sees the FrameData block as ``frame`` and
     the sample kernel as ``kernel``; common.glsl is prepended to both stages."""
     info = gpu.types.GPUShaderCreateInfo()
-    info.typedef_source(glsl("frame_data.glsl"))
+    info.typedef_source(BLOCKS_SOURCE)
     info.uniform_buf(0, "FrameData", "frame")
     info.uniform_buf(1, "KernelData", "kernel")
     for key, value in SHARED_DEFINES + tuple(defines):

@@ -1,0 +1,125 @@
+"""The GPU contract: what the GLSL stages and their NumPy twin (core/reference.py) share.
+
+One table each for the uniform blocks' layout (FRAME_LAYOUT, KERNEL_LAYOUT) and for the
+constants (the module-level names in SHARED). gpu/shader_lib.py turns them into the GLSL
+structs and ``#define``s every stage is built with, gpu/chain.py packs the blocks by member
+name with ``put``, and the twin reads the same constants, so a number lives here only.
+tests/test_contract.py reads every member back from a real shader.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# ---------------------------------------------------------------- array sizes
+MAX_LEVELS = 8  # pyramid levels the shaders are built for (FrameData.level_size)
+MAX_SAMPLES = 64  # samples per level (KernelData)
+PATTERN_CELLS = 16  # cells of the 4 x 4 interleaved pattern (rotation and direction sets)
+PATTERN = (0, 8, 2, 10, 12, 4, 14, 6, 3, 11, 1, 9, 15, 7, 13, 5)  # cell of each pixel of a 4 x 4 tile, row by row
+
+# ---------------------------------------------------------------- depths
+BACKGROUND_Z = 3.0e38  # view depth the AO stages write on background
+PASS_BACKGROUND_DEPTH = 1.0e10  # the Depth pass on background (Blender's convention)
+
+# ---------------------------------------------------------------- sampling
+NEAR_STEPS = 4  # ray points looked up in the near shell (level 0)
+FAR_STEPS = 3  # ray points looked up in each far shell (levels 1..L-1)
+GOLDEN = 0.6180339887498949  # fractional part of the golden ratio
+JITTER = 0.7548776662466927  # 1 / plastic number: step jitter, independent of the directions
+GTAO_STEPS = 4  # depth reads per side of a GTAO slice
+GTAO_FADE = 0.4  # GTAO: the last 40 % of the distance fades the horizon out
+
+# ---------------------------------------------------------------- G-buffer meaning
+SURFACE_MARK = -1.0  # thickness a mesh face writes into the G-buffer
+SURFACE_THICKNESS = 1.0  # a face is solid this many scene diameters behind its front
+OWN_SPHERE = 0.05  # a looked-up sphere whose centre is within this many radii of P's is P's
+LAYER_TEXELS = 2.0  # the pyramid's front layer is at least this many source texels deep
+CONTACT_PX_LO = 0.5  # sphere radius in pixels below which the contact term stands in for the near shell
+CONTACT_PX_HI = 2.0  # ... and from which the screen-space near shell alone is used
+SPRITE_MARGIN = 0.25  # pixels added to a point sprite's side for rounding (common.glsl sprite_side)
+
+# ---------------------------------------------------------------- filters
+BLUR_POWER_MAX = 32.0  # the blur's normal weight max(<n_q, n_P>, 0)^power on resolved spheres and faces
+BLUR_SPHERE_PX = 2.0  # sphere radius in pixels from which the blur keeps the crevices sharp
+BLUR_GAP_PX = 8.0  # the blur's depth tolerance grows by this many pixels' footprint
+UPSAMPLE_GAP_PX = 16.0  # ... and the far shells' depth-aware upsampling's by this many
+UPSAMPLE_FLOOR = 1.0e-4  # weight every accepted low-resolution texel keeps (no division by 0)
+
+# the constants above that reach GLSL as #defines (floats written so GLSL reads a float)
+SHARED = (
+    "MAX_LEVELS", "MAX_SAMPLES", "PATTERN_CELLS", "PATTERN", "BACKGROUND_Z", "PASS_BACKGROUND_DEPTH", "NEAR_STEPS",
+    "FAR_STEPS", "GOLDEN", "JITTER", "GTAO_STEPS", "GTAO_FADE", "SURFACE_MARK", "SURFACE_THICKNESS",
+    "OWN_SPHERE", "LAYER_TEXELS", "CONTACT_PX_LO", "CONTACT_PX_HI", "SPRITE_MARGIN", "BLUR_POWER_MAX",
+    "BLUR_SPHERE_PX", "BLUR_GAP_PX", "UPSAMPLE_GAP_PX", "UPSAMPLE_FLOOR",
+)  # fmt: skip
+
+# ---------------------------------------------------------------- uniform blocks
+# (member, GLSL type, array length or 0, what it holds). Only vec4 and mat4 members, so the
+# std140 layout is the members one after the other, with no padding.
+FRAME_LAYOUT = (
+    ("view", "mat4", 0, "local-origin world -> view space"),
+    ("proj", "mat4", 0, "view -> clip"),
+    ("size", "vec4", 0, "W, H, 1/W, 1/H"),
+    ("clip", "vec4", 0, "near, far, is_ortho, ppu_coeff = (H/2) * P[1][1]"),
+    ("scene", "vec4", 0, "z_lo, D, 1/D, depth bias (in units of D)"),
+    ("ao", "vec4", 0, "r0, reach unit u (scene units), strength, thickness scale"),
+    ("ao2", "vec4", 0, "levels, samples, depth scaling c, SSAO radius (scene units)"),
+    ("light", "vec4", 0, "light direction (view space, unit), SSAO strength"),
+    ("background", "vec4", 0, "premultiplied RGBA of the background"),
+    ("shade", "vec4", 0, "show AO only, unused, blur tolerance (scene units), unused"),
+    ("level_size", "vec4", MAX_LEVELS, "pyramid level sizes (w, h, 0, 0)"),
+)
+KERNEL_LAYOUT = (("v", "vec4", MAX_LEVELS * MAX_SAMPLES, "[level * MAX_SAMPLES + sample]: xyz offset, w length"),)
+FLOATS = {"vec4": 4, "mat4": 16}
+
+
+def offsets(layout) -> dict:
+    """member -> (first float, floats, GLSL type) in the packed block."""
+    out, at = {}, 0
+    for name, typ, count, _ in layout:
+        n = FLOATS[typ] * max(count, 1)
+        out[name] = (at, n, typ)
+        at += n
+    return out
+
+
+FRAME_OFFSETS = offsets(FRAME_LAYOUT)
+KERNEL_OFFSETS = offsets(KERNEL_LAYOUT)
+FRAME_FLOATS = sum(n for _, n, _ in FRAME_OFFSETS.values())
+KERNEL_FLOATS = sum(n for _, n, _ in KERNEL_OFFSETS.values())
+
+
+def put(block: np.ndarray, member: str, value, layout_offsets=FRAME_OFFSETS) -> None:
+    """Write ``value`` (a 4x4 matrix is written column-major, as GLSL reads it) into
+    ``member`` of a packed block; a shorter value fills the member's first floats."""
+    first, n, typ = layout_offsets[member]
+    v = np.asarray(value, np.float64)
+    flat = (v.T if typ == "mat4" else v).ravel()
+    if flat.size > n:
+        raise ValueError(f"{flat.size} floats do not fit {member} ({n})")
+    block[first : first + flat.size] = flat
+
+
+def glsl_struct(name: str, layout) -> str:
+    """The GLSL struct of a layout table."""
+    lines = [f"struct {name} {{"]
+    for member, typ, count, note in layout:
+        lines.append(f"  {typ} {member}{f'[{count}]' if count else ''}; /* {note} */")
+    return "\n".join(lines) + "\n};\n"
+
+
+def glsl_literal(value) -> str:
+    if isinstance(value, bool) or not isinstance(value, (int, float, tuple)):
+        raise TypeError(f"no GLSL literal for {value!r}")
+    if isinstance(value, tuple):
+        return f"int[{len(value)}]({', '.join(glsl_literal(v) for v in value)})"
+    if isinstance(value, int):
+        return str(value)
+    text = repr(float(value))
+    return text if any(c in text for c in ".e") else text + ".0"
+
+
+def defines() -> tuple:
+    """(name, GLSL literal) of every shared constant."""
+    g = globals()
+    return tuple((name, glsl_literal(g[name])) for name in SHARED)
