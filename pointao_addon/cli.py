@@ -488,36 +488,36 @@ def render_frames(args, source, out: Path, frames) -> int:
     if source[0] == "points" and source[1].metadata.get("frames_note"):
         print(f"pointao: {args.input}: {source[1].metadata['frames_note']}")
     addon.register()
+    stack = contextlib.ExitStack()
     try:
         scene = build_scene(source, args)
-        engine.HOOKS.update(capture=True, repeat=args.repeat, timing=bool(args.stats))
+        cap = stack.enter_context(engine.capture(repeat=args.repeat, timing=bool(args.stats)))
         set_output_format(scene, out.suffix.lower())
         scene.render.use_file_extension = False
         for f in frames or [scene.frame_current]:
             if frames:
                 scene.frame_set(f)
             scene.render.filepath = str(frame_path(out, f) if frames else out.resolve())
-            engine.LAST.clear()
+            cap.last = None
             try:
                 bpy.ops.render.render(write_still=True)
             except RuntimeError as exc:  # "Error: Render error (No space left on device) cannot save: '...'"
                 raise InputError(f"cannot write {scene.render.filepath}: {save_words(str(exc))}") from None
             if frames:
                 print(f"pointao: frame {f} -> {scene.render.filepath}")
-        last = dict(engine.LAST)
-        engine.LAST.clear()
-        if not last:
+        last = cap.last
+        if last is None:
             raise InputError(f"{args.input or 'demo'}: the render produced no image")
         if args.passes:
-            write_passes(Path(args.passes), last["passes"])
+            write_passes(Path(args.passes), last.passes)
         if args.stats:
             write_stats(Path(args.stats), last, scene)
-        w, h = last["frame"].width, last["frame"].height
-        skipped = f", {last['skipped']:,} skipped" if last["skipped"] else ""
+        w, h = last.frame.width, last.frame.height
+        skipped = f", {last.skipped:,} skipped" if last.skipped else ""
         what = f"{len(frames)} frames, {frame_path(out, frames[0])} .. {frame_path(out, frames[-1])}" if frames else out
-        print(f"pointao: {what} ({w} x {h}, {last['points']:,} points{skipped}, {last['config'].method.lower()})")
+        print(f"pointao: {what} ({w} x {h}, {last.points:,} points{skipped}, {last.config.method.lower()})")
     finally:
-        engine.HOOKS.update(capture=False, repeat=0, timing=False)
+        stack.close()
         addon.unregister()
     return 0
 
@@ -598,30 +598,30 @@ def write_passes(folder: Path, passes: dict):
         write_png(folder / f"{name}.png", preview)
 
 
-def write_stats(path: Path, last: dict, scene):
-    frames = last["frames"]
+def write_stats(path: Path, last, scene):
+    frames = last.frames
     timed = frames[1:] if len(frames) > 1 else frames
     names = [n for n, _ in timed[0]["stages"]]
     stages = [
         {"name": n, "ms_median": statistics.median(f["stages"][i][1] for f in timed)} for i, n in enumerate(names)
     ]
-    cfg = last["config"]
+    cfg = last.config
     stats = {
-        "width": last["frame"].width,
-        "height": last["frame"].height,
-        "points": last["points"],
-        "skipped": last["skipped"],
+        "width": last.frame.width,
+        "height": last.frame.height,
+        "points": last.points,
+        "skipped": last.skipped,
         "method": cfg.method.lower(),
         "preset": scene.pointao.preset.lower(),
         "levels": cfg.levels,
         "samples": cfg.samples,
         "antialias": cfg.antialias,  # sub-pixels per pixel side
         # the Cycles AO distance the settings correspond to, in scene units (PointAO, GTAO)
-        "ao_distance": last["frame"].ao_params(cfg).ao_distance if cfg.method in ("POINTAO", "GTAO") else None,
+        "ao_distance": last.frame.ao_params(cfg).ao_distance if cfg.method in ("POINTAO", "GTAO") else None,
         "strength": cfg.strength,
         "frames": len(timed),
         "frame_ms_median": statistics.median(f["ms"] for f in timed),
-        "sync_ms": last["sync_ms"],
+        "sync_ms": last.sync_ms,
         "upload_ms": next((ms for n, ms in frames[0]["stages"] if n == "upload"), 0.0),
         "stages": stages,
     }

@@ -11,9 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pointao.pointao_addon.core import contract
+
 ROOT = Path(__file__).resolve().parent.parent
 VENV_BIN = Path(sys.executable).parent
 DATA = ROOT / "tests" / "data"  # real files from their projects, fetched by tools/fetch_test_data.py
+BG_DEPTH = contract.PASS_BACKGROUND_DEPTH  # the Depth pass on background
+
 
 
 def data(source, name):

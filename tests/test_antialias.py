@@ -12,12 +12,13 @@ from pointao.pointao_addon.core.reference import downsample_passes
 from pointao.pointao_addon.core.settings import FINAL_ANTIALIAS
 from pointao.pointao_addon.gpu.chain import Renderer, render_passes, supersampled
 
+from conftest import BG_DEPTH
 from scenes import frame
 
 
 def test_downsample_filters_each_pass_as_its_meaning_asks():
     ao = np.array([[0.2, 0.4, 1.0, 1.0], [0.6, 0.8, 1.0, 1.0]], np.float32)
-    depth = np.array([[3.0, 2.0, 1e10, 1e10], [5.0, 4.0, 1e10, 1e10]], np.float32)
+    depth = np.array([[3.0, 2.0, BG_DEPTH, BG_DEPTH], [5.0, 4.0, BG_DEPTH, BG_DEPTH]], np.float32)
     depth[0, 2] = 6.0  # a quarter of the second pixel is covered: less than half, so background
     normal = np.zeros((2, 4, 3), np.float32)
     normal[:, :2] = (1.0, 0.0, 0.0)
@@ -30,8 +31,8 @@ def test_downsample_filters_each_pass_as_its_meaning_asks():
     assert set(out) == {"AO", "Depth", "Normal", "Combined"}  # raw G-buffer data has no meaning at pixel size
     assert out["AO"].shape == (1, 2) and np.allclose(out["AO"], [[0.5, 1.0]])
     # the nearest covered sub-pixel where at least half is covered, never a blend with the background
-    assert np.allclose(out["Depth"], [[2.0, 1e10]])
-    half = downsample_passes({"Depth": np.array([[1e10, 7.0], [8.0, 1e10]], np.float32)}, 2)["Depth"]
+    assert np.allclose(out["Depth"], [[2.0, BG_DEPTH]])
+    half = downsample_passes({"Depth": np.array([[BG_DEPTH, 7.0], [8.0, BG_DEPTH]], np.float32)}, 2)["Depth"]
     assert np.allclose(half, [[7.0]])
     n = 3.0 / np.sqrt(10.0)  # (3, 1, 0) normalised
     assert np.allclose(out["Normal"][0, 0], [n, n / 3.0, 0.0], atol=1e-6) and np.all(out["Normal"][0, 1] == 0)
@@ -71,7 +72,7 @@ def test_anti_aliased_ao_converges_to_the_pixel_average(gpu, lattice):
                                  limit=1 << 14)  # fmt: skip
             assert p["AO"].shape == (size, size) and np.all(np.isfinite(p["AO"]))
             assert p["AO"].min() >= 0.0 and p["AO"].max() <= 1.0
-            covered = downsample_passes({"Depth": fine["Depth"]}, 8)["Depth"] < 1e9
+            covered = downsample_passes({"Depth": fine["Depth"]}, 8)["Depth"] < BG_DEPTH
             err[n] = float(np.sqrt(np.mean((p["AO"] - target)[covered] ** 2)))
     finally:
         r.free()
@@ -152,4 +153,4 @@ def test_tiles_only_above_the_gpu_limit_or_the_sub_pixel_budget(gpu, lattice, mo
         r.free()
     assert [n for n, _ in one_stages][-1] == "readback" and [n for n, _ in tile_stages] == ["tiles"]
     np.testing.assert_allclose(tiles["Combined"], one["Combined"], atol=1e-5)
-    np.testing.assert_array_equal(tiles["Depth"] < 1e9, one["Depth"] < 1e9)
+    np.testing.assert_array_equal(tiles["Depth"] < BG_DEPTH, one["Depth"] < BG_DEPTH)

@@ -6,7 +6,7 @@ import pytest
 from pointao.pointao_addon.core import demos
 from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, perspective
 
-from conftest import assert_finite
+from conftest import BG_DEPTH, assert_finite
 from scenes import frame
 
 METHODS = ["PHONG", "SSAO", "GTAO", "POINTAO"]
@@ -23,10 +23,10 @@ def test_isolated_sphere_is_unoccluded_away_from_its_rim(gpu):
     fr = frame([[0, 0, 0, 1.0]], width=97, height=97, fov=0.5)
     p = gpu(fr, ChainConfig(method="POINTAO", levels=4, samples=24))
     n_view = p["Normal"] @ fr.view[:3, :3].T
-    inner = (p["Depth"] < 1e9) & (n_view[..., 2] > 0.5)  # away from the rim
+    inner = (p["Depth"] < BG_DEPTH) & (n_view[..., 2] > 0.5)  # away from the rim
     assert inner.sum() > 500
     assert p["AO"][inner].min() > 0.97
-    assert np.all(p["AO"][p["Depth"] >= 1e9] == 1.0)  # background never occluded
+    assert np.all(p["AO"][p["Depth"] >= BG_DEPTH] == 1.0)  # background never occluded
 
 
 def test_crevices_between_touching_spheres_are_darker_than_an_isolated_sphere(gpu):
@@ -59,7 +59,7 @@ def test_argon_cavity_wall_is_darker_than_an_exposed_sphere_front(gpu):
                     False, pts)  # fmt: skip
     p = gpu(fr, ChainConfig(method="POINTAO", levels=4, samples=16))
     ao, depth = p["AO"], p["Depth"]
-    fg = depth < 1e9
+    fg = depth < BG_DEPTH
     # world position of every pixel, from the depth pass
     inv = np.linalg.inv(fr.proj)
     ys, xs = np.mgrid[0 : fr.height, 0 : fr.width]
@@ -94,7 +94,7 @@ def test_every_pass_is_finite_and_in_range(gpu, method):
     p = gpu(fr, ChainConfig(method=method))
     assert_finite(p)
     assert np.all((p["AO"] >= 0) & (p["AO"] <= 1))
-    fg = p["Depth"] < 1e9
+    fg = p["Depth"] < BG_DEPTH
     assert fg.any()
     assert np.all((p["Depth"][fg] >= fr.near) & (p["Depth"][fg] <= fr.far))
     np.testing.assert_allclose(np.linalg.norm(p["Normal"][fg], axis=-1), 1, atol=1e-3)
@@ -108,7 +108,7 @@ def test_empty_scene_renders_background_and_valid_empty_passes(gpu):
     p = gpu(fr, cfg)
     np.testing.assert_allclose(p["Combined"][..., :3], np.broadcast_to([0.2, 0.3, 0.4], p["Combined"][..., :3].shape))
     assert np.all(p["Combined"][..., 3] == 1)
-    assert np.all(p["AO"] == 1) and np.all(p["Depth"] == 1e10) and np.all(p["Normal"] == 0)
+    assert np.all(p["AO"] == 1) and np.all(p["Depth"] == BG_DEPTH) and np.all(p["Normal"] == 0)
     transparent = gpu(fr, ChainConfig(method="POINTAO", transparent=True))
     assert np.all(transparent["Combined"] == 0)
 
@@ -119,4 +119,4 @@ def test_bad_points_are_skipped_and_counted(gpu):
     assert fr.point_count == 1 and fr.skipped == 5
     p = gpu(fr, ChainConfig())
     assert_finite(p)
-    assert (p["Depth"] < 1e9).sum() > 50
+    assert (p["Depth"] < BG_DEPTH).sum() > 50

@@ -8,7 +8,7 @@ import pytest
 
 from pointao.pointao_addon.core.images import linear_to_srgb, read_png
 
-from conftest import run_cli
+from conftest import BG_DEPTH, run_cli
 
 
 @pytest.fixture(scope="module")
@@ -232,7 +232,7 @@ def render_view(tmp_path, name, src, *flags):
     r = run_cli("render", src, "-o", tmp_path / f"{name}.png", "--width", 64, "--height", 48, "--method", "phong",
                 "--passes", tmp_path / name, *flags)  # fmt: skip
     assert r.returncode == 0, r.stderr
-    return read_png(tmp_path / f"{name}.png")[..., :3] / 255.0, np.load(tmp_path / name / "Depth.npy") < 1e9
+    return read_png(tmp_path / f"{name}.png")[..., :3] / 255.0, np.load(tmp_path / name / "Depth.npy") < BG_DEPTH
 
 
 def extent(mask):

@@ -3,6 +3,8 @@
 import numpy as np
 import pytest
 
+from conftest import BG_DEPTH
+
 
 def test_ao_composited_over_cycles_lines_up_and_multiplies(blender, clean_scene, tmp_path):
     bpy = blender
@@ -22,14 +24,10 @@ def test_ao_composited_over_cycles_lines_up_and_multiplies(blender, clean_scene,
     ao = ao.reshape(64, 96, 4)[..., 0]
     from pointao.pointao_addon.blender import engine
 
-    engine.HOOKS["capture"] = True
-    try:
-        scene.render.engine = "POINTAO"
+    scene.render.engine = "POINTAO"
+    with engine.capture() as cap:
         bpy.ops.render.render()
-        fg_pointao = engine.LAST["passes"]["Depth"] < 1e9
-    finally:
-        engine.HOOKS["capture"] = False
-        engine.LAST.clear()
+    fg_pointao = cap.last.passes["Depth"] < BG_DEPTH
 
     scene.render.engine = "CYCLES"
     scene.cycles.samples, scene.cycles.use_denoising, scene.cycles.device = 8, False, "CPU"

@@ -8,6 +8,7 @@ import pytest
 from pointao.pointao_addon.core.frame import ChainConfig, FrameInput
 from pointao.pointao_addon.gpu.chain import Renderer, build_chain
 
+from conftest import BG_DEPTH
 from scenes import frame
 
 CHAINS = [
@@ -173,10 +174,10 @@ def test_tiled_render_matches_one_big_image(gpu):
         tiled = render_tiled(r, fr, cfg, ("Combined", "AO", "Depth", "Normal"), limit=512, margin=192)
     finally:
         r.free()
-    fg = whole["Depth"] < 1e9
+    fg = whole["Depth"] < BG_DEPTH
     assert fg.mean() > 0.25
-    assert np.count_nonzero((tiled["Depth"] < 1e9) != fg) <= 1e-4 * fg.size  # a silhouette pixel may round
-    fg &= tiled["Depth"] < 1e9
+    assert np.count_nonzero((tiled["Depth"] < BG_DEPTH) != fg) <= 1e-4 * fg.size  # a silhouette pixel may round
+    fg &= tiled["Depth"] < BG_DEPTH
     np.testing.assert_allclose(tiled["Depth"][fg], whole["Depth"][fg], rtol=1e-5)
     close = np.abs(tiled["AO"] - whole["AO"])[fg] <= 0.02
     assert close.mean() >= 0.99, close.mean()

@@ -6,6 +6,8 @@ import pytest
 from pointao.pointao_addon.blender import engine
 from pointao.pointao_addon.blender.compositor import render_layers_node
 
+from conftest import BG_DEPTH
+
 SOCKET_CHANNELS = {"VALUE": 1, "VECTOR": 3, "RGBA": 4}
 
 
@@ -26,11 +28,9 @@ def aim_camera(scene, eye=(0.0, -8.0, 0.0)):
 
 @pytest.fixture
 def captured():
-    engine.HOOKS["capture"] = True
-    engine.LAST.clear()
-    yield engine.LAST
-    engine.HOOKS["capture"] = False
-    engine.LAST.clear()
+    """The report of the last final render in the test (engine.capture)."""
+    with engine.capture() as cap:
+        yield cap
 
 
 def test_passes_are_sockets_of_the_render_layers_node(clean_scene, blender):
@@ -48,12 +48,12 @@ def test_final_render_writes_every_pass(clean_scene, blender, captured):
     aim_camera(clean_scene)
     clean_scene.render.resolution_percentage = 50  # 64 x 48 at 50 %
     bpy.ops.render.render()
-    p = captured["passes"]
+    p = captured.last.passes
     assert p["Combined"].shape == (24, 32, 4)
     assert p["AO"].shape == (24, 32) and p["Depth"].shape == (24, 32) and p["Normal"].shape == (24, 32, 3)
-    assert captured["stages"] == ["gbuffer", "pyramid", "pointao_outer", "pointao", "blur", "shade"]
-    assert captured["points"] == 2
-    fg = p["Depth"] < 1e9
+    assert captured.last.stages == ["gbuffer", "pyramid", "pointao_outer", "pointao", "blur", "shade"]
+    assert captured.last.points == 2
+    fg = p["Depth"] < BG_DEPTH
     assert 0.05 < fg.mean() < 0.9
 
 
@@ -65,14 +65,14 @@ def test_scene_settings_drive_the_chain(clean_scene, blender, captured):
     s.method = "SSAO"
     s.blur = False
     bpy.ops.render.render()
-    assert captured["stages"] == ["gbuffer", "ssao", "shade"]
+    assert captured.last.stages == ["gbuffer", "ssao", "shade"]
     s.method = "POINTAO"
     s.preset = "HIGH"
     assert (s.levels, s.samples) == (4, 24)
     s.samples = 10
     assert s.preset == "CUSTOM"
     bpy.ops.render.render()
-    assert captured["config"].levels == 4 and captured["config"].samples == 10
+    assert captured.last.config.levels == 4 and captured.last.config.samples == 10
 
 
 def test_transparent_film_and_world_colour(clean_scene, blender, captured):
@@ -82,11 +82,11 @@ def test_transparent_film_and_world_colour(clean_scene, blender, captured):
     clean_scene.world = bpy.data.worlds.new("w")
     clean_scene.world.color = (0.1, 0.2, 0.3)
     bpy.ops.render.render()
-    bg = captured["passes"]["Combined"][0, 0]
+    bg = captured.last.passes["Combined"][0, 0]
     np.testing.assert_allclose(bg, [0.1, 0.2, 0.3, 1.0], atol=1e-6)
     clean_scene.render.film_transparent = True
     bpy.ops.render.render()
-    c = captured["passes"]["Combined"]
+    c = captured.last.passes["Combined"]
     assert np.all(c[0, 0] == 0)
     assert c[24, 32, 3] == 1.0
 
@@ -97,13 +97,13 @@ def test_radius_attribute_object_default_and_skipped_points(clean_scene, blender
     ob = add_points(bpy, clean_scene, pts, radius=np.array([0.5, -1.0, 0.5], np.float32))
     aim_camera(clean_scene)
     bpy.ops.render.render()
-    assert captured["points"] == 1 and captured["skipped"] == 2
+    assert captured.last.points == 1 and captured.last.skipped == 2
     # without a radius attribute, the object's pointao_radius (or the scene default) is used
     ob.data.attributes.remove(ob.data.attributes["radius"])
     ob["pointao_radius"] = 0.25
     bpy.ops.render.render()
-    assert captured["points"] == 2
-    assert captured["frame"].points[:, 3].tolist() == [0.25, 0.25]
+    assert captured.last.points == 2
+    assert captured.last.frame.points[:, 3].tolist() == [0.25, 0.25]
 
 
 def test_mesh_faces_are_surfaces_and_take_part_in_ao(clean_scene, blender, captured):
@@ -117,14 +117,14 @@ def test_mesh_faces_are_surfaces_and_take_part_in_ao(clean_scene, blender, captu
     aim_camera(clean_scene, eye=(0.0, -7.0, 4.0))
     clean_scene.render.resolution_x, clean_scene.render.resolution_y = 96, 72
     bpy.ops.render.render()
-    assert captured["frame"].tri_positions.shape == (6, 3)
-    ao, depth = captured["passes"]["AO"], captured["passes"]["Depth"]
-    assert (depth < 1e9).mean() > 0.5
-    n = captured["passes"]["Normal"]
-    floor_px = (depth < 1e9) & (n[..., 2] > 0.99)
+    assert captured.last.frame.tri_positions.shape == (6, 3)
+    ao, depth = captured.last.passes["AO"], captured.last.passes["Depth"]
+    assert (depth < BG_DEPTH).mean() > 0.5
+    n = captured.last.passes["Normal"]
+    floor_px = (depth < BG_DEPTH) & (n[..., 2] > 0.99)
     assert floor_px.sum() > 500
     # the floor right beside the sphere's contact point is occluded, its far parts are not
-    fr = captured["frame"]
+    fr = captured.last.frame
     clip = fr.proj @ fr.view @ np.array([0.0, -0.9, -1.0, 1.0])  # floor point in front of the contact
     row, col = (int((clip[i] / clip[3] * 0.5 + 0.5) * size) for i, size in ((1, 72), (0, 96)))
     near = floor_px[row - 4 : row + 5, col - 6 : col + 7]
@@ -165,9 +165,9 @@ def test_passes_reach_the_compositor(clean_scene, blender, captured, tmp_path, n
     from pointao.pointao_addon.blender.headless import read_image
 
     px = read_image(tmp_path / f"{name}.exr")
-    ref = captured["passes"][name]
+    ref = captured.last.passes[name]
     got = px[..., :3] if name == "Normal" else px[..., 0]
-    fg = captured["passes"]["Depth"] < 1e9
+    fg = captured.last.passes["Depth"] < BG_DEPTH
     assert 0.05 < fg.mean() < 0.95
     np.testing.assert_allclose(got[fg], ref[fg], rtol=1e-5, atol=1e-6)
 
@@ -182,8 +182,8 @@ def test_passes_nobody_reads_are_neither_registered_nor_read_back(clean_scene, b
     enabled = {s.name for s in node.outputs if s.enabled}
     assert "AO" in enabled and "Depth" not in enabled and "Normal" not in enabled
     bpy.ops.render.render()
-    assert captured["read"] == ["AO", "Combined"]
-    assert set(captured["passes"]) == {"AO", "Combined"}
+    assert captured.last.read == ["AO", "Combined"]
+    assert set(captured.last.passes) == {"AO", "Combined"}
 
 
 def test_output_goes_through_blenders_image_settings(clean_scene, blender, tmp_path):
@@ -217,15 +217,12 @@ def test_engine_tiles_images_above_the_texture_limit(clean_scene, blender, captu
     add_points(bpy, clean_scene, np.random.default_rng(0).normal(size=(200, 3)), radius=0.3)
     aim_camera(clean_scene, eye=(0.0, -12.0, 0.0))
     clean_scene.render.resolution_x, clean_scene.render.resolution_y = 300, 200
-    engine.HOOKS["tile_limit"] = 256
-    try:
-        bpy.ops.render.render()
-    finally:
-        engine.HOOKS["tile_limit"] = None
-    assert captured["frames"][0]["stages"][0][0] == "tiles"
-    p = captured["passes"]
+    captured.tile_limit = 256
+    bpy.ops.render.render()
+    assert captured.last.frames[0]["stages"][0][0] == "tiles"
+    p = captured.last.passes
     assert p["Combined"].shape == (200, 300, 4) and np.isfinite(p["AO"]).all()
-    assert 0.02 < (p["Depth"] < 1e9).mean() < 0.9
+    assert 0.02 < (p["Depth"] < BG_DEPTH).mean() < 0.9
 
 
 def test_scale_bar_and_legend_are_drawn_into_combined_only_when_asked(clean_scene, blender, captured, tmp_path):
@@ -241,13 +238,13 @@ def test_scale_bar_and_legend_are_drawn_into_combined_only_when_asked(clean_scen
     clean_scene.render.resolution_x, clean_scene.render.resolution_y = 240, 135
     frame_camera(clean_scene, (-11, -11, -1), (11, 11, 1), 0.0, 60.0)
     bpy.ops.render.render()
-    plain = captured["passes"]["Combined"].copy()
-    assert "furniture" not in captured["stages"]
+    plain = captured.last.passes["Combined"].copy()
+    assert "furniture" not in captured.last.stages
     s = clean_scene.pointao
     s.show_scale_bar = s.show_legend = True
     bpy.ops.render.render()
-    fancy = captured["passes"]["Combined"]
-    assert captured["stages"][-1] == "furniture"
+    fancy = captured.last.passes["Combined"]
+    assert captured.last.stages[-1] == "furniture"
     changed = np.abs(fancy - plain).max(axis=2) > 0.05
     h, w = changed.shape
     assert changed[: h // 3, : w // 3].any()  # the scale bar, bottom left (row 0 = bottom)

@@ -5,7 +5,7 @@ import pytest
 
 from pointao.pointao_addon.core.frame import ChainConfig
 
-from conftest import assert_finite
+from conftest import BG_DEPTH, assert_finite
 from scenes import analytic_depth, frame
 
 PHONG = ChainConfig(method="PHONG")
@@ -30,7 +30,7 @@ def test_depth_and_normals_match_ray_casting_with_overlaps(gpu, ortho):
     fr = frame(pts, width=96, height=72, ortho=ortho)
     p = gpu(fr, PHONG)
     z_ref, cov_ref, n_ref = analytic_depth(fr)
-    cov = p["Depth"] < 1e9
+    cov = p["Depth"] < BG_DEPTH
     # coverage may differ only on a handful of silhouette pixels (float32 vs float64)
     assert np.count_nonzero(cov != cov_ref) <= 0.005 * cov.size
     both = cov & cov_ref

@@ -78,15 +78,13 @@ scene.render.engine = "POINTAO"
 scene.view_layers[0].use_pass_z = True
 scene.pointao.default_radius = 0.6
 scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 48, 32, 100
-engine.HOOKS["capture"] = True
-bpy.ops.render.render()
-depth = engine.LAST["passes"]["Depth"]
-print("RENDERED", engine.LAST["points"], int((depth < 1e9).sum()))
+with engine.capture() as cap:
+    bpy.ops.render.render()
+depth = cap.last.passes["Depth"]
+print("RENDERED", cap.last.points, int((depth < 1e9).sum()))
 import glob, os
 print("WHEELS", " ".join(sorted({os.path.basename(p).split("-")[0] for p in glob.glob(
     os.path.join(bpy.utils.user_resource("EXTENSIONS"), ".local", "lib", "python*", "site-packages", "*.dist-info"))})))
-engine.HOOKS["capture"] = False
-engine.LAST.clear()
 bpy.ops.preferences.addon_disable(module=mod)
 """
 

@@ -15,7 +15,7 @@ from pointao.pointao_addon.core.frame import (
     three_quarter_view,
 )
 
-from conftest import assert_finite
+from conftest import BG_DEPTH, assert_finite
 
 BLOB = np.column_stack([demos.argon(800).positions, demos.argon(800).radii])
 
@@ -59,8 +59,8 @@ def test_passes_are_finite_and_in_range(gpu, azimuth, elevation, distance, log_s
     p = gpu(fr, cfg)
     assert_finite(p)
     assert np.all((p["AO"] >= 0) & (p["AO"] <= 1))
-    fg = p["Depth"] < 1e9
-    assert np.all(p["Depth"][~fg] == 1e10)
+    fg = p["Depth"] < BG_DEPTH
+    assert np.all(p["Depth"][~fg] == BG_DEPTH)
     if fg.any():
         z = p["Depth"][fg]
         assert z.min() >= near * (1 - 1e-4) and z.max() <= far * (1 + 1e-4)

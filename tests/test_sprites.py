@@ -6,6 +6,7 @@ import pytest
 from pointao.pointao_addon.core import demos
 from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, perspective
 
+from conftest import BG_DEPTH
 from scenes import frame
 
 PHONG = ChainConfig(method="PHONG")
@@ -57,7 +58,7 @@ def test_the_gpu_draws_point_sprites(gpu):
 def test_sprites_and_quads_give_the_same_gbuffer(gpu, small_chunks, cfg):
     for name, fr in argon_views():
         q, s = render(fr, cfg, sprites=False), render(fr, cfg, sprites=True)
-        cq, cs = q["Depth"] < 1e9, s["Depth"] < 1e9
+        cq, cs = q["Depth"] < BG_DEPTH, s["Depth"] < BG_DEPTH
         # a grazing pixel or two: the quad's edge is tangent to the silhouette (the sprite
         # has a margin; the float64 ray cast sides with the sprite there)
         assert np.count_nonzero(cq != cs) <= 3, name
@@ -104,7 +105,7 @@ def test_spheres_larger_than_a_sprite_fall_back_to_quads(gpu):
     q, s = render(fr, PHONG, sprites=False), render(fr, PHONG, sprites=True)
     assert 2 * 1.5 * fr.pixels_per_unit_coeff() / 3.0 > sprite_limit()
     assert s["_stats"][0] == 3  # sprites, quads, shade
-    cq, cs = q["Depth"] < 1e9, s["Depth"] < 1e9
+    cq, cs = q["Depth"] < BG_DEPTH, s["Depth"] < BG_DEPTH
     assert np.count_nonzero(cq != cs) <= 3
     np.testing.assert_allclose(s["Depth"][cq & cs], q["Depth"][cq & cs], rtol=1e-5)
 

@@ -16,7 +16,7 @@ from pointao.pointao_addon.core.frame import (
     three_quarter_view,
 )
 
-from conftest import assert_finite
+from conftest import BG_DEPTH, assert_finite
 
 CFG = ChainConfig(method="POINTAO", levels=3, samples=12)
 
@@ -51,7 +51,7 @@ def fg_agree(a, b, fg, tol=0.02, share=0.99):
 def check_ranges(p, fr):
     assert_finite(p)
     assert np.all((p["AO"] >= 0) & (p["AO"] <= 1))
-    fg = p["Depth"] < 1e9
+    fg = p["Depth"] < BG_DEPTH
     if fg.any():
         assert np.all(p["Depth"][fg] >= fr.near * (1 - 1e-5)) and np.all(p["Depth"][fg] <= fr.far * (1 + 1e-5))
         np.testing.assert_allclose(np.linalg.norm(p["Normal"][fg], axis=-1), 1, atol=2e-3)
@@ -66,7 +66,7 @@ def test_scaling_scene_and_camera_together_gives_the_same_ao(gpu, scale, ortho):
     pts = cluster()
     a = gpu(framed(pts, ortho=ortho), CFG)
     b = gpu(framed(pts, ortho=ortho, scale=scale), CFG)
-    fg = (a["Depth"] < 1e9) & (b["Depth"] < 1e9)
+    fg = (a["Depth"] < BG_DEPTH) & (b["Depth"] < BG_DEPTH)
     assert fg.mean() > 0.2
     ok, share = fg_agree(a["AO"], b["AO"], fg)
     assert ok, share
@@ -78,8 +78,8 @@ def test_huge_coordinates_render_like_the_origin(gpu, shift):
     pts = cluster()
     a = gpu(framed(pts), CFG)
     b = gpu(framed(pts, shift=np.array(shift)), CFG)
-    fg = (a["Depth"] < 1e9) & (b["Depth"] < 1e9)
-    assert (fg == (a["Depth"] < 1e9)).mean() > 0.999
+    fg = (a["Depth"] < BG_DEPTH) & (b["Depth"] < BG_DEPTH)
+    assert (fg == (a["Depth"] < BG_DEPTH)).mean() > 0.999
     np.testing.assert_allclose(b["Depth"][fg], a["Depth"][fg], rtol=1e-5)
     ok, share = fg_agree(a["AO"], b["AO"], fg)
     assert ok, share
@@ -90,7 +90,7 @@ def test_clip_range_does_not_change_the_picture(gpu):
     base = framed(pts)
     zc = -(base.view @ np.append(base.bounds()[0], 1))[2]
     runs = [gpu(framed(pts, clip=c), CFG) for c in [(1e-3, 1e2 * zc / 50), (1e-1, 1e7)]]
-    fg = (runs[0]["Depth"] < 1e9) & (runs[1]["Depth"] < 1e9)
+    fg = (runs[0]["Depth"] < BG_DEPTH) & (runs[1]["Depth"] < BG_DEPTH)
     assert fg.mean() > 0.2
     np.testing.assert_allclose(runs[1]["Depth"][fg], runs[0]["Depth"][fg], rtol=1e-4)
     ok, share = fg_agree(runs[0]["AO"], runs[1]["AO"], fg)
@@ -124,8 +124,8 @@ def test_resolution_invariance(gpu):
         return (np.where(fg, img, 0).reshape(s).sum(axis=(1, 3)) / np.maximum(fg.reshape(s).sum(axis=(1, 3)), 1),
                 fg.reshape(s).all(axis=(1, 3)))  # fmt: skip
 
-    ma, fa = blocks(a["AO"], a["Depth"] < 1e9, 4)
-    mb, fb = blocks(b["AO"], b["Depth"] < 1e9, 8)
+    ma, fa = blocks(a["AO"], a["Depth"] < BG_DEPTH, 4)
+    mb, fb = blocks(b["AO"], b["Depth"] < BG_DEPTH, 8)
     full = fa & fb
     diff = (mb - ma)[full]
     assert full.sum() > 60
@@ -188,14 +188,10 @@ def test_empty_object_next_to_a_full_one(blender, clean_scene):
     empty = bpy.data.objects.new("empty", bpy.data.meshes.new("empty"))
     clean_scene.collection.objects.link(empty)
     frame_camera(clean_scene, (-15, -15, -15), (15, 15, 15))
-    engine.HOOKS["capture"] = True
-    try:
+    with engine.capture() as cap:
         bpy.ops.render.render()
-        assert engine.LAST["points"] == len(full)
-        assert_finite(engine.LAST["passes"])
-    finally:
-        engine.HOOKS["capture"] = False
-        engine.LAST.clear()
+    assert cap.last.points == len(full)
+    assert_finite(cap.last.passes)
 
 
 # ------------------------------------------------------------------ parameters
@@ -222,7 +218,7 @@ def test_parameter_extremes_gpu_and_reference(gpu, name):
     params = fr.ao_params(c)
     reference = ref.pointao(ref.build_pyramid(p["_geo"], c.levels, params), params, split=c.half_res_outer)
     assert np.all(np.isfinite(reference))
-    ok, share = fg_agree(p["AO"], reference, p["Depth"] < 1e9)
+    ok, share = fg_agree(p["AO"], reference, p["Depth"] < BG_DEPTH)
     assert ok, share
     if name in ("radius 0", "strength 0"):
         assert np.all(p["AO"] == 1)

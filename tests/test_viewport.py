@@ -6,7 +6,7 @@ import pytest
 
 from pointao.pointao_addon.core.frame import ChainConfig, clip_from_projection
 
-from conftest import assert_finite
+from conftest import BG_DEPTH, assert_finite
 
 
 def scene_with_points(bpy, scene, ortho):
@@ -39,7 +39,7 @@ def test_viewport_matrices_give_the_final_render(blender, clean_scene, gpu, orth
     cfg = clean_scene.pointao.chain_config(clean_scene)
     a, b = gpu(final, cfg), gpu(viewport, cfg)
     assert_finite(b)
-    assert (a["Depth"] < 1e9).mean() > 0.1
+    assert (a["Depth"] < BG_DEPTH).mean() > 0.1
     for name in ("Combined", "AO", "Normal"):
         np.testing.assert_allclose(b[name], a[name], atol=1e-4)
     np.testing.assert_allclose(b["Depth"], a["Depth"], rtol=1e-5)

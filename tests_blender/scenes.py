@@ -74,13 +74,10 @@ def render_in_process(blend: Path, frame: int, png: Path | None = None, size=Non
     if antialias is not None:
         scene.pointao.antialias = antialias
     scene.frame_set(frame)
-    engine.HOOKS["capture"] = True
-    try:
+    with engine.capture() as cap:
         if png is not None:
             scene.render.filepath = str(png)
             bpy.ops.render.render(write_still=True)
         else:
             bpy.ops.render.render()
-        return {name: engine.LAST["passes"][name].copy() for name in passes}
-    finally:
-        engine.HOOKS["capture"] = False
+    return {name: cap.last.passes[name].copy() for name in passes}

@@ -77,13 +77,11 @@ def render_ao_image(scene, name="PointAO AO"):
 
     before = scene.render.engine
     scene.render.engine = engine.ENGINE_ID
-    engine.HOOKS["capture"] = True
     try:
-        bpy.ops.render.render()
-        ao = engine.LAST["passes"]["AO"]
+        with engine.capture() as cap:
+            bpy.ops.render.render()
+        ao = cap.last.passes["AO"]
     finally:
-        engine.HOOKS["capture"] = False
-        engine.LAST.clear()
         scene.render.engine = before
     h, w = ao.shape
     img = bpy.data.images.get(name)

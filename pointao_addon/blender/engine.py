@@ -5,13 +5,16 @@ from __future__ import annotations
 
 import time
 import weakref
+from contextlib import contextmanager
+from dataclasses import dataclass
 
 import bpy
 import gpu
 import numpy as np
 from gpu_extras.batch import batch_for_shader
 
-from ..core.frame import preview_config
+from ..core.frame import ChainConfig, FrameInput, preview_config
+from ..core.settings import METHODS
 from ..gpu.chain import Renderer, render_passes
 from .scene_data import bump_versions, frame_from_scene, frame_from_view, render_size
 
@@ -30,11 +33,52 @@ def wanted_passes(view_layer) -> tuple[str, ...]:
     return ("Combined",) + tuple(p[0] for p in PASSES if getattr(view_layer, p[4], False))
 
 
-# Render hooks for the command line, benchmarks and tests: ``repeat`` extra timed frames
-# after the first; with ``capture`` the passes of the last frame are kept in LAST.
-METHOD_LABELS = {"PHONG": "Phong", "SSAO": "SSAO", "GTAO": "GTAO", "POINTAO": "PointAO"}  # for the stats line
-HOOKS = {"repeat": 0, "capture": False, "timing": False, "tile_limit": None}
-LAST: dict = {}
+METHOD_LABELS = {name: label for name, label, _ in METHODS}  # for the stats line
+
+
+@dataclass
+class RenderReport:
+    """What one final render produced, for the command line, benchmarks and tests."""
+
+    passes: dict  # name -> float32 array, row 0 at the bottom (Blender's convention)
+    frames: list  # per rendered frame: {"stages": [(name, ms)], "ms": total}
+    sync_ms: float  # reading the scene into a FrameInput
+    points: int
+    skipped: int
+    stages: list  # the chain's stages, in order
+    draw_calls: int
+    frame: FrameInput
+    config: ChainConfig
+    read: list  # the passes read back
+
+
+class Capture:
+    """The reports of the final renders run inside ``capture()``; ``last`` is the latest
+    (only that one is kept, so a long animation does not hold every frame's passes)."""
+
+    def __init__(self, repeat=0, timing=False, tile_limit=None):
+        self.repeat = max(0, int(repeat))  # extra timed frames after the first
+        self.timing = bool(timing)  # per-stage times (waits for the GPU after each stage)
+        self.tile_limit = tile_limit  # tiles above this many pixels a side (tests)
+        self.last: RenderReport | None = None
+        self.renders = 0
+
+
+_CAPTURE: Capture | None = None
+
+
+@contextmanager
+def capture(repeat=0, timing=False, tile_limit=None):
+    """Report the final renders run in this block: ``with capture() as c: ...; c.last``.
+    A render outside any block reports nothing and keeps nothing."""
+    global _CAPTURE
+    if _CAPTURE is not None:
+        raise RuntimeError("a render capture is already active")
+    _CAPTURE = Capture(repeat, timing, tile_limit)
+    try:
+        yield _CAPTURE
+    finally:
+        _CAPTURE = None
 
 
 class PointAORenderEngine(bpy.types.RenderEngine):
@@ -81,7 +125,9 @@ class PointAORenderEngine(bpy.types.RenderEngine):
             self.report({"ERROR"}, f"PointAO: {exc}")
             return
         sync_ms = (time.perf_counter() - t0) * 1e3
-        limit = min(gpu.capabilities.max_texture_size_get(), int(HOOKS.get("tile_limit") or 1 << 30))
+        cap = _CAPTURE
+        repeat, timing = (cap.repeat, cap.timing) if cap else (0, False)
+        limit = min(gpu.capabilities.max_texture_size_get(), int((cap and cap.tile_limit) or 1 << 30))
         config = scene.pointao.chain_config(scene)
         wanted = set()
         for view_layer in scene.view_layers:
@@ -91,14 +137,14 @@ class PointAORenderEngine(bpy.types.RenderEngine):
         frames = []
         passes = {}
         try:
-            for i in range(1 + max(0, int(HOOKS["repeat"]))):
+            for i in range(1 + repeat):
                 if self.test_break():
                     break
                 t_frame = time.perf_counter()
                 # sub-pixels (Anti-Aliasing), tiles above the GPU's largest texture
-                passes, stages = render_passes(renderer, frame, config, wanted, limit, timing=bool(HOOKS["timing"]))
+                passes, stages = render_passes(renderer, frame, config, wanted, limit, timing=timing)
                 frames.append({"stages": stages, "ms": (time.perf_counter() - t_frame) * 1e3})
-                self.update_progress((i + 1) / (1 + max(0, int(HOOKS["repeat"]))))
+                self.update_progress((i + 1) / (1 + repeat))
             stage_names = [p.name for p in renderer.chain] + [n for n, _ in stages if n == "furniture"]
             draw_calls = renderer.draw_calls
         finally:
@@ -120,12 +166,12 @@ class PointAORenderEngine(bpy.types.RenderEngine):
             + (f", {frame.skipped:,} skipped" if frame.skipped else "")
             + f" | {frames[-1]['ms']:.0f} ms",
         )
-        if HOOKS["capture"]:
-            LAST.clear()
-            LAST.update(
+        if cap is not None:
+            cap.renders += 1
+            cap.last = RenderReport(
                 passes=passes, frames=frames, sync_ms=sync_ms, points=frame.point_count, skipped=frame.skipped,
                 stages=stage_names, draw_calls=draw_calls, frame=frame, config=config, read=sorted(wanted),
-            )  # fmt: skip
+            )
 
     # ------------------------------------------------------------------ viewport
     def view_update(self, context, depsgraph):
