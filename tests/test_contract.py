@@ -65,7 +65,7 @@ def test_every_frame_member_reads_back_from_a_shader(gpu, tmp_path, monkeypatch)
     kernel = np.zeros(contract.KERNEL_FLOATS, np.float32)
     frame_ubo = bgpu.types.GPUUniformBuf(chain.float_buffer(block))
     kernel_ubo = bgpu.types.GPUUniformBuf(chain.float_buffer(kernel))
-    target = chain.Target((slots, 1), ("RGBA32F",))
+    target = chain.Target((slots, 1), (("slot", "RGBA32F"),))
     from gpu_extras.batch import batch_for_shader
 
     tri = batch_for_shader(shader, "TRIS", {"pos": np.array([(-1, -1), (3, -1), (-1, 3)], np.float32)})
@@ -75,7 +75,7 @@ def test_every_frame_member_reads_back_from_a_shader(gpu, tmp_path, monkeypatch)
         shader.uniform_block("frame", frame_ubo)
         shader.uniform_block("kernel", kernel_ubo)
         tri.draw(shader)
-    got = target.read(0, 4).ravel()
+    got = target.read("slot", 4).ravel()
     del tri, target, frame_ubo, kernel_ubo, shader
     np.testing.assert_array_equal(got, block)
 

@@ -46,7 +46,7 @@ def test_pointao_matches_reference(gpu, width, height, ortho, levels, samples):
         pyramid = ref.build_pyramid(geo0, levels, params)
         # the pyramid itself
         for lvl in range(1, levels):
-            g = renderer.targets[f"level{lvl}"].read(0, 4)
+            g = renderer.targets[f"level{lvl}"].read("geo", 4)
             assert g.shape == pyramid[lvl].shape
             np.testing.assert_allclose(g[..., 1], pyramid[lvl][..., 1], atol=1e-5)
             fg = pyramid[lvl][..., 1] > 0
@@ -112,7 +112,7 @@ def test_half_resolution_outer_levels_match_reference(gpu, width, height, levels
         assert p["_stages"] == ["upload", "gbuffer", "pyramid", "pointao_outer", "pointao", "shade"]
         params = fr.ao_params(cfg)
         pyramid = ref.build_pyramid(p["_geo"], levels, params)
-        outer = renderer.targets["ao_outer"].read(0, 4)[..., :2]
+        outer = renderer.targets["ao_outer"].read("ao", 4)[..., :2]
         want = ref.outer_levels(pyramid, params)
         fg = want[..., 1] < contract.BACKGROUND_Z
         assert np.array_equal(outer[..., 1] < contract.BACKGROUND_Z, fg)

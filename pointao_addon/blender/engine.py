@@ -204,7 +204,7 @@ class PointAORenderEngine(bpy.types.RenderEngine):
         if renderer is None:
             renderer = self._viewport[key] = Renderer()
         renderer.render(frame, config)
-        texture = renderer.targets["combined"].textures[0]
+        texture = renderer.texture("combined", "combined")
         gpu.state.blend_set("ALPHA_PREMULT")
         self.bind_display_space_shader(scene)
         shader = gpu.shader.from_builtin("IMAGE")

@@ -73,7 +73,7 @@ def sprite_limit() -> float:
             "sprite_probe", "sprite_probe_vert.glsl", "sprite_probe_frag.glsl",
             vertex_in=(("VEC2", "pos"),), push=(("FLOAT", "probe_size"),),
         )  # fmt: skip
-        t = _PROBE["target"] = Target((PROBE_WIDTH, 1), ("RGBA16F",))
+        t = _PROBE["target"] = Target((PROBE_WIDTH, 1), (("covered", "RGBA16F"),))
         batch = _PROBE["batch"] = batch_for_shader(sh, "POINTS", {"pos": [(-1.0, 0.0)]})
         with t.fb.bind():
             gpu.state.viewport_set(0, 0, PROBE_WIDTH, 1)
@@ -86,7 +86,7 @@ def sprite_limit() -> float:
                 batch.draw(sh)
             finally:
                 gpu.state.program_point_size_set(False)
-        covered = int(np.count_nonzero(t.read(0, 4)[..., 0] > 0.5))
+        covered = int(np.count_nonzero(t.read("covered", 4)[..., 0] > 0.5))
         # a little under what was drawn: the side is not known to the pixel
         _PROBE["limit"] = float(2 * covered - 4) if covered >= 8 else 0.0
     return _PROBE["limit"]
@@ -329,39 +329,154 @@ class PointBatch:
 
 
 class Target:
-    """A colour texture with its framebuffer (and optionally a depth texture)."""
+    """Named colour textures of one size with their framebuffer (and optionally a depth
+    texture): ``attachments`` is ((name, texture format), ...), in the order of the fragment
+    shader's outputs."""
 
-    def __init__(self, size, formats, depth=False):
+    def __init__(self, size, attachments, depth=False):
         self.size = size
-        self.textures = [gpu.types.GPUTexture(size, format=f) for f in formats]
+        self.attachments = tuple(attachments)
+        self.names = tuple(name for name, _ in self.attachments)
+        self.textures = [gpu.types.GPUTexture(size, format=f) for _, f in self.attachments]
         self.depth = gpu.types.GPUTexture(size, format="DEPTH_COMPONENT32F") if depth else None
         if self.depth is not None:
             self.fb = gpu.types.GPUFrameBuffer(depth_slot=self.depth, color_slots=tuple(self.textures))
         else:
             self.fb = gpu.types.GPUFrameBuffer(color_slots=tuple(self.textures))
 
+    def texture(self, name: str) -> gpu.types.GPUTexture:
+        return self.textures[self.names.index(name)]
+
     def finish(self):
         """Wait for the GPU: a one-pixel read back cannot return before the target is drawn."""
         with self.fb.bind():
             self.fb.read_color(0, 0, 1, 1, 1, 0, "FLOAT")
 
-    def read(self, slot: int, channels: int) -> np.ndarray:
+    def read(self, name: str, channels: int) -> np.ndarray:
         w, h = self.size
         buf = gpu.types.Buffer("FLOAT", w * h * channels)
         with self.fb.bind():
-            self.fb.read_color(0, 0, w, h, channels, slot, "FLOAT", data=buf)
+            self.fb.read_color(0, 0, w, h, channels, self.names.index(name), "FLOAT", data=buf)
         return buffer_to_array(buf, (h, w, channels))
+
+
+# The G-buffer's attachments (gbuffer_*_frag.glsl outputs, in order): linear colour; view
+# depth z, coverage, octahedral normal; thickness (sphere diameter, SURFACE_MARK on faces)
+# and contact visibility.
+GBUFFER = (("color", "RGBA16F"), ("geo", "RGBA32F"), ("thick", "RG32F"))
+GBUFFER_OUTPUTS = (("VEC4", "out_color"), ("VEC4", "out_geo"), ("VEC2", "out_thick"))
+
+
+# ------------------------------------------------------------------------------- shaders
+@dataclasses.dataclass(frozen=True)
+class ShaderSpec:
+    """One shader variant, as shader_lib.build makes it; hashable, so it is also the key of
+    the renderer's shader cache. A pass says which variant it needs by making its spec."""
+
+    name: str
+    fragment: str
+    vertex: str = "fullscreen_vert.glsl"
+    vertex_in: tuple = (("VEC2", "pos"),)
+    smooth: tuple = ()
+    flat: tuple = ()
+    samplers: tuple = ()
+    outputs: tuple = (("VEC4", "out_ao"),)
+    push: tuple = ()
+    defines: tuple = ()
+    frag_prefix: str = ""
+    depth_write: bool = False
+
+    def build(self) -> gpu.types.GPUShader:
+        kw = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return shader_lib.build(kw.pop("name"), kw.pop("vertex"), kw.pop("fragment"), **kw)
+
+
+def impostor_spec(sprite: bool, with_contact: bool) -> ShaderSpec:
+    """The G-buffer's sphere impostors: point sprites (attributes from the vertex buffer) or
+    instanced quads (from textures by gl_InstanceID); the same fragment shader."""
+    flat = (("VEC4", "v_sphere"), ("VEC3", "v_color"))
+    contact_in = (("VEC4", "contact_a"), ("VEC4", "contact_b")) if with_contact else ()
+    if with_contact:
+        flat += (("VEC4", "v_contact_a"), ("VEC4", "v_contact_b"))
+    kind = "sprites" if sprite else "points"
+    if sprite:
+        stage = dict(vertex_in=(("VEC4", "pos_r"), ("VEC4", "col")) + contact_in, flat=flat + (("VEC4", "v_pixel"),),
+                     push=(("VEC3", "batch_offset"), ("FLOAT", "sprite_limit")))  # fmt: skip
+    else:
+        samplers = (("FLOAT_2D", "points_tex"), ("FLOAT_2D", "colors_tex"))
+        stage = dict(vertex_in=(("VEC2", "corner"),), smooth=(("VEC3", "v_q"),), flat=flat,
+                     samplers=samplers + tuple(("FLOAT_2D", name) for _, name in contact_in),
+                     push=(("INT", "tex_width"), ("INT", "first_point"), ("VEC3", "batch_offset"),
+                           ("FLOAT", "sprite_limit")))  # fmt: skip
+    return ShaderSpec(
+        f"{kind}_contact" if with_contact else kind,
+        "gbuffer_points_frag.glsl",
+        vertex=f"gbuffer_{kind}_vert.glsl",
+        outputs=GBUFFER_OUTPUTS,
+        defines=((("SPRITE", "1"),) if sprite else ()) + ((("CONTACT", "1"),) if with_contact else ()),
+        depth_write=True,
+        **stage,
+    )
+
+
+SURFACE_SPEC = ShaderSpec(
+    "surface", "gbuffer_surface_frag.glsl", vertex="gbuffer_surface_vert.glsl",
+    vertex_in=(("VEC3", "pos"), ("VEC3", "nor"), ("VEC4", "col")),
+    smooth=(("VEC3", "v_pos"), ("VEC3", "v_nor"), ("VEC4", "v_color")), outputs=GBUFFER_OUTPUTS, depth_write=True,
+)  # fmt: skip
+
+
+def fullscreen_spec(name: str, fragment: str, inputs, outputs=(("VEC4", "out_ao"),), defines=(), frag_prefix=""):
+    """A stage that shades every pixel of a target from the textures ``inputs`` names."""
+    return ShaderSpec(name, fragment, samplers=tuple(("FLOAT_2D", s) for s in inputs), outputs=tuple(outputs),
+                      defines=tuple(defines), frag_prefix=frag_prefix)  # fmt: skip
 
 
 # ------------------------------------------------------------------------------- passes
 class Pass:
+    """One stage of the chain. ``name`` is its stage name (timings, the reuse cache);
+    ``params(config)`` the settings its output depends on besides its inputs; ``run`` draws
+    it; ``output`` is the (target, attachment) it leaves its result in; ``ao`` marks a pass
+    whose output is the AO pass."""
+
     name = "pass"
+    output = ("", "")
+    ao = False
+
+    def params(self, config: ChainConfig) -> tuple:
+        return ()
 
     def run(self, ctx: Renderer):
         raise NotImplementedError
 
-    def output(self, ctx: Renderer) -> Target:
+
+class FullscreenPass(Pass):
+    """A stage that draws one full-screen triangle into one RGBA32F texture. Subclasses
+    declare the fragment stage, ``inputs()`` (sampler name -> (target, attachment)) and
+    ``output``; the shader variant follows from them (``spec``)."""
+
+    fragment = ""
+    out_var = "out_ao"
+
+    def inputs(self) -> dict:
         raise NotImplementedError
+
+    def variant(self) -> tuple:
+        """(name suffix, defines, fragment prefix) of this pass's shader variant."""
+        return "", (), ""
+
+    def spec(self) -> ShaderSpec:
+        suffix, defines, prefix = self.variant()
+        return fullscreen_spec(self.name + suffix, self.fragment, self.inputs(), (("VEC4", self.out_var),), defines,
+                               prefix)  # fmt: skip
+
+    def size(self, ctx) -> tuple:
+        return ctx.full_size
+
+    def run(self, ctx):
+        key, attachment = self.output
+        t = ctx.target(key, self.size(ctx), ((attachment, "RGBA32F"),))
+        ctx.draw_fullscreen(t, ctx.shader(self.spec()), ctx.textures(self.inputs()))
 
 
 OCCLUSION = True  # occlusion culling of chunks (Renderer.occlusion)
@@ -370,6 +485,8 @@ OCCLUSION_MIN_CHUNKS = 16  # fewer in view: each is a large part of the cloud, s
 # 8 chunks of 100,000 points, none hidden, 3-6 % slower with the read backs)
 OCCLUSION_TILE = 16  # pixels a side of the read-back depth's tiles (their farthest depth)
 OCCLUSION_EPS = 1e-5  # relative to depth: float32 rounding of a fragment's depth, with room
+OCCLUSION_SPEC = fullscreen_spec("occlusion_tiles", "occlusion_tiles_frag.glsl", ("geo",), (("VEC4", "out_tile"),),
+                                 (("OCCLUSION_TILE", str(OCCLUSION_TILE)),))  # fmt: skip
 
 
 def depth_tiles(ctx) -> np.ndarray:
@@ -377,24 +494,29 @@ def depth_tiles(ctx) -> np.ndarray:
     (shaders/occlusion_tiles_frag.glsl; 3e38 where background shows), read back: a small
     image, rows from the bottom. Leaves the G-buffer's framebuffer bound with its viewport."""
     w, h = ctx.full_size
-    t = ctx.target("occlusion_tiles", (-(-w // OCCLUSION_TILE), -(-h // OCCLUSION_TILE)), ("R32F",))
-    ctx.draw_fullscreen(t, ctx.shader(("occlusion_tiles",)), {"geo": ctx.targets["gbuffer"].textures[1]})
-    tiles = t.read(0, 1)[..., 0]
+    t = ctx.target("occlusion_tiles", (-(-w // OCCLUSION_TILE), -(-h // OCCLUSION_TILE)), (("tile", "R32F"),))
+    ctx.draw_fullscreen(t, ctx.shader(OCCLUSION_SPEC), {"geo": ctx.texture("gbuffer", "geo")})
+    tiles = t.read("tile", 1)[..., 0]
     gpu.state.viewport_set(0, 0, w, h)
     return tiles
 
 
 class GBufferPass(Pass):
-    """Colour, (z, coverage, normal) and (thickness, contact visibility) of every pixel; the
-    contact term (contact.py) is evaluated only when ``contact`` (PointAO), else it is 1."""
+    """Colour, (z, coverage, normal) and (thickness, contact visibility) of every pixel
+    (GBUFFER); the contact term (core/contact.py) is evaluated only when ``contact``
+    (PointAO), else it is 1."""
 
     name = "gbuffer"
+    output = ("gbuffer", "geo")
 
     def __init__(self, contact=False):
         self.contact = contact
 
+    def params(self, config):
+        return (self.contact,)
+
     def run(self, ctx):
-        t = ctx.target("gbuffer", ctx.full_size, ("RGBA16F", "RGBA32F", "RG32F"), depth=True)
+        t = ctx.target("gbuffer", ctx.full_size, GBUFFER, depth=True)
         with t.fb.bind():
             gpu.state.viewport_set(0, 0, *ctx.full_size)
             t.fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
@@ -406,7 +528,7 @@ class GBufferPass(Pass):
                 if ctx.point_count:
                     self.draw_points(ctx)
                 if ctx.surface_batch is not None:
-                    sh = ctx.shader(("surface",))
+                    sh = ctx.shader(SURFACE_SPEC)
                     sh.bind()
                     ctx.bind_blocks(sh)
                     ctx.surface_batch.draw(sh)
@@ -465,7 +587,7 @@ class GBufferPass(Pass):
         sprite_runs = [(b, o, b.runs(m)) for b, o, m, _ in plans if limit > 0 and m.any()]
         quad_runs = [(b, o, b.runs(q)) for b, o, _, q in plans if q.any()]
         if sprite_runs:
-            sh = ctx.shader(("sprites", self.contact))
+            sh = ctx.shader(impostor_spec(True, self.contact))
             sh.bind()
             ctx.bind_blocks(sh)
             sh.uniform_float("sprite_limit", limit)
@@ -481,7 +603,7 @@ class GBufferPass(Pass):
                 gpu.state.program_point_size_set(False)
         if not quad_runs:
             return
-        sh = ctx.shader(("points", self.contact))
+        sh = ctx.shader(impostor_spec(False, self.contact))
         sh.bind()
         ctx.bind_blocks(sh)
         sh.uniform_float("sprite_limit", limit)
@@ -500,70 +622,65 @@ class GBufferPass(Pass):
                 ctx.quad_batch.draw_instanced(sh, instance_start=0, instance_count=count)
                 ctx.draw_calls += 1
 
-    def output(self, ctx):
-        return ctx.targets["gbuffer"]
-
-
-class FullscreenPass(Pass):
-    """A stage that shades every pixel of one full-size target from textures."""
-
-    target_key = ""
-
-    def shader_key(self) -> tuple:
-        return (self.name,)
-
-    def inputs(self, ctx) -> dict:
-        raise NotImplementedError
-
-    def run(self, ctx):
-        t = ctx.target(self.target_key, ctx.full_size, ("RGBA32F",))
-        ctx.draw_fullscreen(t, ctx.shader(self.shader_key()), self.inputs(ctx))
-
-    def output(self, ctx):
-        return ctx.targets[self.target_key]
-
 
 class PyramidPass(Pass):
-    """Levels 1..L-1 of the depth/thickness pyramid (level 0 is the G-buffer itself)."""
+    """Levels 1..L-1 of the depth/thickness pyramid (level 0 is the G-buffer itself); level
+    i is target f"level{i}", attachment "geo"."""
 
     name = "pyramid"
 
     def __init__(self, levels):
         self.levels = levels
+        self.output = (f"level{levels - 1}", "geo")
+
+    def params(self, config):
+        return (self.levels,)
+
+    @staticmethod
+    def spec(first: bool) -> ShaderSpec:
+        inputs = ("src", "src_thick") if first else ("src",)
+        return fullscreen_spec("pyramid", "pyramid_frag.glsl", inputs, (("VEC4", "out_geo"),),
+                               (("FROM_GBUFFER", "1"),) if first else ())  # fmt: skip
 
     def run(self, ctx):
-        gb = ctx.targets["gbuffer"]
-        inputs = {"src": gb.textures[1], "src_thick": gb.textures[2]}
+        inputs = {"src": ("gbuffer", "geo"), "src_thick": ("gbuffer", "thick")}
         for lvl in range(1, self.levels):
-            t = ctx.target(f"level{lvl}", ctx.sizes[lvl], ("RGBA32F",))
-            ctx.draw_fullscreen(t, ctx.shader(("pyramid", lvl == 1)), inputs)
-            inputs = {"src": t.textures[0]}
-
-    def output(self, ctx):
-        return ctx.targets[f"level{self.levels - 1}"]
+            t = ctx.target(f"level{lvl}", ctx.sizes[lvl], (("geo", "RGBA32F"),))
+            ctx.draw_fullscreen(t, ctx.shader(self.spec(lvl == 1)), ctx.textures(inputs))
+            inputs = {"src": (f"level{lvl}", "geo")}
 
 
-def level_inputs(ctx, levels) -> dict:
-    return {f"lvl{i}": ctx.targets[f"level{i}"].textures[0] for i in range(1, levels)}
+def level_inputs(levels) -> dict:
+    return {f"lvl{i}": (f"level{i}", "geo") for i in range(1, levels)}
 
 
-class OuterLevelsPass(Pass):
+def pointao_params(config: ChainConfig) -> tuple:
+    return (config.levels, config.samples, config.r0, config.radius_scale, config.strength, config.thickness,
+            config.depth_scaling, config.half_res_outer)  # fmt: skip
+
+
+class OuterLevelsPass(FullscreenPass):
     """PointAO's far shells (levels 1..L-1) at half resolution, on the level-1 grid; see
     reference.outer_levels."""
 
     name = "pointao_outer"
+    fragment = "pointao_frag.glsl"
+    output = ("ao_outer", "ao")
 
     def __init__(self, levels):
         self.levels = levels
 
-    def run(self, ctx):
-        t = ctx.target("ao_outer", ctx.sizes[1], ("RGBA32F",))
-        gb = ctx.targets["gbuffer"]
-        tex = {"lvl0": gb.textures[1], "thick0": gb.textures[2], **level_inputs(ctx, self.levels)}
-        ctx.draw_fullscreen(t, ctx.shader(("pointao_outer", self.levels)), tex)
+    def params(self, config):
+        return pointao_params(config)
 
-    def output(self, ctx):
-        return ctx.targets["ao_outer"]
+    def inputs(self):
+        return {"lvl0": ("gbuffer", "geo"), "thick0": ("gbuffer", "thick"), **level_inputs(self.levels)}
+
+    def variant(self):
+        return "", (("OUTER_LEVELS", "1"),), shader_lib.far_shells_source(range(1, self.levels))
+
+    def size(self, ctx):
+        return ctx.sizes[1]
 
 
 class PointAOPass(FullscreenPass):
@@ -571,73 +688,105 @@ class PointAOPass(FullscreenPass):
     levels."""
 
     name = "pointao"
-    target_key = "ao"
+    fragment = "pointao_frag.glsl"
+    output = ("ao", "ao")
+    ao = True
 
     def __init__(self, levels, split=False):
         self.levels = levels
         self.split = split and levels > 1
 
-    def shader_key(self):
-        return ("pointao", self.levels, self.split)
+    def params(self, config):
+        return pointao_params(config)
 
-    def inputs(self, ctx):
-        gb = ctx.targets["gbuffer"]
-        tex = {"lvl0": gb.textures[1], "thick0": gb.textures[2]}
+    def inputs(self):
+        tex = {"lvl0": ("gbuffer", "geo"), "thick0": ("gbuffer", "thick")}
         if self.split:
-            tex["outer_tex"] = ctx.targets["ao_outer"].textures[0]
+            tex["outer_tex"] = OuterLevelsPass.output
         else:
-            tex.update(level_inputs(ctx, self.levels))
+            tex.update(level_inputs(self.levels))
         return tex
+
+    def variant(self):
+        if self.split:
+            return "", (("SPLIT", "1"),), ""
+        return "", (), shader_lib.far_shells_source(range(1, self.levels))
 
 
 class GTAOPass(FullscreenPass):
     """Horizon-based GTAO at full resolution on the G-buffer (reference.gtao)."""
 
     name = "gtao"
-    target_key = "ao"
+    fragment = "gtao_frag.glsl"
+    output = ("ao", "ao")
+    ao = True
 
-    def inputs(self, ctx):
-        return {"geo0": ctx.targets["gbuffer"].textures[1]}
+    def params(self, config):
+        return pointao_params(config)
+
+    def inputs(self):
+        return {"geo0": ("gbuffer", "geo")}
 
 
 class SSAOPass(FullscreenPass):
-    name = "ssao"
-    target_key = "ao"
+    """Crytek SSAO: one radius, a sphere kernel (reference.ssao)."""
 
-    def inputs(self, ctx):
-        return {"geo0": ctx.targets["gbuffer"].textures[1]}
+    name = "ssao"
+    fragment = "ssao_frag.glsl"
+    output = ("ao", "ao")
+    ao = True
+
+    def params(self, config):
+        return (config.samples, config.ssao_radius, config.ssao_strength)
+
+    def inputs(self):
+        return {"geo0": ("gbuffer", "geo")}
 
 
 class BlurPass(FullscreenPass):
-    name = "blur"
-    target_key = "ao_blur"
+    """Depth- and normal-aware blur of the AO (reference.blur)."""
 
-    def inputs(self, ctx):
-        return {"ao_tex": ctx.targets["ao"].textures[0], "thick0": ctx.targets["gbuffer"].textures[2]}
+    name = "blur"
+    fragment = "blur_frag.glsl"
+    output = ("ao_blur", "ao")
+    ao = True
+
+    def inputs(self):
+        return {"ao_tex": ("ao", "ao"), "thick0": ("gbuffer", "thick")}
 
 
 class ShadePass(FullscreenPass):
+    """Blinn-Phong shading of the G-buffer's colour, times the AO when there is one."""
+
     name = "shade"
-    target_key = "combined"
+    fragment = "shade_frag.glsl"
+    out_var = "out_combined"
+    output = ("combined", "combined")
 
     def __init__(self, ao_source: Pass | None):
         self.ao_source = ao_source
 
-    def shader_key(self):
-        return ("shade", self.ao_source is not None)
+    def params(self, config):
+        return (tuple(config.light_direction), config.ao_only, config.transparent, tuple(config.background))
 
-    def inputs(self, ctx):
-        gb = ctx.targets["gbuffer"]
-        tex = {"geo0": gb.textures[1], "color_tex": gb.textures[0]}
-        if self.ao_source:
-            tex["ao_tex"] = self.ao_source.output(ctx).textures[0]
+    def inputs(self):
+        tex = {"geo0": ("gbuffer", "geo"), "color_tex": ("gbuffer", "color")}
+        if self.ao_source is not None:
+            tex["ao_tex"] = self.ao_source.output
         return tex
+
+    def variant(self):
+        return ("_ao", (("USE_AO", "1"),), "") if self.ao_source is not None else ("", (), "")
 
 
 class FurniturePass(Pass):
     """Scale bar and colour-map legend, drawn over the shaded image (furniture.py)."""
 
     name = "furniture"
+    output = ShadePass.output
+
+    def params(self, config):
+        return (config.scale_bar, config.legend, config.units, tuple(config.furniture_color))
 
     def run(self, ctx):
         from . import furniture
@@ -645,8 +794,16 @@ class FurniturePass(Pass):
         furniture.draw(ctx.targets["combined"], ctx.frame, ctx.config)
         ctx.draw_calls += 1
 
-    def output(self, ctx):
-        return ctx.targets["combined"]
+
+def resolve_spec(factor: int, use_ao: bool) -> ShaderSpec:
+    """The anti-aliasing resolve (resolve_frag.glsl): factor x factor sub-pixels to one pixel."""
+    inputs = ("combined_tex", "geo0") + (("ao_tex",) if use_ao else ())
+    return fullscreen_spec(f"resolve{factor}", "resolve_frag.glsl", inputs,
+                           (("VEC4", "out_combined"), ("VEC4", "out_geo"), ("VEC4", "out_ao")),
+                           (("AA_FACTOR", str(int(factor))),) + ((("USE_AO", "1"),) if use_ao else ()))  # fmt: skip
+
+
+RESOLVED = (("combined", "RGBA32F"), ("geo", "RGBA32F"), ("ao", "RGBA32F"))  # the resolve's outputs
 
 
 def ao_is_visible(config: ChainConfig) -> bool:
@@ -656,24 +813,6 @@ def ao_is_visible(config: ChainConfig) -> bool:
     if config.method == "SSAO":
         return config.ssao_strength > 0 and config.ssao_radius > 0
     return False
-
-
-def stage_params(p: Pass, config: ChainConfig) -> tuple:
-    """The settings a stage's output depends on (besides its input): its cache key part."""
-    if isinstance(p, GBufferPass):
-        return (p.contact,)
-    if isinstance(p, PyramidPass):
-        return (p.levels,)
-    if isinstance(p, (PointAOPass, OuterLevelsPass, GTAOPass)):
-        return (config.levels, config.samples, config.r0, config.radius_scale, config.strength, config.thickness,
-                config.depth_scaling, config.half_res_outer)  # fmt: skip
-    if isinstance(p, SSAOPass):
-        return (config.samples, config.ssao_radius, config.ssao_strength)
-    if isinstance(p, ShadePass):
-        return (tuple(config.light_direction), config.ao_only, config.transparent, tuple(config.background))
-    if isinstance(p, FurniturePass):
-        return (config.scale_bar, config.legend, config.units, tuple(config.furniture_color))
-    return ()
 
 
 def contact_needed(frame: FrameInput) -> bool:
@@ -732,7 +871,7 @@ class Renderer:
 
     def __init__(self):
         self.targets: dict[str, Target] = {}
-        self.shaders: dict[str, gpu.types.GPUShader] = {}
+        self.shaders: dict[ShaderSpec, gpu.types.GPUShader] = {}
         self.point_batches: dict[object, PointBatch] = {}
         self.origin = np.zeros(3)
         self.point_count = 0
@@ -754,120 +893,33 @@ class Renderer:
         self.sizes = [(1, 1)]
 
     # -- resources -------------------------------------------------------------------
-    def target(self, key, size, formats, depth=False) -> Target:
+    def target(self, key, size, attachments, depth=False) -> Target:
+        """The pooled target ``key``, made anew when its size or attachments change."""
         t = self.targets.get(key)
-        if t is None or t.size != tuple(size):
-            t = Target(tuple(size), formats, depth)
+        if t is None or t.size != tuple(size) or t.attachments != tuple(attachments):
+            t = Target(tuple(size), attachments, depth)
             self.targets[key] = t
         return t
 
-    def shader(self, key):
-        sh = self.shaders.get(key)
+    def shader(self, spec: ShaderSpec) -> gpu.types.GPUShader:
+        """The shader of ``spec``, built the first time it is asked for."""
+        sh = self.shaders.get(spec)
         if sh is None:
-            sh = self.shaders[key] = self._compile(key)
+            sh = self.shaders[spec] = spec.build()
         return sh
 
-    def _compile(self, key: tuple):
-        """A shader by its typed key: (stage name, variant parameters...)."""
-        full = dict(vertex="fullscreen_vert.glsl", vertex_in=(("VEC2", "pos"),))
-        ao_out = (("VEC4", "out_ao"),)
-        kind = key[0]
-        if kind in ("points", "sprites"):
-            return self._compile_points(kind == "sprites", key[1])
-        if kind == "surface":
-            return shader_lib.build(
-                kind, "gbuffer_surface_vert.glsl", "gbuffer_surface_frag.glsl",
-                vertex_in=(("VEC3", "pos"), ("VEC3", "nor"), ("VEC4", "col")),
-                smooth=(("VEC3", "v_pos"), ("VEC3", "v_nor"), ("VEC4", "v_color")),
-                outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("VEC2", "out_thick")),
-                depth_write=True,
-            )  # fmt: skip
-        if kind == "pyramid":
-            first = key[1]
-            samplers = (("FLOAT_2D", "src"), ("FLOAT_2D", "src_thick")) if first else (("FLOAT_2D", "src"),)
-            return shader_lib.build(kind, fragment="pyramid_frag.glsl", samplers=samplers,
-                                    outputs=(("VEC4", "out_geo"),),
-                                    defines=(("FROM_GBUFFER", "1"),) if first else (), **full)  # fmt: skip
-        if kind == "pointao_outer":
-            levels = key[1]
-            return shader_lib.build(
-                kind, fragment="pointao_frag.glsl",
-                samplers=(("FLOAT_2D", "lvl0"), ("FLOAT_2D", "thick0"))
-                + tuple(("FLOAT_2D", f"lvl{i}") for i in range(1, levels)),
-                outputs=ao_out, defines=(("OUTER_LEVELS", "1"),),
-                frag_prefix=shader_lib.far_shells_source(range(1, levels)), **full,
-            )  # fmt: skip
-        if kind == "pointao":
-            levels, split = key[1], key[2]
-            samplers = [("FLOAT_2D", "lvl0"), ("FLOAT_2D", "thick0")]
-            samplers += [("FLOAT_2D", "outer_tex")] if split else [("FLOAT_2D", f"lvl{i}") for i in range(1, levels)]
-            return shader_lib.build(
-                kind, fragment="pointao_frag.glsl", samplers=tuple(samplers), outputs=ao_out,
-                defines=(("SPLIT", "1"),) if split else (),
-                frag_prefix="" if split else shader_lib.far_shells_source(range(1, levels)), **full,
-            )  # fmt: skip
-        if kind == "occlusion_tiles":
-            return shader_lib.build(kind, fragment="occlusion_tiles_frag.glsl", samplers=(("FLOAT_2D", "geo"),),
-                                    outputs=(("VEC4", "out_tile"),),
-                                    defines=(("OCCLUSION_TILE", str(OCCLUSION_TILE)),), **full)  # fmt: skip
-        if kind in ("ssao", "gtao"):
-            return shader_lib.build(kind, fragment=f"{kind}_frag.glsl", samplers=(("FLOAT_2D", "geo0"),),
-                                    outputs=ao_out, **full)  # fmt: skip
-        if kind == "blur":
-            return shader_lib.build(kind, fragment="blur_frag.glsl", samplers=(("FLOAT_2D", "ao_tex"), ("FLOAT_2D", "thick0")),
-                                    outputs=ao_out, **full)  # fmt: skip
-        if kind == "shade":
-            use_ao = key[1]
-            samplers = [("FLOAT_2D", "geo0"), ("FLOAT_2D", "color_tex")]
-            if use_ao:
-                samplers.append(("FLOAT_2D", "ao_tex"))
-            return shader_lib.build("shade_ao" if use_ao else "shade", fragment="shade_frag.glsl",
-                                    samplers=tuple(samplers), outputs=(("VEC4", "out_combined"),),
-                                    defines=(("USE_AO", "1"),) if use_ao else (), **full)  # fmt: skip
-        if kind == "resolve":
-            factor, use_ao = key[1], key[2]
-            samplers = (("FLOAT_2D", "combined_tex"), ("FLOAT_2D", "geo0")) + (
-                (("FLOAT_2D", "ao_tex"),) if use_ao else ()
-            )
-            return shader_lib.build(f"resolve{factor}", fragment="resolve_frag.glsl", samplers=samplers,
-                                    outputs=(("VEC4", "out_combined"), ("VEC4", "out_geo"), ("VEC4", "out_ao")),
-                                    defines=(("AA_FACTOR", str(int(factor))),) + ((("USE_AO", "1"),) if use_ao else ()),
-                                    **full)  # fmt: skip
-        raise KeyError(key)
+    def texture(self, key: str, attachment: str) -> gpu.types.GPUTexture:
+        return self.targets[key].texture(attachment)
 
-    @staticmethod
-    def _compile_points(sprite: bool, with_contact: bool):
-        """The G-buffer's sphere impostors: point sprites (attributes from the vertex buffer)
-        or instanced quads (from textures by gl_InstanceID); the same fragment shader."""
-        flat = (("VEC4", "v_sphere"), ("VEC3", "v_color"))
-        contact_in = (("VEC4", "contact_a"), ("VEC4", "contact_b")) if with_contact else ()
-        if with_contact:
-            flat += (("VEC4", "v_contact_a"), ("VEC4", "v_contact_b"))
-        if sprite:
-            stage = dict(vertex_in=(("VEC4", "pos_r"), ("VEC4", "col")) + contact_in, flat=flat + (("VEC4", "v_pixel"),),
-                         push=(("VEC3", "batch_offset"), ("FLOAT", "sprite_limit")))  # fmt: skip
-        else:
-            samplers = (("FLOAT_2D", "points_tex"), ("FLOAT_2D", "colors_tex"))
-            stage = dict(vertex_in=(("VEC2", "corner"),), smooth=(("VEC3", "v_q"),), flat=flat,
-                         samplers=samplers + tuple(("FLOAT_2D", name) for _, name in contact_in),
-                         push=(("INT", "tex_width"), ("INT", "first_point"), ("VEC3", "batch_offset"),
-                               ("FLOAT", "sprite_limit")))  # fmt: skip
-        kind = "sprites" if sprite else "points"
-        return shader_lib.build(
-            f"{kind}_contact" if with_contact else kind,
-            f"gbuffer_{kind}_vert.glsl",
-            "gbuffer_points_frag.glsl",
-            outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("VEC2", "out_thick")),
-            defines=((("SPRITE", "1"),) if sprite else ()) + ((("CONTACT", "1"),) if with_contact else ()),
-            depth_write=True,
-            **stage,
-        )
+    def textures(self, inputs: dict) -> dict:
+        """Sampler name -> texture, for a pass's inputs (sampler name -> (target, attachment))."""
+        return {name: self.texture(*src) for name, src in inputs.items()}
 
     @property
     def quad_batch(self):
         if self._quad is None:
             corners = np.array([(-1, -1), (1, -1), (-1, 1), (1, 1)], np.float32)
-            self._quad = batch_for_shader(self.shader(("points", False)), "TRI_STRIP", {"corner": corners})
+            self._quad = batch_for_shader(self.shader(impostor_spec(False, False)), "TRI_STRIP", {"corner": corners})
         return self._quad
 
     def draw_fullscreen(self, target: Target, shader, samplers: dict):
@@ -912,7 +964,7 @@ class Renderer:
                 "nor": np.ascontiguousarray(frame.tri_normals, np.float32),
                 "col": np.ascontiguousarray(frame.tri_colors, np.float32),
             }
-            self.surface_batch = batch_for_shader(self.shader(("surface",)), "TRIS", verts)
+            self.surface_batch = batch_for_shader(self.shader(SURFACE_SPEC), "TRIS", verts)
 
     # -- one frame -------------------------------------------------------------------
     def render(self, frame: FrameInput, config: ChainConfig, timing: bool = False, upload: bool = True,
@@ -952,23 +1004,24 @@ class Renderer:
         key: object = (self.geometry_key, frame.view_key(), self.sprite_limit)
         fresh = False
         for p in self.chain:
-            key = (key, p.name, stage_params(p, config))
+            key = (key, p.name, p.params(config))
             if not fresh and self.stage_keys.get(p.name) == key:
                 continue  # output still valid
             fresh = True  # everything after a stage that ran must run too
             t0 = time.perf_counter()
             p.run(self)
             if timing:
-                p.output(self).finish()
+                self.targets[p.output[0]].finish()
             stages.append((p.name, (time.perf_counter() - t0) * 1e3))
             self.stage_keys[p.name] = key
             self.ran.append(p.name)
         return stages
 
-    def ao_target(self) -> Target | None:
+    def ao_output(self) -> tuple | None:
+        """(target, attachment) of the AO pass of the last render, None without AO."""
         for p in reversed(self.chain):
-            if isinstance(p, (BlurPass, PointAOPass, GTAOPass, SSAOPass)):
-                return p.output(self)
+            if p.ao:
+                return p.output
         return None
 
     def read_passes(self, frame: FrameInput, names=("Combined", "AO", "Depth", "Normal"), factor: int = 1) -> dict:
@@ -981,29 +1034,23 @@ class Renderer:
         own size is read back."""
         out = {}
         w, h = self.full_size[0] // factor, self.full_size[1] // factor
-        ao_t = self.ao_target()
+        ao = self.ao_output()
         if factor > 1:
-            t = self.resolve(factor, ao_t if "AO" in names else None)
-            combined, geo_src, ao_src, thick = (t, 0), (t, 1), (t, 2) if ao_t is not None else None, None
+            use_ao = ao is not None and "AO" in names
+            self.resolve(factor, ao if use_ao else None)
+            combined, geo_src, ao_src, thick = ("resolve", "combined"), ("resolve", "geo"), None, None
+            ao_src = ("resolve", "ao") if use_ao else None
         else:
-            gb = self.targets["gbuffer"]
-            combined, geo_src, ao_src, thick = (
-                (self.targets["combined"], 0),
-                (gb, 1),
-                (ao_t, 0) if ao_t else None,
-                (gb, 2),
-            )
+            combined, geo_src, ao_src, thick = ShadePass.output, ("gbuffer", "geo"), ao, ("gbuffer", "thick")
         if "Combined" in names:
-            out["Combined"] = combined[0].read(combined[1], 4)
+            out["Combined"] = self.targets[combined[0]].read(combined[1], 4)
         geo = None
         if "Depth" in names or "Normal" in names:
-            geo = geo_src[0].read(geo_src[1], 4)
-            if thick is not None:
-                geo = np.concatenate(
-                    [geo, thick[0].read(thick[1], 2)], axis=-1
-                )  # + thickness, contact: the twin's layout
+            geo = self.targets[geo_src[0]].read(geo_src[1], 4)
+            if thick is not None:  # + thickness, contact: the twin's layout
+                geo = np.concatenate([geo, self.targets[thick[0]].read(thick[1], 2)], axis=-1)
         if "AO" in names:
-            out["AO"] = ao_src[0].read(ao_src[1], 2)[..., 0] if ao_src is not None else np.ones((h, w), np.float32)
+            out["AO"] = self.targets[ao_src[0]].read(ao_src[1], 2)[..., 0] if ao_src else np.ones((h, w), np.float32)
         if "Depth" in names:
             out["Depth"] = np.where(geo[..., 1] > 0, geo[..., 0], contract.PASS_BACKGROUND_DEPTH).astype(np.float32)
         if "Normal" in names:
@@ -1015,15 +1062,16 @@ class Renderer:
             out["_geo"] = geo
         return out
 
-    def resolve(self, factor: int, ao: Target | None) -> Target:
-        """The image-size target of the last render's sub-pixels filtered down: (Combined,
-        G-buffer-style geometry (nearest depth, coverage, mean normal), AO)."""
+    def resolve(self, factor: int, ao: tuple | None) -> Target:
+        """The image-size target "resolve" of the last render's sub-pixels filtered down
+        (RESOLVED: Combined, G-buffer-style geometry (nearest depth, coverage, mean normal),
+        AO); ``ao`` is the (target, attachment) of the AO to filter, None for none."""
         w, h = self.full_size[0] // factor, self.full_size[1] // factor
-        t = self.target("resolve", (w, h), ("RGBA32F", "RGBA32F", "RGBA32F"))
-        samplers = {"combined_tex": self.targets["combined"].textures[0], "geo0": self.targets["gbuffer"].textures[1]}
+        t = self.target("resolve", (w, h), RESOLVED)
+        inputs = {"combined_tex": ShadePass.output, "geo0": ("gbuffer", "geo")}
         if ao is not None:
-            samplers["ao_tex"] = ao.textures[0]
-        self.draw_fullscreen(t, self.shader(("resolve", factor, ao is not None)), samplers)
+            inputs["ao_tex"] = ao
+        self.draw_fullscreen(t, self.shader(resolve_spec(factor, ao is not None)), self.textures(inputs))
         return t
 
     def free(self):
@@ -1120,13 +1168,14 @@ def overlay_furniture(frame: FrameInput, config: ChainConfig, combined: np.ndarr
     from . import furniture
 
     h, w = combined.shape[:2]
-    canvas = Target.__new__(Target)
+    canvas = Target.__new__(Target)  # a target around a texture that holds the image already
     canvas.size, canvas.depth = (w, h), None
+    canvas.attachments, canvas.names = (("combined", "RGBA32F"),), ("combined",)
     canvas.textures = [gpu.types.GPUTexture((w, h), format="RGBA32F", data=float_buffer(combined))]
     canvas.fb = gpu.types.GPUFrameBuffer(color_slots=tuple(canvas.textures))
     try:
         furniture.draw(canvas, frame, config)
-        return canvas.read(0, 4)
+        return canvas.read("combined", 4)
     finally:
         canvas.fb = canvas.textures = None
 
