@@ -107,7 +107,7 @@ class SpriteBaseline:
 
 
 class Before:
-    """The G-buffer of an earlier revision, in this process: its pointao_addon/chain.py and
+    """The G-buffer of an earlier revision, in this process: its pointao_addon/gpu/chain.py and
     shaders/ read from git (``git show REV:...``), the rest of the package as it is now, so its
     stage runs beside this one's on the same data and load."""
 
@@ -125,9 +125,14 @@ class Before:
         self.sources = {}
         self._show = show
         self._lib = shader_lib
-        mod = types.ModuleType("pointao.pointao_addon._chain_before")
-        mod.__package__ = "pointao.pointao_addon"
-        exec(compile(show("pointao_addon/chain.py"), f"{rev}:pointao_addon/chain.py", "exec"), mod.__dict__)
+        mod = types.ModuleType("pointao.pointao_addon.gpu._chain_before")
+        mod.__package__ = "pointao.pointao_addon.gpu"
+        try:
+            source = show("pointao_addon/gpu/chain.py")
+        except subprocess.CalledProcessError:
+            raise SystemExit(f"--before {rev}: that revision predates pointao_addon/gpu/ (the layers); "
+                             "compare against a later one") from None  # fmt: skip
+        exec(compile(source, f"{rev}:pointao_addon/gpu/chain.py", "exec"), mod.__dict__)
         self.module = mod
 
     def glsl(self, name):

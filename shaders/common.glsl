@@ -1,8 +1,9 @@
-/* Constants shared with pointao_addon/reference.py arrive as defines from shader_lib
- * (BACKGROUND_Z, NEAR_STEPS, FAR_STEPS, ...): one source, the Python module. */
+/* Constants shared with the NumPy twin (pointao_addon/core/reference.py) arrive as defines
+ * from gpu/shader_lib.py (BACKGROUND_Z, NEAR_STEPS, PATTERN, ...), and the FrameData and
+ * KernelData blocks are generated: one source, pointao_addon/core/contract.py. */
 
 /* Shared helpers: octahedral normal encoding and guarded normalisation.
- * Twins: oct_encode / oct_decode / safe_normalize in pointao_addon/reference.py. */
+ * Twins: oct_encode / oct_decode / safe_normalize in pointao_addon/core/reference.py. */
 
 vec3 safe_normalize(vec3 v, vec3 fallback)
 {

@@ -1,4 +1,4 @@
-"""The object-space contact term (pointao_addon/contact.py): against ray casting, its bounds,
+"""The object-space contact term (pointao_addon/core/contact.py): against ray casting, its bounds,
 hard inputs, and the G-buffer's per-pixel value against the NumPy evaluation."""
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""The GLSL chain against its NumPy twin (pointao_addon/reference.py) on the same G-buffer."""
+"""The GLSL chain against its NumPy twin (pointao_addon/core/reference.py) on the same G-buffer."""
 
 import numpy as np
 import pytest
