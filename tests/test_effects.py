@@ -5,6 +5,7 @@ import bpy  # noqa: F401  (imported first: it provides the gpu module chain.py n
 import numpy as np
 import pytest
 
+from pointao.pointao_addon.core import settings
 from pointao.pointao_addon.core.frame import ChainConfig, FrameInput
 from pointao.pointao_addon.gpu.chain import Renderer, build_chain
 
@@ -181,3 +182,35 @@ def test_tiled_render_matches_one_big_image(gpu):
     np.testing.assert_allclose(tiled["Depth"][fg], whole["Depth"][fg], rtol=1e-5)
     close = np.abs(tiled["AO"] - whole["AO"])[fg] <= 0.02
     assert close.mean() >= 0.99, close.mean()
+
+
+def changed(s):
+    """Another valid value of a setting, inside its range."""
+    if s.kind == "bool":
+        return not s.default
+    if s.kind == "vector":
+        return (-0.6, 0.2, 0.8)
+    if s.kind == "int":
+        return s.default + 1
+    hi = s.max if s.max is not None else s.soft_max
+    return min(s.default * 1.7 + 0.3, 0.9 * hi)
+
+
+@pytest.mark.parametrize("method", ["POINTAO", "GTAO", "SSAO"])
+def test_any_setting_changed_on_a_reused_renderer_gives_a_fresh_renders_picture(renderer, gpu, method):
+    """The reuse cache keys each stage on its params(): a setting a stage reads but does not
+    list would leave its old output in place (the pyramid once kept its old thickness, r0 and
+    reach). Every numeric and on/off setting of the chain, one at a time, both PointAO paths."""
+    fr = frame(scene())
+    names = [s for s in settings.SETTINGS if s.chain and s.kind != "enum"]
+    for half in (True, False) if method == "POINTAO" else (True,):
+        base = dict(method=method, levels=4, samples=8, half_res_outer=half, contact=False)
+        for s in names:
+            cfg = ChainConfig(**base)
+            renderer.render(fr, cfg)
+            setattr(cfg, s.name, changed(s))
+            renderer.render(fr, cfg)
+            cached = renderer.read_passes(fr, ("Combined", "AO"))
+            fresh = gpu(fr, cfg)
+            for name in ("Combined", "AO"):
+                np.testing.assert_array_equal(cached[name], fresh[name], err_msg=f"{method} {s.name} {name}")

@@ -634,7 +634,9 @@ class PyramidPass(Pass):
         self.output = (f"level{levels - 1}", "geo")
 
     def params(self, config):
-        return (self.levels,)
+        # hidden taps count as coverage within thickness x the level's shell width, and the
+        # shell widths follow r0, the reach and depth scaling (pyramid_frag.glsl, reference.downsample)
+        return (self.levels, config.r0, config.radius_scale, config.thickness, config.depth_scaling)
 
     @staticmethod
     def spec(first: bool) -> ShaderSpec:
