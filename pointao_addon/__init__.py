@@ -1,4 +1,4 @@
-"""PointAO's code, in three layers (README, "How the code is laid out"):
+"""PointAO's code, in layers under importers/ (README, "How the code is laid out"):
 
 - core/: NumPy only (frames, the AO reference, colour maps, demos, point preparation);
 - gpu/: the chain of passes on Blender's gpu module (no bpy);

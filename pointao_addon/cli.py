@@ -24,12 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .core import colormaps, demos, settings
+from .core import colormaps, contract, demos, settings
+from .core.frame import THREE_QUARTER
 
 AXIS_CHOICES = ("X", "Y", "Z", "-X", "-Y", "-Z")
 VIEWS = {  # name: (azimuth, elevation) in degrees, as three_quarter_view takes them
     "front": (0.0, 0.0), "back": (180.0, 0.0), "right": (90.0, 0.0), "left": (-90.0, 0.0),
-    "top": (0.0, 90.0), "bottom": (0.0, -90.0), "three-quarter": (-50.0, 28.0),
+    "top": (0.0, 90.0), "bottom": (0.0, -90.0), "three-quarter": THREE_QUARTER,
 }  # fmt: skip
 POINT_OPTIONS = ("radius", "radius_scale", "color_by", "colormap", "color_range", "color", "forward_axis",
                  "up_axis")  # fmt: skip
@@ -70,7 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--method", choices=[m.lower() for m in settings.METHOD_NAMES])
     r.add_argument("--preset", choices=[p.lower() for p in settings.PRESETS])
     r.add_argument("--antialias", type=int, choices=range(1, settings.MAX_ANTIALIAS + 1), metavar="N", help="N x N sub-pixels per pixel "
-                   "(1 = off; default: the scene's setting, 3 for a new scene)")  # fmt: skip
+                   f"(1 = off; default: the scene's setting, {settings.FINAL_ANTIALIAS} for a new scene)")  # fmt: skip
     r.add_argument("--passes", help="folder for Combined/AO/Depth/Normal .npy and .png")
     r.add_argument("--stats", help="JSON file with frame and stage timings")
     r.add_argument("--repeat", type=int, default=0, help="timed frames after one warm-up frame")
@@ -95,7 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
     v = r.add_argument_group("view", "where the camera looks from; it frames everything (not for a .blend "
                              "with a camera unless given)")  # fmt: skip
     v.add_argument("--view", choices=sorted(VIEWS), help="a named view (Blender's numpad views; "
-                   "default three-quarter: azimuth -50, elevation 28)")  # fmt: skip
+                   f"default three-quarter: azimuth {THREE_QUARTER[0]:g}, elevation {THREE_QUARTER[1]:g})")  # fmt: skip
     v.add_argument(
         "--azimuth", type=float, metavar="DEG", help="degrees about Z from the front view (90: from +X, the right)"
     )
@@ -398,7 +399,7 @@ def build_scene(source, args):
             except ReaderError as exc:
                 raise InputError(f"{args.input}: {exc.problem}") from None
             bs.set_world_color(scene, (0.9, 0.9, 0.9))
-            view, extra = (-50.0, 28.0), []
+            view, extra = THREE_QUARTER, []
             positions, radii = bs.world_points(ob)  # georeferenced data lie near 0; the axes applied
         scene.view_settings.view_transform = "Standard"
         if args.width or args.height:
@@ -416,7 +417,7 @@ def build_scene(source, args):
             from .blender.scene_data import collect_geometry
 
             pts, _, tris, _, _ = collect_geometry(bpy.context.evaluated_depsgraph_get(), scene.pointao.default_radius)
-            bs.frame_camera(scene, *bs.bounds_of(pts[:, :3], pts[:, 3], [tris]), *view_of(args, (-50.0, 28.0)),
+            bs.frame_camera(scene, *bs.bounds_of(pts[:, :3], pts[:, 3], [tris]), *view_of(args, THREE_QUARTER),
                             zoom=args.zoom or 1.0)  # fmt: skip
     s = scene.pointao
     if args.method:
@@ -590,7 +591,7 @@ def write_passes(folder: Path, passes: dict):
         elif name == "AO":
             preview = to_uint8(arr, srgb=False)
         elif name == "Depth":
-            fg = arr < 1e9
+            fg = arr < contract.PASS_BACKGROUND_DEPTH
             lo, hi = (arr[fg].min(), arr[fg].max()) if fg.any() else (0.0, 1.0)
             preview = to_uint8(np.where(fg, 1 - (arr - lo) / max(hi - lo, 1e-30), 0), srgb=False)
         else:

@@ -1,10 +1,10 @@
 /* The normal weight's power: sharp (BLUR_POWER_MAX) on spheres of BLUR_SPHERE_PX pixels'
- * radius and more and on faces, where the crevices between spheres are resolved; soft (2) on
- * spheres smaller than half a pixel, where the filter only removes noise (twin: blur_power). */
+ * radius and more and on faces, where the crevices between spheres are resolved; soft
+ * (BLUR_POWER_MIN) on spheres smaller than BLUR_SOFT_PX pixels, where the filter only removes noise (twin: blur_power). */
 float blur_normal_power(float thick, float ppu)
 {
   float rho = (thick < 0.0) ? 1e30 : 0.5 * thick * ppu;
-  return 2.0 + (BLUR_POWER_MAX - 2.0) * smoothstep(0.5, BLUR_SPHERE_PX, rho);
+  return BLUR_POWER_MIN + (BLUR_POWER_MAX - BLUR_POWER_MIN) * smoothstep(BLUR_SOFT_PX, BLUR_SPHERE_PX, rho);
 }
 
 /* Depth- and normal-aware 4x4 filter over the ray tile (twin: blur). The AO stages write

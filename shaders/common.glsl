@@ -45,7 +45,7 @@ float pixels_per_unit(float z)
 int pattern_cell(ivec2 pix)
 {
   const int order[PATTERN_CELLS] = PATTERN;
-  return order[(pix.y & 3) * 4 + (pix.x & 3)];
+  return order[(pix.y % PATTERN_SIDE) * PATTERN_SIDE + (pix.x % PATTERN_SIDE)];
 }
 
 /* Per-pixel kernel rotation of SSAO (twin: rotation_angle). */

@@ -1,5 +1,5 @@
 /* The farthest view depth z in each OCCLUSION_TILE x OCCLUSION_TILE block of the G-buffer
- * (3e38 where a pixel is still background): chunks of points whose nearest possible depth lies
+ * (BACKGROUND_Z where a pixel is still background): chunks of points whose nearest possible depth lies
  * behind it over their whole rectangle are hidden (chain.GBufferPass.draw_points). */
 void main()
 {
@@ -10,7 +10,7 @@ void main()
     for (int x = 0; x < OCCLUSION_TILE; x++) {
       ivec2 p = min(base + ivec2(x, y), size - 1);
       vec4 g = texelFetch(geo, p, 0);
-      far_z = max(far_z, (g.y > 0.0) ? g.x : 3e38);
+      far_z = max(far_z, (g.y > 0.0) ? g.x : BACKGROUND_Z);
     }
   }
   out_tile = vec4(far_z);

@@ -215,7 +215,7 @@ float upsampled_far(vec2 pc, float z0)
   float ppu = pixels_per_unit(z0);
   float lim = frame.shade.z + UPSAMPLE_GAP_PX / max(ppu, 1e-30);
   float wsum = 0.0, vsum = 0.0;
-  float best = 3.4e38, best_v = 1.0;
+  float best = DEPTH_START, best_v = 1.0;
   for (int dy = -1; dy < 3; dy++) {
     for (int dx = -1; dx < 3; dx++) {
       vec2 c = texelFetch(outer_tex, clamp(ivec2(b) + ivec2(dx, dy), ivec2(0), lmax), 0).xy;

@@ -36,7 +36,7 @@ void main()
   ivec2 ssz = textureSize(src, 0);
   const float taps[4] = float[4](1.0, 3.0, 3.0, 1.0);
   float texel = frame.size.x / float(ssz.x); /* a source texel, in level-0 pixels */
-  float zmin = 3.4e38, tol = 0.0;
+  float zmin = DEPTH_START, tol = 0.0;
   vec4 g;
   float th;
   for (int k = 0; k < 16; k++) {

@@ -6,13 +6,13 @@ than a pixel."""
 import bpy  # noqa: F401  (imported first: it provides the gpu module chain.py needs)
 import numpy as np
 import pytest
+from helpers import BG_DEPTH
 
 from pointao.pointao_addon.core.frame import ChainConfig
 from pointao.pointao_addon.core.reference import downsample_passes
 from pointao.pointao_addon.core.settings import FINAL_ANTIALIAS
 from pointao.pointao_addon.gpu.chain import Renderer, render_passes, supersampled
 
-from conftest import BG_DEPTH
 from scenes import frame
 
 

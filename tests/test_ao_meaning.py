@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
+from helpers import BG_DEPTH, assert_finite
 
 from pointao.pointao_addon.core import demos
 from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, perspective
 
-from conftest import BG_DEPTH, assert_finite
 from scenes import frame
 
 METHODS = ["PHONG", "SSAO", "GTAO", "POINTAO"]

@@ -5,10 +5,9 @@ import os
 
 import numpy as np
 import pytest
+from helpers import BG_DEPTH, run_cli
 
 from pointao.pointao_addon.core.images import linear_to_srgb, read_png
-
-from conftest import BG_DEPTH, run_cli
 
 
 @pytest.fixture(scope="module")
@@ -134,7 +133,7 @@ def test_info_json(tmp_path):
 
 
 def test_info_json_on_real_files():
-    from conftest import data
+    from helpers import data
 
     traj = data("mdanalysis", "2r9r-1b.xyz.bz2")  # compressed, ten frames
     info = json.loads(run_cli("info", traj, "--json").stdout)
@@ -191,7 +190,7 @@ def exr_channels(path):
 
 
 def test_frames_of_a_time_series_and_multilayer_exr(tmp_path):
-    from conftest import DUMP
+    from helpers import DUMP
 
     (tmp_path / "run.lammpstrj").write_text(DUMP)
     r = run_cli("render", tmp_path / "run.lammpstrj", "--frames", "1-2", "-o", tmp_path / "f_####.png", "--width", 64)
@@ -297,7 +296,7 @@ def test_bad_render_options_exit_2_with_one_line(tmp_path):
 
 
 def test_info_names_a_cut_last_frame(tmp_path):
-    from conftest import data
+    from helpers import data
 
     whole = data("mdanalysis", "example_longer.gsd").read_bytes()
     part = tmp_path / "cut.gsd"

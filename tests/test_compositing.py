@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-
-from conftest import BG_DEPTH
+from helpers import BG_DEPTH
 
 
 def test_ao_composited_over_cycles_lines_up_and_multiplies(blender, clean_scene, tmp_path):

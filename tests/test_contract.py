@@ -26,48 +26,51 @@ def test_packing_puts_each_member_where_the_layout_says():
     assert contract.FRAME_FLOATS == 16 * 2 + 4 * 8 + 4 * contract.MAX_LEVELS
 
 
+BLOCKS = (("frame", contract.FRAME_LAYOUT), ("kernel", contract.KERNEL_LAYOUT))
+
+
 def member_reader_glsl():
-    """A fragment stage whose pixel i outputs vec4 slot i of FrameData, made from the layout."""
+    """A fragment stage whose pixel i outputs vec4 slot i of FrameData, then of KernelData,
+    made from the layout tables."""
     cases, slot = [], 0
-    for name, typ, count, _ in contract.FRAME_LAYOUT:
-        for k in range(max(count, 1)):
-            if typ == "mat4":
-                for col in range(4):
-                    cases.append(f"  if (i == {slot}) v = frame.{name}[{col}];")
+    for block, layout in BLOCKS:
+        for name, typ, count, _ in layout:
+            for k in range(max(count, 1)):
+                index = f"[{k}]" if count else ""
+                for col in range(4) if typ == "mat4" else (None,):
+                    column = "" if col is None else f"[{col}]"
+                    cases.append(f"  if (i == {slot}) v = {block}.{name}{index}{column};")
                     slot += 1
-            else:
-                cases.append(f"  if (i == {slot}) v = frame.{name}{f'[{k}]' if count else ''};")
-                slot += 1
     body = "\n".join(cases)
     return slot, f"void main()\n{{\n  int i = int(gl_FragCoord.x);\n  vec4 v = vec4(-1.0);\n{body}\n  out_color = v;\n}}\n"
 
 
-def test_every_frame_member_reads_back_from_a_shader(gpu, tmp_path, monkeypatch):
-    """Each float of the packed block gets its own index as its value; a shader built like the
-    chain's (shader_lib.build: generated structs, std140) outputs every vec4 of FrameData, and
-    the image read back is the block: layout, sizes and offsets agree with the GLSL."""
+def test_every_member_of_both_blocks_reads_back_from_a_shader(gpu, tmp_path, monkeypatch):
+    """Each float of the packed blocks gets its own index as its value; a shader built like
+    the chain's (shader_lib.build: generated structs, std140) outputs every vec4 of FrameData
+    and KernelData, and the image read back is the blocks: layout, sizes and offsets agree
+    with the GLSL."""
     import gpu as bgpu
+    from gpu_extras.batch import batch_for_shader
 
     from pointao.pointao_addon.gpu import chain, shader_lib
 
     slots, source = member_reader_glsl()
-    assert slots * 4 == contract.FRAME_FLOATS
+    assert slots * 4 == contract.FRAME_FLOATS + contract.KERNEL_FLOATS
     (tmp_path / "reader_frag.glsl").write_text(source)
-    monkeypatch.setattr(shader_lib, "SHADER_DIR", tmp_path)
     for name in ("common.glsl", "fullscreen_vert.glsl"):
-        (tmp_path / name).write_text((shader_lib.Path(shader_lib.__file__).parents[2] / "shaders" / name).read_text())
+        (tmp_path / name).write_text((shader_lib.SHADER_DIR / name).read_text())
+    monkeypatch.setattr(shader_lib, "SHADER_DIR", tmp_path)
     shader_lib.glsl.cache_clear()
     try:
         shader = shader_lib.build("contract", "fullscreen_vert.glsl", "reader_frag.glsl", vertex_in=(("VEC2", "pos"),))
     finally:
         shader_lib.glsl.cache_clear()
     block = np.arange(contract.FRAME_FLOATS, dtype=np.float32)
-    kernel = np.zeros(contract.KERNEL_FLOATS, np.float32)
+    kernel = np.arange(contract.FRAME_FLOATS, contract.FRAME_FLOATS + contract.KERNEL_FLOATS, dtype=np.float32)
     frame_ubo = bgpu.types.GPUUniformBuf(chain.float_buffer(block))
     kernel_ubo = bgpu.types.GPUUniformBuf(chain.float_buffer(kernel))
     target = chain.Target((slots, 1), (("slot", "RGBA32F"),))
-    from gpu_extras.batch import batch_for_shader
-
     tri = batch_for_shader(shader, "TRIS", {"pos": np.array([(-1, -1), (3, -1), (-1, 3)], np.float32)})
     with target.fb.bind():
         bgpu.state.viewport_set(0, 0, slots, 1)
@@ -77,10 +80,36 @@ def test_every_frame_member_reads_back_from_a_shader(gpu, tmp_path, monkeypatch)
         tri.draw(shader)
     got = target.read("slot", 4).ravel()
     del tri, target, frame_ubo, kernel_ubo, shader
-    np.testing.assert_array_equal(got, block)
+    np.testing.assert_array_equal(got, np.concatenate([block, kernel]))
 
 
-def test_shared_constants_reach_glsl_with_the_twins_values():
+def test_packing_fills_every_member(monkeypatch):
+    """pack_frame writes each FrameData member (a member added to the table but never
+    packed would read zeros); pack_kernel writes the SSAO offsets where the shader reads them."""
+    from pointao.pointao_addon.gpu import chain
+
+    from scenes import frame
+
+    written = []
+    real = contract.put
+    monkeypatch.setattr(contract, "put", lambda block, member, value, *a: (written.append(member),
+                                                                          real(block, member, value, *a)))  # fmt: skip
+    fr = frame(np.array([[0.0, 0.0, 0.0, 0.5], [1.0, 0.0, 0.0, 0.5]]), 32, 24)
+    packed = chain.pack_frame(fr, ChainConfig(), ref.level_sizes(32, 24, 3))
+    assert sorted(written) == sorted(name for name, *_ in contract.FRAME_LAYOUT)
+    assert packed.size == contract.FRAME_FLOATS
+    kernel = chain.pack_kernel(ChainConfig(method="SSAO", samples=12)).reshape(-1, 4)
+    assert kernel.size == contract.KERNEL_FLOATS and len(kernel) == contract.MAX_LEVELS * contract.MAX_SAMPLES
+    np.testing.assert_allclose(kernel[:12, :3], ref.ssao_kernel(12), rtol=1e-6)
+    assert not kernel[12:].any()
+
+
+# values common enough that a shader writes them for other reasons
+COMMON = {0.0, 0.25, 0.5, 1.0, 2.0, 3.0, 4.0}
+OWN_NUMBERS = {("shade_frag.glsl", 32.0)}  # Blinn-Phong's exponent, not the blur's power
+
+
+def test_shared_constants_reach_glsl_with_the_twins_values(blender):
     from pointao.pointao_addon.gpu import shader_lib
 
     defines = dict(shader_lib.SHARED_DEFINES)
@@ -94,10 +123,18 @@ def test_shared_constants_reach_glsl_with_the_twins_values():
     x, y = np.meshgrid(np.arange(4), np.arange(4))
     assert list(ref.pattern_cell(x, y).ravel()) == list(contract.PATTERN)  # the twin reads the same table
     assert "struct FrameData" in shader_lib.BLOCKS_SOURCE and f"level_size[{contract.MAX_LEVELS}]" in shader_lib.BLOCKS_SOURCE
-    # no shader carries its own copy of a shared number
-    for path in shader_lib.SHADER_DIR.glob("*.glsl"):
-        text = path.read_text()
-        assert "int[16](0, 8" not in text and "vec4 v[512]" not in text, path.name
+    # no shader carries its own copy of a shared number (nor the struct, nor the pattern table)
+    import re
+
+    numbers = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][-+]?\d+)?|\d+[eE][-+]?\d+|\.\d+)")
+    for path in sorted(shader_lib.SHADER_DIR.glob("*.glsl")):
+        text = re.sub(r"/\*.*?\*/", "", path.read_text(), flags=re.S)
+        assert "struct FrameData" not in text and "int[16](0, 8" not in text, path.name
+        found = {float(t) for t in numbers.findall(text)}
+        for name in contract.SHARED:
+            value = getattr(contract, name)
+            if isinstance(value, float) and value not in COMMON and (path.name, value) not in OWN_NUMBERS:
+                assert value not in found, f"{path.name} writes {name}'s value {value} as a literal"
 
 
 def test_chain_config_and_the_twin_take_their_defaults_from_the_settings_table():

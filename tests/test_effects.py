@@ -4,12 +4,12 @@ for, and a renderer reuses every stage whose inputs did not change."""
 import bpy  # noqa: F401  (imported first: it provides the gpu module chain.py needs)
 import numpy as np
 import pytest
+from helpers import BG_DEPTH
 
 from pointao.pointao_addon.core import settings
 from pointao.pointao_addon.core.frame import ChainConfig, FrameInput
 from pointao.pointao_addon.gpu.chain import Renderer, build_chain
 
-from conftest import BG_DEPTH
 from scenes import frame
 
 CHAINS = [

@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
+from helpers import BG_DEPTH
 
 from pointao.pointao_addon.blender import engine
 from pointao.pointao_addon.blender.compositor import render_layers_node
-
-from conftest import BG_DEPTH
 
 SOCKET_CHANNELS = {"VALUE": 1, "VECTOR": 3, "RGBA": 4}
 

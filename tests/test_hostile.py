@@ -15,6 +15,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import hostile  # noqa: E402
+from helpers import data, need  # noqa: E402
 
 HOSTILE = hostile.HERE
 ANY = object()
@@ -100,11 +101,9 @@ def test_a_truncated_gsd_frame_is_left_out_with_a_note(tmp_path):
     frame is not counted, and the note says why."""
     from pointao.importers import read
 
-    src = Path(__file__).parent / "data" / "mdanalysis" / "example_longer.gsd"
-    if not src.exists():
-        pytest.skip("run tools/fetch_test_data.py")
-    data = src.read_bytes()
-    (tmp_path / "cut.gsd").write_bytes(data[:-100])
+    src = data("mdanalysis", "example_longer.gsd")
+    raw = src.read_bytes()
+    (tmp_path / "cut.gsd").write_bytes(raw[:-100])
     ps = read(tmp_path / "cut.gsd")
     whole = read(src)
     assert ps.frame_count == whole.frame_count - 1
@@ -156,7 +155,7 @@ def test_a_reader_process_that_dies_is_one_error(tmp_path, monkeypatch, capfd, h
     ReaderError and nothing reaches stderr."""
     from pointao.importers import ReaderError, isolate, read
 
-    pytest.importorskip("pye57")
+    need("pye57")
     good = tmp_path / "good.e57"
     hostile.tiny_e57(good)
     assert read(good).count == 10

@@ -3,8 +3,7 @@ Mesh to Points, exact origins for huge coordinates, time series, and no trace on
 
 import numpy as np
 import pytest
-
-from conftest import DUMP, EXTXYZ, data
+from helpers import DUMP, EXTXYZ, data
 
 
 def scene_state(bpy):
@@ -144,9 +143,9 @@ def test_time_series_follows_the_scene_frame(blender, clean_scene, tmp_path):
 
 
 def test_compressed_real_trajectory_follows_the_scene_frame(blender, clean_scene):
-    from pointao.importers import read
+    from helpers import data
 
-    from conftest import data
+    from pointao.importers import read
 
     bpy = blender
     path = data("mdanalysis", "2r9r-1b.xyz.bz2")  # ten frames, read one at a time from the bz2 stream
@@ -219,7 +218,7 @@ REAL_BAD = {  # other projects' broken test files (tools/fetch_test_data.py): so
 
 @pytest.mark.parametrize("name", REAL_BAD)
 def test_real_broken_files_leave_the_scene_as_it_was(blender, clean_scene, name):
-    from conftest import data
+    from helpers import data
 
     bpy = blender
     source, problem = REAL_BAD[name]
@@ -236,7 +235,7 @@ def test_real_broken_files_leave_the_scene_as_it_was(blender, clean_scene, name)
                                                ("assimp", "issue623.ply", 24),
                                                ("ase", "opls_structure_ext.xyz", 3)])  # fmt: skip
 def test_real_files_import_as_one_object(blender, clean_scene, source, name, count):
-    from conftest import data
+    from helpers import data
 
     bpy = blender
     assert run_import(bpy, data(source, name)) == {"FINISHED"}

@@ -4,8 +4,7 @@ after the import are applied from the file."""
 
 import numpy as np
 import pytest
-
-from conftest import data
+from helpers import data
 
 
 def run_import(bpy, path, **kw):
@@ -169,3 +168,23 @@ def test_axis_options_stand_a_y_up_scan_up(blender, clean_scene):
     with pytest.raises(RuntimeError, match="bunnyFloat.e57.*forward and up axes must differ"):
         run_import(bpy, path, forward_axis="Y", up_axis="NEGATIVE_Y")
     assert set(bpy.data.objects) == before
+
+
+def test_import_option_defaults_are_one_table(blender):
+    """The import operator, an object's import settings and a script's Options() start from
+    the same defaults (core.points.IMPORT_DEFAULTS)."""
+    import bpy
+
+    from pointao.pointao_addon.core.points import IMPORT_DEFAULTS, Options
+
+    groups = [bpy.types.Object.bl_rna.properties["pointao_import"].fixed_type.properties,
+              bpy.ops.import_scene.pointao_points.get_rna_type().properties]  # fmt: skip
+    opt = Options()
+    for name, default in IMPORT_DEFAULTS.items():
+        for props in groups:
+            p = props[name]
+            value = tuple(p.default_array) if getattr(p, "is_array", False) else p.default
+            assert value == pytest.approx(default) if isinstance(default, tuple) else value == default, name
+        assert getattr(opt, name) == default, name
+    with pytest.raises(TypeError, match="unknown import options: colour"):
+        Options(colour="red")

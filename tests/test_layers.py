@@ -1,7 +1,9 @@
-"""The layers of pointao_addon/ (README, "How the code is laid out"): core/ imports neither
-Blender nor the other layers, gpu/ imports no bpy and nothing of blender/. Checked on every
-import statement, including those inside functions, and by importing core/ in a process where
-bpy and gpu cannot be imported."""
+"""The layers (README, "How the code is laid out"): importers/ and pointao_addon/core/ import
+neither Blender nor the layers above them, pointao_addon/gpu/ imports no bpy and nothing of
+blender/. Checked on every import statement of every module below each folder (inside
+functions too, relative or absolute, and importlib.import_module / __import__ of a constant
+name), and by importing importers/ and core/ in a process where Blender's modules cannot be
+imported."""
 
 import ast
 import subprocess
@@ -11,60 +13,92 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-ADDON = ROOT / "pointao_addon"
 BLENDER_ONLY = {"bpy", "bpy_extras", "bl_ui", "bmesh", "addon_utils"}
 GPU_SIDE = {"gpu", "gpu_extras", "blf", "mathutils"}
+# folder -> (modules it must not import, parts of pointao it must not reach)
 FORBIDDEN = {
-    "core": (BLENDER_ONLY | GPU_SIDE, {"gpu", "blender", "cli"}),
-    "gpu": (BLENDER_ONLY, {"blender", "cli"}),
+    "importers": (BLENDER_ONLY | GPU_SIDE, {"pointao_addon"}),
+    "pointao_addon/core": (BLENDER_ONLY | GPU_SIDE, {"pointao_addon.gpu", "pointao_addon.blender", "pointao_addon.cli"}),
+    "pointao_addon/gpu": (BLENDER_ONLY, {"pointao_addon.blender", "pointao_addon.cli"}),
 }
 
 
-def imports(path: Path):
-    """(top-level module, layer of pointao_addon it reaches or None, line) of every import."""
-    layer = path.parent.name
+def package_of(path: Path) -> list[str]:
+    """['pointao', 'pointao_addon', 'core', ...] for a module file (its package)."""
+    return ["pointao"] + list(path.parent.relative_to(ROOT).parts)
+
+
+def imports(path: Path, package: list[str] | None = None):
+    """(absolute dotted name, line) of everything a module imports."""
+    package = package or package_of(path)
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
             for alias in node.names:
-                yield alias.name.split(".")[0], None, node.lineno
+                yield alias.name, node.lineno
         elif isinstance(node, ast.ImportFrom):
-            if node.level == 0:
-                yield node.module.split(".")[0], None, node.lineno
-                continue
-            # resolve the relative import against the file's package
-            parts = ["pointao", "pointao_addon", layer][: 3 - (node.level - 1)]
-            target = parts + (node.module.split(".") if node.module else [])
-            names = [a.name for a in node.names] if node.module is None else []
-            reached = {target[2]} if len(target) > 2 else set(names)
-            for r in reached or {None}:
-                yield None, r, node.lineno
+            if node.level:
+                base = package[: len(package) - (node.level - 1)]
+            else:
+                base = []
+            target = base + (node.module.split(".") if node.module else [])
+            for alias in node.names:  # 'from .. import gpu' reaches pointao_addon.gpu
+                yield ".".join(target + [alias.name]), node.lineno
+        elif isinstance(node, ast.Call):
+            func = node.func
+            name = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", "")
+            if name in ("import_module", "__import__") and node.args and isinstance(node.args[0], ast.Constant):
+                yield str(node.args[0].value).lstrip("."), node.lineno
 
 
-@pytest.mark.parametrize("layer", sorted(FORBIDDEN))
-def test_layer_imports(layer):
-    modules, layers = FORBIDDEN[layer]
-    files = sorted((ADDON / layer).glob("*.py"))
-    assert files, f"no modules in pointao_addon/{layer}"
+def breaks(name: str, modules: set, reached: set) -> bool:
+    top = name.split(".")[0]
+    inside = name.split(".", 1)[1] if name.startswith("pointao.") else ""
+    return top in modules or any(inside == r or inside.startswith(r + ".") for r in reached)
+
+
+@pytest.mark.parametrize("folder", sorted(FORBIDDEN))
+def test_layer_imports(folder):
+    modules, reached = FORBIDDEN[folder]
+    files = sorted((ROOT / folder).rglob("*.py"))
+    assert files, f"no modules in {folder}"
     bad = [
-        f"{f.relative_to(ROOT)}:{line} imports {mod or 'pointao_addon.' + reached}"
+        f"{f.relative_to(ROOT)}:{line} imports {name}"
         for f in files
-        for mod, reached, line in imports(f)
-        if mod in modules or reached in layers
+        for name, line in imports(f)
+        if breaks(name, modules, reached)
     ]
     assert not bad, "layer rule broken:\n" + "\n".join(bad)
 
 
-def test_the_checker_sees_a_violation(tmp_path):
-    bad = tmp_path / "core" / "bad.py"
-    bad.parent.mkdir()
-    bad.write_text("def f():\n    import bpy\n    from ..gpu import chain\n    from .. import blender\n")
-    found = list(imports(bad))
-    assert ("bpy", None, 2) in found and (None, "gpu", 3) in found and (None, "blender", 4) in found
+def test_the_checker_sees_every_kind_of_violation(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text(
+        "import importlib\n"
+        "def f():\n"
+        "    import bpy\n"
+        "    from ..gpu import chain\n"
+        "    from .. import blender\n"
+        "    from pointao.pointao_addon.gpu import shader_lib\n"
+        "    importlib.import_module('mathutils')\n"
+        "    __import__('gpu_extras.batch')\n"
+    )
+    modules, reached = FORBIDDEN["pointao_addon/core"]
+    found = [(name, line) for name, line in imports(bad, ["pointao", "pointao_addon", "core"])
+             if breaks(name, modules, reached)]  # fmt: skip
+    assert [line for _, line in found] == [3, 4, 5, 6, 7, 8], found
+    # and in a sub-folder of a layer, which the test walks too
+    sub = ROOT / "pointao_addon" / "core"
+    assert all(p.is_relative_to(sub) for p in sub.rglob("*.py"))
 
 
-def test_core_imports_without_blender():
-    """Every core module imports where bpy, gpu and mathutils do not exist."""
-    mods = [f"pointao.pointao_addon.core.{f.stem}" for f in sorted((ADDON / "core").glob("*.py"))]
+def test_pure_layers_import_without_blender():
+    """Every module of importers/ and core/ imports where bpy, gpu and mathutils do not exist."""
+    mods = [
+        ".".join(["pointao", *f.relative_to(ROOT).with_suffix("").parts])
+        for folder in ("importers", "pointao_addon/core")
+        for f in sorted((ROOT / folder).rglob("*.py"))
+    ]
+    mods = [m.removesuffix(".__init__") for m in mods]
     code = (
         "import sys\n"
         "class Block:\n"

@@ -2,6 +2,7 @@
 NaN or Inf and every value stays inside its documented range."""
 
 import numpy as np
+from helpers import BG_DEPTH, assert_finite
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -14,8 +15,6 @@ from pointao.pointao_addon.core.frame import (
     perspective,
     three_quarter_view,
 )
-
-from conftest import BG_DEPTH, assert_finite
 
 BLOB = np.column_stack([demos.argon(800).positions, demos.argon(800).radii])
 

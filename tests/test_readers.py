@@ -4,10 +4,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import DUMP, EXTXYZ, data, need
 
 from pointao.importers import ReaderError, read
-
-from conftest import DUMP, EXTXYZ, data
 
 PTS = np.array([[0.0, 1.0, 2.0], [3.5, -4.25, 5.0], [1e3, 2e-3, -7.0]])
 
@@ -508,7 +507,7 @@ def test_pcd_failures(tmp_path):
 
 def test_gsd_written_by_the_gsd_package(tmp_path):
     """Files written by HOOMD's own gsd package: frames, types, defaults from frame 0."""
-    gsd_hoomd = pytest.importorskip("gsd.hoomd")
+    gsd_hoomd = need("gsd.hoomd")
     path = tmp_path / "run.gsd"
     with gsd_hoomd.open(str(path), "w") as traj:
         f = gsd_hoomd.Frame()
@@ -544,7 +543,7 @@ def test_gsd_failures(tmp_path):
 
 
 def test_e57_scans_with_poses_and_invalid_points(tmp_path):
-    pye57 = pytest.importorskip("pye57")
+    pye57 = need("pye57")
     path = tmp_path / "two.e57"
     e = pye57.E57(str(path), mode="w")
     n = 5
@@ -569,7 +568,7 @@ def test_e57_scans_with_poses_and_invalid_points(tmp_path):
 @pytest.mark.parametrize("text_mode,byte_order", [(True, "="), (False, "<"), (False, ">")],
                          ids=["ascii", "binary-le", "binary-be"])  # fmt: skip
 def test_ply_written_by_the_plyfile_package(tmp_path, text_mode, byte_order):
-    plyfile = pytest.importorskip("plyfile")
+    plyfile = need("plyfile")
     vertex = np.array([(0.0, 1.0, 2.0, 10, 20, 30, 0.5), (3.5, -4.25, 5.0, 40, 50, 60, 1.5),
                        (1000.0, 0.002, -7.0, 70, 80, 90, 2.5)],
                       dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
@@ -587,7 +586,7 @@ def test_ply_written_by_the_plyfile_package(tmp_path, text_mode, byte_order):
 
 @pytest.mark.parametrize("byte_order", ["<", ">"])
 def test_ply_float32_fast_path_keeps_the_stored_values(tmp_path, byte_order):
-    plyfile = pytest.importorskip("plyfile")
+    plyfile = need("plyfile")
     n = 5003  # not a multiple of the 1,024-point rows the bounds and offsets work in
     rng = np.random.default_rng(7)
     v = np.empty(n, [("x", "f4"), ("y", "f4"), ("z", "f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),

@@ -6,14 +6,11 @@ atoms lie in their cell, a broken file gets the message that names its problem."
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
+from helpers import DATA, data, missing, need
 
 from pointao.importers import ReaderError, read
-
-from conftest import DATA, data
 
 
 def all_frames(ps):
@@ -151,7 +148,7 @@ def test_extended_xyz_with_comma_lattice_and_string_columns():
 # ------------------------------------------------------------------ HOOMD GSD
 @pytest.mark.parametrize("name", ["example.gsd", "example_bonds.gsd", "example_longer.gsd"])
 def test_gsd_version_1_files_match_the_gsd_package(name):
-    gsd_hoomd = pytest.importorskip("gsd.hoomd")
+    gsd_hoomd = need("gsd.hoomd")
     path = data("mdanalysis", name)
     ps = read(path)
     with gsd_hoomd.open(str(path), "r") as traj:
@@ -231,7 +228,7 @@ def test_ply_truncated_and_empty_files_are_named():
 
 # ------------------------------------------------------------------ E57 (e57 package)
 def test_e57_scans_read_with_their_fields():
-    pye57 = pytest.importorskip("pye57")
+    pye57 = need("pye57")
     bunny = read(data("e57", "bunnyFloat.e57"))
     assert bunny.count == 30571 and np.isfinite(bunny.positions).all()
     assert np.ptp(bunny.positions, axis=0).max() < 0.3  # the Stanford bunny, in metres
@@ -250,8 +247,8 @@ def test_e57_scans_read_with_their_fields():
 def test_e57_bundled_reader_agrees_with_libe57format(name, monkeypatch):
     """The e57 package (the Rust e57 crate, bundled) against pye57 (libE57Format, the reference):
     two independent implementations, the same points, colours and intensity."""
-    pytest.importorskip("pye57")
-    pytest.importorskip("e57")
+    need("pye57")
+    need("e57")
     path = data("e57", name)
     reference = read(path)
     monkeypatch.setitem(__import__("sys").modules, "pye57", None)  # as in Blender, where only e57 is bundled
@@ -266,8 +263,8 @@ def test_e57_bundled_reader_agrees_with_libe57format(name, monkeypatch):
 
 
 def test_e57_bundled_reader_on_files_without_scans_and_damaged_ones(tmp_path, monkeypatch):
-    pye57 = pytest.importorskip("pye57")
-    pytest.importorskip("e57")
+    pye57 = need("pye57")
+    need("e57")
     empty = pye57.E57(str(tmp_path / "noscans.e57"), mode="w")  # a valid file that holds no scan
     empty.close()
     good = data("e57", "bunnyFloat.e57").read_bytes()
@@ -294,11 +291,8 @@ def test_damaged_real_files_give_a_reader_error_or_points(tmp_path):
 
     sources = sorted(p for p in DATA.glob("*/*") if p.is_file() and 0 < p.stat().st_size < 1_000_000
                      and p.parent.name != "hostile")  # fmt: skip
-    if len(sources) < 20:  # fails in CI, skips elsewhere, as every missing test file (conftest.data)
-        message = "run tools/fetch_test_data.py (make test does)"
-        if os.environ.get("CI"):
-            pytest.fail(message)
-        pytest.skip(message)
+    if len(sources) < 20:  # fails in CI, skips elsewhere, as every missing test file (helpers.data)
+        missing("run tools/fetch_test_data.py (make test does)")
     rng = random.Random(20261214)
     outcomes = {"points": 0, "error": 0}
     for trial in range(120):

@@ -3,12 +3,11 @@ for elements, never black) and the view's clip range: pure NumPy parts and the i
 
 import numpy as np
 import pytest
+from helpers import data
 
 from pointao.importers import read
 from pointao.importers.elements import element_color
 from pointao.importers.spacing import automatic_radius, nearest_distances
-
-from conftest import data
 
 
 def brute_nearest(points, q):
@@ -68,7 +67,7 @@ def test_blender_import_colour_fallbacks(blender, clean_scene, tmp_path):
     )
     assert np.abs(c[0] - c[-1]).max() > 0.3  # low and high points differ: colour by elevation
     # elements: CPK colours (a LAMMPS dump naming its elements)
-    from conftest import DUMP
+    from helpers import DUMP
 
     (tmp_path / "w.dump").write_text(DUMP)
     bpy.ops.import_scene.pointao_points(filepath=str(tmp_path / "w.dump"))

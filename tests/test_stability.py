@@ -4,6 +4,7 @@ parameters. See docs/numerics.md for the guard behind each case."""
 
 import numpy as np
 import pytest
+from helpers import BG_DEPTH, assert_finite
 
 from pointao.pointao_addon.core import demos
 from pointao.pointao_addon.core import reference as ref
@@ -15,8 +16,6 @@ from pointao.pointao_addon.core.frame import (
     perspective,
     three_quarter_view,
 )
-
-from conftest import BG_DEPTH, assert_finite
 
 CFG = ChainConfig(method="POINTAO", levels=3, samples=12)
 

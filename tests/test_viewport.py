@@ -3,10 +3,9 @@ shell around frame_from_view + the same chain; here that path gets viewport-like
 
 import numpy as np
 import pytest
+from helpers import BG_DEPTH, assert_finite
 
 from pointao.pointao_addon.core.frame import ChainConfig, clip_from_projection
-
-from conftest import BG_DEPTH, assert_finite
 
 
 def scene_with_points(bpy, scene, ortho):

@@ -3,6 +3,7 @@ the operator in the 3D viewport (Rendered shading, PointAO), then record what th
 shows: after the import itself, and after View Selected.
 Arguments: RESULT.json POINTFILE"""
 
+import importlib
 import sys
 import time
 from pathlib import Path
@@ -23,7 +24,8 @@ def seen(probe, region, rv3d, ob):
     centre = ob.matrix_world.translation
     px = view3d_utils.location_3d_to_region_2d(region, rv3d, centre)
     inside = px is not None and 0 <= px.x < region.width and 0 <= px.y < region.height
-    return {"foreground": float((depth < 1e9).mean()), "centre_in_region": bool(inside),
+    background = importlib.import_module(f"{gui_probe.ADDON}.pointao_addon.core.contract").PASS_BACKGROUND_DEPTH
+    return {"foreground": float((depth < background).mean()), "centre_in_region": bool(inside),
             "view_distance": rv3d.view_distance, "clip_end": rv3d.clip_end if hasattr(rv3d, "clip_end") else None}  # fmt: skip
 
 

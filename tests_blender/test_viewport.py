@@ -46,9 +46,10 @@ def test_viewport_equals_the_final_render(session, out_dir, frame):
     blend, data = session
     vp = viewport(out_dir, f"f{frame}")
     ref = render_in_process(blend, frame, size=tuple(data["region"]), passes=("Combined", "AO", "Depth"), antialias="1")
-    fg = ref["Depth"] < 1e9
+    background = extension("pointao_addon.core.contract").PASS_BACKGROUND_DEPTH
+    fg = ref["Depth"] < background
     assert 0.05 < fg.mean() < 0.95, f"foreground covers {fg.mean():.1%} of the picture"
-    np.testing.assert_array_equal(vp["Depth"] < 1e9, fg)
+    np.testing.assert_array_equal(vp["Depth"] < background, fg)
     assert_close(vp["AO"], ref["AO"], FLOAT_TOL, FLOAT_FRACTION, FLOAT_MEAN, f"AO frame {frame}")
     assert_close(vp["Combined"], ref["Combined"], FLOAT_TOL, FLOAT_FRACTION, FLOAT_MEAN, f"Combined frame {frame}")
 

@@ -8,7 +8,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-from ..core.frame import three_quarter_view
+from ..core.frame import THREE_QUARTER, three_quarter_view
 
 
 def points_object(name, positions, radii=None, colors=None, collection=None):
@@ -61,7 +61,7 @@ def world_points(ob):
     return local.reshape(n, 3).astype(np.float64) @ m[:3, :3].T + m[:3, 3], r
 
 
-def frame_camera(scene, lo, hi, azimuth=-50.0, elevation=28.0, lens=50.0, zoom=1.0):
+def frame_camera(scene, lo, hi, azimuth=THREE_QUARTER[0], elevation=THREE_QUARTER[1], lens=50.0, zoom=1.0):
     """Add (or reuse) the scene camera and frame the box [lo, hi] from a view at ``azimuth``
     degrees about Z from the front (-Y) and ``elevation`` degrees above the horizon (default
     three-quarter); ``zoom`` > 1 moves it closer (2: half the distance), < 1 further."""

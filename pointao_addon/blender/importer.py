@@ -17,6 +17,7 @@ from ...importers import ReaderError, read, read_steps, supported_extensions
 from ..core import colormaps
 from ..core.points import (
     AXES,
+    IMPORT_DEFAULTS,
     OPTION_FIELDS,
     Options,
     exact_origin,
@@ -485,38 +486,39 @@ def _mesh_spheres_changed(settings, context):
 def option_properties() -> dict:
     """The import options as Blender properties: the import operator's and every imported
     object's (``ob.pointao_import``) are the same."""
+    D = IMPORT_DEFAULTS
     return {
-        "radius_mode": EnumProperty(name="Radius", items=RADIUS_ITEMS, default="AUTO"),
-        "radius": FloatProperty(name="Constant Radius", default=0.0, min=0.0, soft_max=10.0),
-        "radius_attribute": StringProperty(name="Radius Attribute", default="radius"),
-        "radius_scale": FloatProperty(name="Radius Scale", default=1.0, min=0.0, soft_max=10.0),
+        "radius_mode": EnumProperty(name="Radius", items=RADIUS_ITEMS, default=D["radius_mode"]),
+        "radius": FloatProperty(name="Constant Radius", default=D["radius"], min=0.0, soft_max=10.0),
+        "radius_attribute": StringProperty(name="Radius Attribute", default=D["radius_attribute"]),
+        "radius_scale": FloatProperty(name="Radius Scale", default=D["radius_scale"], min=0.0, soft_max=10.0),
         "type_radii": StringProperty(
-            name="Type Radii", default="",
+            name="Type Radii", default=D["type_radii"],
             description="label=radius pairs for the Per Type radius, such as 'O=1.52, H=1.2' or '1=0.5 2=0.3' "
                         "(species, type, element or classification)"),
-        "color_mode": EnumProperty(name="Colour", items=COLOR_ITEMS, default="AUTO"),
-        "color_attribute": StringProperty(name="Colour Attribute", default="intensity"),
+        "color_mode": EnumProperty(name="Colour", items=COLOR_ITEMS, default=D["color_mode"]),
+        "color_attribute": StringProperty(name="Colour Attribute", default=D["color_attribute"]),
         "colormap": EnumProperty(name="Colour Map", items=[(n, n.title(), "") for n in colormaps.NAMES],
-                                 default="viridis"),
+                                 default=D["colormap"]),
         "color_constant": FloatVectorProperty(name="Point Colour", subtype="COLOR", size=4, min=0.0, max=1.0,
-                                              default=(0.8, 0.8, 0.8, 1.0), description="The Constant colour"),
+                                              default=D["color_constant"], description="The Constant colour"),
         "color_range_user": BoolProperty(name="Own Colour Range", default=False,
                                          description="Map the colours over this range (else frame 0's range)"),
         "color_min": FloatProperty(name="Colour Min", default=0.0),
         "color_max": FloatProperty(name="Colour Max", default=1.0),
-        "every_nth": IntProperty(name="Every Nth", default=1, min=1),
-        "fraction": FloatProperty(name="Random Fraction", default=1.0, min=0.0, max=1.0, subtype="FACTOR"),
-        "max_count": IntProperty(name="Maximum Count", description="0: no limit", default=0, min=0),
+        "every_nth": IntProperty(name="Every Nth", default=D["every_nth"], min=1),
+        "fraction": FloatProperty(name="Random Fraction", default=D["fraction"], min=0.0, max=1.0, subtype="FACTOR"),
+        "max_count": IntProperty(name="Maximum Count", description="0: no limit", default=D["max_count"], min=0),
         "use_crop": BoolProperty(name="Crop", default=False, description="Keep the points inside a box "
                                                                           "(the file's coordinates)"),
         "crop_min": FloatVectorProperty(name="Crop Min", size=3, default=(-1e9, -1e9, -1e9)),
         "crop_max": FloatVectorProperty(name="Crop Max", size=3, default=(1e9, 1e9, 1e9)),
-        "forward_axis": EnumProperty(name="Forward Axis", items=AXIS_ITEMS, default="Y",
+        "forward_axis": EnumProperty(name="Forward Axis", items=AXIS_ITEMS, default=D["forward_axis"],
                                      description="The file's axis that becomes Blender's Y (forward)"),
-        "up_axis": EnumProperty(name="Up Axis", items=AXIS_ITEMS, default="Z",
+        "up_axis": EnumProperty(name="Up Axis", items=AXIS_ITEMS, default=D["up_axis"],
                                 description="The file's axis that becomes Blender's Z (up); Y for a Y-up scan"),
         "mesh_spheres": BoolProperty(
-            name="Mesh Spheres", default=False, update=_mesh_spheres_changed,
+            name="Mesh Spheres", default=D["mesh_spheres"], update=_mesh_spheres_changed,
             description="Make each point a small sphere mesh (12 vertices, 20 triangles) so that Workbench's "
                         "Attribute colour (Solid shading) shows the colours; Blender's Workbench draws point "
                         "clouds in one colour. Cycles, EEVEE and PointAO render true spheres without it"),

@@ -35,8 +35,8 @@ import hashlib
 import numpy as np
 
 from ...importers.spacing import NEIGHBOUR_CELLS, expand_runs
+from .contract import CONTACT_RADII
 
-CONTACT_RADII = 2.0  # reach of the contact term in radii of the sphere it belongs to
 BURIED_VISIBILITY = 1.0  # a normal buried inside a neighbour is never seen: it counts as free
 _LOG_FLOOR = float(np.log(BURIED_VISIBILITY))  # log V given to buried normals
 _TABLE_X = 96  # table steps in centre distance / r_i

@@ -14,11 +14,13 @@ import numpy as np
 # ---------------------------------------------------------------- array sizes
 MAX_LEVELS = 8  # pyramid levels the shaders are built for (FrameData.level_size)
 MAX_SAMPLES = 64  # samples per level (KernelData)
-PATTERN_CELLS = 16  # cells of the 4 x 4 interleaved pattern (rotation and direction sets)
+PATTERN_SIDE = 4  # the interleaved pattern's tile is PATTERN_SIDE x PATTERN_SIDE pixels
+PATTERN_CELLS = PATTERN_SIDE * PATTERN_SIDE  # cells of that tile (rotation and direction sets)
 PATTERN = (0, 8, 2, 10, 12, 4, 14, 6, 3, 11, 1, 9, 15, 7, 13, 5)  # cell of each pixel of a 4 x 4 tile, row by row
 
 # ---------------------------------------------------------------- depths
 BACKGROUND_Z = 3.0e38  # view depth the AO stages write on background
+DEPTH_START = 3.4e38  # a depth beyond every other: where a search for the nearest begins
 PASS_BACKGROUND_DEPTH = 1.0e10  # the Depth pass on background (Blender's convention)
 
 # ---------------------------------------------------------------- sampling
@@ -37,20 +39,25 @@ LAYER_TEXELS = 2.0  # the pyramid's front layer is at least this many source tex
 CONTACT_PX_LO = 0.5  # sphere radius in pixels below which the contact term stands in for the near shell
 CONTACT_PX_HI = 2.0  # ... and from which the screen-space near shell alone is used
 SPRITE_MARGIN = 0.25  # pixels added to a point sprite's side for rounding (common.glsl sprite_side)
+CONTACT_RADII = 2.0  # reach of the contact term in radii of the sphere it belongs to (core/contact.py)
 
 # ---------------------------------------------------------------- filters
 BLUR_POWER_MAX = 32.0  # the blur's normal weight max(<n_q, n_P>, 0)^power on resolved spheres and faces
 BLUR_SPHERE_PX = 2.0  # sphere radius in pixels from which the blur keeps the crevices sharp
+BLUR_POWER_MIN = 2.0  # ... and the soft power on spheres smaller than BLUR_SOFT_PX pixels
+BLUR_SOFT_PX = 0.5
 BLUR_GAP_PX = 8.0  # the blur's depth tolerance grows by this many pixels' footprint
 UPSAMPLE_GAP_PX = 16.0  # ... and the far shells' depth-aware upsampling's by this many
 UPSAMPLE_FLOOR = 1.0e-4  # weight every accepted low-resolution texel keeps (no division by 0)
 
 # the constants above that reach GLSL as #defines (floats written so GLSL reads a float)
 SHARED = (
-    "MAX_LEVELS", "MAX_SAMPLES", "PATTERN_CELLS", "PATTERN", "BACKGROUND_Z", "PASS_BACKGROUND_DEPTH", "NEAR_STEPS",
+    "MAX_LEVELS", "MAX_SAMPLES", "PATTERN_SIDE", "PATTERN_CELLS", "PATTERN", "BACKGROUND_Z", "DEPTH_START",
+    "PASS_BACKGROUND_DEPTH", "NEAR_STEPS",
     "FAR_STEPS", "GOLDEN", "JITTER", "GTAO_STEPS", "GTAO_FADE", "SURFACE_MARK", "SURFACE_THICKNESS",
     "OWN_SPHERE", "LAYER_TEXELS", "CONTACT_PX_LO", "CONTACT_PX_HI", "SPRITE_MARGIN", "BLUR_POWER_MAX",
-    "BLUR_SPHERE_PX", "BLUR_GAP_PX", "UPSAMPLE_GAP_PX", "UPSAMPLE_FLOOR",
+    "BLUR_SPHERE_PX", "BLUR_POWER_MIN", "BLUR_SOFT_PX", "BLUR_GAP_PX", "UPSAMPLE_GAP_PX", "UPSAMPLE_FLOOR",
+    "CONTACT_RADII",
 )  # fmt: skip
 
 # ---------------------------------------------------------------- uniform blocks

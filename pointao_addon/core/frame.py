@@ -12,9 +12,8 @@ from functools import cached_property
 
 import numpy as np
 
-from . import contract
 from . import reference as ref
-from .settings import MAX_ANTIALIAS, MAX_DEPTH_SCALING, METHOD_NAMES, PRESETS, TWIN_FIELDS, chain_fields
+from .settings import METHOD_NAMES, PRESETS, SETTINGS, TWIN_FIELDS, chain_fields, clamped_value
 from .settings import preview_limits as _preview_limits
 
 _SERIAL = itertools.count()
@@ -42,14 +41,9 @@ class ChainConfig(make_dataclass("_ChainFields", chain_fields())):
         c.method = c.method.upper()
         if c.method not in METHOD_NAMES:
             raise ValueError(f"unknown method {self.method!r}; choose one of {', '.join(METHOD_NAMES)}")
-        c.levels = int(min(max(c.levels, 1), contract.MAX_LEVELS))
-        c.antialias = int(min(max(int(c.antialias), 1), MAX_ANTIALIAS))
-        c.samples = int(min(max(c.samples, 1), contract.MAX_SAMPLES))
-        for name in ("r0", "radius_scale", "strength", "thickness", "ssao_radius", "ssao_strength"):
-            v = float(getattr(c, name))
-            setattr(c, name, v if np.isfinite(v) and v > 0 else 0.0)
-        v = float(c.depth_scaling)
-        c.depth_scaling = min(v, MAX_DEPTH_SCALING) if np.isfinite(v) and v > 0 else 0.0
+        for s in SETTINGS:
+            if s.chain:
+                setattr(c, s.name, clamped_value(s, getattr(c, s.name)))
         return c
 
 
@@ -241,7 +235,11 @@ def orthographic(height: float, aspect: float, near: float, far: float) -> np.nd
     return m
 
 
-def three_quarter_view(lo, hi, fov_y, aspect, azimuth_deg=-50.0, elevation_deg=28.0, margin=1.04):
+THREE_QUARTER = (-50.0, 28.0)  # (azimuth, elevation) in degrees of the default view of new scenes
+
+
+def three_quarter_view(lo, hi, fov_y, aspect, azimuth_deg=THREE_QUARTER[0], elevation_deg=THREE_QUARTER[1],
+                       margin=1.04):  # fmt: skip
     """Camera pose framing a box [lo, hi] from a readable three-quarter view: the camera
     looks at the box centre from the given azimuth and elevation, as close as the eight
     corners allow. Returns (eye, view matrix, near, far)."""

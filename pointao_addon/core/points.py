@@ -82,28 +82,41 @@ OPTION_FIELDS = ("radius_mode", "radius", "radius_attribute", "radius_scale", "t
 AXES = ("X", "Y", "Z", "NEGATIVE_X", "NEGATIVE_Y", "NEGATIVE_Z")
 
 
+# Every import option and its default: the import operator's and an object's import settings
+# (blender/importer.py) take theirs from here too.
+IMPORT_DEFAULTS = {
+    "radius_mode": "AUTO",  # AUTO | CONSTANT | ATTRIBUTE | TYPES
+    "radius": 0.0,  # CONSTANT; 0 = from the point spacing
+    "radius_attribute": "radius",  # ATTRIBUTE
+    "radius_scale": 1.0,
+    "type_radii": "",  # TYPES: "label=radius, ..."
+    "color_mode": "AUTO",  # AUTO | ATTRIBUTE | ELEVATION | CONSTANT | NONE
+    "color_attribute": "intensity",  # ATTRIBUTE
+    "colormap": "viridis",
+    "color_constant": (0.8, 0.8, 0.8, 1.0),  # CONSTANT: linear RGBA
+    "forward_axis": "Y",  # the file's axes (Blender's: Y forward, Z up)
+    "up_axis": "Z",
+    "mesh_spheres": False,  # a sphere mesh per point (Workbench colours)
+    "every_nth": 1,
+    "fraction": 1.0,
+    "max_count": 0,
+}
+
+
 class Options:
     """Import options (the operator's properties, an object's import settings, or keyword
     arguments from scripts). ``color_range``: the user's (min, max) for colour by attribute,
     None for frame 0's range."""
 
     def __init__(self, **kw):
-        self.radius_mode = kw.get("radius_mode", "AUTO")  # AUTO | CONSTANT | ATTRIBUTE | TYPES
-        self.radius = kw.get("radius", 0.0)  # 0 = from the point spacing
-        self.radius_attribute = kw.get("radius_attribute", "")
-        self.radius_scale = kw.get("radius_scale", 1.0)
-        self.type_radii = kw.get("type_radii", "")  # TYPES: "label=radius, ..."
-        self.color_mode = kw.get("color_mode", "AUTO")  # AUTO | ATTRIBUTE | ELEVATION | CONSTANT | NONE
-        self.color_attribute = kw.get("color_attribute", "")
-        self.colormap = kw.get("colormap", "viridis")
-        self.color_constant = tuple(kw.get("color_constant", (0.8, 0.8, 0.8, 1.0)))  # CONSTANT: linear RGBA
-        self.forward_axis = kw.get("forward_axis", "Y")  # the file's axes (Blender's: Y forward, Z up)
-        self.up_axis = kw.get("up_axis", "Z")
-        self.mesh_spheres = bool(kw.get("mesh_spheres", False))  # a sphere mesh per point (Workbench colours)
-        self.every_nth = kw.get("every_nth", 1)
-        self.fraction = kw.get("fraction", 1.0)
-        self.max_count = kw.get("max_count", 0)
-        self.crop = kw.get("crop")
+        unknown = set(kw) - set(IMPORT_DEFAULTS) - {"crop", "color_range"}
+        if unknown:
+            raise TypeError(f"unknown import options: {', '.join(sorted(unknown))}")
+        for name, default in IMPORT_DEFAULTS.items():
+            setattr(self, name, kw.get(name, default))
+        self.color_constant = tuple(self.color_constant)
+        self.mesh_spheres = bool(self.mesh_spheres)
+        self.crop = kw.get("crop")  # ((x, y, z) min, max) in the file's coordinates, or None
         self.color_range = kw.get("color_range")
 
     @classmethod

@@ -71,18 +71,21 @@ is evaluated on the level-1 grid and upsampled across depth edges.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import field, make_dataclass, replace
 
 import numpy as np
 
-from .contact import CONTACT_RADII
 from .contract import (
     BACKGROUND_Z,
     BLUR_GAP_PX,
     BLUR_POWER_MAX,
+    BLUR_POWER_MIN,
+    BLUR_SOFT_PX,
     BLUR_SPHERE_PX,
     CONTACT_PX_HI,
     CONTACT_PX_LO,
+    CONTACT_RADII,
+    DEPTH_START,
     FAR_STEPS,
     GOLDEN,
     GTAO_FADE,
@@ -94,11 +97,12 @@ from .contract import (
     PASS_BACKGROUND_DEPTH,
     PATTERN,
     PATTERN_CELLS,
+    PATTERN_SIDE,
     SURFACE_THICKNESS,
     UPSAMPLE_FLOOR,
     UPSAMPLE_GAP_PX,
 )
-from .settings import DEFAULTS
+from .settings import twin_fields
 
 F32 = np.float32
 REACH_UNIT = 1.0 / 100.0  # u = radius_scale * D * REACH_UNIT
@@ -106,27 +110,22 @@ DEPTH_BIAS = 2.0e-4  # in units of the scene diameter D
 BLUR_TOLERANCE = 0.01  # in units of D
 
 
-@dataclass
-class AOParams:
-    """Everything the AO stages read besides the G-buffer."""
+# what the AO stages read besides the settings (core/settings.py, those marked ``twin``)
+VIEW_FIELDS = [
+    ("z_lo", float, field(default=0.0)),  # front of the scene's bounding sphere, view depth
+    ("diameter", float, field(default=1.0)),  # D: the bounding sphere's diameter
+    ("ppu_coeff", float, field(default=1.0)),  # (H/2) * P[1][1]
+    ("ortho", bool, field(default=False)),
+    ("proj", np.ndarray, field(default_factory=lambda: np.eye(4))),  # view -> clip
+    ("near", float, field(default=1e-3)),
+    ("seed", int, field(default=7)),  # SSAO's kernel
+]
 
-    levels: int = DEFAULTS["levels"]
-    samples: int = DEFAULTS["samples"]
-    r0: float = DEFAULTS["r0"]
-    radius_scale: float = DEFAULTS["radius_scale"]
-    strength: float = DEFAULTS["strength"]
-    thickness: float = DEFAULTS["thickness"]
-    depth_scaling: float = DEFAULTS["depth_scaling"]
-    z_lo: float = 0.0  # front of the scene's bounding sphere, view depth
-    diameter: float = 1.0  # D: the bounding sphere's diameter
-    ppu_coeff: float = 1.0  # (H/2) * P[1][1]
-    ortho: bool = False
-    proj: np.ndarray = field(default_factory=lambda: np.eye(4))  # view -> clip
-    near: float = 1e-3
-    # Crytek SSAO: one radius as a fraction of D
-    ssao_radius: float = DEFAULTS["ssao_radius"]
-    ssao_strength: float = DEFAULTS["ssao_strength"]
-    seed: int = 7
+
+class AOParams(make_dataclass("_AOFields", twin_fields() + VIEW_FIELDS)):
+    """Everything the AO stages read besides the G-buffer: the settings marked ``twin`` in
+    core/settings.py (levels, samples, r0, radius_scale, strength, thickness, depth_scaling,
+    ssao_radius as a fraction of D, ssao_strength) with their defaults, and VIEW_FIELDS."""
 
     @property
     def reach_unit(self) -> float:
@@ -176,7 +175,7 @@ def safe_normalize(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------- sampling
 def pattern_cell(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Cell 0..15 of a pixel in the 4 x 4 interleaved tile (the blur averages one tile)."""
-    return np.asarray(PATTERN)[(np.asarray(y) % 4) * 4 + (np.asarray(x) % 4)]
+    return np.asarray(PATTERN)[(np.asarray(y) % PATTERN_SIDE) * PATTERN_SIDE + (np.asarray(x) % PATTERN_SIDE)]
 
 
 def rotation_angle(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -319,7 +318,7 @@ def downsample(geo: np.ndarray, p: AOParams, width: int) -> np.ndarray:
     shell = F32(p.thickness) * F32(
         shell_radius(l_out, p.r0, p.reach_unit, 0.0, 0.0) - shell_radius(l_out - 1, p.r0, p.reach_unit, 0.0, 0.0)
     )
-    zmin = np.full((nh, nw), F32(3.4e38))
+    zmin = np.full((nh, nw), F32(DEPTH_START))
     tol = np.zeros((nh, nw), F32)
     for k in range(16):
         ok, g, th, _ = tap(k)
@@ -555,7 +554,7 @@ def upsample_outer(outer: np.ndarray, geo0: np.ndarray, p: AOParams) -> np.ndarr
     lim = F32(BLUR_TOLERANCE * p.diameter) + F32(UPSAMPLE_GAP_PX) / np.maximum(pixels_per_unit(z0, p), F32(1e-30))
     wsum = np.zeros((h, w), F32)
     vsum = np.zeros((h, w), F32)
-    best = np.full((h, w), np.inf, F32)
+    best = np.full((h, w), F32(DEPTH_START))
     best_v = np.ones((h, w), F32)
     for dy in range(-1, 3):
         for dx in range(-1, 3):
@@ -607,10 +606,11 @@ def pointao(pyramid: list[np.ndarray], p: AOParams, split: bool = False) -> np.n
 
 def blur_power(thick, ppu):
     """Power of the blur's normal weight: BLUR_POWER_MAX on spheres of BLUR_SPHERE_PX pixels
-    radius and more and on faces (the crevices between spheres are resolved: keep them), 2 on
-    spheres smaller than half a pixel (the filter only removes noise)."""
+    radius and more and on faces (the crevices between spheres are resolved: keep them),
+    BLUR_POWER_MIN on spheres smaller than BLUR_SOFT_PX pixels (the filter only removes noise)."""
     rho = np.where(thick < 0, F32(1e30), F32(0.5) * thick * ppu)
-    return (F32(2) + F32(BLUR_POWER_MAX - 2) * smoothstep(F32(0.5), F32(BLUR_SPHERE_PX), rho)).astype(F32)
+    span = F32(BLUR_POWER_MAX - BLUR_POWER_MIN)
+    return (F32(BLUR_POWER_MIN) + span * smoothstep(F32(BLUR_SOFT_PX), F32(BLUR_SPHERE_PX), rho)).astype(F32)
 
 
 def blur(ao: np.ndarray, geo0: np.ndarray, p: AOParams) -> np.ndarray:

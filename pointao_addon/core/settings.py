@@ -145,6 +145,32 @@ def chain_fields() -> list:
     return out + [(name, kind, field(default=default)) for name, kind, default in SCENE_FIELDS]
 
 
+def twin_fields() -> list:
+    """(name, type, dataclasses.field) of the settings the NumPy twin's AOParams holds."""
+    return [(s.name, type(s.default), field(default=s.default)) for s in SETTINGS if s.twin]
+
+
+def clamped_value(s: Setting, value):
+    """``value`` brought into the setting's hard range (its min and max; a number chosen from
+    a list, into the list's range). A float that is not finite becomes its minimum (or 0)."""
+    if s.kind == "enum" and isinstance(s.default, int):
+        choices = [int(item[0]) for item in s.items]
+        return int(min(max(int(value), min(choices)), max(choices)))
+    if s.kind == "int":
+        value = int(value)
+    elif s.kind == "float":
+        value = float(value)
+        if value != value or value in (float("inf"), float("-inf")):
+            return float(s.min or 0.0)
+    else:
+        return value
+    if s.min is not None:
+        value = max(value, type(value)(s.min))
+    if s.max is not None:
+        value = min(value, type(value)(s.max))
+    return value
+
+
 def preview_limits() -> tuple[int, int]:
     """(levels, samples) the viewport draws at most while the view moves."""
     return PRESETS[PREVIEW_PRESET]

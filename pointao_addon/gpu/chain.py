@@ -126,10 +126,12 @@ def pack_frame(frame: FrameInput, config: ChainConfig, sizes) -> np.ndarray:
 
 def pack_kernel(config: ChainConfig) -> np.ndarray:
     """SSAO's sample offsets (PointAO and GTAO make their directions in the shader)."""
-    out = np.zeros((contract.MAX_LEVELS, contract.MAX_SAMPLES, 4), np.float32)
+    out = np.zeros(contract.KERNEL_FLOATS, np.float32)
     if config.method == "SSAO":
-        out[0, : config.samples, :3] = ref.ssao_kernel(config.samples)
-    return out.ravel()
+        v = np.zeros((contract.MAX_LEVELS * contract.MAX_SAMPLES, 4))  # [level * MAX_SAMPLES + sample]
+        v[: config.samples, :3] = ref.ssao_kernel(config.samples)
+        contract.put(out, "v", v, contract.KERNEL_OFFSETS)
+    return out
 
 
 def half_rounded(arr: np.ndarray) -> np.ndarray:

@@ -8,7 +8,6 @@ from pathlib import Path
 import gpu
 
 from ..core import contract
-from ..core.contact import CONTACT_RADII
 
 SHADER_DIR = Path(__file__).resolve().parents[2] / "shaders"
 
@@ -20,9 +19,8 @@ def glsl(name: str) -> str:
 
 SPRITE_MARGIN = contract.SPRITE_MARGIN
 
-# Constants the GLSL stages share with their NumPy twin (core/contract.py), and the contact
-# term's reach (core/contact.py).
-SHARED_DEFINES = contract.defines() + (("CONTACT_RADII", contract.glsl_literal(float(CONTACT_RADII))),)
+# Constants the GLSL stages share with their NumPy twin (core/contract.py).
+SHARED_DEFINES = contract.defines()
 # The uniform blocks, generated from the same tables that chain.pack_frame packs by.
 BLOCKS_SOURCE = contract.glsl_struct("FrameData", contract.FRAME_LAYOUT) + contract.glsl_struct(
     "KernelData", contract.KERNEL_LAYOUT
