@@ -365,8 +365,24 @@ class Target:
 # The G-buffer's attachments (gbuffer_*_frag.glsl outputs, in order): linear colour; view
 # depth z, coverage, octahedral normal; thickness (sphere diameter, SURFACE_MARK on faces)
 # and contact visibility.
-GBUFFER = (("color", "RGBA16F"), ("geo", "RGBA32F"), ("thick", "RG32F"))
-GBUFFER_OUTPUTS = (("VEC4", "out_color"), ("VEC4", "out_geo"), ("VEC2", "out_thick"))
+# (attachment, texture format, GLSL output type, GLSL output variable)
+GBUFFER_LAYOUT = (
+    ("color", "RGBA16F", "VEC4", "out_color"),
+    ("geo", "RGBA32F", "VEC4", "out_geo"),
+    ("thick", "RG32F", "VEC2", "out_thick"),
+)
+
+
+def attachments(layout) -> tuple:
+    return tuple((name, fmt) for name, fmt, _, _ in layout)
+
+
+def shader_outputs(layout) -> tuple:
+    return tuple((typ, var) for _, _, typ, var in layout)
+
+
+GBUFFER = attachments(GBUFFER_LAYOUT)
+GBUFFER_OUTPUTS = shader_outputs(GBUFFER_LAYOUT)
 
 
 # ------------------------------------------------------------------------------- shaders
@@ -748,15 +764,18 @@ class SSAOPass(FullscreenPass):
 
 
 class BlurPass(FullscreenPass):
-    """Depth- and normal-aware blur of the AO (reference.blur)."""
+    """Depth- and normal-aware blur of the AO of ``source`` (reference.blur)."""
 
     name = "blur"
     fragment = "blur_frag.glsl"
     output = ("ao_blur", "ao")
     ao = True
 
+    def __init__(self, source: Pass):
+        self.source = source
+
     def inputs(self):
-        return {"ao_tex": ("ao", "ao"), "thick0": ("gbuffer", "thick")}
+        return {"ao_tex": self.source.output, "thick0": ("gbuffer", "thick")}
 
 
 class ShadePass(FullscreenPass):
@@ -799,15 +818,20 @@ class FurniturePass(Pass):
         ctx.draw_calls += 1
 
 
+# the resolve's outputs: Combined, G-buffer-style geometry, AO
+RESOLVE_LAYOUT = (
+    ("combined", "RGBA32F", "VEC4", "out_combined"),
+    ("geo", "RGBA32F", "VEC4", "out_geo"),
+    ("ao", "RGBA32F", "VEC4", "out_ao"),
+)
+RESOLVED = attachments(RESOLVE_LAYOUT)
+
+
 def resolve_spec(factor: int, use_ao: bool) -> ShaderSpec:
     """The anti-aliasing resolve (resolve_frag.glsl): factor x factor sub-pixels to one pixel."""
     inputs = ("combined_tex", "geo0") + (("ao_tex",) if use_ao else ())
-    return fullscreen_spec(f"resolve{factor}", "resolve_frag.glsl", inputs,
-                           (("VEC4", "out_combined"), ("VEC4", "out_geo"), ("VEC4", "out_ao")),
+    return fullscreen_spec(f"resolve{factor}", "resolve_frag.glsl", inputs, shader_outputs(RESOLVE_LAYOUT),
                            (("AA_FACTOR", str(int(factor))),) + ((("USE_AO", "1"),) if use_ao else ()))  # fmt: skip
-
-
-RESOLVED = (("combined", "RGBA32F"), ("geo", "RGBA32F"), ("ao", "RGBA32F"))  # the resolve's outputs
 
 
 def ao_is_visible(config: ChainConfig) -> bool:
@@ -861,7 +885,7 @@ def build_chain(config: ChainConfig, frame: FrameInput | None = None) -> list[Pa
     if ao is not None:
         chain.append(ao)
         if config.blur:
-            ao = BlurPass()
+            ao = BlurPass(ao)
             chain.append(ao)
     chain.append(ShadePass(ao))
     if config.scale_bar or config.legend:
