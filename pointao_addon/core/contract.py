@@ -118,8 +118,10 @@ def glsl_struct(name: str, layout) -> str:
 def glsl_literal(value) -> str:
     if isinstance(value, bool) or not isinstance(value, (int, float, tuple)):
         raise TypeError(f"no GLSL literal for {value!r}")
-    if isinstance(value, tuple):
-        return f"int[{len(value)}]({', '.join(glsl_literal(v) for v in value)})"
+    if isinstance(value, tuple):  # a table of ints (the pattern)
+        if not all(isinstance(v, int) and not isinstance(v, bool) for v in value):
+            raise TypeError(f"only tables of ints go to GLSL, not {value!r}")
+        return f"int[{len(value)}]({', '.join(str(v) for v in value)})"
     if isinstance(value, int):
         return str(value)
     text = repr(float(value))
