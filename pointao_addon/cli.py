@@ -624,7 +624,8 @@ def write_stats(path: Path, last, scene):
         "frame_ms_median": statistics.median(f["ms"] for f in timed),
         "sync_ms": last.sync_ms,
         "upload_ms": next((ms for n, ms in frames[0]["stages"] if n == "upload"), 0.0),
-        "stages": stages,
+        "stages": stages,  # summed over the tiles when there are tiles
+        "tiles": last.tiles,
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(stats, indent=2))

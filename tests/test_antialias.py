@@ -96,11 +96,13 @@ def test_anti_aliased_silhouettes_blend_and_the_gpu_resolve_equals_its_twin(gpu,
         wide = frame(lattice, 150, 40, eye=(0.0, -8.0, 0.0), fov=0.75)
         whole, _ = render_passes(r, wide, cfg, names, limit=1 << 14)
         tiled, tile_stages = render_passes(r, wide, cfg, names, limit=400)
+        tile_count = r.tiles
         plain, _ = render_passes(r, fr, ChainConfig.from_preset("DRAFT", antialias=1, transparent=True), ("Combined",),
                                  1 << 14)  # fmt: skip
     finally:
         r.free()
-    assert [n for n, _ in stages][-1] == "readback" and [n for n, _ in tile_stages] == ["tiles"]
+    assert [n for n, _ in stages][-1] == "readback" and r.tiles == 0 and tile_count == 2
+    assert [n for n, _ in tile_stages] == [n for n, _ in stages if n != "upload"]  # each stage, summed over tiles
     for name in names:
         assert aa[name].shape == twin[name].shape == (34, 50) + twin[name].shape[2:]
         tol = 1e-3 if name == "Normal" else 1e-5  # the normal goes through the octahedral encoding once more
@@ -149,8 +151,9 @@ def test_tiles_only_above_the_gpu_limit_or_the_sub_pixel_budget(gpu, lattice, mo
         one, one_stages = render_passes(r, fr, cfg, ("Combined", "Depth"), limit=1 << 14)
         monkeypatch.setattr(chain, "AA_TILE_PIXELS", 128 * 128)  # 180 x 120 sub-pixels are more
         tiles, tile_stages = render_passes(r, fr, cfg, ("Combined", "Depth"), limit=1 << 14)
+        tile_count = r.tiles
     finally:
         r.free()
-    assert [n for n, _ in one_stages][-1] == "readback" and [n for n, _ in tile_stages] == ["tiles"]
+    assert [n for n, _ in one_stages][-1] == "readback" and tile_count >= 1 and "gbuffer" in dict(tile_stages)
     np.testing.assert_allclose(tiles["Combined"], one["Combined"], atol=1e-5)
     np.testing.assert_array_equal(tiles["Depth"] < BG_DEPTH, one["Depth"] < BG_DEPTH)

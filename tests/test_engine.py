@@ -218,7 +218,8 @@ def test_engine_tiles_images_above_the_texture_limit(clean_scene, blender, captu
     clean_scene.render.resolution_x, clean_scene.render.resolution_y = 300, 200
     captured.tile_limit = 256
     bpy.ops.render.render()
-    assert captured.last.frames[0]["stages"][0][0] == "tiles"
+    assert captured.last.tiles > 1
+    assert [n for n, _ in captured.last.frames[0]["stages"]][:2] == ["upload", "gbuffer"]  # summed over the tiles
     p = captured.last.passes
     assert p["Combined"].shape == (200, 300, 4) and np.isfinite(p["AO"]).all()
     assert 0.02 < (p["Depth"] < BG_DEPTH).mean() < 0.9

@@ -50,6 +50,7 @@ class RenderReport:
     frame: FrameInput
     config: ChainConfig
     read: list  # the passes read back
+    tiles: int = 0  # tiles the frame was rendered in (0: one pass)
 
 
 class Capture:
@@ -146,7 +147,7 @@ class PointAORenderEngine(bpy.types.RenderEngine):
                 frames.append({"stages": stages, "ms": (time.perf_counter() - t_frame) * 1e3})
                 self.update_progress((i + 1) / (1 + repeat))
             stage_names = [p.name for p in renderer.chain] + [n for n, _ in stages if n == "furniture"]
-            draw_calls = renderer.draw_calls
+            draw_calls, tiles = renderer.draw_calls, renderer.tiles
         finally:
             renderer.free()
         if not passes:
@@ -171,6 +172,7 @@ class PointAORenderEngine(bpy.types.RenderEngine):
             cap.last = RenderReport(
                 passes=passes, frames=frames, sync_ms=sync_ms, points=frame.point_count, skipped=frame.skipped,
                 stages=stage_names, draw_calls=draw_calls, frame=frame, config=config, read=sorted(wanted),
+                tiles=tiles,
             )
 
     # ------------------------------------------------------------------ viewport

@@ -919,6 +919,7 @@ class Renderer:
         self.sprite_limit = 0.0  # side limit of the point sprites this render (0: quads only)
         self.full_size = (1, 1)
         self.sizes = [(1, 1)]
+        self.tiles = 0  # tiles of the last render_passes (0: one pass)
 
     # -- resources -------------------------------------------------------------------
     def target(self, key, size, attachments, depth=False) -> Target:
@@ -1140,13 +1141,15 @@ def tile_frame(frame: FrameInput, x0: int, y0: int, x1: int, y1: int) -> FrameIn
 
 
 def render_tiled(renderer: Renderer, frame: FrameInput, config: ChainConfig, names, limit: int, margin: int = 256,
-                 factor: int = 1):  # fmt: skip
+                 factor: int = 1, timing: bool = False, stages: list | None = None):  # fmt: skip
     """Render an image larger than the GPU's largest texture in tiles of at most ``limit``
     pixels a side, each with ``margin`` extra pixels around it so AO samples near a tile's
     edge see the same neighbours as in one big image; the margins are cut away. ``frame`` may
     be a supersampled frame (``factor`` sub-pixels per image pixel side): each tile is then
     resolved on the GPU and only image pixels are read back; tile edges fall on whole pixels.
-    Returns the passes at the image size (row 0 = bottom)."""
+    Returns the passes at the image size (row 0 = bottom). ``stages``, when given, receives
+    [(stage, ms)] summed over the tiles, read-back included (GPU finished per stage when
+    ``timing``); ``renderer.tiles`` is how many tiles there were."""
     align = TILE_ALIGN * factor  # a multiple of the pyramid's alignment and of whole pixels
     limit = max(align, limit // align * align)  # a tile is whole aligned blocks: its margin,
     margin = -(-max(0, margin) // align) * align  # the step and the margin again
@@ -1154,13 +1157,19 @@ def render_tiled(renderer: Renderer, frame: FrameInput, config: ChainConfig, nam
     step = limit - 2 * margin
     w, h = frame.width, frame.height
     out: dict = {}
+    spent: dict = {}
+    tiles = 0
     for y in range(0, h, step):
         for x in range(0, w, step):
             ex0, ey0 = max(0, x - margin), max(0, y - margin)
             ex1, ey1 = min(w, x + step + margin), min(h, y + step + margin)
             sub = tile_frame(frame, ex0, ey0, ex1, ey1)
-            renderer.render(sub, config, reuse=False)
+            ran = renderer.render(sub, config, timing=timing, reuse=False)
+            t0 = time.perf_counter()
             part = renderer.read_passes(sub, names, factor)
+            for name, ms in ran + [("readback", (time.perf_counter() - t0) * 1e3)]:
+                spent[name] = spent.get(name, 0.0) + ms
+            tiles += 1
             for name, arr in part.items():
                 if name.startswith("_"):
                     continue
@@ -1170,6 +1179,9 @@ def render_tiled(renderer: Renderer, frame: FrameInput, config: ChainConfig, nam
                 f = factor
                 out[name][y // f : ye // f, x // f : xe // f] = arr[(y - ey0) // f : (ye - ey0) // f,
                                                                      (x - ex0) // f : (xe - ex0) // f]  # fmt: skip
+    if stages is not None:
+        stages.extend(spent.items())
+    renderer.tiles = tiles
     return out
 
 
@@ -1223,9 +1235,11 @@ def render_passes(renderer: Renderer, frame: FrameInput, config: ChainConfig, na
     furnish = (factor > 1 or tiled) and bool(config.scale_bar or config.legend) and "Combined" in names
     run_config = dataclasses.replace(config, scale_bar=False, legend=None) if furnish else config
     t0 = time.perf_counter()
-    if tiled:
-        passes = render_tiled(renderer, big, run_config, names, tile, margin=TILE_MARGIN * factor, factor=factor)
-        stages = [("tiles", (time.perf_counter() - t0) * 1e3)]
+    renderer.tiles = 0  # one pass; render_tiled sets how many tiles
+    if tiled:  # [(stage, ms summed over the tiles)]
+        stages = []
+        passes = render_tiled(renderer, big, run_config, names, tile, margin=TILE_MARGIN * factor, factor=factor,
+                              timing=timing, stages=stages)  # fmt: skip
     else:
         stages = renderer.render(big, run_config, timing=timing, reuse=False)
         t0 = time.perf_counter()
