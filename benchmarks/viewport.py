@@ -224,7 +224,8 @@ def report(runs: dict, machine: str) -> str:
         "Medians over the runs (each run is one Blender session with all three, the order",
         "alternating); in brackets the per-run medians.",
         "",
-        "| scene | points | shading | rotate ms/redraw | zoom ms/redraw | engine view_draw ms (preview) | refined after s | full-quality view_draw ms |",
+        "| scene | points | shading | rotate ms/redraw | zoom ms/redraw | engine view_draw ms (preview) "
+        "| refined after s | full-quality view_draw ms |",
         "|---|---|---|---|---|---|---|---|",
     ]
     verdicts, shares = [], []

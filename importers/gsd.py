@@ -1,7 +1,7 @@
 """HOOMD-blue GSD files (the ``hoomd`` schema), read with NumPy from the published GSD 1 and
 2 layouts: a 256-byte header, an index of 32-byte entries (frame, N, location, M, id, type,
-flags) and a namelist of chunk names (GSD 2: null-terminated; GSD 1: 64-byte entries). A chunk a frame does not hold takes its value
-from frame 0, as the schema says. Frames are read one at a time."""
+flags) and a namelist of chunk names (GSD 2: null-terminated; GSD 1: 64-byte entries). A chunk
+a frame does not hold takes its value from frame 0, as the schema says. Frames are read one at a time."""
 
 from __future__ import annotations
 

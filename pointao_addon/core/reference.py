@@ -288,9 +288,10 @@ def downsample(geo: np.ndarray, p: AOParams, width: int) -> np.ndarray:
     """One pyramid step: binomial [1 3 3 1] filter, stride 2, over the front layer of the
     footprint only: the covered taps within the nearest covered tap's thickness (a face:
     solid), and at least LAYER_TEXELS source texels, behind it (a rough surface of small
-    spheres keeps its coverage at every resolution). What lies further back is hidden at this level, so a sheet in front of
-    a wall takes neither the wall's depth nor its solid thickness (no halo on the wall), while
-    a floor at a grazing angle keeps its whole footprint (an unbiased, planar depth). The
+    spheres keeps its coverage at every resolution). What lies further back is hidden at this
+    level, so a sheet in front of a wall takes neither the wall's depth nor its solid thickness
+    (no halo on the wall), while a floor at a grazing angle keeps its whole footprint (an
+    unbiased, planar depth). The
     coverage counts hidden taps too, up to the depth the far shells test this level's
     occluders over (thickness x its shell width): what lies just behind the front layer is no
     hole, it still blocks light (counting it as one made coarse levels see through clumps of

@@ -1225,8 +1225,9 @@ def render_passes(renderer: Renderer, frame: FrameInput, config: ChainConfig, na
     """A final render's passes at the frame's size and its [(stage, ms)]: supersampled by
     ``config.antialias`` (sub-pixels per side) and resolved on the GPU, in tiles when the
     supersampled image is wider or taller than the GPU's largest texture ``limit`` or has more
-    than AA_TILE_PIXELS sub-pixels; a tile's margin is TILE_MARGIN image pixels. The AO reach is in scene units, so it does not change with the sub-pixel
-    size. Figure furniture is drawn last, on the image at its own size."""
+    than AA_TILE_PIXELS sub-pixels; a tile's margin is TILE_MARGIN image pixels. The AO reach
+    is in scene units, so it does not change with the sub-pixel size. Figure furniture is drawn
+    last, on the image at its own size."""
     factor = config.clamped().antialias
     big = supersampled(frame, factor)
     tiled = max(big.width, big.height) > limit or big.width * big.height > AA_TILE_PIXELS
