@@ -58,8 +58,8 @@ def test_neighbour_shadows_the_side_facing_it():
 def test_sheet_matches_ray_casting():
     """The visible normals of a jittered sheet of overlapping spheres (spacing 1.4 r, as the
     automatic radius gives a LIDaR tile): the fitted visibility against cosine-weighted ray
-    casting within the reach. Measured: mean 0.62 vs 0.71, correlation 0.89; too dark because
-    neighbours that overlap each other in the view from P are counted as independent."""
+    casting within the reach. Measured: mean 0.686 vs 0.708, correlation 0.89 (0.62 and 0.89
+    before the union exponent: the neighbours' shadows pile up more than independent ones would)."""
     pos, rad = sheet()
     coef = contact.coefficients(np.column_stack([pos, rad]))
     normals = contact.fibonacci_sphere(48)
@@ -73,9 +73,81 @@ def test_sheet_matches_ray_casting():
                 fit.append(contact.visibility(coef[i], n))
     exact, fit = np.array(exact), np.array(fit)
     print(f"sheet: mean {fit.mean():.3f} vs ray-cast {exact.mean():.3f}, corr {np.corrcoef(fit, exact)[0, 1]:.2f}")
-    assert -0.11 < fit.mean() - exact.mean() < 0.02
+    assert -0.05 < fit.mean() - exact.mean() < 0.02
     assert np.corrcoef(fit, exact)[0, 1] > 0.8
     assert exact.min() < 0.7  # the sheet really occludes its sides
+
+
+def clump(n=400, radius=3.0, seed=6):
+    """A random ball of heavily overlapping spheres of radius 0.5 (the study's cluster, tracers
+    in a vortex core): neighbours pile up in the same directions."""
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return d * radius * rng.uniform(size=(n, 1)) ** (1 / 3), np.full(n, 0.5)
+
+
+def exposed(pos, rad, i, n, far=12.0):
+    """Whether the surface point of sphere i with normal n looks out: the straight ray along n
+    meets no sphere within ``far`` radii (what a camera outside the set can see)."""
+    p = pos[i] + rad[i] * n
+    o = p - np.delete(pos, i, 0)
+    r = np.delete(rad, i)
+    b = o @ n
+    disc = b * b - ((o * o).sum(1) - r * r)
+    hit = (disc > 0) & (np.sqrt(np.maximum(disc, 0)) - b > 0) & (-b < far * rad[i])
+    return not hit.any() and not np.any(np.linalg.norm(o, axis=1) < r)
+
+
+def test_clump_of_overlapping_spheres_is_not_counted_twice(monkeypatch):
+    """Exposed normals of a clump of overlapping spheres against ray casting: independent
+    occluders (the product alone) count the piled-up neighbours twice and come out too dark;
+    the union exponent takes the overlap out. Measured (269 normals): mean 0.810 vs ray casting
+    0.814 (RMSE 0.129); the product alone 0.712 (RMSE 0.212)."""
+    pos, rad = clump()
+    normals = contact.fibonacci_sphere(24)
+    pairs = [(i, k) for i in range(0, len(pos), 4) for k, n in enumerate(normals) if exposed(pos, rad, i, n)]
+
+    def compare():
+        coef = contact.coefficients(np.column_stack([pos, rad]))
+        fit = np.array([contact.visibility(coef[i], normals[k]) for i, k in pairs])
+        exact = np.array([ray_cast_visibility(pos, rad, i, normals[k], contact.CONTACT_RADII * rad[i], seed=k)
+                          for i, k in pairs])  # fmt: skip
+        return fit, exact
+
+    fit, exact = compare()
+    monkeypatch.setattr(contact, "union_exponent", lambda union: np.ones(len(union[1])))
+    product, _ = compare()
+    rmse = np.sqrt(np.mean((fit - exact) ** 2))
+    rmse_product = np.sqrt(np.mean((product - exact) ** 2))
+    print(
+        f"clump: {len(pairs)} normals, mean {fit.mean():.3f} vs ray-cast {exact.mean():.3f} (rmse {rmse:.3f}), "
+        f"product alone {product.mean():.3f} (rmse {rmse_product:.3f})"
+    )
+    assert exact.min() < 0.5  # the clump really occludes
+    assert product.mean() - exact.mean() < -0.05  # counted twice: too dark
+    assert abs(fit.mean() - exact.mean()) < 0.03
+    assert rmse < rmse_product - 0.02
+
+
+def test_union_exponent_takes_out_overlap_and_never_darkens():
+    """k = min(log(1 - U) / sum log(1 - W), 1) seen from a sphere's centre: the same cap twice
+    (complete overlap) gives 1/2, two caps on opposite sides (disjoint: their shadows add, which
+    the product under-counts, but only in the bulk of a packing, which no camera sees) 1, one
+    small cap alone exactly 1."""
+
+    def k_of(directions, cos_cap):
+        union = (np.zeros((1, contact.UNION_DIRECTIONS // 64), np.uint64), np.zeros(1))
+        e = np.asarray(directions, float)
+        contact._add_caps(union, np.zeros(len(e), np.int64), e, np.full(len(e), cos_cap))
+        return float(contact.union_exponent(union)[0])
+
+    c = np.cos(np.radians(50))  # caps of 50 degrees: W = 0.18 each
+    assert k_of([[0, 0, 1], [0, 0, 1]], c) == pytest.approx(0.5, abs=0.05)
+    assert k_of([[0, 0, 1], [0, 0, -1]], c) == 1.0
+    assert k_of([[0, 0, 1]], np.cos(np.radians(10))) == 1.0  # W = 0.008: below UNION_SMALL
+    three = k_of([[0, 0, 1], [0, 0.2, 0.98], [0, 0, -1]], c)  # two caps overlapping, one apart
+    assert 0.5 < three < 1.0
 
 
 @pytest.mark.parametrize(

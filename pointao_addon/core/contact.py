@@ -12,13 +12,31 @@ sphere i, each neighbour sphere j whose near side lies within ``reach`` = CONTAC
 of p blocks the cosine-weighted share F_j(n) of the hemisphere (the form factor of a sphere
 of angular radius a at angle t to the normal: sin^2 a cos t when it is above the horizon,
 tabulated by quadrature where it straddles it; a normal buried inside a neighbour is never
-seen and counts as BURIED_VISIBILITY). Occluders are combined as independent,
+seen and counts as BURIED_VISIBILITY). Occluders are combined as independent, with the
+overlap between them taken out:
 
-    log V_i(n) = sum_j log(1 - F_j(n)),
+    log V_i(n) = k_i sum_j log(1 - F_j(n)),
+    k_i = min(1, log(1 - U_i) / sum_j log(1 - W_j)):
 
-and log V_i is projected onto spherical harmonics up to degree 2 (least squares over the
-sphere, from the moments of each pair's zonal function, tabulated once), then its degree-2
-part reduced to its dominant axis:
+seen from the sphere's centre, neighbour j covers the share W_j of all directions (a cap; a
+hemisphere when j holds the centre), and the caps together cover U_i, counted on
+UNION_DIRECTIONS directions. The product of (1 - W_j) is the free share if the caps lay
+independently of each other; where neighbours pile up in the same directions (overlapping
+LIDaR points, tracers in a vortex core, a clump) the union is smaller than that, the
+product counts the overlap twice, and k_i < 1 takes it out. Caps that exclude each other
+(the shell of touching neighbours in the bulk of a packing) would give k_i > 1, but that
+bulk is never seen: on the normals a camera outside can see the product is right there, so
+k_i is at most 1. Measured with ``benchmarks/contact_vs_ray_casting.py`` (150 points of
+each study scene, 256 normals, the exposed ones: not buried, the ray along the normal free
+for 12 radii; RMSE / bias against cosine-weighted ray casting of the union, product alone ->
+with k_i): cluster 0.199 / -0.106 -> 0.128 / -0.017, vortex 0.142 / -0.062 -> 0.122 /
+-0.032, autzen 0.096 / -0.037 -> 0.090 / -0.030, argon and cavity unchanged (0.072, 0.097).
+It costs 0.4 s on the vortex's 81,554 tracers (0.7 -> 1.2 s), once per geometry.
+k_i scales every coefficient below (V^k).
+
+log V_i is projected onto spherical harmonics up to degree 2 (least squares over the sphere,
+from the moments of each pair's zonal function, tabulated once), then its degree-2 part
+reduced to its dominant axis:
 
     V_i(n) = exp(c0 + c1 . n + b (a . n)^2),   n in world space, a unit,
 
@@ -39,6 +57,10 @@ from .contract import CONTACT_RADII
 
 BURIED_VISIBILITY = 1.0  # a normal buried inside a neighbour is never seen: it counts as free
 _LOG_FLOOR = float(np.log(BURIED_VISIBILITY))  # log V given to buried normals
+UNION_DIRECTIONS = 64  # directions from a sphere's centre on which its neighbours' union U_i is measured
+UNION_FLOOR = 0.02  # 1 - U_i is taken as at least this (U_i is a count of 64 directions)
+UNION_SMALL = (0.02, 0.1)  # k_i blends to 1 as sum_j W_j falls through this range (U_i too coarse there)
+EXPONENT_RANGE = (0.25, 1.0)  # k_i is clamped to it: at most 1 (module doc), 0.25 a guard
 _TABLE_X = 96  # table steps in centre distance / r_i
 _TABLE_RHO = np.geomspace(0.25, 4.0, 17)  # neighbour radius / r_i
 _NORMALS = 1024
@@ -216,7 +238,39 @@ def _dominant_axis(mat, iterations=12):
     return x, np.einsum("ni,nij,nj->n", x, mat, x)
 
 
-def _add_pairs(acc, c, r, i, j, reach):
+_POPCOUNT = np.array([bin(k).count("1") for k in range(256)], np.uint8)
+_UNION_CHUNK = 200_000  # pairs per step of the cap masks (UNION_DIRECTIONS bytes each)
+
+
+def _add_caps(union, own, e, cos_cap):
+    """Add neighbours' caps (unit direction ``e`` from the centre of ``own``, cosine of their
+    angular radius) to the owners' union masks over UNION_DIRECTIONS directions and to the sum
+    of log(1 - W_j), W_j = (1 - cos) / 2 the cap's share of all directions."""
+    masks, log_free = union
+    dirs = _tables.setdefault("union_dirs", fibonacci_sphere(UNION_DIRECTIONS).astype(np.float32))
+    log_free += np.bincount(own, np.log1p(-0.5 * (1 - cos_cap)), len(log_free))
+    for s in range(0, len(own), _UNION_CHUNK):
+        sl = slice(s, s + _UNION_CHUNK)
+        order = np.argsort(own[sl], kind="stable")
+        owners = own[sl][order]
+        inside = (e[sl][order].astype(np.float32) @ dirs.T) > cos_cap[sl][order, None].astype(np.float32)
+        packed = np.packbits(inside, axis=1).view(np.uint64)  # (pairs, UNION_DIRECTIONS / 64)
+        first = np.flatnonzero(np.r_[True, owners[1:] != owners[:-1]])
+        masks[owners[first]] |= np.bitwise_or.reduceat(packed, first, axis=0)
+
+
+def union_exponent(union):
+    """k_i of every point from its union masks and sum of log(1 - W_j) (module doc)."""
+    masks, log_free = union
+    covered = _POPCOUNT[masks.view(np.uint8)].sum(1) / UNION_DIRECTIONS
+    ratio = np.log(np.maximum(1 - covered, UNION_FLOOR)) / np.minimum(log_free, -1e-12)
+    lo, hi = UNION_SMALL
+    t = np.clip((-log_free - lo) / (hi - lo), 0, 1)
+    blend = t * t * (3 - 2 * t)
+    return 1 + (np.clip(ratio, *EXPONENT_RANGE) - 1) * blend
+
+
+def _add_pairs(acc, c, r, i, j, reach, union=None):
     """Add the unordered pairs (i, j) that are within either one's reach to the moment sums."""
     v = c[j] - c[i]
     dist = np.sqrt((v * v).sum(1))
@@ -229,6 +283,10 @@ def _add_pairs(acc, c, r, i, j, reach):
         return
     i, j, dist, ri, rj = i[keep], j[keep], dist[keep], ri[keep], rj[keep]
     e = v[keep] / dist[:, None]
+    if union is not None:  # the caps seen from each centre (a neighbour holding it: a hemisphere)
+        for own, other, sign, sel in ((i, rj, 1.0, near_i[keep]), (j, ri, -1.0, near_j[keep])):
+            cos_cap = np.sqrt(np.maximum(1 - (other[sel] / dist[sel]) ** 2, 0))
+            _add_caps(union, own[sel], sign * e[sel], cos_cap)
     if np.array_equal(ri, rj):  # one lookup serves both directions (the direction flips, the moments do not)
         t = _lookup(dist / ri, np.ones_like(ri), reach)
         _accumulate(acc, i, e, t, 1.0)
@@ -252,6 +310,7 @@ def coefficients(points: np.ndarray, reach=CONTACT_RADII) -> np.ndarray:
     c = (pts[:, :3] - pts[:, :3].mean(0)).astype(np.float32)  # relative: float32 is exact enough
     r = pts[:, 3].astype(np.float32)
     acc = (np.zeros(n), np.zeros((n, 3)), np.zeros((n, 6)))  # mean g, mean g n, mean g n n^T
+    union = (np.zeros((n, UNION_DIRECTIONS // 64), np.uint64), np.zeros(n))  # cap masks, sum log(1 - W_j)
     # cells fit the common radius; the few larger spheres (a probe among atoms) are paired with
     # every point directly, so one big sphere does not make every cell hold the whole scene
     r_cell = float(np.quantile(r, 0.98)) if n > 50 else float(r.max())
@@ -264,10 +323,10 @@ def coefficients(points: np.ndarray, reach=CONTACT_RADII) -> np.ndarray:
         if len(big):
             both = small[i] & small[j]
             i, j = i[both], j[both]
-        _add_pairs(acc, c, r, i, j, reach)
+        _add_pairs(acc, c, r, i, j, reach, union)
     for k, b in enumerate(big):  # each big sphere with every point, each pair once
         j = np.delete(np.arange(n), big[: k + 1])
-        _add_pairs(acc, c, r, np.full(len(j), b), j, reach)
+        _add_pairs(acc, c, r, np.full(len(j), b), j, reach, union)
     m0, m1, m2 = acc
     mat = np.empty((n, 3, 3))
     for k, (p, q) in enumerate(_PAIRS6):
@@ -278,9 +337,10 @@ def coefficients(points: np.ndarray, reach=CONTACT_RADII) -> np.ndarray:
     # so b = (45/4) tau and the constant takes -b/3
     axis, tau = _dominant_axis(traceless)
     b = 11.25 * tau
-    out[:, 0] = m0 - b / 3
-    out[:, 1:4] = 3 * m1
-    out[:, 4] = b
+    k = union_exponent(union)  # V^k: every coefficient of log V scaled
+    out[:, 0] = k * (m0 - b / 3)
+    out[:, 1:4] = k[:, None] * 3 * m1
+    out[:, 4] = k * b
     out[:, 5:8] = axis
     return out
 
