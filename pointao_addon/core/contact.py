@@ -346,7 +346,7 @@ def coefficients(points: np.ndarray, reach=CONTACT_RADII) -> np.ndarray:
 
 
 _cache: dict = {}
-MAX_POINTS = 2_000_000  # objects with more points go without the term (it would take ~40-50 s)
+MAX_POINTS = 2_000_000  # objects with more points go without the term (2M lidar demo points: 95 s)
 CACHE_POINTS = 8_000_000  # coefficients kept for this many points in all (256 MB), newest first
 
 
