@@ -406,7 +406,7 @@ def build_scene(source, args):
             _set_size(scene, args)
         bs.frame_camera(scene, *bs.bounds_of(positions, radii, extra), *view_of(args, view), zoom=args.zoom or 1.0)
     scene.render.engine = "POINTAO"
-    if args.passes or kind != "blend":
+    if args.passes:  # a PNG holds Combined only: the other passes are neither made nor read back
         from .blender.headless import enable_passes
 
         enable_passes(scene)

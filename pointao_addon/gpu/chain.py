@@ -330,6 +330,31 @@ class PointBatch:
         ]
 
 
+def world_normals(geo: np.ndarray, view: np.ndarray) -> np.ndarray:
+    """The Normal pass from G-buffer-style geometry (..., z, coverage, octahedral normal):
+    world-space unit normals, 0 where nothing is covered. reference.oct_decode's maths in
+    float32, in place and normalised after the rotation (the same to 2e-7, 3-4x faster on a
+    1080p frame)."""
+    h, w = geo.shape[:2]
+    e = geo[..., 2:4]
+    v = np.empty((h, w, 3), np.float32)
+    z = v[..., 2]
+    np.subtract(np.float32(1), np.abs(e[..., 0]), out=z)
+    z -= np.abs(e[..., 1])
+    t = np.maximum(-z, np.float32(0))
+    for k in range(2):  # e + (e >= 0 ? -t : t); e = -0 only where t = 0
+        np.subtract(e[..., k], np.copysign(t, e[..., k]), out=v[..., k])
+    length = np.sqrt(np.einsum("...i,...i->...", v, v))
+    zero = ~(length > 1e-12)
+    v[zero] = (0.0, 0.0, 1.0)
+    length[zero] = 1.0
+    length[~(geo[..., 1] > 0)] = np.inf  # background: 0
+    rot = view[:3, :3].astype(np.float32)  # world -> view; its transpose is view -> world (rigid)
+    out = (v.reshape(-1, 3) @ rot).reshape(h, w, 3)
+    out /= length[..., None]
+    return out
+
+
 class Target:
     """Named colour textures of one size with their framebuffer (and optionally a depth
     texture): ``attachments`` is ((name, texture format), ...), in the order of the fragment
@@ -1083,10 +1108,7 @@ class Renderer:
         if "Depth" in names:
             out["Depth"] = np.where(geo[..., 1] > 0, geo[..., 0], contract.PASS_BACKGROUND_DEPTH).astype(np.float32)
         if "Normal" in names:
-            n_view = ref.oct_decode(geo[..., 2:4])
-            rot = frame.view[:3, :3].T  # view -> world for a rigid view matrix
-            n_world = (n_view.reshape(-1, 3) @ rot.T.astype(np.float32)).reshape(h, w, 3)
-            out["Normal"] = np.where(geo[..., 1:2] > 0, n_world, 0).astype(np.float32)
+            out["Normal"] = world_normals(geo, frame.view)
         if geo is not None and thick is not None:
             out["_geo"] = geo
         return out
