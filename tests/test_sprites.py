@@ -124,8 +124,11 @@ def test_grid_chunks_is_a_stable_permutation():
     assert np.all(np.diff(order[dup]) == 1)  # duplicates in their order, side by side
 
 
-def test_occlusion_culling_drops_hidden_chunks_and_changes_no_pixel(gpu, small_chunks):
+def test_occlusion_culling_drops_hidden_chunks_and_changes_no_pixel(gpu, small_chunks, monkeypatch):
+    from pointao.pointao_addon.gpu import chain
     from pointao.pointao_addon.gpu.chain import Renderer
+
+    monkeypatch.setattr(chain, "OCCLUSION_MIN_POINTS", 0)  # a small cloud: culled all the same
 
     rng = np.random.default_rng(5)
     side = (30000 / 0.8) ** (1 / 3)

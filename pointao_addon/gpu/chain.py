@@ -154,7 +154,8 @@ def vertex_buffer(attrs: dict) -> gpu.types.GPUVertBuf:
 
 
 BOX_CORNERS = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], bool)  # corner k: hi where set
-CHUNK_POINTS = 32768  # points per spatial chunk on average (the unit of frustum culling)
+CHUNK_POINTS = 4096  # points per spatial chunk on average (the unit of frustum and occlusion culling; 32768
+# before: 3.5M argon atoms at 1080p drew 113 of 117 chunks, now about 600 of 900, the G-buffer ~35 % faster)
 
 
 def grid_chunks(xyz: np.ndarray, target: int, lo=None, hi=None) -> tuple[np.ndarray, np.ndarray]:
@@ -523,9 +524,9 @@ class FullscreenPass(Pass):
 
 
 OCCLUSION = True  # occlusion culling of chunks (Renderer.occlusion)
-OCCLUSION_ROUNDS = 3  # groups of chunks, nearest first, with a depth read back between them
-OCCLUSION_MIN_CHUNKS = 16  # fewer in view: each is a large part of the cloud, seldom hidden (measured:
-# 8 chunks of 100,000 points, none hidden, 3-6 % slower with the read backs)
+OCCLUSION_ROUNDS = 5  # groups of chunks, nearest first, with a depth read back between them
+OCCLUSION_MIN_POINTS = 16 * 32768  # fewer points in view: seldom much hidden, and the read backs cost (measured
+# with 32768-point chunks: 8 chunks of 100,000 points, none hidden, 3-6 % slower with the read backs)
 OCCLUSION_TILE = 16  # pixels a side of the read-back depth's tiles (their farthest depth)
 OCCLUSION_EPS = 1e-5  # relative to depth: float32 rounding of a fragment's depth, with room
 OCCLUSION_SPEC = fullscreen_spec("occlusion_tiles", "occlusion_tiles_frag.glsl", ("geo",), (("VEC4", "out_tile"),),
@@ -596,8 +597,9 @@ class GBufferPass(Pass):
             quads = visible & (bound > 0.9 * limit) if limit > 0 else visible
             plans.append((b, offset, visible, quads))
         ctx.chunks_total = sum(len(v) for _, _, v, _ in plans)
-        ctx.chunks_drawn = in_view = sum(int(v.sum()) for _, _, v, _ in plans)
-        if not (ctx.occlusion and in_view >= OCCLUSION_MIN_CHUNKS):
+        ctx.chunks_drawn = sum(int(v.sum()) for _, _, v, _ in plans)
+        in_view = sum(int(np.diff(b.starts)[v].sum()) for b, _, v, _ in plans)
+        if not (ctx.occlusion and in_view >= OCCLUSION_MIN_POINTS):
             self.draw_chunks(ctx, [(b, tuple(o), v, q & v) for b, o, v, q in plans], limit)
             return
         todo = []  # (nearest, plan, chunk) of every chunk in view
