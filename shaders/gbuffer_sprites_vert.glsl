@@ -4,11 +4,12 @@
  * the clip volume is not drawn), the side grown to match. The fragment shader ray-casts the
  * sphere from gl_FragCoord (see gbuffer_points_frag.glsl). Spheres with no finite box or a
  * side above sprite_limit are left to the instanced quads (gbuffer_points_vert.glsl, drawn
- * only for the chunks where they may occur). */
+ * only for the chunks where they may occur). radius_scale is 1 but for the chunks the point
+ * budget thins (chain.GBufferPass.draw_budget), whose spheres grow to keep the surface closed. */
 void main()
 {
   vec3 c = (frame.view * vec4(pos_r.xyz + batch_offset, 1.0)).xyz;
-  float r = pos_r.w;
+  float r = pos_r.w * radius_scale;
   vec2 lo, hi;
   bool keep = r > 0.0 && sphere_pixel_box(c, r, lo, hi);
   /* nothing of the box on the image */

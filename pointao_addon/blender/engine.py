@@ -197,7 +197,7 @@ class PointAORenderEngine(bpy.types.RenderEngine):
         width, height = region.width, region.height
         if navigating:
             width, height = max(1, width // 2), max(1, height // 2)
-            config = preview_config(config)
+            config = preview_config(config, scene.pointao.navigation_point_budget)
             self._schedule_refine()
         frame = frame_from_view(depsgraph, width, height, rv3d.view_matrix, rv3d.window_matrix, rv3d.is_perspective,
                                 cache=self._parts, versions=self._versions)  # fmt: skip

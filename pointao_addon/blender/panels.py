@@ -124,6 +124,7 @@ class RENDER_PT_pointao(PointAOPanel, bpy.types.Panel):
             col.prop(s, "ssao_strength")
             col.prop(s, "blur")
         layout.prop(s, "antialias")  # every method: Combined's silhouettes too
+        layout.prop(s, "navigation_point_budget")
         layout.separator()
         layout.prop(s, "default_radius")
         layout.prop(s, "light_direction")

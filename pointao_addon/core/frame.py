@@ -13,7 +13,15 @@ from functools import cached_property
 import numpy as np
 
 from . import reference as ref
-from .settings import METHOD_NAMES, PRESETS, SETTINGS, TWIN_FIELDS, chain_fields, clamped_value
+from .settings import (
+    METHOD_NAMES,
+    PRESETS,
+    PREVIEW_POINT_BUDGET,
+    SETTINGS,
+    TWIN_FIELDS,
+    chain_fields,
+    clamped_value,
+)
 from .settings import preview_limits as _preview_limits
 
 _SERIAL = itertools.count()
@@ -44,15 +52,21 @@ class ChainConfig(make_dataclass("_ChainFields", chain_fields())):
         for s in SETTINGS:
             if s.chain:
                 setattr(c, s.name, clamped_value(s, getattr(c, s.name)))
+        c.point_budget = max(0, int(c.point_budget))
         return c
 
 
-def preview_config(config: ChainConfig) -> ChainConfig:
-    """The cheaper settings drawn while the viewport navigates (at half resolution)."""
+def preview_config(config: ChainConfig, point_budget: int = PREVIEW_POINT_BUDGET) -> ChainConfig:
+    """The cheaper settings drawn while the viewport navigates (at half resolution): the Draft
+    preset and a point budget (chain.GBufferPass.draw_budget: a subsample of even density on
+    screen, its spheres grown where thinned; 0 draws every point). The AO settings and reach
+    are not changed by the budget: the reach comes from the whole frame's bounds and camera,
+    not from the points drawn; the still view and final renders draw every point."""
     c = replace(config)
     c.levels = min(c.levels, PREVIEW_LIMITS[0])
     c.samples = min(c.samples, PREVIEW_LIMITS[1])
     c.contact = False  # computed per point set on the CPU: the refined picture has it
+    c.point_budget = max(0, int(point_budget))
     return c
 
 

@@ -60,6 +60,7 @@ METHOD_NAMES = tuple(m[0] for m in METHODS)
 PRESETS = {"DRAFT": (2, 8), "MEDIUM": (3, 12), "HIGH": (4, 24), "ULTRA": (5, 32)}
 DEFAULT_PRESET = "MEDIUM"
 PREVIEW_PRESET = "DRAFT"  # what the viewport draws while the view moves, at most
+PREVIEW_POINT_BUDGET = 1_000_000  # points drawn at most while the view moves (navigation_point_budget)
 PRESET_ITEMS = tuple((name, name.title(), f"{lv} levels x {s} samples") for name, (lv, s) in PRESETS.items()) + (
     ("CUSTOM", "Custom", "Levels and samples set by hand"),
 )
@@ -110,6 +111,10 @@ SETTINGS = (
     Setting("antialias", "Anti-Aliasing", FINAL_ANTIALIAS, "Final renders: each pixel is the mean of n x n "
             "sub-pixels (as Cycles and EEVEE filter theirs); the cost grows about as n^2. The viewport draws "
             "without it", items=ANTIALIAS_ITEMS),  # fmt: skip
+    Setting("navigation_point_budget", "Navigation Point Budget", PREVIEW_POINT_BUDGET, "While the viewport's "
+            "view moves, draw about this many points, thinned evenly on screen with their spheres grown to keep "
+            "surfaces closed (0: every point). The still view and final renders draw every point; the AO reach "
+            "does not change", min=0, soft_max=20_000_000, chain=False),  # fmt: skip
     Setting("ssao_radius", "SSAO Radius", 0.03, "Crytek SSAO radius, in scene diameters", min=0.0, soft_max=0.3,
             twin=True),  # fmt: skip
     Setting("ssao_strength", "SSAO Strength", 1.0, min=0.0, max=8.0, twin=True),
@@ -136,6 +141,9 @@ SCENE_FIELDS = (
     ("furniture_color", tuple, (1.0, 1.0, 1.0)),  # scale bar and legend: black on a light background
     ("transparent", bool, False),  # Film > Transparent
     ("background", tuple, BACKGROUND),  # the world colour
+    # the viewport while it moves: about this many points (core.frame.preview_config, from the
+    # navigation_point_budget setting); 0 = every point, as still views and final renders always draw
+    ("point_budget", int, 0),
 )
 
 

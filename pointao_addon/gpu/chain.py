@@ -153,6 +153,35 @@ def vertex_buffer(attrs: dict) -> gpu.types.GPUVertBuf:
     return vbo
 
 
+SHUFFLE_SEED = 15  # the point budget's shuffled order within each chunk
+BUDGET_MAX_GROWTH = 4.0  # the point budget grows a thinned chunk's radii at most this much
+
+
+def budget_counts(counts: np.ndarray, areas: np.ndarray, budget: int) -> np.ndarray:
+    """How many points of each chunk to draw so that about ``budget`` are drawn in all at an
+    even density on screen: min(n, ceil(d * area)) per chunk, the density d (points per pixel)
+    found by bisection so the sum is the budget; a chunk of infinite area (it reaches the eye)
+    is drawn whole. Chunks far away (many points on few pixels) are thinned most, near ones
+    least; with no more points than the budget, every chunk whole."""
+    counts = np.asarray(counts, np.int64)
+    if counts.sum() <= budget:
+        return counts.copy()
+    areas = np.asarray(areas, np.float64)
+    whole = ~np.isfinite(areas)
+    n, a = counts[~whole].astype(np.float64), areas[~whole]
+    rest = budget - int(counts[whole].sum())
+    lo, hi = 0.0, float((n / np.maximum(a, 1e-30)).max(initial=0.0))
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if np.minimum(n, np.ceil(mid * a)).sum() > rest:
+            hi = mid
+        else:
+            lo = mid
+    out = counts.copy()
+    out[~whole] = np.minimum(n, np.ceil(lo * a)).astype(np.int64)
+    return out
+
+
 BOX_CORNERS = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], bool)  # corner k: hi where set
 CHUNK_POINTS = 4096  # points per spatial chunk on average (the unit of frustum and occlusion culling; 32768
 # before: 3.5M argon atoms at 1080p drew 113 of 117 chunks, now about 600 of 900, the G-buffer ~35 % faster)
@@ -221,6 +250,9 @@ class PointBatch:
         self._pts = pts
         self._coef = None
         self._contact = None
+        self._contact_vbo = None
+        self._shuffled_ibo = None
+        self._dims = None
 
     def texture(self, arr: np.ndarray, fmt: str) -> gpu.types.GPUTexture:
         """(n, 4) per-point values as a POINT_TEX_WIDTH-wide texture (texel i = point i)."""
@@ -262,10 +294,72 @@ class PointBatch:
         if b is None:
             b = self._batches[with_contact] = gpu.types.GPUBatch(type="POINTS", buf=self._vbo)
             if with_contact:
-                coef = self.contact_coefficients()
-                self._contact_vbo = vertex_buffer({"contact_a": coef[:, :4], "contact_b": coef[:, 4:]})
-                b.vertbuf_add(self._contact_vbo)
+                b.vertbuf_add(self.contact_vertex_buffer())
         return b
+
+    def contact_vertex_buffer(self) -> gpu.types.GPUVertBuf:
+        if self._contact_vbo is None:
+            coef = self.contact_coefficients()
+            self._contact_vbo = vertex_buffer({"contact_a": coef[:, :4], "contact_b": coef[:, 4:]})
+        return self._contact_vbo
+
+    def shuffled_batch(self, with_contact: bool) -> gpu.types.GPUBatch:
+        """The points as POINTS through an index buffer that visits each chunk's points in a
+        random order (seeded, so the same every time): the first k indices from a chunk's start
+        are a uniform random subsample of it, which the point budget draws. Made on first use
+        (the viewport while it moves); the plain batch keeps the order every full frame draws."""
+        key = ("shuffled", with_contact)
+        b = self._batches.get(key)
+        if b is None:
+            if self._shuffled_ibo is None:
+                counts = np.diff(self.starts)
+                chunk = np.repeat(np.arange(len(counts), dtype=np.float64), counts)
+                jitter = np.random.default_rng(SHUFFLE_SEED).random(self.count)
+                perm = np.argsort(chunk + 0.5 * jitter).astype(np.int32)  # chunk by chunk, shuffled in each
+                self._shuffled_ibo = gpu.types.GPUIndexBuf(type="POINTS", seq=perm)
+            b = self._batches[key] = gpu.types.GPUBatch(type="POINTS", buf=self._vbo, elem=self._shuffled_ibo)
+            if with_contact:
+                b.vertbuf_add(self.contact_vertex_buffer())
+        return b
+
+    def chunk_dimensions(self) -> np.ndarray:
+        """Per chunk, how its points fill space, between 2 (a surface: a scan) and 3 (a volume),
+        by box counting: the chunk's cube (its box's largest side) cut into k^3 cells,
+        D = log2(cells holding points at k / at k/2), with k = 8, or 4 or 2 for chunks too
+        sparse to fill 8^3 cells (at least 8 points a cell). Made once per batch, for the point
+        budget's radius growth."""
+        if self._dims is None:
+            counts = np.diff(self.starts)
+            n_chunks = len(counts)
+            chunk = np.repeat(np.arange(n_chunks), counts)
+            side = np.maximum((self.chunk_hi - self.chunk_lo).max(1), 1e-30)
+            u = (self._local[:, :3] - self.chunk_lo[chunk]) / side[chunk, None]
+            occupied = {}
+            for k in (1, 2, 4, 8):
+                cell = np.clip((u * k).astype(np.int64), 0, k - 1)
+                key = ((chunk * k + cell[:, 0]) * k + cell[:, 1]) * k + cell[:, 2]
+                occupied[k] = np.count_nonzero(np.bincount(key, minlength=n_chunks * k**3).reshape(n_chunks, -1), 1)
+            k = np.where(counts >= 8 * 8**3, 8, np.where(counts >= 8 * 4**3, 4, 2))
+            fine = np.choose(np.log2(k).astype(int) - 1, [occupied[2], occupied[4], occupied[8]])
+            coarse = np.choose(np.log2(k).astype(int) - 1, [occupied[1], occupied[2], occupied[4]])
+            self._dims = np.clip(np.log2(np.maximum(fine, 1) / np.maximum(coarse, 1)), 2.0, 3.0)
+        return self._dims
+
+    def chunk_areas(self, frame: FrameInput, offset) -> np.ndarray:
+        """Pixels each chunk covers on screen, about: the disc of the sphere around its box
+        grown by its largest radius (inf when that sphere reaches the eye)."""
+        lo, hi = self.chunk_lo + offset, self.chunk_hi + offset
+        radius = 0.5 * np.linalg.norm(hi - lo, axis=1) + self.chunk_r
+        view = frame.view_local()
+        depth = -(0.5 * (lo + hi) @ view[2, :3] + view[2, 3])
+        ppu = abs(frame.pixels_per_unit_coeff())
+        if frame.ortho:
+            px = radius * ppu
+        else:  # the sphere's angular radius: sin = R / depth, so tan = R / sqrt(depth^2 - R^2)
+            den = depth * depth - radius * radius
+            ok = (depth > 0) & (den > 1e-6 * depth * depth)
+            px = np.where(ok, radius * ppu / np.sqrt(np.where(ok, den, 1.0)), np.inf)
+        return np.pi * px * px
 
     def chunk_views(self, frame: FrameInput, offset) -> tuple[np.ndarray, np.ndarray]:
         """(visible, sprite_bound) per chunk in ``frame``. visible: some corner of the chunk's
@@ -445,7 +539,7 @@ def impostor_spec(sprite: bool, with_contact: bool) -> ShaderSpec:
     kind = "sprites" if sprite else "points"
     if sprite:
         stage = dict(vertex_in=(("VEC4", "pos_r"), ("VEC4", "col")) + contact_in, flat=flat + (("VEC4", "v_pixel"),),
-                     push=(("VEC3", "batch_offset"), ("FLOAT", "sprite_limit")))  # fmt: skip
+                     push=(("VEC3", "batch_offset"), ("FLOAT", "sprite_limit"), ("FLOAT", "radius_scale")))  # fmt: skip
     else:
         samplers = (("FLOAT_2D", "points_tex"), ("FLOAT_2D", "colors_tex"))
         stage = dict(vertex_in=(("VEC2", "corner"),), smooth=(("VEC3", "v_q"),), flat=flat,
@@ -553,11 +647,12 @@ class GBufferPass(Pass):
     name = "gbuffer"
     output = ("gbuffer", "geo")
 
-    def __init__(self, contact=False):
+    def __init__(self, contact=False, budget=0):
         self.contact = contact
+        self.budget = budget  # points to draw at most (0: every point): draw_budget
 
     def params(self, config):
-        return (self.contact,)
+        return (self.contact, self.budget)
 
     def run(self, ctx):
         t = ctx.target("gbuffer", ctx.full_size, GBUFFER, depth=True)
@@ -598,7 +693,10 @@ class GBufferPass(Pass):
             plans.append((b, offset, visible, quads))
         ctx.chunks_total = sum(len(v) for _, _, v, _ in plans)
         ctx.chunks_drawn = sum(int(v.sum()) for _, _, v, _ in plans)
-        in_view = sum(int(np.diff(b.starts)[v].sum()) for b, _, v, _ in plans)
+        ctx.points_drawn = in_view = sum(int(np.diff(b.starts)[v].sum()) for b, _, v, _ in plans)
+        if self.budget and in_view > self.budget:
+            self.draw_budget(ctx, plans, limit)
+            return
         if not (ctx.occlusion and in_view >= OCCLUSION_MIN_POINTS):
             self.draw_chunks(ctx, [(b, tuple(o), v, q & v) for b, o, v, q in plans], limit)
             return
@@ -629,29 +727,13 @@ class GBufferPass(Pass):
 
     def draw_chunks(self, ctx, plans, limit):
         """Sprites for the chunks of each (batch, offset, sprite mask, quad mask), then quads."""
-        sprite_runs = [(b, o, b.runs(m)) for b, o, m, _ in plans if limit > 0 and m.any()]
+        sprite_runs = [(b.batch(self.contact), o, [(f, n, 1.0) for f, n in b.runs(m)]) for b, o, m, _ in plans
+                       if limit > 0 and m.any()]  # fmt: skip
         quad_runs = [(b, o, b.runs(q)) for b, o, _, q in plans if q.any()]
-        if sprite_runs:
-            sh = ctx.shader(impostor_spec(True, self.contact))
-            sh.bind()
-            ctx.bind_blocks(sh)
-            sh.uniform_float("sprite_limit", limit)
-            gpu.state.program_point_size_set(True)
-            try:
-                for b, offset, runs in sprite_runs:
-                    sh.uniform_float("batch_offset", offset)
-                    batch = b.batch(self.contact)
-                    for first, count in runs:
-                        batch.draw_range(sh, elem_start=first, elem_count=count)
-                        ctx.draw_calls += 1
-            finally:
-                gpu.state.program_point_size_set(False)
+        self.draw_sprites(ctx, sprite_runs, limit)
         if not quad_runs:
             return
-        sh = ctx.shader(impostor_spec(False, self.contact))
-        sh.bind()
-        ctx.bind_blocks(sh)
-        sh.uniform_float("sprite_limit", limit)
+        sh = self.bind_impostors(ctx, False, limit)
         for b, offset, runs in quad_runs:
             points_tex, colors_tex = b.textures()
             bind_sampler(sh, "points_tex", points_tex)
@@ -666,6 +748,70 @@ class GBufferPass(Pass):
                 sh.uniform_int("first_point", first)
                 ctx.quad_batch.draw_instanced(sh, instance_start=0, instance_count=count)
                 ctx.draw_calls += 1
+
+    def bind_impostors(self, ctx, sprite: bool, limit):
+        """The sprite or quad shader of this G-buffer, bound with its blocks and sprite limit."""
+        sh = ctx.shader(impostor_spec(sprite, self.contact))
+        sh.bind()
+        ctx.bind_blocks(sh)
+        sh.uniform_float("sprite_limit", limit)
+        return sh
+
+    def draw_sprites(self, ctx, sprite_runs, limit):
+        """Point sprites of each (GPU batch, offset, [(first element, count, radius scale)])."""
+        if not sprite_runs:
+            return
+        sh = self.bind_impostors(ctx, True, limit)
+        gpu.state.program_point_size_set(True)
+        try:
+            for batch, offset, runs in sprite_runs:
+                sh.uniform_float("batch_offset", offset)
+                for first, count, scale in runs:
+                    sh.uniform_float("radius_scale", scale)
+                    batch.draw_range(sh, elem_start=first, elem_count=count)
+                    ctx.draw_calls += 1
+        finally:
+            gpu.state.program_point_size_set(False)
+
+    def draw_budget(self, ctx, plans, limit):
+        """About ``self.budget`` points, for the viewport while it moves: of each chunk in view
+        the first points of its shuffled order (PointBatch.shuffled_batch), as many as
+        budget_counts gives it for an even density on screen, their radii grown by
+        (n / k)^(1/D) (D the chunk's dimension, 3 for a volume, 2 for a surface such as a LIDaR
+        scan: PointBatch.chunk_dimensions) so the thinned spheres still close the surface they
+        sample; at most BUDGET_MAX_GROWTH. Chunks that may hold spheres too large for a sprite
+        (near the eye), or whose grown sprites would be, are drawn whole as in a full frame. No
+        occlusion culling (the budget bounds the cost). The AO reach is the frame's, whatever
+        is drawn."""
+        counts = [np.diff(b.starts)[v] for b, _, v, _ in plans]
+        # chunks that may hold spheres too large for a sprite are drawn whole (area inf)
+        areas = [np.where(q[v], np.inf, b.chunk_areas(ctx.frame, o)[v]) for b, o, v, q in plans]
+        keep = np.split(budget_counts(np.concatenate(counts), np.concatenate(areas), self.budget),
+                        np.cumsum([len(c) for c in counts])[:-1])  # fmt: skip
+        sprite_runs, whole = [], []
+        drawn = 0
+        for (b, offset, visible, quads), n, k in zip(plans, counts, keep, strict=True):
+            chunks = np.flatnonzero(visible)
+            grow = np.ones(len(chunks))
+            part = (k < n) & (k > 0)
+            grow[part] = np.minimum(
+                (n[part] / k[part]) ** (1.0 / b.chunk_dimensions()[chunks[part]]), BUDGET_MAX_GROWTH
+            )
+            if limit > 0:  # a grown sprite must stay within the limit, else its chunk is drawn whole
+                bound = b.chunk_views(ctx.frame, offset)[1][chunks]
+                fits = bound * grow <= 0.9 * limit
+                k, grow = np.where(fits, k, n), np.where(fits, grow, 1.0)
+            thinned = np.zeros(len(visible), bool)
+            thinned[chunks[k < n]] = True
+            whole.append((b, tuple(offset), visible & ~thinned, quads & visible))
+            runs = [(int(b.starts[c]), int(m), float(g)) for c, m, g, t in zip(chunks, k, grow, k < n, strict=True)
+                    if t and m > 0]  # fmt: skip
+            if limit > 0 and runs:
+                sprite_runs.append((b.shuffled_batch(self.contact), tuple(offset), runs))
+            drawn += int(k.sum())
+        ctx.points_drawn = drawn
+        self.draw_sprites(ctx, sprite_runs, limit)
+        self.draw_chunks(ctx, whole, limit)  # the chunks drawn whole, and the quads, as in a full frame
 
 
 class PyramidPass(Pass):
@@ -895,7 +1041,7 @@ def build_chain(config: ChainConfig, frame: FrameInput | None = None) -> list[Pa
     a pyramid with exactly the levels PointAO reads, the blur only when enabled."""
     pointao = config.method == "POINTAO" and ao_is_visible(config)
     use_contact = pointao and config.contact and (frame is None or contact_needed(frame))
-    chain: list[Pass] = [GBufferPass(contact=use_contact)]
+    chain: list[Pass] = [GBufferPass(contact=use_contact, budget=config.point_budget)]
     ao: Pass | None = None
     if not ao_is_visible(config):
         pass
@@ -943,6 +1089,7 @@ class Renderer:
         self.use_sprites = SPRITES
         self.occlusion = OCCLUSION
         self.chunks_drawn = self.chunks_total = 0  # spatial chunks in view / in all, last G-buffer
+        self.points_drawn = 0  # points of the chunks in view (before occlusion culling) or the budget's, last G-buffer
         self.sprite_limit = 0.0  # side limit of the point sprites this render (0: quads only)
         self.full_size = (1, 1)
         self.sizes = [(1, 1)]
@@ -1258,7 +1405,9 @@ def render_passes(renderer: Renderer, frame: FrameInput, config: ChainConfig, na
     # tiles of at most AA_TILE_PIXELS, square, as large as the GPU allows
     tile = min(limit, int(np.sqrt(AA_TILE_PIXELS)))
     furnish = (factor > 1 or tiled) and bool(config.scale_bar or config.legend) and "Combined" in names
-    run_config = dataclasses.replace(config, scale_bar=False, legend=None) if furnish else config
+    run_config = dataclasses.replace(config, point_budget=0)  # a final render draws every point
+    if furnish:
+        run_config = dataclasses.replace(run_config, scale_bar=False, legend=None)
     t0 = time.perf_counter()
     renderer.tiles = 0  # one pass; render_tiled sets how many tiles
     if tiled:  # [(stage, ms summed over the tiles)]

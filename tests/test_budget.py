@@ -1,0 +1,117 @@
+"""The viewport's point budget: a subsample of even density on screen while the view moves,
+drawn on the real GPU; the still view and final renders draw every point."""
+
+import numpy as np
+import pytest
+
+from pointao.pointao_addon.core import demos
+from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, perspective, preview_config
+
+
+def test_budget_counts_spread_the_budget_evenly_over_the_screen(gpu):
+    from pointao.pointao_addon.gpu.chain import budget_counts
+
+    counts = np.array([1000, 1000, 1000, 50, 400])
+    areas = np.array([100.0, 100.0, 400.0, 100.0, np.inf])
+    k = budget_counts(counts, areas, 1000)
+    assert np.all(k <= counts) and k[4] == 400  # the chunk reaching the eye is drawn whole
+    assert abs(int(k.sum()) - 1000) <= len(counts)  # the budget, up to rounding up per chunk
+    assert (
+        k[0] == k[1] and abs(k[2] - 4 * k[0]) <= 4
+    )  # points per pixel alike: 4x the area, 4x the points (each rounded up)
+    assert k[3] == 50  # a sparse chunk keeps all it has, the others share what it leaves
+    np.testing.assert_array_equal(budget_counts(counts, areas, 10_000), counts)  # enough for all: all
+
+
+def test_chunk_dimensions_tell_a_surface_from_a_volume(gpu):
+    from pointao.pointao_addon.gpu.chain import Renderer
+
+    rng = np.random.default_rng(2)
+    g = np.arange(200)
+    sheet = np.column_stack([np.repeat(g, 200), np.tile(g, 200), rng.normal(0, 0.05, 40000), np.full(40000, 0.35)])
+    block = demos.argon(40000)
+    cube = np.column_stack([block.positions, block.radii])
+    r = Renderer()
+    try:
+        for pts, want in ((sheet, 2.0), (cube, 3.0)):
+            fr = FrameInput(64, 64, np.eye(4), perspective(0.6, 1.0, 0.1, 1e3), 0.1, 1e3, False, pts)
+            r.upload(fr)
+            (batch,) = r.point_batches.values()
+            full = np.diff(batch.starts) > 1000  # chunks cut by the edge of the data are thinner
+            assert np.median(batch.chunk_dimensions()[full]) == pytest.approx(want, abs=0.25)
+    finally:
+        r.free()
+
+
+def argon_frame(n=120_000, w=256, h=144):
+    d = demos.argon(n)
+    pts = np.column_stack([d.positions, d.radii])
+    eye, aspect = np.array([-95.0, -110.0, 75.0]), w / h
+    return FrameInput(w, h, look_at(eye, np.zeros(3)), perspective(0.5, aspect, 1.0, 500.0), 1.0, 500.0, False, pts,
+                      d.colors)  # fmt: skip
+
+
+def blocks(img, k=8):
+    h, w = img.shape[0] // k * k, img.shape[1] // k * k
+    return img[:h, :w].reshape(h // k, k, w // k, k, *img.shape[2:]).mean((1, 3))
+
+
+def passes_of(r, fr, cfg):
+    r.render(fr, cfg, timing=True)
+    return r.read_passes(fr, ("Combined", "AO", "Depth"))
+
+
+def test_a_budgeted_frame_is_close_to_the_full_one_and_the_still_frame_is_unchanged(gpu):
+    from pointao.pointao_addon.gpu.chain import Renderer
+
+    fr = argon_frame()
+    medium = ChainConfig.from_preset("MEDIUM", method="POINTAO")
+    r, fresh = Renderer(), Renderer()
+    try:
+        full = passes_of(fresh, fr, preview_config(medium, 0))
+        assert fresh.points_drawn == fr.point_count
+        budget = 20_000
+        thin = passes_of(r, fr, preview_config(medium, budget))
+        assert "gbuffer" in r.ran and r.points_drawn < 0.3 * fr.point_count
+        assert r.points_drawn <= 1.05 * budget
+        fg_full, fg_thin = full["Depth"] < 1e9, thin["Depth"] < 1e9
+        # the grown spheres close the block: its outline stays, roughened (4 % at 6x fewer points)
+        assert np.count_nonzero(fg_full != fg_thin) < 0.06 * fg_full.sum()
+        both = fg_full & fg_thin
+        # the picture at the scale of a few spheres (8 x 8 pixel means; single pixels see other spheres)
+        diff = np.abs(blocks(thin["Combined"][..., :3]) - blocks(full["Combined"][..., :3]))
+        ao_diff = np.abs(blocks(thin["AO"]) - blocks(full["AO"]))
+        print(
+            f"budget {budget} of {fr.point_count}: 8 x 8 means differ by {diff.mean():.4f} (Combined), "
+            f"{ao_diff.mean():.4f} (AO); AO mean {thin['AO'][both].mean():.3f} against {full['AO'][both].mean():.3f}"
+        )
+        assert diff.mean() < 0.03 and ao_diff.mean() < 0.03
+        # the AO reach is the frame's: the same darkening on average, not a stronger or weaker one
+        assert abs(thin["AO"][both].mean() - full["AO"][both].mean()) < 0.03
+        assert np.abs(thin["Combined"] - full["Combined"]).max() > 0.05  # but it is a subsample
+        # the view keeps still: every point again, the same pixels as a renderer that never thinned
+        again = passes_of(r, fr, preview_config(medium, 0))
+        assert r.points_drawn == fr.point_count
+        for name in ("Combined", "AO", "Depth"):
+            np.testing.assert_array_equal(again[name], full[name])
+    finally:
+        r.free()
+        fresh.free()
+
+
+def test_final_renders_ignore_the_budget(gpu):
+    from pointao.pointao_addon.gpu.chain import Renderer, render_passes
+
+    fr = argon_frame(60_000, 128, 72)
+    cfg = ChainConfig.from_preset("MEDIUM", method="POINTAO", antialias=2)
+    out = {}
+    for budget in (0, 5000):
+        r = Renderer()
+        try:
+            out[budget], _ = render_passes(r, fr, ChainConfig(**{**cfg.__dict__, "point_budget": budget}),
+                                           ("Combined", "AO", "Depth"), 16384)  # fmt: skip
+            assert r.points_drawn == fr.point_count
+        finally:
+            r.free()
+    for name in ("Combined", "AO", "Depth"):
+        np.testing.assert_array_equal(out[5000][name], out[0][name])
