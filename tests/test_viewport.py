@@ -106,10 +106,45 @@ def test_viewport_reads_only_edited_objects_again(blender, clean_scene):
         bpy.app.handlers.depsgraph_update_post.remove(on_update)
 
 
+def test_viewport_redraws_reuse_the_arrays_of_unchanged_geometry(blender, clean_scene, gpu):
+    """A redraw with the same geometry key takes the last frame's arrays (nothing filtered or
+    copied again) with the new camera, and renders what a frame made afresh renders; a moved
+    object makes a new frame."""
+    from pointao.pointao_addon.blender.blender_scene import points_object
+    from pointao.pointao_addon.blender.scene_data import frame_from_view
+    from pointao.pointao_addon.core.frame import look_at, perspective
+
+    bpy = blender
+    a = points_object("a", np.random.default_rng(1).normal(size=(400, 3)), 0.2)
+    bpy.context.view_layer.update()
+    dg = bpy.context.evaluated_depsgraph_get()
+    cache, versions = {}, {}
+    window = perspective(0.8, 4 / 3, 0.1, 100.0)
+    f1 = frame_from_view(dg, 64, 48, look_at((0, -8, 2), (0, 0, 0)), window, True, cache, versions)
+    view2 = look_at((5, -6, 3), (0, 0, 0))
+    f2 = frame_from_view(dg, 32, 24, view2, window, True, cache, versions, previous=f1)
+    assert f2.points is f1.points and f2.colors is f1.colors and f2.geometry_key == f1.geometry_key
+    assert (f2.width, f2.height) == (32, 24) and np.array_equal(f2.view, view2) and (f1.width, f1.height) == (64, 48)
+    fresh = frame_from_view(dg, 32, 24, view2, window, True)
+    cfg = ChainConfig()
+    p2, pf = gpu(f2, cfg), gpu(fresh, cfg)
+    assert (pf["Depth"] < 1e9).sum() > 20
+    for name in ("Combined", "AO", "Depth"):
+        np.testing.assert_array_equal(p2[name], pf[name])
+    a.location.x += 1.0
+    bpy.context.view_layer.update()
+    f3 = frame_from_view(bpy.context.evaluated_depsgraph_get(), 32, 24, view2, window, True, cache, versions,
+                         previous=f2)  # fmt: skip
+    assert f3.points is not f2.points and f3.geometry_key != f2.geometry_key
+    np.testing.assert_allclose(f3.points[:, 0], f2.points[:, 0] + 1.0, atol=1e-5)
+
+
 def test_preview_settings_are_cheaper():
-    from pointao.pointao_addon.core.frame import preview_config
+    from pointao.pointao_addon.core.frame import PREVIEW_POINT_BUDGET, preview_config
 
     full = ChainConfig.from_preset("ULTRA", strength=1.7)
     p = preview_config(full)
     assert (p.levels, p.samples, p.strength) == (2, 8, 1.7)
+    assert full.point_budget == 0 and p.point_budget == PREVIEW_POINT_BUDGET > 0  # the budget: only while moving
+    assert preview_config(full, 0).point_budget == 0
     assert (full.levels, full.samples) == (5, 32)

@@ -96,6 +96,7 @@ class PointAORenderEngine(bpy.types.RenderEngine):
         self._parts: dict = {}  # per-instance geometry read from Blender, see scene_data.collect
         self._versions: dict = {}  # per-object geometry edit counts from view_update
         self._last_view = None
+        self._frame = None  # the last redraw's FrameInput (its arrays serve while the geometry is unchanged)
         self._moved_at = -1e9
         self._refine_pending = False
 
@@ -200,7 +201,8 @@ class PointAORenderEngine(bpy.types.RenderEngine):
             config = preview_config(config, scene.pointao.navigation_point_budget)
             self._schedule_refine()
         frame = frame_from_view(depsgraph, width, height, rv3d.view_matrix, rv3d.window_matrix, rv3d.is_perspective,
-                                cache=self._parts, versions=self._versions)  # fmt: skip
+                                cache=self._parts, versions=self._versions, previous=self._frame)  # fmt: skip
+        self._frame = frame
         key = "preview" if navigating else "full"
         renderer = self._viewport.get(key)
         if renderer is None:

@@ -219,12 +219,16 @@ def frame_from_scene(depsgraph, width: int, height: int, camera=None) -> FrameIn
 
 
 def frame_from_view(depsgraph, width, height, view_matrix, window_matrix, is_perspective, cache=None,
-                    versions=None) -> FrameInput:  # fmt: skip
+                    versions=None, previous: FrameInput | None = None) -> FrameInput:  # fmt: skip
     """A FrameInput from a 3D viewport's matrices and region size (what view_draw gets),
-    handed to the same chain the final render uses. ``cache``/``versions``: see ``collect``."""
+    handed to the same chain the final render uses. ``cache``/``versions``: see ``collect``.
+    ``previous``: the last redraw's frame; when the geometry's key is unchanged (the key the
+    GPU upload cache trusts), its arrays are reused and only the camera is new."""
     geo = collect(depsgraph, depsgraph.scene.pointao.default_radius, cache, versions)
     view = np.array(view_matrix, np.float64)
     proj = np.array(window_matrix, np.float64)
     ortho = not is_perspective
     near, far = clip_from_projection(proj, ortho)
+    if previous is not None and previous.geometry_key == geo.key:
+        return previous.with_camera(width, height, view, proj, near, far, ortho)
     return _frame(geo, width, height, view, proj, near, far, ortho)

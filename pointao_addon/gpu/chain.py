@@ -1026,7 +1026,7 @@ def contact_needed(frame: FrameInput) -> bool:
         return False
     if all(end - start > contact.MAX_POINTS for _, start, end in frame.batch_ranges if end > start):
         return False
-    r_min = float(frame.points[:, 3].min())
+    r_min = frame.min_radius
     coeff = frame.pixels_per_unit_coeff()
     if frame.ortho:
         return r_min * coeff < contract.CONTACT_PX_HI
