@@ -81,6 +81,14 @@ def test_frame_input_filters_bad_points_and_checks_its_clip_range():
     fr = FrameInput(8, 8, np.eye(4), perspective(1, 1, 0.1, 10), 0.1, 10, False,
                     points=[[0, 0, -5, 1], [0, 0, -5, 0], [np.nan, 0, 0, 1]], colors=np.ones((3, 4)))  # fmt: skip
     assert fr.point_count == 1 and fr.skipped == 2 and fr.colors.shape == (1, 4)
+    # rows whose sum is not finite: inf and -inf, or finite values whose sum overflows (kept)
+    pts = [[np.inf, -np.inf, 0, 1], [1e308, 1e308, 0, 1], [0, 0, -5, 1]]
+    cols = [[1, 0, 0, 1], [0, 1, 0, 1], [np.nan, 0, 1, 1]]
+    fr = FrameInput(8, 8, np.eye(4), perspective(1, 1, 0.1, 10), 0.1, 10, False, points=pts, colors=cols)
+    assert fr.point_count == 2 and fr.skipped == 1 and fr.points[0, 0] == 1e308
+    np.testing.assert_array_equal(fr.colors, [[0, 1, 0, 1], [0, 0, 1, 1]])  # NaN colour -> 0
+    kept = np.array([[0.0, 0, -5, 1], [1, 0, -5, 1]])
+    assert FrameInput(8, 8, np.eye(4), perspective(1, 1, 0.1, 10), 0.1, 10, False, kept).skipped == 0
     with pytest.raises(ValueError, match="clip range"):
         FrameInput(8, 8, np.eye(4), np.eye(4), 5.0, 1.0, False)
     with pytest.raises(ValueError, match="image size"):

@@ -84,7 +84,7 @@ class Geometry:
 
     def arrays(self):
         def cat(parts, width, dtype):
-            return np.concatenate(parts).astype(dtype) if parts else np.zeros((0, width), dtype)
+            return np.concatenate(parts).astype(dtype, copy=False) if parts else np.zeros((0, width), dtype)
 
         return (
             cat(self.points, 4, np.float64),

@@ -102,9 +102,14 @@ class FrameInput:
         self.view = np.asarray(self.view, np.float64)
         self.proj = np.asarray(self.proj, np.float64)
         pts = np.asarray(self.points, np.float64).reshape(-1, 4)
-        ok = np.all(np.isfinite(pts), axis=1) & (pts[:, 3] > 0)
+        # finite rows: their sum is finite (a sum that overflows is checked row by row)
+        with np.errstate(over="ignore", invalid="ignore"):
+            ok = np.isfinite(pts.sum(axis=1))
+        if not ok.all():
+            ok = np.all(np.isfinite(pts), axis=1)
+        ok &= pts[:, 3] > 0
         self.skipped += int(np.count_nonzero(~ok))
-        self.points = pts[ok]
+        self.points = pts if ok.all() else pts[ok]  # no copy when every point is kept
         batches = self.point_batches or [(("points", self.geometry_key), len(pts))]
         if sum(n for _, n in batches) != len(pts):
             raise ValueError("point_batches counts do not add up to the number of points")
@@ -116,11 +121,15 @@ class FrameInput:
             (k, int(kept[s]), int(kept[e])) for (k, _), s, e in zip(batches, starts, ends, strict=True)
         ]
         cols = np.asarray(self.colors, np.float32).reshape(-1, 4)
-        if len(cols) == len(ok):
+        if len(cols) == len(ok) and len(cols) != len(self.points):
             cols = cols[ok]
         if len(cols) != len(self.points):
             cols = np.broadcast_to(np.array([0.8, 0.8, 0.8, 1.0], np.float32), (len(self.points), 4))
-        self.colors = np.ascontiguousarray(np.nan_to_num(cols), dtype=np.float32)
+        with np.errstate(over="ignore", invalid="ignore"):
+            finite = np.isfinite(cols.sum())
+        if not finite:
+            cols = np.nan_to_num(cols)
+        self.colors = np.ascontiguousarray(cols, dtype=np.float32)
         tri = np.asarray(self.tri_positions, np.float64).reshape(-1, 3)
         self.tri_positions = tri[: len(tri) - len(tri) % 3]
         n_tri = len(self.tri_positions)
