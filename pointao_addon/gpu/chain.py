@@ -618,10 +618,12 @@ class FullscreenPass(Pass):
 
 
 OCCLUSION = True  # occlusion culling of chunks (Renderer.occlusion)
-OCCLUSION_ROUNDS = 5  # groups of chunks, nearest first, with a depth read back between them
+OCCLUSION_ROUNDS = 10  # groups of chunks, nearest first, with a depth read back between them (3.5M argon atoms
+# at 1080p in 900 chunks, 8 px tiles: 5 rounds drew 645, 8 rounds 565, 12 rounds 525)
 OCCLUSION_MIN_POINTS = 16 * 32768  # fewer points in view: seldom much hidden, and the read backs cost (measured
 # with 32768-point chunks: 8 chunks of 100,000 points, none hidden, 3-6 % slower with the read backs)
-OCCLUSION_TILE = 16  # pixels a side of the read-back depth's tiles (their farthest depth)
+OCCLUSION_TILE = 8  # pixels a side of the read-back depth's tiles (their farthest depth; 16 before: 669 chunks
+# drawn of 900 against 645 at 5 rounds, fewer where a chunk's rectangle reaches the background)
 OCCLUSION_EPS = 1e-5  # relative to depth: float32 rounding of a fragment's depth, with room
 OCCLUSION_SPEC = fullscreen_spec("occlusion_tiles", "occlusion_tiles_frag.glsl", ("geo",), (("VEC4", "out_tile"),),
                                  (("OCCLUSION_TILE", str(OCCLUSION_TILE)),))  # fmt: skip
