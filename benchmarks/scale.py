@@ -12,6 +12,9 @@ chain (Mesa llvmpipe here), every repetition runs side by side, in this order:
 - with ``--before REV``, the G-buffer of git revision REV (its chain.py and shaders);
 - a whole PointAO Medium frame (every stage from the G-buffer to the shaded image, the GPU
   finished after each; read back not included);
+- the viewport while it moves: the same view at half the width and height with the Draft
+  preset and the point budget (core.frame.preview_config, PREVIEW_POINT_BUDGET points), on a
+  renderer of its own as the engine keeps one for it (every stage, the GPU finished);
 - a bare point-sprite baseline of this script's own (shaders/bench_sprite_*.glsl): one POINTS
   vertex per sphere with position, radius and colour as vertex attributes, gl_PointSize the
   diameter at the centre's depth, the sphere shaded from gl_PointCoord, depth written, into a
@@ -151,14 +154,15 @@ class Before:
 
 
 def measure(frame, reps: int, quads: bool = True, before: Before | None = None) -> dict:
-    from pointao.pointao_addon.core.frame import ChainConfig
-    from pointao.pointao_addon.gpu.chain import Renderer
+    from pointao.pointao_addon.core.frame import ChainConfig, preview_config
+    from pointao.pointao_addon.gpu.chain import Renderer, frame_like
 
     phong = ChainConfig(method="PHONG")
     medium = ChainConfig.from_preset("MEDIUM", method="POINTAO")
-    r = Renderer()
+    moving = frame_like(frame, max(1, frame.width // 2), max(1, frame.height // 2), frame.proj)
+    r, nav = Renderer(), Renderer()
     old = before.run(before.module.Renderer) if before else None
-    runs = {"gbuffer": [], "frame": [], "frame_gbuffer": [], "sprite": [], "quads": [], "before": []}
+    runs = {"gbuffer": [], "frame": [], "frame_gbuffer": [], "sprite": [], "quads": [], "before": [], "nav": []}
     stages: dict[str, list] = {}
     try:
         t0 = time.perf_counter()
@@ -166,6 +170,7 @@ def measure(frame, reps: int, quads: bool = True, before: Before | None = None) 
         upload_ms = (time.perf_counter() - t0) * 1e3
         if old is not None:
             before.run(lambda: old.upload(frame))
+        nav.upload(moving)
         base = None
         for rep in range(reps + 1):  # repetition 0 warms up
             one = {"gbuffer": dict(r.render(frame, phong, timing=True, upload=False, reuse=False))["gbuffer"]}
@@ -180,6 +185,9 @@ def measure(frame, reps: int, quads: bool = True, before: Before | None = None) 
             full = r.render(frame, medium, timing=True, upload=False, reuse=False)
             one["frame"] = sum(ms for _, ms in full)
             one["frame_gbuffer"] = dict(full)["gbuffer"]
+            one["nav"] = sum(ms for _, ms in nav.render(moving, preview_config(medium), timing=True, upload=False,
+                                                        reuse=False))  # fmt: skip
+            nav_points = nav.points_drawn
             if base is None:
                 base = SpriteBaseline(r, frame)
             one["sprite"] = base.draw()
@@ -191,6 +199,7 @@ def measure(frame, reps: int, quads: bool = True, before: Before | None = None) 
                 stages.setdefault(name, []).append(ms)
     finally:
         r.free()
+        nav.free()
         if old is not None:
             before.run(old.free)
     out = {k: statistics.median(v) if v else float("nan") for k, v in runs.items()}
@@ -200,6 +209,8 @@ def measure(frame, reps: int, quads: bool = True, before: Before | None = None) 
     out["stages"] = {k: statistics.median(v) for k, v in stages.items()}
     out["upload"] = upload_ms
     out["chunks"] = chunks
+    out["nav_points"] = nav_points
+    out["nav_size"] = (moving.width, moving.height)
     return out
 
 
@@ -259,12 +270,14 @@ def write_report(results, args, renderer_name, measured, out: Path):
         "per-repetition ratios. us/point = time / points. The frame excludes the upload (once per scene) and "
         "the read back; its G-buffer carries the contact term (up to 2,000,000 points). The baseline is a "
         "floor for one vertex per point, not a renderer (approximate depth and normal; see "
-        "benchmarks/scale.py).",
+        "benchmarks/scale.py). *Navigating* is the viewport while the view moves: half the width and height, "
+        "Draft, the point budget (about the points shown drawn, radii grown where thinned), every stage, on a "
+        "renderer of its own.",
         "",
         "| scene | points | image | G-buffer ms | us/point | chunks drawn | before ms | before us/point | speed-up "
         "| quads only us/point | baseline ms | baseline us/point | G-buffer / baseline | PointAO Medium frame ms "
-        "| its G-buffer ms |",
-        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| its G-buffer ms | navigating ms | navigating image | its points |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|",
     ]  # fmt: skip
     for r in results:
         w, h, n = *r["size"], r["points"]
@@ -273,7 +286,8 @@ def write_report(results, args, renderer_name, measured, out: Path):
             f"| {r.get('chunks', '-')} "
             f"| {r['before']:.0f} | {per_point(r['before'], n)} | {r.get('speedup', float('nan')):.2f} "
             f"| {per_point(r['quads'], n)} | {r['sprite']:.0f} | {per_point(r['sprite'], n)} | {r['ratio']:.2f} "
-            f"| {r['frame']:.0f} | {r['frame_gbuffer']:.0f} |"
+            f"| {r['frame']:.0f} | {r['frame_gbuffer']:.0f} | {r.get('nav', float('nan')):.0f} "
+            f"| {' x '.join(map(str, r.get('nav_size', ('-',))))} | {r.get('nav_points', 0):,} |"
         )
     lines += ["", "![scale](scale.png)", ""]
     notes = ROOT / "benchmarks" / "scale_notes.md"
