@@ -5,7 +5,7 @@
  * sphere from gl_FragCoord (see gbuffer_points_frag.glsl). Spheres with no finite box or a
  * side above sprite_limit are left to the instanced quads (gbuffer_points_vert.glsl, drawn
  * only for the chunks where they may occur). radius_scale is 1 but for the chunks the point
- * budget thins (chain.GBufferPass.draw_budget), whose spheres grow to keep the surface closed. */
+ * budget thins (passes.GBufferPass.draw_budget), whose spheres grow to keep the surface closed. */
 void main()
 {
   vec3 c = (frame.view * vec4(pos_r.xyz + batch_offset, 1.0)).xyz;

@@ -1,6 +1,6 @@
 /* The farthest view depth z in each OCCLUSION_TILE x OCCLUSION_TILE block of the G-buffer
  * (BACKGROUND_Z where a pixel is still background): chunks of points whose nearest possible depth lies
- * behind it over their whole rectangle are hidden (chain.GBufferPass.draw_points). */
+ * behind it over their whole rectangle are hidden (passes.GBufferPass.draw_points). */
 void main()
 {
   ivec2 base = ivec2(gl_FragCoord.xy) * OCCLUSION_TILE;

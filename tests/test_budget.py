@@ -9,7 +9,7 @@ from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, p
 
 
 def test_budget_counts_spread_the_budget_evenly_over_the_screen(gpu):
-    from pointao.pointao_addon.gpu.chain import budget_counts
+    from pointao.pointao_addon.gpu.geometry import budget_counts
 
     counts = np.array([1000, 1000, 1000, 50, 400])
     areas = np.array([100.0, 100.0, 400.0, 100.0, np.inf])

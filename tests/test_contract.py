@@ -53,7 +53,7 @@ def test_every_member_of_both_blocks_reads_back_from_a_shader(gpu, tmp_path, mon
     import gpu as bgpu
     from gpu_extras.batch import batch_for_shader
 
-    from pointao.pointao_addon.gpu import chain, shader_lib
+    from pointao.pointao_addon.gpu import shader_lib, targets
 
     slots, source = member_reader_glsl()
     assert slots * 4 == contract.FRAME_FLOATS + contract.KERNEL_FLOATS
@@ -68,9 +68,9 @@ def test_every_member_of_both_blocks_reads_back_from_a_shader(gpu, tmp_path, mon
         shader_lib.glsl.cache_clear()
     block = np.arange(contract.FRAME_FLOATS, dtype=np.float32)
     kernel = np.arange(contract.FRAME_FLOATS, contract.FRAME_FLOATS + contract.KERNEL_FLOATS, dtype=np.float32)
-    frame_ubo = bgpu.types.GPUUniformBuf(chain.float_buffer(block))
-    kernel_ubo = bgpu.types.GPUUniformBuf(chain.float_buffer(kernel))
-    target = chain.Target((slots, 1), (("slot", "RGBA32F"),))
+    frame_ubo = bgpu.types.GPUUniformBuf(targets.float_buffer(block))
+    kernel_ubo = bgpu.types.GPUUniformBuf(targets.float_buffer(kernel))
+    target = targets.Target((slots, 1), (("slot", "RGBA32F"),))
     tri = batch_for_shader(shader, "TRIS", {"pos": np.array([(-1, -1), (3, -1), (-1, 3)], np.float32)})
     with target.fb.bind():
         bgpu.state.viewport_set(0, 0, slots, 1)

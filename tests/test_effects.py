@@ -8,7 +8,8 @@ from helpers import BG_DEPTH
 
 from pointao.pointao_addon.core import settings
 from pointao.pointao_addon.core.frame import ChainConfig, FrameInput
-from pointao.pointao_addon.gpu.chain import Renderer, build_chain
+from pointao.pointao_addon.gpu.chain import Renderer
+from pointao.pointao_addon.gpu.passes import build_chain
 
 from scenes import frame
 

@@ -7,7 +7,7 @@ from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, p
 
 def test_every_render_after_a_free_draws_the_points(gpu):
     """A new Renderer per render, cycling through the methods and presets, as the engine and the
-    study do. Without chain.forget_bound_shader (and bind_sampler) some of these 30 renders drew
+    study do. Without shader_lib.forget_bound_shader (and bind_sampler) some of these 30 renders drew
     no point at all (failed 5 runs of 5): the points were drawn with a freed shader's program."""
     from pointao.pointao_addon.gpu.chain import Renderer
 

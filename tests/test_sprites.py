@@ -43,13 +43,13 @@ def argon_views(n=20000, w=160, h=100):
 
 @pytest.fixture
 def small_chunks(monkeypatch):
-    from pointao.pointao_addon.gpu import chain
+    from pointao.pointao_addon.gpu import geometry
 
-    monkeypatch.setattr(chain, "CHUNK_POINTS", 700)
+    monkeypatch.setattr(geometry, "CHUNK_POINTS", 700)
 
 
 def test_the_gpu_draws_point_sprites(gpu):
-    from pointao.pointao_addon.gpu.chain import sprite_limit
+    from pointao.pointao_addon.gpu.shader_lib import sprite_limit
 
     assert sprite_limit() >= 32  # llvmpipe: 250 (it draws up to 255)
 
@@ -71,7 +71,7 @@ def test_sprites_and_quads_give_the_same_gbuffer(gpu, small_chunks, cfg):
 
 
 def test_frustum_culling_drops_chunks_out_of_view_and_nothing_else(gpu, small_chunks, monkeypatch):
-    from pointao.pointao_addon.gpu import chain
+    from pointao.pointao_addon.gpu import geometry
 
     views = dict(argon_views())
     for name in ("inside", "edge"):
@@ -79,10 +79,10 @@ def test_frustum_culling_drops_chunks_out_of_view_and_nothing_else(gpu, small_ch
         culled = render(fr, PHONG)
         calls, drawn, total, _ = culled["_stats"]
         assert total > 20 and drawn < total, name
-        monkeypatch.setattr(chain.PointBatch, "chunk_views", _everything_in_view(chain.PointBatch.chunk_views))
+        monkeypatch.setattr(geometry.PointBatch, "chunk_views", _everything_in_view(geometry.PointBatch.chunk_views))
         full = render(fr, PHONG)
         monkeypatch.undo()
-        monkeypatch.setattr(chain, "CHUNK_POINTS", 700)
+        monkeypatch.setattr(geometry, "CHUNK_POINTS", 700)
         assert full["_stats"][1] == total
         np.testing.assert_array_equal(culled["Depth"], full["Depth"])
         np.testing.assert_array_equal(culled["Combined"], full["Combined"])
@@ -97,7 +97,7 @@ def _everything_in_view(chunk_views):
 
 
 def test_spheres_larger_than_a_sprite_fall_back_to_quads(gpu):
-    from pointao.pointao_addon.gpu.chain import sprite_limit
+    from pointao.pointao_addon.gpu.shader_lib import sprite_limit
 
     # a sphere filling most of a 600 x 400 image (> the sprite limit) and small ones around it
     pts = [[0.0, -3.0, 0.0, 1.5], [2.0, 2.0, 0.5, 0.2], [-2.5, 3.0, -0.8, 0.3]]
@@ -111,7 +111,7 @@ def test_spheres_larger_than_a_sprite_fall_back_to_quads(gpu):
 
 
 def test_grid_chunks_is_a_stable_permutation():
-    from pointao.pointao_addon.gpu.chain import grid_chunks
+    from pointao.pointao_addon.gpu.geometry import grid_chunks
 
     rng = np.random.default_rng(0)
     xyz = np.concatenate([rng.uniform(0, 10, (5000, 3)), np.tile([[1.0, 1.0, 1.0]], (5, 1))])  # + duplicates
@@ -125,10 +125,10 @@ def test_grid_chunks_is_a_stable_permutation():
 
 
 def test_occlusion_culling_drops_hidden_chunks_and_changes_no_pixel(gpu, small_chunks, monkeypatch):
-    from pointao.pointao_addon.gpu import chain
+    from pointao.pointao_addon.gpu import passes
     from pointao.pointao_addon.gpu.chain import Renderer
 
-    monkeypatch.setattr(chain, "OCCLUSION_MIN_POINTS", 0)  # a small cloud: culled all the same
+    monkeypatch.setattr(passes, "OCCLUSION_MIN_POINTS", 0)  # a small cloud: culled all the same
 
     rng = np.random.default_rng(5)
     side = (30000 / 0.8) ** (1 / 3)
@@ -153,14 +153,14 @@ def test_occlusion_culling_drops_hidden_chunks_and_changes_no_pixel(gpu, small_c
 
 def test_batches_too_large_for_the_contact_term_skip_its_variant_and_look_the_same(gpu, monkeypatch):
     from pointao.pointao_addon.core import contact
-    from pointao.pointao_addon.gpu import chain
+    from pointao.pointao_addon.gpu import passes
 
     fr = dict(argon_views(n=4000, w=96, h=64))["outside"]
     cfg = ChainConfig(method="POINTAO")
     monkeypatch.setattr(contact, "MAX_POINTS", 1000)  # every batch is larger: coefficients 0, V = 1
-    assert not chain.contact_needed(fr)
+    assert not passes.contact_needed(fr)
     skipped = render(fr, cfg)
-    monkeypatch.setattr(chain, "contact_needed", lambda frame: True)  # the variant with zero coefficients
+    monkeypatch.setattr(passes, "contact_needed", lambda frame: True)  # the variant with zero coefficients
     drawn = render(fr, cfg)
     for name in ("Combined", "AO", "Depth", "Normal"):
         np.testing.assert_array_equal(skipped[name], drawn[name])

@@ -58,7 +58,7 @@ class ChainConfig(make_dataclass("_ChainFields", chain_fields())):
 
 def preview_config(config: ChainConfig, point_budget: int = PREVIEW_POINT_BUDGET) -> ChainConfig:
     """The cheaper settings drawn while the viewport navigates (at half resolution): the Draft
-    preset and a point budget (chain.GBufferPass.draw_budget: a subsample of even density on
+    preset and a point budget (gpu.passes.GBufferPass.draw_budget: a subsample of even density on
     screen, its spheres grown where thinned; 0 draws every point). The AO settings and reach
     are not changed by the budget: the reach comes from the whole frame's bounds and camera,
     not from the points drawn; the still view and final renders draw every point."""

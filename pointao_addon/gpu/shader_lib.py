@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 from functools import cache
 from pathlib import Path
 
 import gpu
+import numpy as np
+from gpu_extras.batch import batch_for_shader
 
 from ..core import contract
+from .targets import Target
 
 SHADER_DIR = Path(__file__).resolve().parents[2] / "shaders"
 
@@ -81,3 +85,99 @@ def build(
     shader = gpu.shader.create_from_info(info)
     del iface
     return shader
+
+
+_DUMMY = {}
+
+
+def bind_sampler(shader, name: str, tex) -> None:
+    """Bind ``tex`` to sampler ``name``, first through a 1x1 texture that outlives every
+    renderer: Blender's GL state cache skips a bind that looks redundant, and a texture made
+    after a Renderer.free() can take a freed one's place (the same hazard as in
+    forget_bound_shader; measured there, guarded here too)."""
+    if "tex" not in _DUMMY:
+        _DUMMY["tex"] = gpu.types.GPUTexture((1, 1), format="RGBA32F", data=gpu.types.Buffer("FLOAT", 4, [0.0] * 4))
+    shader.uniform_sampler(name, _DUMMY["tex"])
+    shader.uniform_sampler(name, tex)
+
+
+def forget_bound_shader() -> None:
+    """Bind a built-in shader (it lives as long as Blender) so that the first shader of this
+    render is really bound. A shader compiled after a Renderer.free() can be given the freed
+    one's address; Blender's state cache then takes its bind() as redundant and GL keeps
+    running the old program. Measured on a cycle of 10 configurations with a new Renderer each:
+    without this, 2-3 of 40 renders drew no points (the study's numbers were hit too); with it,
+    0 of 120."""
+    gpu.shader.from_builtin("UNIFORM_COLOR").bind()
+
+
+SPRITES = True  # draw points as point sprites where they fit (False: instanced quads only)
+
+
+PROBE_WIDTH = 4096
+
+
+_PROBE: dict = {}
+
+
+def sprite_limit() -> float:
+    """The largest point-sprite side in pixels this GPU draws (0: it ignores gl_PointSize),
+    measured once per process: a point of side 2 * PROBE_WIDTH centred on the left edge of a
+    PROBE_WIDTH x 1 target covers half its side. The probe's shader and target are kept (see
+    forget_bound_shader for why a freed shader is a hazard)."""
+    if "limit" not in _PROBE:
+        sh = _PROBE["shader"] = build(
+            "sprite_probe", "sprite_probe_vert.glsl", "sprite_probe_frag.glsl",
+            vertex_in=(("VEC2", "pos"),), push=(("FLOAT", "probe_size"),),
+        )  # fmt: skip
+        t = _PROBE["target"] = Target((PROBE_WIDTH, 1), (("covered", "RGBA16F"),))
+        batch = _PROBE["batch"] = batch_for_shader(sh, "POINTS", {"pos": [(-1.0, 0.0)]})
+        with t.fb.bind():
+            gpu.state.viewport_set(0, 0, PROBE_WIDTH, 1)
+            t.fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+            gpu.state.depth_test_set("NONE")
+            gpu.state.program_point_size_set(True)
+            try:
+                sh.bind()
+                sh.uniform_float("probe_size", 2.0 * PROBE_WIDTH)
+                batch.draw(sh)
+            finally:
+                gpu.state.program_point_size_set(False)
+        covered = int(np.count_nonzero(t.read("covered", 4)[..., 0] > 0.5))
+        # a little under what was drawn: the side is not known to the pixel
+        _PROBE["limit"] = float(2 * covered - 4) if covered >= 8 else 0.0
+    return _PROBE["limit"]
+
+
+# ------------------------------------------------------------------------------- shaders
+@dataclasses.dataclass(frozen=True)
+class ShaderSpec:
+    """One shader variant, as shader_lib.build makes it; hashable, so it is also the key of
+    the renderer's shader cache. A pass says which variant it needs by making its spec."""
+
+    name: str
+    fragment: str
+    vertex: str = "fullscreen_vert.glsl"
+    vertex_in: tuple = (("VEC2", "pos"),)
+    smooth: tuple = ()
+    flat: tuple = ()
+    samplers: tuple = ()
+    outputs: tuple = (("VEC4", "out_ao"),)
+    push: tuple = ()
+    defines: tuple = ()
+    frag_prefix: str = ""
+    depth_write: bool = False
+
+    def build(self) -> gpu.types.GPUShader:
+        kw = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return build(kw.pop("name"), kw.pop("vertex"), kw.pop("fragment"), **kw)
+
+
+class ShaderCache(dict):
+    """A renderer's shaders by their ShaderSpec, each built the first time it is asked for."""
+
+    def shader(self, spec: ShaderSpec) -> gpu.types.GPUShader:
+        sh = self.get(spec)
+        if sh is None:
+            sh = self[spec] = spec.build()
+        return sh
