@@ -90,8 +90,10 @@ class SpriteBaseline:
     def draw(self):
         import gpu
 
+        from pointao.pointao_addon.gpu.passes import GBUFFER
+
         r = self.renderer
-        t = r.target("sprite", r.full_size, ("RGBA16F", "RGBA32F", "RG32F"), depth=True)
+        t = r.target("sprite", r.full_size, GBUFFER, depth=True)  # the G-buffer's attachments
         t0 = time.perf_counter()
         with t.fb.bind():
             gpu.state.viewport_set(0, 0, *r.full_size)
@@ -135,6 +137,13 @@ class Before:
         except subprocess.CalledProcessError:
             raise SystemExit(f"--before {rev}: that revision predates pointao_addon/gpu/ (the layers); "
                              "compare against a later one") from None  # fmt: skip
+        # names an earlier chain.py read from core/reference.py that now live in core/contract.py
+        from pointao.pointao_addon.core import contract
+        from pointao.pointao_addon.core import reference as ref
+
+        for name in ("MAX_LEVELS", "MAX_SAMPLES"):
+            if not hasattr(ref, name):
+                setattr(ref, name, getattr(contract, name))
         exec(compile(source, f"{rev}:pointao_addon/gpu/chain.py", "exec"), mod.__dict__)
         self.module = mod
 

@@ -94,6 +94,9 @@ def test_a_budgeted_frame_is_close_to_the_full_one_and_the_still_frame_is_unchan
         assert r.points_drawn == fr.point_count
         for name in ("Combined", "AO", "Depth"):
             np.testing.assert_array_equal(again[name], full[name])
+        r.use_sprites = False  # instanced quads only (no point sprites on this GPU): no budget
+        passes_of(r, fr, preview_config(medium, budget))
+        assert r.points_drawn == fr.point_count
     finally:
         r.free()
         fresh.free()

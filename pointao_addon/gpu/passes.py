@@ -213,7 +213,7 @@ class GBufferPass(Pass):
         ctx.chunks_total = sum(len(v) for _, _, v, _ in plans)
         ctx.chunks_drawn = sum(int(v.sum()) for _, _, v, _ in plans)
         ctx.points_drawn = in_view = sum(int(np.diff(b.starts)[v].sum()) for b, _, v, _ in plans)
-        if self.budget and in_view > self.budget:
+        if self.budget and in_view > self.budget and limit > 0:  # (quads only: every point, as before)
             self.draw_budget(ctx, plans, limit)
             return
         if not (ctx.occlusion and in_view >= OCCLUSION_MIN_POINTS):
