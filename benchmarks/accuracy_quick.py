@@ -83,9 +83,12 @@ def main(argv=None):
             ao = study.chain_ao(frame, cfg)
             m = study.metrics(ao, ref, mask)
             s1, s2 = (smoothed_correlation(ao, ref, mask, s) for s in (1.0, 2.0))
-            print(f"{name}: RMSE {m['rmse']:.4f}, correlation {m['corr']:.3f} (smoothed sigma 1: {s1:.3f}, 2: "
-                  f"{s2:.3f}), bias {m['bias']:+.4f}, where Cycles < 0.5: {m['dark_mean']:.3f} vs "
-                  f"{m['dark_ref']:.3f}", flush=True)  # fmt: skip
+            print(
+                f"{name}: RMSE {m['rmse']:.4f}, correlation {m['corr']:.3f} (smoothed sigma 1: {s1:.3f}, 2: "
+                f"{s2:.3f}), bias {m['bias']:+.4f}, where Cycles < 0.5: {m['dark_mean']:.3f} vs "
+                f"{m['dark_ref']:.3f}",
+                flush=True,
+            )
             if args.png:
                 from PIL import Image
 

@@ -98,8 +98,9 @@ def compared_pixels(frame, cycles_alpha):
     try:
         r.render(frame, ChainConfig(method="PHONG"))
         fg = r.read_passes(frame, ("Depth",))["Depth"] < 1e9
-        alpha = render_passes(r, frame, ChainConfig(method="PHONG", antialias=AA, transparent=True), ("Combined",),
-                              limit=1 << 30)[0]["Combined"][..., 3]  # fmt: skip
+        alpha = render_passes(
+            r, frame, ChainConfig(method="PHONG", antialias=AA, transparent=True), ("Combined",), limit=1 << 30
+        )[0]["Combined"][..., 3]
     finally:
         r.free()
     return interior(fg) & (alpha >= 0.5) & (cycles_alpha >= 0.5)
@@ -125,10 +126,16 @@ def metrics(ao, ref, mask):
     high = err - low
     dark = r < 0.5
     corr = float(np.corrcoef(a, r)[0, 1]) if a.std() > 1e-9 and r.std() > 1e-9 else 0.0
-    return {"rmse": float(np.sqrt(np.mean(d**2))), "affine": float(np.sqrt(np.mean(fit**2))), "corr": corr,
-            "low": float(np.sqrt(np.mean(low[mask] ** 2))), "high": float(np.sqrt(np.mean(high[mask] ** 2))),
-            "bias": float(d.mean()), "dark_mean": float(a[dark].mean()) if dark.any() else float("nan"),
-            "dark_ref": float(r[dark].mean()) if dark.any() else float("nan")}  # fmt: skip
+    return {
+        "rmse": float(np.sqrt(np.mean(d**2))),
+        "affine": float(np.sqrt(np.mean(fit**2))),
+        "corr": corr,
+        "low": float(np.sqrt(np.mean(low[mask] ** 2))),
+        "high": float(np.sqrt(np.mean(high[mask] ** 2))),
+        "bias": float(d.mean()),
+        "dark_mean": float(a[dark].mean()) if dark.any() else float("nan"),
+        "dark_ref": float(r[dark].mean()) if dark.any() else float("nan"),
+    }
 
 
 def with_offset(ao, strength=1.0, offset=0.0):
@@ -301,8 +308,12 @@ def engine_seconds(bpy, scene, cfg, repeats=3):
     s = scene.pointao
     scene.render.engine = "POINTAO"
     s.method, s.levels, s.samples, s.strength = cfg.method, cfg.levels, cfg.samples, cfg.strength
-    s.thickness, s.radius_scale, s.ssao_radius, s.ssao_strength = cfg.thickness, cfg.radius_scale, \
-        cfg.ssao_radius, cfg.ssao_strength  # fmt: skip
+    s.thickness, s.radius_scale, s.ssao_radius, s.ssao_strength = (
+        cfg.thickness,
+        cfg.radius_scale,
+        cfg.ssao_radius,
+        cfg.ssao_strength,
+    )
     s.antialias = str(cfg.antialias)
     scene.render.filepath = "/tmp/pointao_study_timing.png"
     from pointao.pointao_addon.core import contact
@@ -326,8 +337,14 @@ def configs(presets=None):
 
     out = [("Phong", "Phong", ChainConfig(method="PHONG"), {})]
     ss, gt = tuned("SSAO"), tuned("GTAO")
-    out.append(("SSAO", "SSAO (tuned)", ChainConfig(method="SSAO", samples=16, ssao_radius=ss["key"], antialias=AA),
-                {"strength": ss["strength"], "offset": ss["offset"]}))  # fmt: skip
+    out.append(
+        (
+            "SSAO",
+            "SSAO (tuned)",
+            ChainConfig(method="SSAO", samples=16, ssao_radius=ss["key"], antialias=AA),
+            {"strength": ss["strength"], "offset": ss["offset"]},
+        )
+    )
     presets = presets or tuple(PRESETS)
     gpost = {"strength": gt["strength"], "offset": gt["offset"]}
     for p in presets:
@@ -371,11 +388,18 @@ def study(
         if presets == ("MEDIUM",):  # the Medium distance alone (for large images)
             ref_dist = [round(medium, 9)]
         else:
-            ref_dist = sorted({round(medium * f, 9) for f in factors} | {round(d, 9) for d in dist.values()}
-                              | {round(diameter, 9)})  # fmt: skip
+            ref_dist = sorted(
+                {round(medium * f, 9) for f in factors} | {round(d, 9) for d in dist.values()} | {round(diameter, 9)}
+            )
         alpha = cycles_alpha(bpy, scene, tmp, tag=name)
-        refs = {d: surface_ao(cycles_ao(bpy, scene, ref_spp[0] if abs(d - medium) < 1e-9 else ref_spp[1], d, tmp,
-                                        tag=name)[0], alpha, 0.0) for d in ref_dist}  # fmt: skip
+        refs = {
+            d: surface_ao(
+                cycles_ao(bpy, scene, ref_spp[0] if abs(d - medium) < 1e-9 else ref_spp[1], d, tmp, tag=name)[0],
+                alpha,
+                0.0,
+            )
+            for d in ref_dist
+        }
         rows = []
         images = {}
         for family, label, cfg, post in configs(presets):
@@ -399,18 +423,42 @@ def study(
             ao, s = cycles_ao(bpy, scene, spp, medium, tmp, cache=False)
             ao = surface_ao(ao, alpha, 0.0)
             cyc[spp] = ao
-            rows.append(dict(family="Cycles", label=f"Cycles {spp} spp", ms=s * 1e3, distance=medium,
-                             **metrics(ao, ref_med, mask)))  # fmt: skip
+            rows.append(
+                dict(
+                    family="Cycles",
+                    label=f"Cycles {spp} spp",
+                    ms=s * 1e3,
+                    distance=medium,
+                    **metrics(ao, ref_med, mask),
+                )
+            )
         if eevee_samples:
             eevee_ao(bpy, scene, 1, medium, tmp)  # warm-up: EEVEE compiles its shaders on the first render
         for smp in eevee_samples:
             ao, s = eevee_ao(bpy, scene, smp, medium, tmp)
-            rows.append(dict(family="EEVEE", label=f"EEVEE AO {smp} samples", ms=s * 1e3, distance=medium,
-                             **metrics(ao, ref_med, mask)))  # fmt: skip
-        results[name] = dict(rows=rows, ref=ref_med, mask=mask, distances=ref_dist, medium=medium, diameter=diameter,
-                             points=frame.point_count, images=images, cycles16=cyc.get(16))  # fmt: skip
-        print(name, [(r["label"], round(r["rmse"], 4), round(r["corr"], 3), round(r["ms"], 1)) for r in rows],
-              flush=True)  # fmt: skip
+            rows.append(
+                dict(
+                    family="EEVEE",
+                    label=f"EEVEE AO {smp} samples",
+                    ms=s * 1e3,
+                    distance=medium,
+                    **metrics(ao, ref_med, mask),
+                )
+            )
+        results[name] = dict(
+            rows=rows,
+            ref=ref_med,
+            mask=mask,
+            distances=ref_dist,
+            medium=medium,
+            diameter=diameter,
+            points=frame.point_count,
+            images=images,
+            cycles16=cyc.get(16),
+        )
+        print(
+            name, [(r["label"], round(r["rmse"], 4), round(r["corr"], 3), round(r["ms"], 1)) for r in rows], flush=True
+        )
     return results
 
 
@@ -442,22 +490,39 @@ def tune(scenes, width, height, out=OUT):
         for key in grid:
             aos = [chain_ao(frame, make(key, frame)) for _, frame, _, _ in data]
             for post in posts:
-                errs = [metrics(with_offset(ao, **post), ref, mask)["rmse"] for ao, (_, _, ref, mask) in
-                        zip(aos, data, strict=True)]  # fmt: skip
+                errs = [
+                    metrics(with_offset(ao, **post), ref, mask)["rmse"]
+                    for ao, (_, _, ref, mask) in zip(aos, data, strict=True)
+                ]
                 scores[(key, tuple(sorted(post.items())))] = (float(np.mean(errs)), errs)
         best = min(scores, key=lambda k: scores[k][0])
         params = {"key": best[0], **dict(best[1])}
-        report[label] = {"params": params, "mean_rmse": scores[best][0], "per_scene": dict(zip(scenes, scores[best][1],
-                         strict=True)), "grid": {str(k): v[0] for k, v in scores.items()}}  # fmt: skip
+        report[label] = {
+            "params": params,
+            "mean_rmse": scores[best][0],
+            "per_scene": dict(zip(scenes, scores[best][1], strict=True)),
+            "grid": {str(k): v[0] for k, v in scores.items()},
+        }
         print(label, best, scores[best], flush=True)
 
-    offsets = [dict(strength=s, offset=o) for s in (0.25, 0.35, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
-               for o in (-0.3, -0.2, -0.1, 0.0, 0.1)]  # fmt: skip
-    search("SSAO", [0.005, 0.01, 0.02, 0.05, 0.1, 0.2],
-           lambda r, f: ChainConfig(method="SSAO", samples=16, ssao_radius=r, antialias=AA), offsets)  # fmt: skip
+    offsets = [
+        dict(strength=s, offset=o)
+        for s in (0.25, 0.35, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
+        for o in (-0.3, -0.2, -0.1, 0.0, 0.1)
+    ]
+    search(
+        "SSAO",
+        [0.005, 0.01, 0.02, 0.05, 0.1, 0.2],
+        lambda r, f: ChainConfig(method="SSAO", samples=16, ssao_radius=r, antialias=AA),
+        offsets,
+    )
     search("GTAO", ["MEDIUM"], lambda p, f: ChainConfig.from_preset(p, method="GTAO", antialias=AA), offsets)
-    search("PointAO", [(s, t) for s in (0.75, 1.0, 1.25, 1.5) for t in (0.5, 1.0, 2.0, 4.0)],
-           lambda k, f: ChainConfig.from_preset("MEDIUM", strength=k[0], thickness=k[1], antialias=AA), [{}])  # fmt: skip
+    search(
+        "PointAO",
+        [(s, t) for s in (0.75, 1.0, 1.25, 1.5) for t in (0.5, 1.0, 2.0, 4.0)],
+        lambda k, f: ChainConfig.from_preset("MEDIUM", strength=k[0], thickness=k[1], antialias=AA),
+        [{}],
+    )
     (Path(out) / "tuning.json").write_text(json.dumps(report, indent=1) + "\n")
     return report
 
@@ -481,22 +546,38 @@ def write_report(results, args, out=OUT, presets_path=ROOT / "pointao_addon" / "
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    colors = {"Phong": "k", "SSAO": "tab:orange", "GTAO": "tab:green", "PointAO": "tab:blue", "Cycles": "tab:red",
-              "EEVEE": "tab:olive"}  # fmt: skip
+    colors = {
+        "Phong": "k",
+        "SSAO": "tab:orange",
+        "GTAO": "tab:green",
+        "PointAO": "tab:blue",
+        "Cycles": "tab:red",
+        "EEVEE": "tab:olive",
+    }
     fig, axes = plt.subplots(1, len(results), figsize=(4.2 * len(results), 3.8), dpi=110, squeeze=False)
     flags = "".join(f" --{k.replace('_', '-')}" for k in ("fast", "medium_only") if getattr(args, k, False))
     if getattr(args, "medium_only", False):
         flags += f" --scenes '{getattr(args, 'scenes', '')}' --out {Path(args.out).resolve().relative_to(ROOT)}"
-    cmd = (f"`.venv/bin/python benchmarks/accuracy_vs_time.py --width {args.width} --height {args.height}{flags}`"
-           f" ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; Mesa llvmpipe and Cycles on the CPU, 2 cores)")  # fmt: skip
+    cmd = (
+        f"`.venv/bin/python benchmarks/accuracy_vs_time.py --width {args.width} --height {args.height}{flags}`"
+        f" ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; Mesa llvmpipe and Cycles on the CPU, 2 cores)"
+    )
     from pointao.pointao_addon.core.frame import ChainConfig
 
     DEFAULTS = ChainConfig()  # noqa: N806 (the settings the study renders PointAO with)
     doc = __doc__.split("\n\n", 1)[1]
-    head = ["# Accuracy against time", "", f"Command: {cmd}.", "", doc, "",
-            f"SSAO as tuned across all scenes (radius in D, then strength and offset): {tuned('SSAO')}; GTAO: "
-            f"{tuned('GTAO')} (tuning.json, `--tune`); PointAO at its defaults (strength {DEFAULTS.strength:g}, thickness {DEFAULTS.thickness:g}), no "
-            "per-scene tuning.", ""]  # fmt: skip
+    head = [
+        "# Accuracy against time",
+        "",
+        f"Command: {cmd}.",
+        "",
+        doc,
+        "",
+        f"SSAO as tuned across all scenes (radius in D, then strength and offset): {tuned('SSAO')}; GTAO: "
+        f"{tuned('GTAO')} (tuning.json, `--tune`); PointAO at its defaults (strength {DEFAULTS.strength:g}, "
+        f"thickness {DEFAULTS.thickness:g}), no per-scene tuning.",
+        "",
+    ]
     summary, body = [], []
     for ax, (name, res) in zip(axes[0], results.items(), strict=True):
         rows = res["rows"]
@@ -513,40 +594,60 @@ def write_report(results, args, out=OUT, presets_path=ROOT / "pointao_addon" / "
         med = next(r for r in rows if r["label"] == "PointAO Medium")
         best = {f: min((r for r in rows if r["family"] == f), key=lambda r: r["rmse"]) for f in ("SSAO", "GTAO")}
         c16 = next((r for r in rows if r["label"] == "Cycles 16 spp"), None)
-        line = (f"{name}: PointAO Medium RMSE {med['rmse']:.3f}, correlation {med['corr']:.2f}, {med['ms']:.0f} ms; "
-                f"best SSAO {best['SSAO']['rmse']:.3f}, best GTAO {best['GTAO']['rmse']:.3f} ({best['GTAO']['label']}); "
-                f"where Cycles < 0.5: PointAO {med['dark_mean']:.2f} vs Cycles {med['dark_ref']:.2f}")  # fmt: skip
+        line = (
+            f"{name}: PointAO Medium RMSE {med['rmse']:.3f}, correlation {med['corr']:.2f}, {med['ms']:.0f} ms; "
+            f"best SSAO {best['SSAO']['rmse']:.3f}, best GTAO {best['GTAO']['rmse']:.3f} ({best['GTAO']['label']}); "
+            f"where Cycles < 0.5: PointAO {med['dark_mean']:.2f} vs Cycles {med['dark_ref']:.2f}"
+        )
         if c16:
             line += f"; Cycles 16 spp {c16['rmse']:.3f} in {c16['ms']:.0f} ms ({med['ms'] / c16['ms']:.2f} of its time)"
         summary.append(line)
-        body += [f"## {name}", "", f"{res['points']:,} points, scene diameter {res['diameter']:.4g}, Medium AO distance "
-                 f"{res['medium']:.4g}; {int(res['mask'].sum()):,} pixels compared.", "",
-                 "| method | AO distance | ms | RMSE | affine-fit RMSE | correlation | low-pass | high-pass | bias | "
-                 "mean where Cycles < 0.5 (Cycles) |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+        body += [
+            f"## {name}",
+            "",
+            f"{res['points']:,} points, scene diameter {res['diameter']:.4g}, Medium AO distance "
+            f"{res['medium']:.4g}; {int(res['mask'].sum()):,} pixels compared.",
+            "",
+            "| method | AO distance | ms | RMSE | affine-fit RMSE | correlation | low-pass | high-pass | bias | "
+            "mean where Cycles < 0.5 (Cycles) |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        ]
         for r in rows:
-            body.append(f"| {r['label']} | {r['distance']:.4g} | {r['ms']:.0f} | {r['rmse']:.3f} | {r['affine']:.3f} | "
-                        f"{r['corr']:.2f} | {r['low']:.3f} | {r['high']:.3f} | {r['bias']:+.3f} | "
-                        f"{r['dark_mean']:.2f} ({r['dark_ref']:.2f}) |")  # fmt: skip
+            body.append(
+                f"| {r['label']} | {r['distance']:.4g} | {r['ms']:.0f} | {r['rmse']:.3f} | {r['affine']:.3f} | "
+                f"{r['corr']:.2f} | {r['low']:.3f} | {r['high']:.3f} | {r['bias']:+.3f} | "
+                f"{r['dark_mean']:.2f} ({r['dark_ref']:.2f}) |"
+            )
         dists = res["distances"]
-        body += ["", "RMSE against Cycles at other AO distances (x = the Medium distance; D = the scene diameter); "
-                 "bold: the distance each configuration matches best.", "",
-                 "| method | " + " | ".join(f"{d / res['medium']:.2f}x" if abs(d - res["diameter"]) > 1e-6 else "D"
-                                           for d in dists) + " |", "|---|" + "---:|" * len(dists)]  # fmt: skip
+        body += [
+            "",
+            "RMSE against Cycles at other AO distances (x = the Medium distance; D = the scene diameter); "
+            "bold: the distance each configuration matches best.",
+            "",
+            "| method | "
+            + " | ".join(f"{d / res['medium']:.2f}x" if abs(d - res["diameter"]) > 1e-6 else "D" for d in dists)
+            + " |",
+            "|---|" + "---:|" * len(dists),
+        ]
         for r in rows:
             if "by_distance" not in r or r["family"] == "Phong":
                 continue
             bd = r["by_distance"]
             lo = min(bd.values())
-            body.append(f"| {r['label']} | " + " | ".join(f"**{bd[d]:.3f}**" if bd[d] == lo else f"{bd[d]:.3f}"
-                                                         for d in dists) + " |")  # fmt: skip
+            body.append(
+                f"| {r['label']} | "
+                + " | ".join(f"**{bd[d]:.3f}**" if bd[d] == lo else f"{bd[d]:.3f}" for d in dists)
+                + " |"
+            )
         body.append("")
     fig.tight_layout()
     fig.savefig(out / "pareto.png")
     plt.close(fig)
     names = list(results)
     panels = ("Cycles reference", "Cycles 16 spp", "SSAO (tuned)", "GTAO Medium", "PointAO Medium")
-    fig, axes = plt.subplots(len(names), len(panels) + 1, figsize=(2.6 * (len(panels) + 1), 1.7 * len(names) + 0.4),
-                             dpi=110, squeeze=False)  # fmt: skip
+    fig, axes = plt.subplots(
+        len(names), len(panels) + 1, figsize=(2.6 * (len(panels) + 1), 1.7 * len(names) + 0.4), dpi=110, squeeze=False
+    )
     for i, name in enumerate(names):
         res = results[name]
         m = res["mask"]
@@ -564,8 +665,13 @@ def write_report(results, args, out=OUT, presets_path=ROOT / "pointao_addon" / "
     fig.tight_layout()
     fig.savefig(out / "grid.png")
     plt.close(fig)
-    text = head + ["## Summary", ""] + [f"- {s}" for s in summary] + ["", "![pareto](pareto.png)", "",
-                                                                       "![grid](grid.png)", ""] + body  # fmt: skip
+    text = (
+        head
+        + ["## Summary", ""]
+        + [f"- {s}" for s in summary]
+        + ["", "![pareto](pareto.png)", "", "![grid](grid.png)", ""]
+        + body
+    )
     (out / "README.md").write_text("\n".join(text) + "\n")
     # measured cost and error per preset for the panel: medians over the scenes
     npx = args.width * args.height
@@ -576,8 +682,11 @@ def write_report(results, args, out=OUT, presets_path=ROOT / "pointao_addon" / "
         rs = [r for res in results.values() for r in res["rows"] if r["label"] == f"PointAO {p.title()}"]
         if not rs:
             continue
-        table[p] = {"ms_per_megapixel": statistics.median(r["ms"] for r in rs) / npx * 1e6,
-                    "rmse": statistics.median(r["rmse"] for r in rs), "scenes": names}  # fmt: skip
+        table[p] = {
+            "ms_per_megapixel": statistics.median(r["ms"] for r in rs) / npx * 1e6,
+            "rmse": statistics.median(r["rmse"] for r in rs),
+            "scenes": names,
+        }
     Path(presets_path).write_text(json.dumps(table, indent=2) + "\n")
     return summary
 
@@ -590,10 +699,17 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="two scenes, no EEVEE, Cycles at 1 and 4 spp")
     ap.add_argument("--tune", action="store_true", help="grid searches for SSAO, GTAO and PointAO (tuning.json)")
     ap.add_argument("--out", default=str(OUT))
-    ap.add_argument("--medium-only", action="store_true", help="GTAO and PointAO at the Medium preset and "
-                    "distance only, references at 256 spp, no EEVEE, Cycles at 1, 4, 16 spp (for 960 x 540); use with --out")  # fmt: skip
-    ap.add_argument("--fast", action="store_true", help="references only at the presets' own distances and D; "
-                    "no EEVEE; Cycles at 1, 4, 16 spp")  # fmt: skip
+    ap.add_argument(
+        "--medium-only",
+        action="store_true",
+        help="GTAO and PointAO at the Medium preset and "
+        "distance only, references at 256 spp, no EEVEE, Cycles at 1, 4, 16 spp (for 960 x 540); use with --out",
+    )
+    ap.add_argument(
+        "--fast",
+        action="store_true",
+        help="references only at the presets' own distances and D; no EEVEE; Cycles at 1, 4, 16 spp",
+    )
     args = ap.parse_args(argv)
     import pointao.pointao_addon as addon
     from pointao.pointao_addon.blender.headless import initialise_gpu
@@ -608,11 +724,23 @@ def main(argv=None):
         fast = args.fast or args.medium_only
         spp, eevee = ([1, 4], ()) if args.quick else ([1, 4, 16], ()) if fast else ([1, 4, 16, 64], (1, 16))
         presets = ("MEDIUM",) if args.medium_only else None
-        results = study(scenes[:2] if args.quick else scenes, args.width, args.height, spp, eevee, out=args.out,
-                        factors=(1.0,) if args.fast else DISTANCE_FACTORS, presets=presets,
-                        ref_spp=(256, 256) if args.medium_only else (1024, 256))  # fmt: skip
+        results = study(
+            scenes[:2] if args.quick else scenes,
+            args.width,
+            args.height,
+            spp,
+            eevee,
+            out=args.out,
+            factors=(1.0,) if args.fast else DISTANCE_FACTORS,
+            presets=presets,
+            ref_spp=(256, 256) if args.medium_only else (1024, 256),
+        )
         own = Path(args.out).resolve() == OUT.resolve()
-        table = ROOT / "pointao_addon" / "core" / "measured_presets.json" if own else Path(args.out) / "measured_presets.json"
+        table = (
+            ROOT / "pointao_addon" / "core" / "measured_presets.json"
+            if own
+            else Path(args.out) / "measured_presets.json"
+        )
         summary = write_report(results, args, out=args.out, presets_path=table)
     finally:
         addon.unregister()

@@ -123,12 +123,17 @@ def main(argv=None):
     ap.add_argument("--rays", type=int, default=1024)
     ap.add_argument("--sets", default=",".join(SETS))
     args = ap.parse_args(argv)
-    print("| set | points | exposed normals | exposed: product alone | exposed: with k | unburied: product alone | "
-          "unburied: with k |\n|---|---:|---:|---:|---:|---:|---:|")  # fmt: skip
+    print(
+        "| set | points | exposed normals | exposed: product alone | exposed: with k | unburied: product alone | "
+        "unburied: with k |\n|---|---:|---:|---:|---:|---:|---:|"
+    )
     for name in args.sets.split(","):
         row, count, n = compare(name, args)
-        cells = " | ".join(f"{row[(label, where)][0]:.3f} / {row[(label, where)][1]:+.3f}"
-                           for where in ("exposed", "unburied") for label in ("product", "with k"))  # fmt: skip
+        cells = " | ".join(
+            f"{row[(label, where)][0]:.3f} / {row[(label, where)][1]:+.3f}"
+            for where in ("exposed", "unburied")
+            for label in ("product", "with k")
+        )
         print(f"| {name} | {n:,} | {count} | {cells} |", flush=True)
 
 

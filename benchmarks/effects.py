@@ -65,7 +65,13 @@ def main(argv=None):
         ]
         for name, cfg in configs:
             rows.append((name, timed(full(cfg), args.frames), "full frame, Combined read back"))
-        rows.append(("PointAO Medium, all four passes read back", timed(full(medium, ("Combined", "AO", "Depth", "Normal")), args.frames), "Combined, AO, Depth, Normal"))  # fmt: skip
+        rows.append(
+            (
+                "PointAO Medium, all four passes read back",
+                timed(full(medium, ("Combined", "AO", "Depth", "Normal")), args.frames),
+                "Combined, AO, Depth, Normal",
+            )
+        )
 
         strengths = iter(np.linspace(0.5, 2.0, 1000))
 
@@ -75,7 +81,9 @@ def main(argv=None):
 
         r.render(frame, medium)
         rows.append(("parameter-only change (strength)", timed(param_change, args.frames), "AO, blur, shade re-run"))
-        rows.append(("unchanged redraw", timed(lambda: r.render(frame, medium, timing=True), args.frames), "nothing re-runs"))  # fmt: skip
+        rows.append(
+            ("unchanged redraw", timed(lambda: r.render(frame, medium, timing=True), args.frames), "nothing re-runs")
+        )
         r.free()
 
         # navigation at 1280 x 720: the camera orbits a little every frame
@@ -83,8 +91,10 @@ def main(argv=None):
         centre = 0.5 * (nav.box()[0] + nav.box()[1])
         eye0 = np.linalg.inv(nav.view)[:3, 3]
         angles = iter(np.linspace(0, 0.5, 1000))
-        for label, half, cfg in [("navigating, preview (640 x 360, Draft)", True, preview_config(medium)),
-                                 ("navigating, full quality (1280 x 720, Medium)", False, medium)]:  # fmt: skip
+        for label, half, cfg in [
+            ("navigating, preview (640 x 360, Draft)", True, preview_config(medium)),
+            ("navigating, full quality (1280 x 720, Medium)", False, medium),
+        ]:
             rn = Renderer()
             w, h = (640, 360) if half else (1280, 720)
 
@@ -92,8 +102,21 @@ def main(argv=None):
                 a = float(next(angles))
                 rot = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
                 eye = centre + rot @ (eye0 - centre)
-                f = FrameInput(w, h, look_at(eye, centre), nav.proj, nav.near, nav.far, False, nav.points, nav.colors,
-                               nav.tri_positions, nav.tri_normals, nav.tri_colors, geometry_key=nav.geometry_key)  # fmt: skip
+                f = FrameInput(
+                    w,
+                    h,
+                    look_at(eye, centre),
+                    nav.proj,
+                    nav.near,
+                    nav.far,
+                    False,
+                    nav.points,
+                    nav.colors,
+                    nav.tri_positions,
+                    nav.tri_normals,
+                    nav.tri_colors,
+                    geometry_key=nav.geometry_key,
+                )
                 rn.render(f, cfg, timing=True)
 
             rows.append((label, timed(step, args.frames), "camera moves every frame; target <= 100 ms"))
@@ -101,17 +124,26 @@ def main(argv=None):
     finally:
         addon.unregister()
 
-    lines = ["# Effects and reuse", "",
-             f"Command: `.venv/bin/python benchmarks/effects.py --frames {args.frames}` "
-             f"(vortex demo, 81,554 points, {args.width} x {args.height} unless stated; Mesa llvmpipe, 2 cores; "
-             f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}).", "",
-             "Medians of the timed frames after one warm-up frame; every stage finished on the GPU before the "
-             "clock stops.", "", "| configuration | ms | note |", "|---|---:|---|"]  # fmt: skip
+    lines = [
+        "# Effects and reuse",
+        "",
+        f"Command: `.venv/bin/python benchmarks/effects.py --frames {args.frames}` "
+        f"(vortex demo, 81,554 points, {args.width} x {args.height} unless stated; Mesa llvmpipe, 2 cores; "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}).",
+        "",
+        "Medians of the timed frames after one warm-up frame; every stage finished on the GPU before the clock stops.",
+        "",
+        "| configuration | ms | note |",
+        "|---|---:|---|",
+    ]
     lines += [f"| {n} | {ms:.1f} | {note} |" for n, ms, note in rows]
-    lines += ["", "These are the pass chain alone in the bpy module (Blender 4.5, the G-buffer drawn from an "
-              "already-built frame). What a user waits for in the real viewport is more: the whole redraw in "
-              "Blender 4.3.2 under Xvfb, with Blender's own share and the slower G-buffer there, is in "
-              "[viewport.md](viewport.md) (`make bench-viewport`)."]  # fmt: skip
+    lines += [
+        "",
+        "These are the pass chain alone in the bpy module (Blender 4.5, the G-buffer drawn from an "
+        "already-built frame). What a user waits for in the real viewport is more: the whole redraw in "
+        "Blender 4.3.2 under Xvfb, with Blender's own share and the slower G-buffer there, is in "
+        "[viewport.md](viewport.md) (`make bench-viewport`).",
+    ]
     out = ROOT / "docs" / "benchmarks" / "effects.md"
     out.write_text("\n".join(lines) + "\n")
     for n, ms, _ in rows:

@@ -44,9 +44,12 @@ def main(argv=None):
             frame = demo_frame(name, args.width, args.height)
             bg = demos.make(name, 1).background
             panels = []
-            for label, cfg in [("Phong", ChainConfig(method="PHONG")), ("SSAO", ChainConfig(method="SSAO")),
-                               ("GTAO (Medium)", ChainConfig.from_preset("MEDIUM", method="GTAO")),
-                               ("PointAO (Medium)", ChainConfig.from_preset("MEDIUM"))]:  # fmt: skip
+            for label, cfg in [
+                ("Phong", ChainConfig(method="PHONG")),
+                ("SSAO", ChainConfig(method="SSAO")),
+                ("GTAO (Medium)", ChainConfig.from_preset("MEDIUM", method="GTAO")),
+                ("PointAO (Medium)", ChainConfig.from_preset("MEDIUM")),
+            ]:
                 cfg.background = bg
                 cfg.antialias = FINAL_ANTIALIAS  # a final render's default
                 r = Renderer()

@@ -27,8 +27,11 @@ def configs():
     from pointao.pointao_addon.core.frame import ChainConfig
     from pointao.pointao_addon.core.settings import PRESETS
 
-    out = [("Phong", ChainConfig(method="PHONG")), ("SSAO", ChainConfig(method="SSAO", samples=16)),
-           ("GTAO Medium", ChainConfig.from_preset("MEDIUM", method="GTAO"))]  # fmt: skip
+    out = [
+        ("Phong", ChainConfig(method="PHONG")),
+        ("SSAO", ChainConfig(method="SSAO", samples=16)),
+        ("GTAO Medium", ChainConfig.from_preset("MEDIUM", method="GTAO")),
+    ]
     for name in PRESETS:
         out.append((f"PointAO {name.title()}", ChainConfig.from_preset(name, method="POINTAO")))
     return out
@@ -46,8 +49,20 @@ def demo_frame(name, width, height):
     probe = FrameInput(width, height, np.eye(4), np.eye(4), 0.1, 1.0, False, pts, d.colors, tri)
     fov = 0.4
     _, view, near, far = three_quarter_view(*probe.box(), fov, width / height, d.azimuth, d.elevation)
-    return FrameInput(width, height, view, perspective(fov, width / height, near, far), near, far, False,
-                      pts, d.colors, tri, nor, col if col is not None else np.zeros((0, 4)))  # fmt: skip
+    return FrameInput(
+        width,
+        height,
+        view,
+        perspective(fov, width / height, near, far),
+        near,
+        far,
+        False,
+        pts,
+        d.colors,
+        tri,
+        nor,
+        col if col is not None else np.zeros((0, 4)),
+    )
 
 
 def init_gpu():
@@ -133,8 +148,9 @@ def main(argv=None):
         for scene in args.scenes.split(","):
             frame = demo_frame(scene, args.width, args.height)
             med, stage_med, upload_ms, readback_ms = measure(frame, cfgs, args.frames)
-            results[scene] = dict(median=med, stages=stage_med, upload=upload_ms, readback=readback_ms,
-                                  points=frame.point_count)  # fmt: skip
+            results[scene] = dict(
+                median=med, stages=stage_med, upload=upload_ms, readback=readback_ms, points=frame.point_count
+            )
             print(scene, {k: round(v, 1) for k, v in med.items()}, flush=True)
     finally:
         addon.unregister()
@@ -154,20 +170,33 @@ def main(argv=None):
         "",
     ]
     for scene, r in results.items():
-        lines += [f"## {scene} ({r['points']:,} points)", "",
-                  "| method | ms / frame | x Phong | x SSAO | stages (ms) |", "|---|---:|---:|---:|---|"]  # fmt: skip
+        lines += [
+            f"## {scene} ({r['points']:,} points)",
+            "",
+            "| method | ms / frame | x Phong | x SSAO | stages (ms) |",
+            "|---|---:|---:|---:|---|",
+        ]
         ph, ss = r["median"]["Phong"], r["median"]["SSAO"]
         for name, ms in r["median"].items():
             st = ", ".join(f"{k} {v:.1f}" for k, v in r["stages"][name].items())
             lines.append(f"| {name} | {ms:.1f} | {ms / ph:.2f} | {ms / ss:.2f} | {st} |")
         lines += ["", f"Upload {r['upload']:.1f} ms once; read back {r['readback']:.1f} ms per final frame.", ""]
-    lines += ["## Targets", "", "| scene | PointAO Medium / Phong (target <= 2.5) | PointAO Medium / SSAO (target <= 1.3) |",
-              "|---|---:|---:|"]  # fmt: skip
+    lines += [
+        "## Targets",
+        "",
+        "| scene | PointAO Medium / Phong (target <= 2.5) | PointAO Medium / SSAO (target <= 1.3) |",
+        "|---|---:|---:|",
+    ]
     for scene, r in results.items():
         m = r["median"]
         lines.append(f"| {scene} | {m['PointAO Medium'] / m['Phong']:.2f} | {m['PointAO Medium'] / m['SSAO']:.2f} |")
-    lines += ["", "The paper measured 3.65 and 1.45 on a GeForce GTX 480 at 1920 x 1080 (81,554 particles).", "",
-              "![frame cost](frame_cost.png)", ""]  # fmt: skip
+    lines += [
+        "",
+        "The paper measured 3.65 and 1.45 on a GeForce GTX 480 at 1920 x 1080 (81,554 particles).",
+        "",
+        "![frame cost](frame_cost.png)",
+        "",
+    ]
     (out / "frame_cost.md").write_text("\n".join(lines))
     try:
         chart(results, out / "frame_cost.png", args.width, args.height)

@@ -83,14 +83,17 @@ def seeds(work: Path) -> dict[str, list[Path]]:
     for name, codec in (("a.csv.gz", gzip), ("b.pts.bz2", bz2), ("c.txt.xz", lzma)):
         (work / name).write_bytes(codec.compress(text[name.split(".")[0] + "." + name.split(".")[1]].encode()))
         rows["text"].append(work / name)
-    for src, codec, ext in ((DATA / "mdanalysis" / "five.xyz", gzip, ".gz"),
-                            (DATA / "mdanalysis" / "WIN_wat.lammpstrj", lzma, ".xz")):  # fmt: skip
+    for src, codec, ext in (
+        (DATA / "mdanalysis" / "five.xyz", gzip, ".gz"),
+        (DATA / "mdanalysis" / "WIN_wat.lammpstrj", lzma, ".xz"),
+    ):
         if src.exists():
             out = work / (src.name + ext)
             out.write_bytes(codec.compress(src.read_bytes()))
             rows["xyz" if src.suffix == ".xyz" else "lammps"].append(out)
-    for k, arr in enumerate((xyz.astype(np.float32), np.column_stack([xyz, np.full(len(xyz), 0.1)]),
-                             xyz[:20].astype(np.int32))):  # fmt: skip
+    for k, arr in enumerate(
+        (xyz.astype(np.float32), np.column_stack([xyz, np.full(len(xyz), 0.1)]), xyz[:20].astype(np.int32))
+    ):
         np.save(work / f"p{k}.npy", arr)
         rows.setdefault("npy", []).append(work / f"p{k}.npy")
     return rows
@@ -98,16 +101,38 @@ def seeds(work: Path) -> dict[str, list[Path]]:
 
 # ------------------------------------------------------------------------------ mutations
 EXTREME = (0, 1, 2**31 - 1, 2**31, 2**32 - 1, 2**63 - 1, 2**64 - 1, 2**40, 255, 65535)
-EXTREME_TEXT = ("-1", "0", "1", "4294967295", "2147483648", "99999999999", "18446744073709551615", "1e308", "nan",
-                "-2147483649", "200000000")  # fmt: skip
+EXTREME_TEXT = (
+    "-1",
+    "0",
+    "1",
+    "4294967295",
+    "2147483648",
+    "99999999999",
+    "18446744073709551615",
+    "1e308",
+    "nan",
+    "-2147483649",
+    "200000000",
+)
 NUMBER = re.compile(rb"-?\d+(\.\d+)?([eE][+-]?\d+)?")
 
 
 def binary_fields(row: str, data: bytes) -> list[tuple[int, str]]:
     """(offset, struct code) of every count and size a format's binary header holds."""
     if row in ("las", "laz") and len(data) >= 375:
-        f = [(94, "<H"), (96, "<I"), (100, "<I"), (104, "<B"), (105, "<H"), (107, "<I"), (111, "<I"), (227, "<Q"),
-             (235, "<Q"), (243, "<I"), (247, "<Q")]  # fmt: skip
+        f = [
+            (94, "<H"),
+            (96, "<I"),
+            (100, "<I"),
+            (104, "<B"),
+            (105, "<H"),
+            (107, "<I"),
+            (111, "<I"),
+            (227, "<Q"),
+            (235, "<Q"),
+            (243, "<I"),
+            (247, "<Q"),
+        ]
         header, to_points, n_vlrs = struct.unpack_from("<HII", data, 94)
         at = header
         for _ in range(min(n_vlrs, 8)):  # every VLR's length, and the laszip record's fields
@@ -212,8 +237,11 @@ def bomb(ext: str) -> bytes:
     if ext not in BOMBS:
         import zlib
 
-        c = {".gz": lambda: zlib.compressobj(9, zlib.DEFLATED, 31), ".bz2": lambda: bz2.BZ2Compressor(9),
-             ".xz": lzma.LZMACompressor}[ext]()  # fmt: skip
+        c = {
+            ".gz": lambda: zlib.compressobj(9, zlib.DEFLATED, 31),
+            ".bz2": lambda: bz2.BZ2Compressor(9),
+            ".xz": lzma.LZMACompressor,
+        }[ext]()
         BOMBS[ext] = b"".join(c.compress(b"\n" * (1 << 24)) for _ in range(4)) + c.flush()
     return BOMBS[ext]
 
@@ -358,8 +386,15 @@ def fuzz_row(row, files, args, slots, memory, base_rss, notes):
             slot.start(name, data, memory)
             running.append((slot, (i, f"{kind} of {seed.name}" + (f" ({library})" if library else ""))))
         collect(*running.pop(0))
-    return (counts, stats["wrapped"], stats["noisy"], stats["slowest"], stats["biggest"], time.monotonic() - t_row,
-            len(files))  # fmt: skip
+    return (
+        counts,
+        stats["wrapped"],
+        stats["noisy"],
+        stats["slowest"],
+        stats["biggest"],
+        time.monotonic() - t_row,
+        len(files),
+    )
 
 
 def main(argv=None):
@@ -386,9 +421,13 @@ def main(argv=None):
     for row, files in rows.items():
         table[row] = result = fuzz_row(row, files, args, slots, memory, base_rss, notes)
         counts, wrapped, noisy, slowest, biggest, seconds, _ = result
-        print(f"{row:7s} {args.per_reader:6d} inputs  " + "  ".join(f"{k} {v}" for k, v in counts.items())
-              + f"  (wrapped {wrapped}, stderr {noisy}, slowest {slowest:.2f} s, +{biggest:.0f} MB, "
-              f"{seconds:.0f} s)", flush=True)  # fmt: skip
+        print(
+            f"{row:7s} {args.per_reader:6d} inputs  "
+            + "  ".join(f"{k} {v}" for k, v in counts.items())
+            + f"  (wrapped {wrapped}, stderr {noisy}, slowest {slowest:.2f} s, +{biggest:.0f} MB, "
+            f"{seconds:.0f} s)",
+            flush=True,
+        )
     report = render(table, notes, args, time.monotonic() - started)
     print(report)
     if args.report:
@@ -397,15 +436,21 @@ def main(argv=None):
 
 
 def render(table, notes, args, total) -> str:
-    lines = ["| reader | seeds | inputs | " + " | ".join(CLASSES) + " | wrapped | stderr | slowest | peak MB | minutes |",
-             "|---" * (len(CLASSES) + 8) + "|"]  # fmt: skip
+    lines = [
+        "| reader | seeds | inputs | " + " | ".join(CLASSES) + " | wrapped | stderr | slowest | peak MB | minutes |",
+        "|---" * (len(CLASSES) + 8) + "|",
+    ]
     for row, (counts, wrapped, noisy, slowest, biggest, seconds, n_seeds) in table.items():
-        lines.append(f"| {row} | {n_seeds} | {sum(counts.values()):,} | "
-                     + " | ".join(f"{counts[c]:,}" for c in CLASSES)
-                     + f" | {wrapped} | {noisy} | {slowest:.2f} s | {biggest:.0f} | {seconds / 60:.1f} |")  # fmt: skip
+        lines.append(
+            f"| {row} | {n_seeds} | {sum(counts.values()):,} | "
+            + " | ".join(f"{counts[c]:,}" for c in CLASSES)
+            + f" | {wrapped} | {noisy} | {slowest:.2f} s | {biggest:.0f} | {seconds / 60:.1f} |"
+        )
     lines.append("")
-    lines.append(f"{total / 60:.1f} minutes, --per-reader {args.per_reader} --jobs {args.jobs} --seed {args.seed} "
-                 f"--memory-gb {args.memory_gb:g} --timeout {args.timeout:g}")  # fmt: skip
+    lines.append(
+        f"{total / 60:.1f} minutes, --per-reader {args.per_reader} --jobs {args.jobs} --seed {args.seed} "
+        f"--memory-gb {args.memory_gb:g} --timeout {args.timeout:g}"
+    )
     if notes:
         lines += ["", "| reader | class | input | time | detail |", "|---|---|---|---|---|"]
         for row, cls, what, seconds, detail in notes[:300]:

@@ -102,8 +102,10 @@ def write_files(n):
     arr["x"], arr["y"], arr["z"] = local.T
     c8 = (rgb >> 8).astype(np.uint8)
     arr["red"], arr["green"], arr["blue"] = c8.T
-    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty float x\nproperty float y\n"
-            "property float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n")  # fmt: skip
+    head = (
+        f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty float x\nproperty float y\n"
+        "property float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
+    )
     with open(paths["ply"], "wb") as f:
         f.write(head.encode())
         f.write(arr.tobytes())
@@ -127,9 +129,13 @@ def main(argv=None):
     rows, paired_runs = [], {}
     for n in [int(s) for s in args.sizes.split(",") if s]:
         paths = write_files(n)
-        runs = [("PointAO", "pointao", "ply"), ("Blender ply_import", "blender", "ply"),
-                ("Blender's part of PointAO's import (floor)", "floor", "ply"),
-                ("PointAO", "pointao", "las"), ("PointAO", "pointao", "laz")]  # fmt: skip
+        runs = [
+            ("PointAO", "pointao", "ply"),
+            ("Blender ply_import", "blender", "ply"),
+            ("Blender's part of PointAO's import (floor)", "floor", "ply"),
+            ("PointAO", "pointao", "las"),
+            ("PointAO", "pointao", "laz"),
+        ]
         results = {r: [] for r in runs}
         for _ in range(args.repeat):  # interleaved, so a noisy minute hits every importer alike
             for r in runs:
@@ -137,8 +143,17 @@ def main(argv=None):
         paired_runs[n] = {r[1]: results[r] for r in runs if r[2] == "ply"}
         for (label, _, fmt), res in results.items():
             sec = statistics.median(r["seconds"] for r in res)
-            rows.append(dict(n=n, fmt=fmt, who=label, seconds=sec, mpts=n / sec / 1e6,
-                             peak=max(r["peak_mb"] for r in res), base=res[0]["base_mb"]))  # fmt: skip
+            rows.append(
+                dict(
+                    n=n,
+                    fmt=fmt,
+                    who=label,
+                    seconds=sec,
+                    mpts=n / sec / 1e6,
+                    peak=max(r["peak_mb"] for r in res),
+                    base=res[0]["base_mb"],
+                )
+            )
             print(rows[-1], flush=True)
     if args.lidar:
         paths = write_files(args.lidar)
@@ -147,19 +162,37 @@ def main(argv=None):
             ("pointao_every10", "PointAO, every 10th point"),
         ):
             res = run(kind, paths["laz"])
-            rows.append(dict(n=args.lidar, fmt="laz", who=who, seconds=res["seconds"],
-                             mpts=args.lidar / res["seconds"] / 1e6, peak=res["peak_mb"], base=res["base_mb"]))  # fmt: skip
+            rows.append(
+                dict(
+                    n=args.lidar,
+                    fmt="laz",
+                    who=who,
+                    seconds=res["seconds"],
+                    mpts=args.lidar / res["seconds"] / 1e6,
+                    peak=res["peak_mb"],
+                    base=res["base_mb"],
+                )
+            )
             print(rows[-1], flush=True)
-    lines = ["# Import speed", "",
-             f"Command: `.venv/bin/python benchmarks/import_speed.py --sizes {args.sizes} --lidar {args.lidar}` "
-             f"({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, 2 cores).", "",
-             "Each import runs in a fresh bpy process; the time is the import call alone (median of "
-             f"{args.repeat}); peak is the process's peak resident memory, of which about 'base' is Blender "
-             "itself before the import. Points carry xyz (UTM-like magnitudes in LAS/LAZ), RGB and, in LAS/LAZ, "
-             "intensity.", "",
-             "| points | format | importer | seconds | M points/s | peak MB | base MB |", "|---:|---|---|---:|---:|---:|---:|"]  # fmt: skip
-    lines += [f"| {r['n']:,} | {r['fmt']} | {r['who']} | {r['seconds']:.2f} | {r['mpts']:.1f} | {r['peak']:.0f} | "
-              f"{r['base']:.0f} |" for r in rows]  # fmt: skip
+    lines = [
+        "# Import speed",
+        "",
+        f"Command: `.venv/bin/python benchmarks/import_speed.py --sizes {args.sizes} --lidar {args.lidar}` "
+        f"({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, 2 cores).",
+        "",
+        "Each import runs in a fresh bpy process; the time is the import call alone (median of "
+        f"{args.repeat}); peak is the process's peak resident memory, of which about 'base' is Blender "
+        "itself before the import. Points carry xyz (UTM-like magnitudes in LAS/LAZ), RGB and, in LAS/LAZ, "
+        "intensity.",
+        "",
+        "| points | format | importer | seconds | M points/s | peak MB | base MB |",
+        "|---:|---|---|---:|---:|---:|---:|",
+    ]
+    lines += [
+        f"| {r['n']:,} | {r['fmt']} | {r['who']} | {r['seconds']:.2f} | {r['mpts']:.1f} | {r['peak']:.0f} | "
+        f"{r['base']:.0f} |"
+        for r in rows
+    ]
 
     def paired(n, a, b):  # median over repeats of time(b) / time(a), each pair run back to back
         return statistics.median(
@@ -170,17 +203,22 @@ def main(argv=None):
     for n in sorted(paired_runs):
         ours = paired(n, "pointao", "blender")
         floor = paired(n, "floor", "blender")
-        lines.append(f"- {n:,} points, binary PLY: PointAO imports {ours:.1f}x as fast as Blender's importer (target >= 5x); "
-                     f"Blender's part of that import alone (making the mesh, its attributes and the Mesh to Points "
-                     f"modifier, and evaluating it) is {floor:.1f}x as fast, the most any reader could give.")  # fmt: skip
-    lines += ["", "The floor is why the 5x target is out of reach here: making the mesh, its position, radius "
-              "and colour attributes, adding the Mesh to Points modifier and the operator's own view-layer update "
-              "(which evaluates that modifier) is already most of what Blender's importer costs, and a reader that "
-              "took no time at all could not be faster than the floor. What PointAO adds on top is the reading "
-              "itself: the memory-mapped records copied to float32 positions, sRGB tables for the colours, the "
-              "bounds and the local offset, all in NumPy. On this machine a large allocation is several times "
-              "slower the first time a process touches it than afterwards, which every importer pays alike; hence "
-              "the interleaved runs and paired ratios."]  # fmt: skip
+        lines.append(
+            f"- {n:,} points, binary PLY: PointAO imports {ours:.1f}x as fast as Blender's importer (target >= 5x); "
+            f"Blender's part of that import alone (making the mesh, its attributes and the Mesh to Points "
+            f"modifier, and evaluating it) is {floor:.1f}x as fast, the most any reader could give."
+        )
+    lines += [
+        "",
+        "The floor is why the 5x target is out of reach here: making the mesh, its position, radius "
+        "and colour attributes, adding the Mesh to Points modifier and the operator's own view-layer update "
+        "(which evaluates that modifier) is already most of what Blender's importer costs, and a reader that "
+        "took no time at all could not be faster than the floor. What PointAO adds on top is the reading "
+        "itself: the memory-mapped records copied to float32 positions, sRGB tables for the colours, the "
+        "bounds and the local offset, all in NumPy. On this machine a large allocation is several times "
+        "slower the first time a process touches it than afterwards, which every importer pays alike; hence "
+        "the interleaved runs and paired ratios.",
+    ]
     out = ROOT / "docs" / "benchmarks" / "import.md"
     out.write_text("\n".join(lines) + "\n")
     print("wrote", out)

@@ -29,9 +29,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
-from lzf import lzf_compress  # noqa: E402
-
 from pointao.importers.pcd import lzf_decompress  # noqa: E402
+
+from lzf import lzf_compress  # noqa: E402
 
 
 def scan(width=640, height=480) -> bytes:
@@ -61,8 +61,9 @@ def runs(size=8_000_000) -> tuple[bytes, int]:
 
 
 def old_decoder(rev: str):
-    text = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:importers/pcd.py"], check=True,
-                          capture_output=True, text=True).stdout  # fmt: skip
+    text = subprocess.run(
+        ["git", "-C", str(ROOT), "show", f"{rev}:importers/pcd.py"], check=True, capture_output=True, text=True
+    ).stdout
     text = text.replace("from .pointset import", "from pointao.importers.pointset import")
     path = Path(tempfile.mkdtemp()) / "pcd_old.py"
     path.write_text(text)

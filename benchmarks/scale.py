@@ -77,12 +77,14 @@ class SpriteBaseline:
         from pointao.pointao_addon.gpu import shader_lib
 
         self.shader = shader_lib.build(
-            "bench_sprite", "bench_sprite_vert.glsl", "bench_sprite_frag.glsl",
+            "bench_sprite",
+            "bench_sprite_vert.glsl",
+            "bench_sprite_frag.glsl",
             vertex_in=(("VEC4", "pos_r"), ("VEC4", "col")),
             flat=(("FLOAT", "v_center_z"), ("FLOAT", "v_radius"), ("VEC4", "v_color")),
             outputs=(("VEC4", "out_color"), ("VEC4", "out_geo"), ("VEC2", "out_thick")),
             depth_write=True,
-        )  # fmt: skip
+        )
         pos_r = np.column_stack([frame.points[:, :3] - frame.origin(), frame.points[:, 3]]).astype(np.float32)
         self.batch = batch_for_shader(self.shader, "POINTS", {"pos_r": pos_r, "col": frame.colors})
         self.renderer = renderer
@@ -123,8 +125,9 @@ class Before:
         from pointao.pointao_addon.gpu import shader_lib
 
         def show(path):
-            return subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:{path}"], check=True,
-                                  capture_output=True, text=True).stdout  # fmt: skip
+            return subprocess.run(
+                ["git", "-C", str(ROOT), "show", f"{rev}:{path}"], check=True, capture_output=True, text=True
+            ).stdout
 
         self.rev = rev
         self.sources = {}
@@ -135,8 +138,9 @@ class Before:
         try:
             source = show("pointao_addon/gpu/chain.py")
         except subprocess.CalledProcessError:
-            raise SystemExit(f"--before {rev}: that revision predates pointao_addon/gpu/ (the layers); "
-                             "compare against a later one") from None  # fmt: skip
+            raise SystemExit(
+                f"--before {rev}: that revision predates pointao_addon/gpu/ (the layers); compare against a later one"
+            ) from None
         # names an earlier chain.py read from core/reference.py that now live in core/contract.py
         from pointao.pointao_addon.core import contract
         from pointao.pointao_addon.core import reference as ref
@@ -194,8 +198,9 @@ def measure(frame, reps: int, quads: bool = True, before: Before | None = None) 
             full = r.render(frame, medium, timing=True, upload=False, reuse=False)
             one["frame"] = sum(ms for _, ms in full)
             one["frame_gbuffer"] = dict(full)["gbuffer"]
-            one["nav"] = sum(ms for _, ms in nav.render(moving, preview_config(medium), timing=True, upload=False,
-                                                        reuse=False))  # fmt: skip
+            one["nav"] = sum(
+                ms for _, ms in nav.render(moving, preview_config(medium), timing=True, upload=False, reuse=False)
+            )
             nav_points = nav.points_drawn
             if base is None:
                 base = SpriteBaseline(r, frame)
@@ -231,8 +236,12 @@ def chart(results, path):
 
     res_list = sorted({r["res"] for r in results})
     fig, axes = plt.subplots(1, len(res_list), figsize=(5.2 * len(res_list), 4.2), dpi=110, squeeze=False)
-    styles = {"frame": ("PointAO Medium frame", "-", "C0"), "gbuffer": ("G-buffer", "--", "C1"),
-              "before": ("G-buffer before", "-.", "C3"), "sprite": ("sprite baseline", ":", "C2")}  # fmt: skip
+    styles = {
+        "frame": ("PointAO Medium frame", "-", "C0"),
+        "gbuffer": ("G-buffer", "--", "C1"),
+        "before": ("G-buffer before", "-.", "C3"),
+        "sprite": ("sprite baseline", ":", "C2"),
+    }
     for ax, res in zip(axes[0], res_list, strict=True):
         for scene, marker in (("argon", "o"), ("cube", "s")):
             rows = sorted((r for r in results if r["res"] == res and r["scene"] == scene), key=lambda r: r["points"])
@@ -272,8 +281,11 @@ def write_report(results, args, renderer_name, measured, out: Path):
         "frame's gbuffer stage: point sprites, quads only where a sprite cannot be drawn, chunks out of view "
         "or hidden skipped; *chunks drawn* of all), the same with "
         "instanced quads only (`Renderer.use_sprites = False`)"
-        + (f", the G-buffer of revision {args.before} (`--before`: its chain.py and shaders, before this work)"
-           if args.before else "")
+        + (
+            f", the G-buffer of revision {args.before} (`--before`: its chain.py and shaders, before this work)"
+            if args.before
+            else ""
+        )
         + ", a whole PointAO Medium frame and the bare sprite baseline run one after the other, so load on the "
         "machine hits them alike. *G-buffer / baseline* and *speed-up* (before / now) are medians of the "
         "per-repetition ratios. us/point = time / points. The frame excludes the upload (once per scene) and "
@@ -287,7 +299,7 @@ def write_report(results, args, renderer_name, measured, out: Path):
         "| quads only us/point | baseline ms | baseline us/point | G-buffer / baseline | PointAO Medium frame ms "
         "| its G-buffer ms | navigating ms | navigating image | its points |",
         "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|",
-    ]  # fmt: skip
+    ]
     for r in results:
         w, h, n = *r["size"], r["points"]
         lines.append(
@@ -346,8 +358,12 @@ def main(argv=None):
                     m = measure(frame, args.reps, quads=not args.no_quads, before=before)
                     m.update(scene=scene, points=frame.point_count, res=res, size=(w, h))
                     results.append(m)
-                    print(json.dumps({k: (round(v, 2) if isinstance(v, float) else v) for k, v in m.items()
-                                      if k != "stages"}), flush=True)  # fmt: skip
+                    print(
+                        json.dumps(
+                            {k: (round(v, 2) if isinstance(v, float) else v) for k, v in m.items() if k != "stages"}
+                        ),
+                        flush=True,
+                    )
     finally:
         addon.unregister()
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)

@@ -172,8 +172,9 @@ def gui(result_path: str, order: str, stage_timing: bool = False):
 
 # ---------------------------------------------------------------- the driver (tree's python3)
 def blender(args, env=None, timeout=900):
-    proc = subprocess.run(["blender", *args], capture_output=True, text=True, timeout=timeout,
-                          env={**os.environ, **(env or {})})  # fmt: skip
+    proc = subprocess.run(
+        ["blender", *args], capture_output=True, text=True, timeout=timeout, env={**os.environ, **(env or {})}
+    )
     if proc.returncode != 0:
         sys.exit(f"blender {' '.join(args)} failed:\n{(proc.stdout + proc.stderr)[-3000:]}")
     return proc
@@ -181,8 +182,11 @@ def blender(args, env=None, timeout=900):
 
 def start_xvfb():
     n = next(n for n in range(90, 130) if not Path(f"/tmp/.X{n}-lock").exists())
-    proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1600x1000x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    proc = subprocess.Popen(
+        ["Xvfb", f":{n}", "-screen", "0", "1600x1000x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     for _ in range(100):
         if Path(f"/tmp/.X11-unix/X{n}").exists() and Path(f"/tmp/.X{n}-lock").exists():
             return n, proc
@@ -237,8 +241,10 @@ def report(runs: dict, machine: str) -> str:
             rows = per[mode]
             rot = [med(r["rotate_ms"]) for r in rows]
             zoom = [med(r["zoom_ms"]) for r in rows]
-            cells = [f"{med(rot):.0f} ({', '.join(f'{x:.0f}' for x in rot)})",
-                     f"{med(zoom):.0f} ({', '.join(f'{x:.0f}' for x in zoom)})"]  # fmt: skip
+            cells = [
+                f"{med(rot):.0f} ({', '.join(f'{x:.0f}' for x in rot)})",
+                f"{med(zoom):.0f} ({', '.join(f'{x:.0f}' for x in zoom)})",
+            ]
             if mode == "RENDERED":
                 pv = [med(r.get("preview_view_draw_ms", [])) for r in rows]
                 ref = [r.get("refined_after_s", float("nan")) for r in rows]
@@ -259,16 +265,24 @@ def report(runs: dict, machine: str) -> str:
         s_nav = med([med(r["rotate_ms"] + r["zoom_ms"]) for r in per["SOLID"]])
         refine = med([r.get("refined_after_s", float("nan")) for r in per["RENDERED"]])
         if scene == "vortex":
-            verdicts.append(f"- vortex, navigating at <= {TARGET_MS:.0f} ms per redraw: {r_nav:.0f} ms, "
-                            f"{'met' if r_nav <= TARGET_MS else 'not met'}.")  # fmt: skip
-        verdicts.append(f"- {scene}, no slower than Solid: Rendered {r_nav:.0f} ms against Solid {s_nav:.0f} ms per "
-                        f"redraw, {'met' if r_nav <= s_nav else 'not met'}.")  # fmt: skip
-        verdicts.append(f"- {scene}, refined within {TARGET_REFINE_S} s of the last move: {refine:.2f} s, "
-                        f"{'met' if refine <= TARGET_REFINE_S else 'not met'}.")  # fmt: skip
+            verdicts.append(
+                f"- vortex, navigating at <= {TARGET_MS:.0f} ms per redraw: {r_nav:.0f} ms, "
+                f"{'met' if r_nav <= TARGET_MS else 'not met'}."
+            )
+        verdicts.append(
+            f"- {scene}, no slower than Solid: Rendered {r_nav:.0f} ms against Solid {s_nav:.0f} ms per "
+            f"redraw, {'met' if r_nav <= s_nav else 'not met'}."
+        )
+        verdicts.append(
+            f"- {scene}, refined within {TARGET_REFINE_S} s of the last move: {refine:.2f} s, "
+            f"{'met' if refine <= TARGET_REFINE_S else 'not met'}."
+        )
         pv = med([med(r.get("preview_view_draw_ms", [])) for r in per["RENDERED"]])
         floor = med([med(r["rotate_ms"] + r["zoom_ms"]) for r in per["EMPTY"]])
-        shares.append(f"- {scene}: of {r_nav:.0f} ms per Rendered redraw, the engine's `view_draw` (half size, Draft) "
-                      f"is {pv:.0f} ms; an empty viewport redraw costs Blender {floor:.0f} ms here.")  # fmt: skip
+        shares.append(
+            f"- {scene}: of {r_nav:.0f} ms per Rendered redraw, the engine's `view_draw` (half size, Draft) "
+            f"is {pv:.0f} ms; an empty viewport redraw costs Blender {floor:.0f} ms here."
+        )
     lines += ["", "Targets (issue 12), navigating = rotate and zoom together:", "", *verdicts, ""]
     lines += ["Where the time goes (medians over the runs):", "", *shares, ""]
     return "\n".join(lines)
@@ -298,16 +312,44 @@ def main():
             for i in range(args.runs):
                 order = "RENDERED,SOLID,EMPTY" if i % 2 == 0 else "EMPTY,SOLID,RENDERED"
                 res = OUT / f"bench_{scene}_{i}.json"
-                blender(["--window-geometry", "0", "0", str(SIZE[0]), str(SIZE[1]), "--no-window-focus", str(blend),
-                         "--python", __file__, "--", "gui", str(res), order, "stages" if args.stages else ""], env={"DISPLAY": f":{n}"})  # fmt: skip
+                blender(
+                    [
+                        "--window-geometry",
+                        "0",
+                        "0",
+                        str(SIZE[0]),
+                        str(SIZE[1]),
+                        "--no-window-focus",
+                        str(blend),
+                        "--python",
+                        __file__,
+                        "--",
+                        "gui",
+                        str(res),
+                        order,
+                        "stages" if args.stages else "",
+                    ],
+                    env={"DISPLAY": f":{n}"},
+                )
                 data = json.loads(res.read_text())
                 if data.get("error"):
                     sys.exit(data["error"])
                 runs[scene].append(data)
                 rv = data["modes"]["RENDERED"]
-                print(scene, i, data["region"], {m: round(med(e["rotate_ms"])) for m, e in data["modes"].items()},
-                      "collect", round(med(rv["preview_collect_ms"])), "chain", round(med(rv["preview_chain_ms"])),
-                      "view_draw", round(med(rv["preview_view_draw_ms"])), rv["preview_stage_ms"], flush=True)  # fmt: skip
+                print(
+                    scene,
+                    i,
+                    data["region"],
+                    {m: round(med(e["rotate_ms"])) for m, e in data["modes"].items()},
+                    "collect",
+                    round(med(rv["preview_collect_ms"])),
+                    "chain",
+                    round(med(rv["preview_chain_ms"])),
+                    "view_draw",
+                    round(med(rv["preview_view_draw_ms"])),
+                    rv["preview_stage_ms"],
+                    flush=True,
+                )
     finally:
         stop_xvfb(n, xvfb)
     (OUT / "viewport.json").write_text(json.dumps(runs, indent=1))

@@ -19,15 +19,19 @@ READERS = (npy, las, ply, pcd, e57, xyz, lammps, gsd, text)
 
 def _extensions(mod):
     """A reader's extensions, with .gz/.bz2/.xz variants for the text formats that take them."""
-    return list(mod.EXTENSIONS) + ([e + c for e in mod.EXTENSIONS for c in COMPRESSION]
-                                   if getattr(mod, "COMPRESSED", False) else [])  # fmt: skip
+    return list(mod.EXTENSIONS) + (
+        [e + c for e in mod.EXTENSIONS for c in COMPRESSION] if getattr(mod, "COMPRESSED", False) else []
+    )
 
 
 def reader_for(path):
     """The reader whose longest matching extension ends the file name (``.lammpstrj.gz``)."""
     name = Path(path).name.lower()
-    best = max(((len(e), mod) for mod in READERS for e in _extensions(mod) if name.endswith(e)), default=None,
-               key=lambda t: t[0])  # fmt: skip
+    best = max(
+        ((len(e), mod) for mod in READERS for e in _extensions(mod) if name.endswith(e)),
+        default=None,
+        key=lambda t: t[0],
+    )
     return best[1] if best else None
 
 
@@ -41,8 +45,11 @@ def read(path) -> PointSet:
     mod = reader_for(path)
     if mod is None:
         base = [e for m in READERS for e in m.EXTENSIONS]
-        raise ReaderError(path, f"unsupported format {path.suffix or '(no extension)'!r}; supported: .blend, "
-                                f"{', '.join(base)} (text formats also .gz, .bz2, .xz)")  # fmt: skip
+        raise ReaderError(
+            path,
+            f"unsupported format {path.suffix or '(no extension)'!r}; supported: .blend, "
+            f"{', '.join(base)} (text formats also .gz, .bz2, .xz)",
+        )
     try:
         with quiet():
             ps = _drain(isolate.read_steps_isolated(path, mod)) if _isolated(path, mod) else mod.read(path)

@@ -71,11 +71,16 @@ def check(path):
         if page != PAGE:
             raise ReaderError(path, f"E57 header is damaged (page size {page:,}, 1,024 expected)")
         if physical > size:
-            raise ReaderError(path, f"the file ends before the data its header announces (truncated: "
-                                    f"{physical:,} bytes announced, {size:,} present)")  # fmt: skip
+            raise ReaderError(
+                path,
+                f"the file ends before the data its header announces (truncated: "
+                f"{physical:,} bytes announced, {size:,} present)",
+            )
         if xml_len > MAX_XML or xml_at >= size or xml_at + _logical_to_physical(xml_len) > size + PAGE:
-            raise ReaderError(path, f"E57 header is damaged (an XML section of {xml_len:,} bytes at byte "
-                                    f"{xml_at:,}, file {size:,} bytes)")  # fmt: skip
+            raise ReaderError(
+                path,
+                f"E57 header is damaged (an XML section of {xml_len:,} bytes at byte {xml_at:,}, file {size:,} bytes)",
+            )
         xml = read_logical(f, size, xml_at, xml_len)
         if len(xml) < xml_len:
             raise ReaderError(path, "file is truncated inside the E57 XML section")
@@ -138,9 +143,12 @@ def _check_scan(path, f, size, k, points):
     proto = next((c for c in points if _local(c.tag) == "prototype"), None)
     bits = max(sum(_bits(c) for c in proto) if proto is not None else 0, 1)
     if count * bits > logical * 8:
-        raise ReaderError(path, f"the file ends before the data its header announces (truncated: scan {k + 1} "
-                                f"announces {count:,} points, its {logical:,} bytes hold at most "
-                                f"{logical * 8 // bits:,})")  # fmt: skip
+        raise ReaderError(
+            path,
+            f"the file ends before the data its header announces (truncated: scan {k + 1} "
+            f"announces {count:,} points, its {logical:,} bytes hold at most "
+            f"{logical * 8 // bits:,})",
+        )
 
 
 def precheck(path):
@@ -187,8 +195,9 @@ def read(path) -> PointSet:
     intensity = np.concatenate(inten)
     if np.isfinite(intensity).any():
         attrs["intensity"] = intensity
-    return PointSet(positions, colors=colors, attributes=attrs,
-                    metadata={"format": "e57", "scans": len(parts), "reader": "pye57"})  # fmt: skip
+    return PointSet(
+        positions, colors=colors, attributes=attrs, metadata={"format": "e57", "scans": len(parts), "reader": "pye57"}
+    )
 
 
 def read_with_e57(path) -> PointSet:
@@ -197,8 +206,11 @@ def read_with_e57(path) -> PointSet:
     try:
         import e57
     except ImportError:
-        raise ReaderError(path, "reading E57 needs the e57 package (bundled with the extension on Linux, Windows "
-                                "and Apple Silicon) or pye57 (pip install pye57)") from None  # fmt: skip
+        raise ReaderError(
+            path,
+            "reading E57 needs the e57 package (bundled with the extension on Linux, Windows "
+            "and Apple Silicon) or pye57 (pip install pye57)",
+        ) from None
     try:
         pc = e57.read_points(str(path))  # read() checked the file, and that it holds scans
     except ReaderError:

@@ -15,11 +15,22 @@ from .pointset import PointSet, ReaderError
 EXTENSIONS = (".gsd",)
 MAGIC = 0x65DF65DF65DF65DF
 TYPES = {1: "u1", 2: "u2", 3: "u4", 4: "u8", 5: "i1", 6: "i2", 7: "i4", 8: "i8", 9: "f4", 10: "f8", 11: "S1"}
-INDEX = np.dtype([("frame", "<u8"), ("N", "<u8"), ("location", "<i8"), ("M", "<u4"), ("id", "<u2"),
-                  ("type", "u1"), ("flags", "u1")])  # fmt: skip
-HEADER = np.dtype([("magic", "<u8"), ("index_location", "<u8"), ("index_allocated", "<u8"),
-                   ("namelist_location", "<u8"), ("namelist_allocated", "<u8"), ("schema_version", "<u4"),
-                   ("gsd_version", "<u4"), ("application", "S64"), ("schema", "S64")])  # fmt: skip
+INDEX = np.dtype(
+    [("frame", "<u8"), ("N", "<u8"), ("location", "<i8"), ("M", "<u4"), ("id", "<u2"), ("type", "u1"), ("flags", "u1")]
+)
+HEADER = np.dtype(
+    [
+        ("magic", "<u8"),
+        ("index_location", "<u8"),
+        ("index_allocated", "<u8"),
+        ("namelist_location", "<u8"),
+        ("namelist_allocated", "<u8"),
+        ("schema_version", "<u4"),
+        ("gsd_version", "<u4"),
+        ("application", "S64"),
+        ("schema", "S64"),
+    ]
+)
 
 
 class GSDFile:
@@ -41,8 +52,11 @@ class GSDFile:
             size = os.fstat(f.fileno()).st_size
             at, count = int(h["index_location"]), int(h["index_allocated"])
             if at + count * INDEX.itemsize > size:
-                raise ReaderError(path, f"file is truncated inside the index ({count:,} entries at byte {at:,} "
-                                        f"announced, the file has {size:,} bytes)")  # fmt: skip
+                raise ReaderError(
+                    path,
+                    f"file is truncated inside the index ({count:,} entries at byte {at:,} "
+                    f"announced, the file has {size:,} bytes)",
+                )
             f.seek(at)
             raw = f.read(count * INDEX.itemsize)
             at = int(h["namelist_location"])
@@ -56,8 +70,11 @@ class GSDFile:
         self.size = size
         # GSD 2: a buffer of null-terminated names; GSD 1: fixed 64-byte entries. Both in id
         # order, ending at the first empty name
-        parts = names.split(b"\0") if self.version >= 2 else [names[k : k + 64].split(b"\0")[0]
-                                                               for k in range(0, len(names), 64)]  # fmt: skip
+        parts = (
+            names.split(b"\0")
+            if self.version >= 2
+            else [names[k : k + 64].split(b"\0")[0] for k in range(0, len(names), 64)]
+        )
         self.names = []
         for name in parts:
             if not name:
@@ -67,8 +84,9 @@ class GSDFile:
         if self.frames == 0:
             raise ReaderError(path, "GSD file holds no frames")
         if self.frames > len(self.index):  # every frame holds at least one chunk
-            raise ReaderError(path, f"GSD index is damaged (frame {self.frames - 1:,} named in "
-                                    f"{len(self.index):,} entries)")  # fmt: skip
+            raise ReaderError(
+                path, f"GSD index is damaged (frame {self.frames - 1:,} named in {len(self.index):,} entries)"
+            )
         self.note = self._check_frames()
 
     def _check_frames(self):
@@ -79,14 +97,17 @@ class GSDFile:
         types = np.array([TYPES.get(int(t)) is not None for t in range(256)])
         width = np.array([np.dtype(TYPES.get(t, "u1")).itemsize for t in range(256)], np.uint64)
         nbytes = e["N"].astype(object) * e["M"].astype(object) * width[e["type"]].astype(object)
-        bad = (~types[e["type"]]) | np.array([int(e["location"][k]) + int(nbytes[k]) > self.size
-                                              for k in range(len(e))], bool)  # fmt: skip
+        bad = (~types[e["type"]]) | np.array(
+            [int(e["location"][k]) + int(nbytes[k]) > self.size for k in range(len(e))], bool
+        )
         if not bad.any():
             return None
         first = int(e["frame"][bad].min())
         if first == 0:
-            raise ReaderError(self.path, "the file ends before the data its header announces (truncated: "
-                                         "frame 1 does not fit in the file)")  # fmt: skip
+            raise ReaderError(
+                self.path,
+                "the file ends before the data its header announces (truncated: frame 1 does not fit in the file)",
+            )
         total, self.frames = self.frames, first
         self.index = e[e["frame"] < first]
         if first == total - 1:
@@ -129,8 +150,11 @@ def read_frame(g: GSDFile, i: int) -> PointSet:
     types = g.chunk(i, "particles/types", text=True)
     names = [bytes(r).split(b"\0")[0].decode("utf-8", "replace") for r in types] if types is not None else ["A"]
     typeid = g.chunk(i, "particles/typeid")
-    typeid = typeid[:, 0].astype(np.int32) if typeid is not None and len(typeid) == n and typeid.size else \
-        np.zeros(n, np.int32)  # fmt: skip
+    typeid = (
+        typeid[:, 0].astype(np.int32)
+        if typeid is not None and len(typeid) == n and typeid.size
+        else np.zeros(n, np.int32)
+    )
     attrs["typeid"] = typeid
     meta["type_names"] = names
     diam = g.chunk(i, "particles/diameter")
@@ -139,8 +163,12 @@ def read_frame(g: GSDFile, i: int) -> PointSet:
     else:  # the schema's default diameter is 1; element names get van der Waals radii
         table = np.array([element_radius(t) or 0.5 for t in names], np.float32)
         radii = table[np.clip(typeid, 0, len(table) - 1)]
-    for name, key in (("velocity", "particles/velocity"), ("mass", "particles/mass"),
-                      ("charge", "particles/charge"), ("image", "particles/image")):  # fmt: skip
+    for name, key in (
+        ("velocity", "particles/velocity"),
+        ("mass", "particles/mass"),
+        ("charge", "particles/charge"),
+        ("image", "particles/image"),
+    ):
         v = g.chunk(i, key)
         if v is not None and len(v) == n and v.shape[1] >= 1:
             attrs[name] = v[:, 0] if v.shape[1] == 1 else v

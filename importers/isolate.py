@@ -80,14 +80,24 @@ def read_steps_isolated(path, mod, every_nth=1, crop=None):
         return (yield from _in_process(path, mod, every_nth, crop))
     with tempfile.TemporaryDirectory(prefix="pointao-") as tmp:
         out = os.path.join(tmp, "points.pickle")
-        req = {"name": CHILD_NAME, "init": str(PACKAGE / "__init__.py"), "package": str(PACKAGE),
-               "sys_path": [p for p in sys.path if p], "path": str(path), "reader": mod.__name__.rsplit(".", 1)[-1],
-               "every_nth": every_nth, "crop": _plain(crop), "out": out, "memory": memory_cap(),
-               "chunk": getattr(mod, "CHUNK", None)}  # fmt: skip
+        req = {
+            "name": CHILD_NAME,
+            "init": str(PACKAGE / "__init__.py"),
+            "package": str(PACKAGE),
+            "sys_path": [p for p in sys.path if p],
+            "path": str(path),
+            "reader": mod.__name__.rsplit(".", 1)[-1],
+            "every_nth": every_nth,
+            "crop": _plain(crop),
+            "out": out,
+            "memory": memory_cap(),
+            "chunk": getattr(mod, "CHUNK", None),
+        }
         with open(os.path.join(tmp, "stderr"), "w+b") as err:
             env = dict(os.environ, POINTAO_ISOLATE="0", PYTHONWARNINGS="ignore", RUST_BACKTRACE="0")
-            proc = subprocess.Popen([exe, "-s", "-c", CHILD], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                    stderr=err, env=env)  # fmt: skip
+            proc = subprocess.Popen(
+                [exe, "-s", "-c", CHILD], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err, env=env
+            )
             status = None
             try:
                 proc.stdin.write((json.dumps(req) + "\n").encode())
@@ -111,8 +121,13 @@ def read_steps_isolated(path, mod, every_nth=1, crop=None):
         with open(out, "rb") as f:
             fields = pickle.load(f)
     meta = fields.pop("metadata")
-    ps = PointSet(fields.pop("positions"), radii=fields.pop("radii"), colors=fields.pop("colors"),
-                  attributes=fields.pop("attributes"), metadata=meta)  # fmt: skip
+    ps = PointSet(
+        fields.pop("positions"),
+        radii=fields.pop("radii"),
+        colors=fields.pop("colors"),
+        attributes=fields.pop("attributes"),
+        metadata=meta,
+    )
     return ps
 
 
@@ -168,8 +183,13 @@ def child_main(req) -> int:
                 ps = done.value
                 break
             print(f"progress {frac:.6f}", flush=True)
-        fields = {"positions": ps.stored_positions, "radii": ps.radii, "colors": ps.colors,
-                  "attributes": ps.attributes, "metadata": ps.metadata}  # fmt: skip
+        fields = {
+            "positions": ps.stored_positions,
+            "radii": ps.radii,
+            "colors": ps.colors,
+            "attributes": ps.attributes,
+            "metadata": ps.metadata,
+        }
         with open(req["out"], "wb") as f:
             pickle.dump(fields, f, protocol=pickle.HIGHEST_PROTOCOL)
     except ReaderError as exc:

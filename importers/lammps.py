@@ -16,8 +16,12 @@ from .pointset import PointSet, ReaderError, complete_frames, open_binary
 
 EXTENSIONS = (".lammpstrj", ".dump", ".lammps")
 COMPRESSED = True  # also .gz, .bz2, .xz
-COORDS = (("x", "y", "z", "wrapped"), ("xu", "yu", "zu", "unwrapped"), ("xs", "ys", "zs", "scaled"),
-          ("xsu", "ysu", "zsu", "scaled unwrapped"))  # fmt: skip
+COORDS = (
+    ("x", "y", "z", "wrapped"),
+    ("xu", "yu", "zu", "unwrapped"),
+    ("xs", "ys", "zs", "scaled"),
+    ("xsu", "ysu", "zsu", "scaled unwrapped"),
+)
 DEFAULT_RADIUS = 0.5
 
 
@@ -148,8 +152,17 @@ def read_frame(path, offset: int, index: int, end: int | None = None) -> PointSe
         r = r + images @ h.T  # unwrap with the image flags
     order = np.argsort(cols["id"], kind="stable") if "id" in cols else np.arange(n)
     r = r[order]
-    attrs, meta = {}, {"format": "lammps dump", "timestep": step, "triclinic": triclinic, "box_origin": origin,
-                       "box_matrix": h, "coordinates": kind[3]}  # fmt: skip
+    attrs, meta = (
+        {},
+        {
+            "format": "lammps dump",
+            "timestep": step,
+            "triclinic": triclinic,
+            "box_origin": origin,
+            "box_matrix": h,
+            "coordinates": kind[3],
+        },
+    )
     for name, v in cols.items():
         v = v[order]
         if v.dtype.kind == "U":

@@ -93,9 +93,12 @@ def check_header(path, f, size: int) -> Layout:
     if header_size < HEADER_MIN or to_points < header_size or to_points > size:
         raise _damaged(path, f"header size {header_size}, points at byte {to_points}, file {size:,} bytes")
     if n_vlrs * VLR_HEADER > to_points - header_size:
-        raise ReaderError(path, f"LAS header announces {n_vlrs} variable-length records, but the "
-                                f"{to_points - header_size} bytes before the points hold at most "
-                                f"{(to_points - header_size) // VLR_HEADER}")  # fmt: skip
+        raise ReaderError(
+            path,
+            f"LAS header announces {n_vlrs} variable-length records, but the "
+            f"{to_points - header_size} bytes before the points hold at most "
+            f"{(to_points - header_size) // VLR_HEADER}",
+        )
     if record_length == 0:
         raise _damaged(path, "a point record length of 0 bytes")
     lay = Layout()
@@ -130,21 +133,27 @@ def check_header(path, f, size: int) -> Layout:
             raise ReaderError(path, "the LAZ record is damaged (a chunk size of 0 points)")
         if lay.chunk_size != VARIABLE_CHUNKS and lay.chunk_size > max(lay.point_count, MAX_CHUNK):
             # lazrs allocates by the chunk size (2^31 points: a 2 GB allocation, then an abort)
-            raise ReaderError(path, f"the LAZ record is damaged (chunks of {lay.chunk_size:,} points, "
-                                    f"for {lay.point_count:,} points)")  # fmt: skip
+            raise ReaderError(
+                path, f"the LAZ record is damaged (chunks of {lay.chunk_size:,} points, for {lay.point_count:,} points)"
+            )
         items = struct.unpack_from("<H", laszip, 32)[0] if len(laszip) >= 34 else 0
         sizes = [struct.unpack_from("<H", laszip, 34 + 6 * k + 2)[0] for k in range(items) if 40 + 6 * k <= len(laszip)]
         if not items or len(sizes) != items or 0 in sizes or sum(sizes) != record_length:
-            raise ReaderError(path, f"the LAZ record is damaged ({items} items of {sum(sizes)} bytes for points of "
-                                    f"{record_length} bytes)")  # fmt: skip
+            raise ReaderError(
+                path,
+                f"the LAZ record is damaged ({items} items of {sum(sizes)} bytes for points of {record_length} bytes)",
+            )
         _check_chunk_table(path, f, size, lay)
     return lay
 
 
 def _check_evlrs(path, f, size, start, count, to_points):
     if start < to_points or start > size or count * EVLR_HEADER > size - start:
-        raise ReaderError(path, f"LAS header announces {count:,} extended records from byte {start:,}, "
-                                f"which a file of {size:,} bytes cannot hold")  # fmt: skip
+        raise ReaderError(
+            path,
+            f"LAS header announces {count:,} extended records from byte {start:,}, "
+            f"which a file of {size:,} bytes cannot hold",
+        )
     at = start
     for k in range(count):
         f.seek(at)
@@ -171,15 +180,21 @@ def _check_chunk_table(path, f, size, lay):
         if table <= start:
             return  # no chunk table: lazrs reads the chunks in order
     if table + 8 > size:
-        raise ReaderError(path, f"the file ends before the data its header announces (truncated: the LAZ "
-                                f"chunk table is at byte {table:,}, the file has {size:,})")  # fmt: skip
+        raise ReaderError(
+            path,
+            f"the file ends before the data its header announces (truncated: the LAZ "
+            f"chunk table is at byte {table:,}, the file has {size:,})",
+        )
     f.seek(table)
     _version, chunks = struct.unpack("<II", f.read(8))
     room = table - (start + 8)
     if chunks > room or chunks > max(lay.point_count, 1):
-        raise ReaderError(path, f"the LAZ chunk table announces {chunks:,} chunks, but the {room:,} bytes of "
-                                f"point data and {lay.point_count:,} points hold at most "
-                                f"{min(room, max(lay.point_count, 1)):,}")  # fmt: skip
+        raise ReaderError(
+            path,
+            f"the LAZ chunk table announces {chunks:,} chunks, but the {room:,} bytes of "
+            f"point data and {lay.point_count:,} points hold at most "
+            f"{min(room, max(lay.point_count, 1)):,}",
+        )
     lay.data_end = table
 
 
@@ -190,8 +205,11 @@ def check_counts(path, lay: Layout):
     room = max(lay.data_end - lay.data_start, 0)
     if not lay.compressed:
         if n * size > room:
-            raise ReaderError(path, f"the file ends before the data its header announces (truncated: "
-                                    f"{n:,} points announced, {room // size:,} present)")  # fmt: skip
+            raise ReaderError(
+                path,
+                f"the file ends before the data its header announces (truncated: "
+                f"{n:,} points announced, {room // size:,} present)",
+            )
     elif n * size > expansion_limit(room):
         raise ReaderError(path, f"{n:,} points announced: " + expansion_problem(room, "the LAZ data"))
 

@@ -35,8 +35,11 @@ def check_header(path):
     need = int(np.prod(shape, dtype=object)) * dtype.itemsize
     have = os.path.getsize(path) - start
     if need > have:
-        raise ReaderError(path, f"the file ends before the data its header announces (truncated: shape {shape} "
-                                f"needs {need:,} bytes, {have:,} present)")  # fmt: skip
+        raise ReaderError(
+            path,
+            f"the file ends before the data its header announces (truncated: shape {shape} "
+            f"needs {need:,} bytes, {have:,} present)",
+        )
 
 
 def read(path) -> PointSet:

@@ -13,8 +13,18 @@ import numpy as np
 from .pointset import PointSet, ReaderError, expansion_limit, expansion_problem, read_mapped, rgb8_to_linear
 
 EXTENSIONS = (".pcd",)
-KINDS = {("F", 4): "f4", ("F", 8): "f8", ("I", 1): "i1", ("I", 2): "i2", ("I", 4): "i4", ("I", 8): "i8",
-         ("U", 1): "u1", ("U", 2): "u2", ("U", 4): "u4", ("U", 8): "u8"}  # fmt: skip
+KINDS = {
+    ("F", 4): "f4",
+    ("F", 8): "f8",
+    ("I", 1): "i1",
+    ("I", 2): "i2",
+    ("I", 4): "i4",
+    ("I", 8): "i8",
+    ("U", 1): "u1",
+    ("U", 2): "u2",
+    ("U", 4): "u4",
+    ("U", 8): "u8",
+}
 
 
 # LZF (liblzf's format) is a stream of tokens: a literal run (first byte c < 32: c + 1 bytes
@@ -41,10 +51,38 @@ def _deflate_tables():
     """(value, bits) of every literal byte, every length 0-258 (0: nothing) and every distance
     0-8192 (0: unused) in DEFLATE's fixed Huffman code (RFC 1951, 3.2.5-3.2.6), extra bits
     included after the code."""
-    lit = [(_reversed_bits(0x30 + b, 8), 8) if b < 144 else (_reversed_bits(0x190 + b - 144, 9), 9)
-           for b in range(256)]  # fmt: skip
-    base = [3, 4, 5, 6, 7, 8, 9, 10, 11, 13, 15, 17, 19, 23, 27, 31, 35, 43, 51, 59, 67, 83, 99, 115, 131, 163,
-            195, 227, 258]  # fmt: skip
+    lit = [(_reversed_bits(0x30 + b, 8), 8) if b < 144 else (_reversed_bits(0x190 + b - 144, 9), 9) for b in range(256)]
+    base = [
+        3,
+        4,
+        5,
+        6,
+        7,
+        8,
+        9,
+        10,
+        11,
+        13,
+        15,
+        17,
+        19,
+        23,
+        27,
+        31,
+        35,
+        43,
+        51,
+        59,
+        67,
+        83,
+        99,
+        115,
+        131,
+        163,
+        195,
+        227,
+        258,
+    ]
     extra = [0] * 8 + [k for k in range(1, 6) for _ in range(4)] + [0]
     length = [(0, 0)] * 3
     for n in range(3, 259):
@@ -56,8 +94,9 @@ def _deflate_tables():
     for d in range(1, 8193):
         j = bisect_right(dist_base, d) - 1
         dist.append((_reversed_bits(j, 5) | (d - dist_base[j]) << 5, 5 + max(j // 2 - 1, 0)))
-    return [(np.array([v for v, _ in t], np.uint64), np.array([b for _, b in t], np.uint64))
-            for t in (lit, length, dist)]  # fmt: skip
+    return [
+        (np.array([v for v, _ in t], np.uint64), np.array([b for _, b in t], np.uint64)) for t in (lit, length, dist)
+    ]
 
 
 def lzf_decompress(src: bytes, size: int) -> bytes:
@@ -78,8 +117,9 @@ def lzf_decompress(src: bytes, size: int) -> bytes:
         last = int(starts[-1])
         at = last + steps[last]
         if at > n:
-            raise ValueError("LZF literal run past the end" if src[last] < 32 else
-                             "LZF data ends inside a back reference")  # fmt: skip
+            raise ValueError(
+                "LZF literal run past the end" if src[last] < 32 else "LZF data ends inside a back reference"
+            )
         ctrl = wide[starts].astype(np.int64)
         lit = ctrl < 32
         code = ctrl >> 5
@@ -208,8 +248,9 @@ def _deflate(wide, starts, lit, length, distance, carry: int, carry_bits: int):
     if len(chunk):  # the stored blocks' bytes, where their openings left room
         kept = np.flatnonzero(stored)
         hole = ((end[opening] - advance[opening] + bits[opening]) >> np.uint64(3)).astype(np.int64)
-        stream[_spans(len(stream), hole, nbytes.astype(np.int64))] = wide[_spans(len(wide), starts[kept] + 1,
-                                                                                 length[kept])]  # fmt: skip
+        stream[_spans(len(stream), hole, nbytes.astype(np.int64))] = wide[
+            _spans(len(wide), starts[kept] + 1, length[kept])
+        ]
     whole = total >> 3
     return stream[:whole].tobytes(), int(stream[whole]), total & 7
 
@@ -280,8 +321,9 @@ def _read(path, data) -> PointSet:
         raise ReaderError(path, f"PCD header is damaged ({n:,} points, counts {counts})")
     if not (len(fields) == len(sizes) == len(types) == len(counts)):
         raise ReaderError(path, "FIELDS, SIZE, TYPE and COUNT have different lengths")
-    if len(set(fields)) != len(fields) or any(c != 1 for f, c in zip(fields, counts, strict=True)
-                                              if f in ("x", "y", "z", "rgb", "rgba")):  # fmt: skip
+    if len(set(fields)) != len(fields) or any(
+        c != 1 for f, c in zip(fields, counts, strict=True) if f in ("x", "y", "z", "rgb", "rgba")
+    ):
         raise ReaderError(path, f"PCD header is damaged (FIELDS {' '.join(fields)}, COUNT {counts})")
     if n * sum(s * c for s, c in zip(sizes, counts, strict=True)) > len(data) * (LZF_MAX_RATIO + 1):
         raise ReaderError(path, f"file is truncated: {n:,} points announced in a file of {len(data):,} bytes")
@@ -320,11 +362,13 @@ def _read(path, data) -> PointSet:
         csize, usize = (int(v) for v in np.frombuffer(data, "<u4", 2, pos))
         need = sum(np.dtype(k).itemsize * c for k, c in zip(kinds, counts, strict=True)) * n
         if pos + 8 + csize > len(data):
-            raise ReaderError(path, f"file is truncated: {csize:,} compressed bytes announced, "
-                                    f"{len(data) - pos - 8:,} present")  # fmt: skip
+            raise ReaderError(
+                path, f"file is truncated: {csize:,} compressed bytes announced, {len(data) - pos - 8:,} present"
+            )
         if usize != need:
-            raise ReaderError(path, f"compressed data is damaged: it expands to {usize:,} bytes, "
-                                    f"{n:,} points need {need:,}")  # fmt: skip
+            raise ReaderError(
+                path, f"compressed data is damaged: it expands to {usize:,} bytes, {n:,} points need {need:,}"
+            )
         if usize > min(csize * LZF_MAX_RATIO + 64, expansion_limit(csize)):
             raise ReaderError(path, expansion_problem(csize, "its LZF data"))
         try:
@@ -354,7 +398,11 @@ def _read(path, data) -> PointSet:
             packed = packed.view(np.uint32) if packed.dtype == np.float32 else packed.astype(np.uint32)
             channels = [((packed >> shift) & 255).astype(np.uint8) for shift in (16, 8, 0)]
             colors = rgb8_to_linear(*channels, ((packed >> 24) & 255).astype(np.uint8) if key == "rgba" else None)
-    meta = {"format": f"pcd ({mode})", "width": _int(header.get("WIDTH"), n), "height": _int(header.get("HEIGHT"), 1),
-            "viewpoint": header.get("VIEWPOINT")}  # fmt: skip
+    meta = {
+        "format": f"pcd ({mode})",
+        "width": _int(header.get("WIDTH"), n),
+        "height": _int(header.get("HEIGHT"), 1),
+        "viewpoint": header.get("VIEWPOINT"),
+    }
     attrs = {k: np.array(v) for k, v in cols.items() if k != "_"}  # copies: nothing may point into the map
     return PointSet(positions, colors=colors, attributes=attrs, metadata=meta)

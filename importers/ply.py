@@ -10,11 +10,23 @@ from .pointset import PointSet, ReaderError, read_mapped, rgb8_to_linear, srgb8_
 EXTENSIONS = (".ply",)
 
 TYPES = {  # PLY type names and their aliases -> NumPy kinds
-    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
-    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
-    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
-    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
-}  # fmt: skip
+    "char": "i1",
+    "int8": "i1",
+    "uchar": "u1",
+    "uint8": "u1",
+    "short": "i2",
+    "int16": "i2",
+    "ushort": "u2",
+    "uint16": "u2",
+    "int": "i4",
+    "int32": "i4",
+    "uint": "u4",
+    "uint32": "u4",
+    "float": "f4",
+    "float32": "f4",
+    "double": "f8",
+    "float64": "f8",
+}
 COLOR_NAMES = (("red", "green", "blue"), ("r", "g", "b"), ("diffuse_red", "diffuse_green", "diffuse_blue"))
 RADIUS_NAMES = ("radius", "scale", "point_size")
 
@@ -121,8 +133,10 @@ def _read_binary(path, mm, fmt, elements, pos) -> PointSet:
             pos += size
             continue
         if pos + size > len(mm):
-            raise ReaderError(path, f"file is truncated: {count} vertices announced, "
-                                    f"{(len(mm) - pos) // max(dtype.itemsize, 1)} present")  # fmt: skip
+            raise ReaderError(
+                path,
+                f"file is truncated: {count} vertices announced, {(len(mm) - pos) // max(dtype.itemsize, 1)} present",
+            )
         raw = np.frombuffer(mm, np.uint8, count=size, offset=pos)
         table = raw.view(dtype)
         vertex = {p[0]: table[p[0]] for p in props}  # views into the map; copied where kept
@@ -153,8 +167,7 @@ def _pointset(path, fmt, vertex, raw_kinds, positions) -> PointSet:
     radii = next((np.array(vertex[n], np.float32) for n in RADIUS_NAMES if n in vertex), None)
     used = {"x", "y", "z", "alpha", *sum(COLOR_NAMES, ()), *RADIUS_NAMES}
     attributes = {k: np.array(v, v.dtype.newbyteorder("=")) for k, v in vertex.items() if k not in used}
-    return PointSet(positions, radii=radii, colors=colors, attributes=attributes,
-                    metadata={"format": f"ply ({fmt})"})  # fmt: skip
+    return PointSet(positions, radii=radii, colors=colors, attributes=attributes, metadata={"format": f"ply ({fmt})"})
 
 
 def _positions(path, vertex) -> np.ndarray:
@@ -177,8 +190,7 @@ def _packed_positions(raw, dtype, order):
     (tx, ox), (ty, oy), (tz, oz) = (fields[k][:2] for k in "xyz")
     if not (tx == ty == tz and tx.kind == "f" and oy == ox + tx.itemsize and oz == oy + tx.itemsize):
         return None
-    block = np.dtype({"names": ["p"], "formats": [f"V{3 * tx.itemsize}"], "offsets": [ox],
-                      "itemsize": dtype.itemsize})  # fmt: skip
+    block = np.dtype({"names": ["p"], "formats": [f"V{3 * tx.itemsize}"], "offsets": [ox], "itemsize": dtype.itemsize})
     xyz = raw.view(block)["p"].copy().view(order + tx.str[1:]).reshape(-1, 3)
     return xyz if xyz.dtype.isnative else xyz.astype(xyz.dtype.newbyteorder("="))
 
@@ -242,8 +254,11 @@ def bound_rows(path, data, pos, count, props, order):
     bytes left can hold is a truncated file, found before any row is walked."""
     least = sum(np.dtype(order + (TYPES[p[2]] if len(p) == 4 else p[1])).itemsize for p in props)
     if count * least > len(data) - pos:
-        raise ReaderError(path, f"file is truncated: an element of {count:,} rows of at least {least} bytes "
-                                f"announced, {len(data) - pos:,} bytes left")  # fmt: skip
+        raise ReaderError(
+            path,
+            f"file is truncated: an element of {count:,} rows of at least {least} bytes "
+            f"announced, {len(data) - pos:,} bytes left",
+        )
 
 
 def skip_rows(path, data, pos, count, props, order) -> int:
@@ -266,8 +281,11 @@ def skip_rows(path, data, pos, count, props, order) -> int:
         at = pos + before
         if at + width > size:
             raise ReaderError(path, "file is truncated inside an element with lists")
-        c = data[at] if width == 1 and not signed else int.from_bytes(data[at : at + width], "big" if big else "little",
-                                                                        signed=signed)  # fmt: skip
+        c = (
+            data[at]
+            if width == 1 and not signed
+            else int.from_bytes(data[at : at + width], "big" if big else "little", signed=signed)
+        )
         if c < 0:
             raise ReaderError(path, f"file is damaged: a list of {c} items")
         streak, last = (streak + 1, c) if c == last else (0, c)

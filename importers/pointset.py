@@ -46,8 +46,10 @@ def expansion_limit(compressed_bytes: int) -> float:
 
 def expansion_problem(compressed_bytes: int, what="it") -> str:
     factor = max_expansion()
-    return (f"{what} expands to more than {factor:g} times its {compressed_bytes:,} compressed bytes "
-            f"(a decompression bomb?); set POINTAO_MAX_EXPANSION to a larger factor, or 0, to read it anyway")  # fmt: skip
+    return (
+        f"{what} expands to more than {factor:g} times its {compressed_bytes:,} compressed bytes "
+        f"(a decompression bomb?); set POINTAO_MAX_EXPANSION to a larger factor, or 0, to read it anyway"
+    )
 
 
 class CappedStream:
@@ -168,9 +170,12 @@ def srgb8_tables() -> dict:
         lin_alpha[..., 0], lin_alpha[..., 1] = one[:, None], (np.arange(256) / 255.0).astype(np.float32)[None, :]
         opaque = np.empty((256, 2), np.float32)
         opaque[:, 0], opaque[:, 1] = one, 1.0
-        _PAIR_TABLES.update(one=one, pair=pair.reshape(-1, 2).view(np.uint64).ravel(),
-                            lin_alpha=lin_alpha.reshape(-1, 2).view(np.uint64).ravel(),
-                            opaque=opaque.view(np.uint64).ravel())  # fmt: skip
+        _PAIR_TABLES.update(
+            one=one,
+            pair=pair.reshape(-1, 2).view(np.uint64).ravel(),
+            lin_alpha=lin_alpha.reshape(-1, 2).view(np.uint64).ravel(),
+            opaque=opaque.view(np.uint64).ravel(),
+        )
     return _PAIR_TABLES
 
 
@@ -193,8 +198,14 @@ def rgb8_to_linear(r, g, b, a=None) -> np.ndarray:
     return out
 
 
-_CUT_SHORT = ("buffer size must be a multiple", "failed to fill whole buffer", "unexpected end", "UnexpectedEof",
-              "unexpected eof", "truncated")  # fmt: skip
+_CUT_SHORT = (
+    "buffer size must be a multiple",
+    "failed to fill whole buffer",
+    "unexpected end",
+    "UnexpectedEof",
+    "unexpected eof",
+    "truncated",
+)
 
 
 def in_user_words(exc) -> str | None:
@@ -239,8 +250,9 @@ class PointSet:
     float64 the first time ``positions`` is asked for, with exactly the same values. The
     importer works from ``stored_positions`` and so never pays for the float64 copy."""
 
-    def __init__(self, positions, radii=None, colors=None, attributes=None, metadata=None, frame_count=1,
-                 load_frame=None):  # fmt: skip
+    def __init__(
+        self, positions, radii=None, colors=None, attributes=None, metadata=None, frame_count=1, load_frame=None
+    ):
         p = np.asarray(positions)
         if p.dtype != np.float32:
             p = np.asarray(p, np.float64)
@@ -306,8 +318,11 @@ def column_bounds(a):
     k = n // 1024 * 1024 if a.flags.c_contiguous else 0
     out = []
     for op in (np.minimum, np.maximum):
-        parts = [op.reduce(a[:, i], axis=0) for i in range(3)] if k == 0 else \
-            op.reduce(op.reduce(a[:k].reshape(-1, 3072), axis=0).reshape(1024, 3), axis=0)  # fmt: skip
+        parts = (
+            [op.reduce(a[:, i], axis=0) for i in range(3)]
+            if k == 0
+            else op.reduce(op.reduce(a[:k].reshape(-1, 3072), axis=0).reshape(1024, 3), axis=0)
+        )
         if 0 < k < n:
             parts = op(parts, op.reduce(a[k:], axis=0))
         out.append(np.asarray(parts, np.float64))

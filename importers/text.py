@@ -73,9 +73,13 @@ def read(path) -> PointSet:
     table = _table(path, text, delim, skip, header)
     if table.shape[1] < 3:
         raise ReaderError(path, f"need at least 3 columns (x, y, z), found {table.shape[1]}")
-    names = header or (["x", "y", "z", "intensity", "r", "g", "b"][: table.shape[1]] if table.shape[1] in (4, 7)
-                       else ["x", "y", "z", "r", "g", "b"][: table.shape[1]] if table.shape[1] == 6
-                       else ["x", "y", "z"] + [f"col{i}" for i in range(3, table.shape[1])])  # fmt: skip
+    names = header or (
+        ["x", "y", "z", "intensity", "r", "g", "b"][: table.shape[1]]
+        if table.shape[1] in (4, 7)
+        else ["x", "y", "z", "r", "g", "b"][: table.shape[1]]
+        if table.shape[1] == 6
+        else ["x", "y", "z"] + [f"col{i}" for i in range(3, table.shape[1])]
+    )
     cols = {n: table[:, i] for i, n in enumerate(names)}
     try:
         xyz = [cols[n] for n in ("x", "y", "z")]
@@ -92,8 +96,13 @@ def read(path) -> PointSet:
             break
     used = {"x", "y", "z", "r", "g", "b", "red", "green", "blue", "radius"}
     attrs = {n: v for n, v in cols.items() if n not in used}
-    return PointSet(np.column_stack(xyz), radii=cols.get("radius"), colors=colors, attributes=attrs,
-                    metadata={"format": "text", "delimiter": delim or "whitespace", "header": header})  # fmt: skip
+    return PointSet(
+        np.column_stack(xyz),
+        radii=cols.get("radius"),
+        colors=colors,
+        attributes=attrs,
+        metadata={"format": "text", "delimiter": delim or "whitespace", "header": header},
+    )
 
 
 def _table(path, text, delim, skip, header):
@@ -112,8 +121,9 @@ def _table(path, text, delim, skip, header):
         body = io.StringIO(text)
         body.seek(at)
     try:
-        table = np.loadtxt(body, dtype=np.float64, delimiter=delim, comments="#", ndmin=2,
-                           quotechar='"' if delim else None)  # fmt: skip
+        table = np.loadtxt(
+            body, dtype=np.float64, delimiter=delim, comments="#", ndmin=2, quotechar='"' if delim else None
+        )
     except ValueError:
         table = None
     width = len(header) if header else None

@@ -85,8 +85,9 @@ def index_frames(path):
                     if skip == 1 and at < len(state["buf"]):
                         at, k, skip = len(state["buf"]), len(state["nls"]), 0
                         break
-                    raise TruncatedFrame(path, f"frame {len(frames)} is truncated ({count} atoms announced)",
-                                         frames[:-1], start)  # fmt: skip
+                    raise TruncatedFrame(
+                        path, f"frame {len(frames)} is truncated ({count} atoms announced)", frames[:-1], start
+                    )
                 at, k = moved
             if skip:
                 k += skip

@@ -29,11 +29,15 @@ from .core.frame import THREE_QUARTER
 
 AXIS_CHOICES = ("X", "Y", "Z", "-X", "-Y", "-Z")
 VIEWS = {  # name: (azimuth, elevation) in degrees, as three_quarter_view takes them
-    "front": (0.0, 0.0), "back": (180.0, 0.0), "right": (90.0, 0.0), "left": (-90.0, 0.0),
-    "top": (0.0, 90.0), "bottom": (0.0, -90.0), "three-quarter": THREE_QUARTER,
-}  # fmt: skip
-POINT_OPTIONS = ("radius", "radius_scale", "color_by", "colormap", "color_range", "color", "forward_axis",
-                 "up_axis")  # fmt: skip
+    "front": (0.0, 0.0),
+    "back": (180.0, 0.0),
+    "right": (90.0, 0.0),
+    "left": (-90.0, 0.0),
+    "top": (0.0, 90.0),
+    "bottom": (0.0, -90.0),
+    "three-quarter": THREE_QUARTER,
+}
+POINT_OPTIONS = ("radius", "radius_scale", "color_by", "colormap", "color_range", "color", "forward_axis", "up_axis")
 
 
 class InputError(Exception):
@@ -70,33 +74,74 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--height", type=int)
     r.add_argument("--method", choices=[m.lower() for m in settings.METHOD_NAMES])
     r.add_argument("--preset", choices=[p.lower() for p in settings.PRESETS])
-    r.add_argument("--antialias", type=int, choices=range(1, settings.MAX_ANTIALIAS + 1), metavar="N", help="N x N sub-pixels per pixel "
-                   f"(1 = off; default: the scene's setting, {settings.FINAL_ANTIALIAS} for a new scene)")  # fmt: skip
+    r.add_argument(
+        "--antialias",
+        type=int,
+        choices=range(1, settings.MAX_ANTIALIAS + 1),
+        metavar="N",
+        help="N x N sub-pixels per pixel "
+        f"(1 = off; default: the scene's setting, {settings.FINAL_ANTIALIAS} for a new scene)",
+    )
     r.add_argument("--passes", help="folder for Combined/AO/Depth/Normal .npy and .png")
     r.add_argument("--stats", help="JSON file with frame and stage timings")
     r.add_argument("--repeat", type=int, default=0, help="timed frames after one warm-up frame")
-    r.add_argument("--frames", help="A-B or A: render these scene frames (time series follow them); '#' in "
-                   "--output become the zero-padded frame number")  # fmt: skip
+    r.add_argument(
+        "--frames",
+        help="A-B or A: render these scene frames (time series follow them); '#' in "
+        "--output become the zero-padded frame number",
+    )
     pts = r.add_argument_group("point files", "as the import operator's options (a point file INPUT only)")
-    pts.add_argument("--radius", type=float, metavar="R", help="constant radius of every point (default: the file's radii, "
-                     "van der Waals radii of elements, else from the point spacing)")  # fmt: skip
+    pts.add_argument(
+        "--radius",
+        type=float,
+        metavar="R",
+        help="constant radius of every point (default: the file's radii, "
+        "van der Waals radii of elements, else from the point spacing)",
+    )
     pts.add_argument("--radius-scale", type=float, metavar="S", help="multiply every radius by this")
-    pts.add_argument("--color-by", metavar="NAME", help="colour by an attribute (see 'pointao info'), x, y, z "
-                     "or 'elevation', through --colormap")  # fmt: skip
-    pts.add_argument("--colormap", choices=colormaps.NAMES, help="colour map of --color-by and of the automatic "
-                     "elevation colours (default viridis)")  # fmt: skip
-    pts.add_argument("--color-range", nargs=2, type=float, metavar=("MIN", "MAX"),
-                     help="values mapped to the colour map's ends (default: the data's range, frame 0's)")  # fmt: skip
-    pts.add_argument("--color", metavar="COLOUR", help="one colour for every point: #rrggbb or r,g,b in 0..1 "
-                     "(sRGB, as a colour picker shows it)")  # fmt: skip
-    pts.add_argument("--forward-axis", type=_axis, choices=AXIS_CHOICES, help="the file's axis that becomes "
-                     "Blender's Y (default Y; write a negative one as --forward-axis=-Z)")  # fmt: skip
-    pts.add_argument("--up-axis", type=_axis, choices=AXIS_CHOICES, help="the file's axis that becomes Blender's Z "
-                     "(default Z; Y for a Y-up scan)")  # fmt: skip
-    v = r.add_argument_group("view", "where the camera looks from; it frames everything (not for a .blend "
-                             "with a camera unless given)")  # fmt: skip
-    v.add_argument("--view", choices=sorted(VIEWS), help="a named view (Blender's numpad views; "
-                   f"default three-quarter: azimuth {THREE_QUARTER[0]:g}, elevation {THREE_QUARTER[1]:g})")  # fmt: skip
+    pts.add_argument(
+        "--color-by",
+        metavar="NAME",
+        help="colour by an attribute (see 'pointao info'), x, y, z or 'elevation', through --colormap",
+    )
+    pts.add_argument(
+        "--colormap",
+        choices=colormaps.NAMES,
+        help="colour map of --color-by and of the automatic elevation colours (default viridis)",
+    )
+    pts.add_argument(
+        "--color-range",
+        nargs=2,
+        type=float,
+        metavar=("MIN", "MAX"),
+        help="values mapped to the colour map's ends (default: the data's range, frame 0's)",
+    )
+    pts.add_argument(
+        "--color",
+        metavar="COLOUR",
+        help="one colour for every point: #rrggbb or r,g,b in 0..1 (sRGB, as a colour picker shows it)",
+    )
+    pts.add_argument(
+        "--forward-axis",
+        type=_axis,
+        choices=AXIS_CHOICES,
+        help="the file's axis that becomes Blender's Y (default Y; write a negative one as --forward-axis=-Z)",
+    )
+    pts.add_argument(
+        "--up-axis",
+        type=_axis,
+        choices=AXIS_CHOICES,
+        help="the file's axis that becomes Blender's Z (default Z; Y for a Y-up scan)",
+    )
+    v = r.add_argument_group(
+        "view", "where the camera looks from; it frames everything (not for a .blend with a camera unless given)"
+    )
+    v.add_argument(
+        "--view",
+        choices=sorted(VIEWS),
+        help="a named view (Blender's numpad views; "
+        f"default three-quarter: azimuth {THREE_QUARTER[0]:g}, elevation {THREE_QUARTER[1]:g})",
+    )
     v.add_argument(
         "--azimuth", type=float, metavar="DEG", help="degrees about Z from the front view (90: from +X, the right)"
     )
@@ -312,8 +357,9 @@ def import_options(args) -> dict:
             raise InputError(f"--radius-scale must be > 0, got {args.radius_scale}")
         kw["radius_scale"] = args.radius_scale
     if args.color is not None and (args.color_by or args.colormap or args.color_range):
-        raise InputError("--color is one colour for every point: give it without --color-by, --colormap or "
-                         "--color-range")  # fmt: skip
+        raise InputError(
+            "--color is one colour for every point: give it without --color-by, --colormap or --color-range"
+        )
     if args.color is not None:
         kw.update(color_mode="CONSTANT", color_constant=parse_color(args.color))
     if args.color_by:
@@ -417,8 +463,12 @@ def build_scene(source, args):
             from .blender.scene_data import collect_geometry
 
             pts, _, tris, _, _ = collect_geometry(bpy.context.evaluated_depsgraph_get(), scene.pointao.default_radius)
-            bs.frame_camera(scene, *bs.bounds_of(pts[:, :3], pts[:, 3], [tris]), *view_of(args, THREE_QUARTER),
-                            zoom=args.zoom or 1.0)  # fmt: skip
+            bs.frame_camera(
+                scene,
+                *bs.bounds_of(pts[:, :3], pts[:, 3], [tris]),
+                *view_of(args, THREE_QUARTER),
+                zoom=args.zoom or 1.0,
+            )
     s = scene.pointao
     if args.method:
         s.method = args.method.upper()

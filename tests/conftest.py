@@ -5,6 +5,7 @@ fixtures live in helpers.py."""
 from __future__ import annotations
 
 import pytest
+
 from helpers import run_chain
 
 

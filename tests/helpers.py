@@ -61,7 +61,6 @@ ITEM: ATOMS id type x y z ix iy iz element q
 """
 
 
-
 def missing(message: str):
     """Something a test needs is not there: fail in CI (CI=true), where everything must be,
     skip elsewhere."""

@@ -151,8 +151,11 @@ def tiny_e57(path: Path) -> bytes:
 
 def bomb(codec, head: bytes, body: bytes, count: int) -> bytes:
     """``head`` then ``count`` copies of ``body``, compressed in pieces (nothing that big in memory)."""
-    c = {gzip: lambda: zlib.compressobj(9, zlib.DEFLATED, 31), bz2: lambda: bz2.BZ2Compressor(9),
-         lzma: lzma.LZMACompressor}[codec]()  # fmt: skip
+    c = {
+        gzip: lambda: zlib.compressobj(9, zlib.DEFLATED, 31),
+        bz2: lambda: bz2.BZ2Compressor(9),
+        lzma: lzma.LZMACompressor,
+    }[codec]()
     piece = body * max(1, (1 << 24) // len(body))
     parts, left = [c.compress(head)], count
     while left > 0:
@@ -216,8 +219,11 @@ def build(folder: Path = HERE):
 
     head = b"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA binary_compressed\n"
     out["pcd_usize.pcd"] = head + struct.pack("<II", 10, 3_000_000_000) + bytes(10)
-    out["pcd_points.pcd"] = head.replace(b"POINTS 2", b"POINTS 2000000000").replace(b"WIDTH 2", b"WIDTH 2000000000") + \
-        struct.pack("<II", 4, 24) + bytes(4)  # fmt: skip
+    out["pcd_points.pcd"] = (
+        head.replace(b"POINTS 2", b"POINTS 2000000000").replace(b"WIDTH 2", b"WIDTH 2000000000")
+        + struct.pack("<II", 4, 24)
+        + bytes(4)
+    )
 
     out["bomb.csv.gz"] = bomb(gzip, b"x,y,z\n", b"0,0,0\n", 11_000_000)  # 64 MB
     out["bomb.txt.bz2"] = bomb(bz2, b"0 0 0\n", b"\n", 1 << 28)  # 256 MB
@@ -225,8 +231,10 @@ def build(folder: Path = HERE):
     out["bomb.dump.xz"] = bomb(lzma, b"ITEM: TIMESTEP\n0\n", b"\n", 1 << 27)
     out["bomb.lammpstrj.bz2"] = bomb(bz2, b"ITEM: TIMESTEP\n0\n", b"\n", 1 << 28)
 
-    out["lammps_negative_atoms.lammpstrj"] = (b"ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n-1\nITEM: BOX BOUNDS pp pp pp\n"
-                                              b"0 1\n0 1\n0 1\nITEM: ATOMS id type x y z\n")  # fmt: skip
+    out["lammps_negative_atoms.lammpstrj"] = (
+        b"ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n-1\nITEM: BOX BOUNDS pp pp pp\n"
+        b"0 1\n0 1\n0 1\nITEM: ATOMS id type x y z\n"
+    )
     np.save(tmp / "a.npy", np.zeros((5, 3)))
     npy = (tmp / "a.npy").read_bytes()
     out["npy_negative_shape.npy"] = npy.replace(b"(5, 3)", b"(-1,3)")
@@ -243,9 +251,11 @@ def build(folder: Path = HERE):
     gsd[48:53] = b"test\0"
     gsd[112:118] = b"hoomd\0"
     out["gsd_index.gsd"] = gsd
-    out["ply_faces_count.ply"] = (b"ply\nformat binary_little_endian 1.0\nelement face 4000000000\n"
-                                  b"property list uchar int vertex_indices\nelement vertex 1\nproperty float x\n"
-                                  b"property float y\nproperty float z\nend_header\n") + bytes(16)  # fmt: skip
+    out["ply_faces_count.ply"] = (
+        b"ply\nformat binary_little_endian 1.0\nelement face 4000000000\n"
+        b"property list uchar int vertex_indices\nelement vertex 1\nproperty float x\n"
+        b"property float y\nproperty float z\nend_header\n"
+    ) + bytes(16)
     for name, data in out.items():
         (folder / name).write_bytes(bytes(data))
     for p in tmp.iterdir():
@@ -263,15 +273,22 @@ def build_big(folder: Path) -> dict[str, Path]:
     deep = xml[:at] + b"<a>" * 200_000 + b"</a>" * 200_000 + xml[at:]
     files = {"e57_deep_xml.e57": bytes(e57_with_xml(e57, deep))}
     n = 8_000_000
-    files["ply_faces_first.ply"] = (b"ply\nformat binary_little_endian 1.0\nelement face %d\n"
-                                    b"property list uchar int vertex_indices\nelement vertex 3\nproperty float x\n"
-                                    b"property float y\nproperty float z\nend_header\n" % n) + bytes(n) + \
-        np.arange(9, dtype="<f4").tobytes()  # fmt: skip
+    files["ply_faces_first.ply"] = (
+        (
+            b"ply\nformat binary_little_endian 1.0\nelement face %d\n"
+            b"property list uchar int vertex_indices\nelement vertex 3\nproperty float x\n"
+            b"property float y\nproperty float z\nend_header\n" % n
+        )
+        + bytes(n)
+        + np.arange(9, dtype="<f4").tobytes()
+    )
     refs = 10_000_000 * 12 // 264  # 120 MB of float32 x, y, z from 1.4 MB of LZF: zeros, then references
     lzf = b"\x0b" + bytes(12) + b"\xe0\xff\x00" * refs  # 12 literal bytes; 264 bytes from distance 1, again and again
     points = (12 + refs * 264) // 12
-    lzf_head = (f"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH {points}\nHEIGHT 1\nPOINTS {points}\n"
-                "DATA binary_compressed\n").encode()  # fmt: skip
+    lzf_head = (
+        f"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH {points}\nHEIGHT 1\nPOINTS {points}\n"
+        "DATA binary_compressed\n"
+    ).encode()
     files["pcd_lzf_bomb.pcd"] = lzf_head + struct.pack("<II", len(lzf), points * 12) + lzf
     paths = {}
     for name, data in files.items():

@@ -13,8 +13,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 def test_tiny_study_runs_and_ranks_methods(gpu, tmp_path):
     import accuracy_vs_time as study
 
-    results = study.study(["cluster + sphere"], 64, 36, spp_list=[1], eevee_samples=(), out=tmp_path, repeats=1,
-                          ref_spp=(32, 8))  # fmt: skip
+    results = study.study(
+        ["cluster + sphere"], 64, 36, spp_list=[1], eevee_samples=(), out=tmp_path, repeats=1, ref_spp=(32, 8)
+    )
     res = results["cluster + sphere"]
     rows = {r["label"]: r for r in res["rows"]}
     for label in ("Phong", "SSAO (tuned)", "GTAO Medium", "PointAO Medium", "Cycles 1 spp"):

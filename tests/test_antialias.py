@@ -6,13 +6,13 @@ than a pixel."""
 import bpy  # noqa: F401  (imported first: it provides the gpu module chain.py needs)
 import numpy as np
 import pytest
-from helpers import BG_DEPTH
 
 from pointao.pointao_addon.core.frame import ChainConfig
 from pointao.pointao_addon.core.reference import downsample_passes
 from pointao.pointao_addon.core.settings import FINAL_ANTIALIAS
 from pointao.pointao_addon.gpu.chain import Renderer, render_passes, supersampled
 
+from helpers import BG_DEPTH
 from scenes import frame
 
 
@@ -68,8 +68,9 @@ def test_anti_aliased_ao_converges_to_the_pixel_average(gpu, lattice):
         target = downsample_passes({"AO": fine["AO"]}, 8)["AO"]
         err = {}
         for n in (1, 2, 4):
-            p, _ = render_passes(r, fr, ChainConfig.from_preset("DRAFT", blur=False, antialias=n), ("AO", "Depth"),
-                                 limit=1 << 14)  # fmt: skip
+            p, _ = render_passes(
+                r, fr, ChainConfig.from_preset("DRAFT", blur=False, antialias=n), ("AO", "Depth"), limit=1 << 14
+            )
             assert p["AO"].shape == (size, size) and np.all(np.isfinite(p["AO"]))
             assert p["AO"].min() >= 0.0 and p["AO"].max() <= 1.0
             covered = downsample_passes({"Depth": fine["Depth"]}, 8)["Depth"] < BG_DEPTH
@@ -97,8 +98,9 @@ def test_anti_aliased_silhouettes_blend_and_the_gpu_resolve_equals_its_twin(gpu,
         whole, _ = render_passes(r, wide, cfg, names, limit=1 << 14)
         tiled, tile_stages = render_passes(r, wide, cfg, names, limit=400)
         tile_count = r.tiles
-        plain, _ = render_passes(r, fr, ChainConfig.from_preset("DRAFT", antialias=1, transparent=True), ("Combined",),
-                                 1 << 14)  # fmt: skip
+        plain, _ = render_passes(
+            r, fr, ChainConfig.from_preset("DRAFT", antialias=1, transparent=True), ("Combined",), 1 << 14
+        )
     finally:
         r.free()
     assert [n for n, _ in stages][-1] == "readback" and r.tiles == 0 and tile_count == 2

@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-from helpers import BG_DEPTH, assert_finite
 
 from pointao.pointao_addon.core import demos
 from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, perspective
 
+from helpers import BG_DEPTH, assert_finite
 from scenes import frame
 
 METHODS = ["PHONG", "SSAO", "GTAO", "POINTAO"]
@@ -55,8 +55,7 @@ def test_argon_cavity_wall_is_darker_than_an_exposed_sphere_front(gpu):
     lone_centre = np.array([25.0, -25.0, 38.0])  # well above the block, in view
     pts = np.vstack([np.column_stack([d.positions, d.radii]), np.append(lone_centre, 3.0)])
     eye = np.array([-70.0, -70.0, 60.0])
-    fr = FrameInput(160, 120, look_at(eye, (0, 0, 8)), perspective(0.9, 160 / 120, 1.0, 400.0), 1.0, 400.0,
-                    False, pts)  # fmt: skip
+    fr = FrameInput(160, 120, look_at(eye, (0, 0, 8)), perspective(0.9, 160 / 120, 1.0, 400.0), 1.0, 400.0, False, pts)
     p = gpu(fr, ChainConfig(method="POINTAO", levels=4, samples=16))
     ao, depth = p["AO"], p["Depth"]
     fg = depth < BG_DEPTH

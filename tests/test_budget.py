@@ -47,8 +47,9 @@ def argon_frame(n=120_000, w=256, h=144):
     d = demos.argon(n)
     pts = np.column_stack([d.positions, d.radii])
     eye, aspect = np.array([-95.0, -110.0, 75.0]), w / h
-    return FrameInput(w, h, look_at(eye, np.zeros(3)), perspective(0.5, aspect, 1.0, 500.0), 1.0, 500.0, False, pts,
-                      d.colors)  # fmt: skip
+    return FrameInput(
+        w, h, look_at(eye, np.zeros(3)), perspective(0.5, aspect, 1.0, 500.0), 1.0, 500.0, False, pts, d.colors
+    )
 
 
 def blocks(img, k=8):
@@ -111,8 +112,9 @@ def test_final_renders_ignore_the_budget(gpu):
     for budget in (0, 5000):
         r = Renderer()
         try:
-            out[budget], _ = render_passes(r, fr, ChainConfig(**{**cfg.__dict__, "point_budget": budget}),
-                                           ("Combined", "AO", "Depth"), 16384)  # fmt: skip
+            out[budget], _ = render_passes(
+                r, fr, ChainConfig(**{**cfg.__dict__, "point_budget": budget}), ("Combined", "AO", "Depth"), 16384
+            )
             assert r.points_drawn == fr.point_count
         finally:
             r.free()

@@ -5,9 +5,10 @@ import os
 
 import numpy as np
 import pytest
-from helpers import BG_DEPTH, run_cli
 
 from pointao.pointao_addon.core.images import linear_to_srgb, read_png
+
+from helpers import BG_DEPTH, run_cli
 
 
 @pytest.fixture(scope="module")
@@ -22,8 +23,26 @@ def points_file(tmp_path_factory):
 
 def test_render_npy_with_passes_and_stats(points_file, tmp_path):
     out, passes, stats = tmp_path / "o.png", tmp_path / "passes", tmp_path / "s.json"
-    r = run_cli("render", points_file, "--output", out, "--width", 96, "--height", 64, "--passes", passes,
-                "--stats", stats, "--repeat", 2, "--method", "pointao", "--preset", "draft")  # fmt: skip
+    r = run_cli(
+        "render",
+        points_file,
+        "--output",
+        out,
+        "--width",
+        96,
+        "--height",
+        64,
+        "--passes",
+        passes,
+        "--stats",
+        stats,
+        "--repeat",
+        2,
+        "--method",
+        "pointao",
+        "--preset",
+        "draft",
+    )
     assert r.returncode == 0, r.stderr
     img = read_png(out)
     assert img.shape[:2] == (64, 96)
@@ -124,8 +143,13 @@ def test_info_json(tmp_path):
     r = run_cli("info", p, "--json")
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
-    assert info == {"format": "text", "points": 3, "frames": 1,
-                    "bounds": [[0.0, -4.25, -7.0], [600000.5, 5000000.25, 5.0]], "attributes": ["intensity"]}  # fmt: skip
+    assert info == {
+        "format": "text",
+        "points": 3,
+        "frames": 1,
+        "bounds": [[0.0, -4.25, -7.0], [600000.5, 5000000.25, 5.0]],
+        "attributes": ["intensity"],
+    }
     bad = tmp_path / "bad.ply"
     bad.write_text("not ply")
     r = run_cli("info", bad, "--json")
@@ -228,8 +252,21 @@ def plane_csv(path, flip_to_y_up=False):
 
 def render_view(tmp_path, name, src, *flags):
     """A 64 x 48 Phong render; returns (sRGB image / 255, foreground mask from the depth)."""
-    r = run_cli("render", src, "-o", tmp_path / f"{name}.png", "--width", 64, "--height", 48, "--method", "phong",
-                "--passes", tmp_path / name, *flags)  # fmt: skip
+    r = run_cli(
+        "render",
+        src,
+        "-o",
+        tmp_path / f"{name}.png",
+        "--width",
+        64,
+        "--height",
+        48,
+        "--method",
+        "phong",
+        "--passes",
+        tmp_path / name,
+        *flags,
+    )
     assert r.returncode == 0, r.stderr
     return read_png(tmp_path / f"{name}.png")[..., :3] / 255.0, np.load(tmp_path / name / "Depth.npy") < BG_DEPTH
 
@@ -241,8 +278,22 @@ def extent(mask):
 
 def test_render_colour_by_attribute_with_map_and_range_from_named_views(tmp_path):
     src = plane_csv(tmp_path / "plane.csv")
-    img, top = render_view(tmp_path, "top", src, "--color-by", "v", "--colormap", "coolwarm", "--color-range",
-                           -1, 2, "--radius", 0.1, "--view", "top")  # fmt: skip
+    img, top = render_view(
+        tmp_path,
+        "top",
+        src,
+        "--color-by",
+        "v",
+        "--colormap",
+        "coolwarm",
+        "--color-range",
+        -1,
+        2,
+        "--radius",
+        0.1,
+        "--view",
+        "top",
+    )
     h, w = extent(top)
     assert w > 50 and 20 < h < 36  # the 2:1 plane fills the frame from the top
     left, right = top.copy(), top.copy()
@@ -256,16 +307,27 @@ def test_render_colour_by_attribute_with_map_and_range_from_named_views(tmp_path
     _, far = render_view(tmp_path, "far", src, "--radius", 0.1, "--view", "top", "--zoom", 0.5)
     assert abs(extent(far)[1] / w - 0.5) < 0.1  # twice as far: half the size
     # a Y-up file of the same plane with Blender's PLY importer's axis options comes in the same
-    _, up = render_view(tmp_path, "yup", plane_csv(tmp_path / "yup.csv", True), "--radius", 0.1, "--view", "top",
-                        "--up-axis", "Y", "--forward-axis=-Z")  # fmt: skip
+    _, up = render_view(
+        tmp_path,
+        "yup",
+        plane_csv(tmp_path / "yup.csv", True),
+        "--radius",
+        0.1,
+        "--view",
+        "top",
+        "--up-axis",
+        "Y",
+        "--forward-axis=-Z",
+    )
     assert (up ^ top).sum() <= 4
 
 
 def test_render_constant_radius_scale_and_colour(tmp_path):
     src = plane_csv(tmp_path / "plane.csv")
     a, ma = render_view(tmp_path, "a", src, "--radius", 0.12, "--color", "#ff8000", "--elevation", 90)
-    b, mb = render_view(tmp_path, "b", src, "--radius", 0.06, "--radius-scale", 2, "--color", "1,0.50196,0",
-                        "--elevation", 90)  # fmt: skip
+    b, mb = render_view(
+        tmp_path, "b", src, "--radius", 0.06, "--radius-scale", 2, "--color", "1,0.50196,0", "--elevation", 90
+    )
     assert (ma ^ mb).sum() <= 2 and np.abs(a - b).max() < 2 / 255  # 0.06 x 2 is 0.12; #ff8000 is 1, 0.502, 0
     r, g, bl = a[ma].mean(0)
     assert r > g > bl + 0.1, (r, g, bl)  # orange
@@ -309,8 +371,9 @@ def test_info_names_a_cut_last_frame(tmp_path):
 
 def test_a_successful_render_prints_nothing_on_stderr(tmp_path):
     """Blender's GPU start on Mesa prints EGL_BAD_MATCH lines; the CLI holds back those alone."""
-    r = run_cli("render", "--demo", "argon", "--demo-size", "300", "--width", "48", "--height", "32",
-                "-o", tmp_path / "a.png")  # fmt: skip
+    r = run_cli(
+        "render", "--demo", "argon", "--demo-size", "300", "--width", "48", "--height", "32", "-o", tmp_path / "a.png"
+    )
     assert r.returncode == 0 and (tmp_path / "a.png").exists()
     assert r.stderr == "", r.stderr
 
@@ -336,7 +399,8 @@ def test_a_full_standard_output_is_one_line(tmp_path):
     np.save(tmp_path / "p.npy", np.zeros((10, 3), np.float32))
     exe = Path(sys.executable).parent / "pointao"
     with open("/dev/full", "w") as full:
-        r = subprocess.run([str(exe), "info", str(tmp_path / "p.npy")], stdout=full, stderr=subprocess.PIPE,
-                           text=True, timeout=120)  # fmt: skip
+        r = subprocess.run(
+            [str(exe), "info", str(tmp_path / "p.npy")], stdout=full, stderr=subprocess.PIPE, text=True, timeout=120
+        )
     assert r.returncode == 2
     assert r.stderr.splitlines() == ["pointao: cannot write the output: no space left on device"]

@@ -111,8 +111,9 @@ def test_clump_of_overlapping_spheres_is_not_counted_twice(monkeypatch):
     def compare():
         coef = contact.coefficients(np.column_stack([pos, rad]))
         fit = np.array([contact.visibility(coef[i], normals[k]) for i, k in pairs])
-        exact = np.array([ray_cast_visibility(pos, rad, i, normals[k], contact.CONTACT_RADII * rad[i], seed=k)
-                          for i, k in pairs])  # fmt: skip
+        exact = np.array(
+            [ray_cast_visibility(pos, rad, i, normals[k], contact.CONTACT_RADII * rad[i], seed=k) for i, k in pairs]
+        )
         return fit, exact
 
     fit, exact = compare()

@@ -42,7 +42,10 @@ def member_reader_glsl():
                     cases.append(f"  if (i == {slot}) v = {block}.{name}{index}{column};")
                     slot += 1
     body = "\n".join(cases)
-    return slot, f"void main()\n{{\n  int i = int(gl_FragCoord.x);\n  vec4 v = vec4(-1.0);\n{body}\n  out_color = v;\n}}\n"
+    return (
+        slot,
+        f"void main()\n{{\n  int i = int(gl_FragCoord.x);\n  vec4 v = vec4(-1.0);\n{body}\n  out_color = v;\n}}\n",
+    )
 
 
 def test_every_member_of_both_blocks_reads_back_from_a_shader(gpu, tmp_path, monkeypatch):
@@ -92,8 +95,9 @@ def test_packing_fills_every_member(monkeypatch):
 
     written = []
     real = contract.put
-    monkeypatch.setattr(contract, "put", lambda block, member, value, *a: (written.append(member),
-                                                                          real(block, member, value, *a)))  # fmt: skip
+    monkeypatch.setattr(
+        contract, "put", lambda block, member, value, *a: (written.append(member), real(block, member, value, *a))
+    )
     fr = frame(np.array([[0.0, 0.0, 0.0, 0.5], [1.0, 0.0, 0.0, 0.5]]), 32, 24)
     packed = chain.pack_frame(fr, ChainConfig(), ref.level_sizes(32, 24, 3))
     assert sorted(written) == sorted(name for name, *_ in contract.FRAME_LAYOUT)
@@ -122,7 +126,10 @@ def test_shared_constants_reach_glsl_with_the_twins_values(blender):
             assert ("." in defines[name] or "e" in defines[name]) == isinstance(value, float), name
     x, y = np.meshgrid(np.arange(4), np.arange(4))
     assert list(ref.pattern_cell(x, y).ravel()) == list(contract.PATTERN)  # the twin reads the same table
-    assert "struct FrameData" in shader_lib.BLOCKS_SOURCE and f"level_size[{contract.MAX_LEVELS}]" in shader_lib.BLOCKS_SOURCE
+    assert (
+        "struct FrameData" in shader_lib.BLOCKS_SOURCE
+        and f"level_size[{contract.MAX_LEVELS}]" in shader_lib.BLOCKS_SOURCE
+    )
     # no shader carries its own copy of a shared number (nor the struct, nor the pattern table)
     import re
 

@@ -4,13 +4,13 @@ for, and a renderer reuses every stage whose inputs did not change."""
 import bpy  # noqa: F401  (imported first: it provides the gpu module chain.py needs)
 import numpy as np
 import pytest
-from helpers import BG_DEPTH
 
 from pointao.pointao_addon.core import settings
 from pointao.pointao_addon.core.frame import ChainConfig, FrameInput
 from pointao.pointao_addon.gpu.chain import Renderer
 from pointao.pointao_addon.gpu.passes import build_chain
 
+from helpers import BG_DEPTH
 from scenes import frame
 
 CHAINS = [
@@ -96,8 +96,12 @@ def rss_mb():
 
 def live_gpu_objects(r: Renderer) -> int:
     objs = [r.surface_batch, r._quad, r._tri, r.frame_ubo, r.kernel_ubo]
-    return (sum(o is not None for o in objs) + len(r.shaders) + 2 * len(r.point_batches)
-            + sum(len(t.textures) + 1 for t in r.targets.values()))  # fmt: skip
+    return (
+        sum(o is not None for o in objs)
+        + len(r.shaders)
+        + 2 * len(r.point_batches)
+        + sum(len(t.textures) + 1 for t in r.targets.values())
+    )
 
 
 def test_gpu_objects_and_memory_stay_flat_over_200_redraws_and_renders(gpu):
@@ -123,10 +127,16 @@ def test_gpu_objects_and_memory_stay_flat_over_200_redraws_and_renders(gpu):
 
 
 def test_a_scene_without_points_skips_the_point_draw(renderer):
-    fr = FrameInput(**{k: v for k, v in frame(np.zeros((0, 4))).__dict__.items() if k in (
-        "width", "height", "view", "proj", "near", "far", "ortho")},
-        tri_positions=[[-1, 0, -1], [1, 0, -1], [0, 0, 1]], tri_normals=[[0, -1, 0]] * 3,
-        tri_colors=[[0.5, 0.5, 0.5, 1]] * 3)  # fmt: skip
+    fr = FrameInput(
+        **{
+            k: v
+            for k, v in frame(np.zeros((0, 4))).__dict__.items()
+            if k in ("width", "height", "view", "proj", "near", "far", "ortho")
+        },
+        tri_positions=[[-1, 0, -1], [1, 0, -1], [0, 0, 1]],
+        tri_normals=[[0, -1, 0]] * 3,
+        tri_colors=[[0.5, 0.5, 0.5, 1]] * 3,
+    )
     renderer.render(fr, ChainConfig(method="PHONG"))
     assert renderer.point_count == 0
     assert renderer.draw_calls == 2  # the surface and the shade pass: no instanced point draw
@@ -139,9 +149,18 @@ def test_an_edit_of_one_object_reuploads_only_that_object(renderer, gpu):
     def two(b_pts, b_version):
         pts = np.vstack([a, b_pts])
         fr = frame(pts, width=80, height=48, eye=(2.0, -12.0, 0.0), target=(2.0, 0.0, 0.0))
-        fr = FrameInput(fr.width, fr.height, fr.view, fr.proj, fr.near, fr.far, fr.ortho, pts,
-                        point_batches=[("a", len(a)), (("b", b_version), len(b_pts))],
-                        geometry_key=("two", b_version))  # fmt: skip
+        fr = FrameInput(
+            fr.width,
+            fr.height,
+            fr.view,
+            fr.proj,
+            fr.near,
+            fr.far,
+            fr.ortho,
+            pts,
+            point_batches=[("a", len(a)), (("b", b_version), len(b_pts))],
+            geometry_key=("two", b_version),
+        )
         return fr
 
     f1 = two(b, 1)

@@ -2,10 +2,11 @@
 
 import numpy as np
 import pytest
-from helpers import BG_DEPTH
 
 from pointao.pointao_addon.blender import engine
 from pointao.pointao_addon.blender.compositor import render_layers_node
+
+from helpers import BG_DEPTH
 
 SOCKET_CHANNELS = {"VALUE": 1, "VECTOR": 3, "RGBA": 4}
 
@@ -229,8 +230,9 @@ def test_scale_bar_and_legend_are_drawn_into_combined_only_when_asked(clean_scen
     bpy = blender
     rows = "\n".join(f"{x},{y},0,{x + y}" for x in range(-10, 11) for y in range(-10, 11))
     (tmp_path / "v.csv").write_text("x,y,z,value\n" + rows + "\n")
-    bpy.ops.import_scene.pointao_points(filepath=str(tmp_path / "v.csv"), color_mode="ATTRIBUTE",
-                                        color_attribute="value", colormap="viridis")  # fmt: skip
+    bpy.ops.import_scene.pointao_points(
+        filepath=str(tmp_path / "v.csv"), color_mode="ATTRIBUTE", color_attribute="value", colormap="viridis"
+    )
     ob = bpy.data.objects["v"]
     assert ob["pointao_colormap"] == "viridis" and list(ob["pointao_color_range"]) == [-20.0, 20.0]
     from pointao.pointao_addon.blender.blender_scene import frame_camera

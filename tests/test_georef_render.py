@@ -43,8 +43,10 @@ def two_colour_ply(path, base=(0.0, 0.0, 0.0)):
     rows = np.zeros(n, [("p", "<f8", 3), ("c", "u1", 3)])
     rows["p"] = np.column_stack([g, np.zeros(n)]) + np.asarray(base)
     rows["c"] = np.where(g[:, :1] < 0, [255, 0, 0], [0, 0, 255])
-    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty double x\nproperty double y\n"
-            "property double z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n")  # fmt: skip
+    head = (
+        f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty double x\nproperty double y\n"
+        "property double z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
+    )
     path.write_bytes(head.encode() + rows.tobytes())
 
 
@@ -89,8 +91,7 @@ def test_every_engine_shows_the_imported_colours(blender, clean_scene, tmp_path,
     assert rb > 2 * rr and rb > 1.5 * rg, (rr, rg, rb)  # blue right: the material reads 'color'
 
 
-def test_workbench_draws_a_point_cloud_in_one_colour_and_mesh_spheres_switch_at_once(blender, clean_scene,
-                                                                                      tmp_path):  # fmt: skip
+def test_workbench_draws_a_point_cloud_in_one_colour_and_mesh_spheres_switch_at_once(blender, clean_scene, tmp_path):
     """Why Mesh Spheres exists: Blender's Workbench point-cloud shader takes its colour from
     the material only. The switch on the object takes effect without a new import."""
     bpy = blender
@@ -126,8 +127,10 @@ def test_points_without_colours_take_the_object_colour_in_cycles(blender, clean_
 
 
 def _mask(bpy, scene, tmp_path, base, name):
-    np.save(tmp_path / f"{name}.npy", np.column_stack([np.array([[-1.5, 0, 0], [0, 0, 0], [1.5, 0, 0.2]]) +
-                                                       np.asarray(base), np.full(3, 0.6)]))  # fmt: skip
+    np.save(
+        tmp_path / f"{name}.npy",
+        np.column_stack([np.array([[-1.5, 0, 0], [0, 0, 0], [1.5, 0, 0.2]]) + np.asarray(base), np.full(3, 0.6)]),
+    )
     run_import(bpy, tmp_path / f"{name}.npy")
     ob = bpy.data.objects[name]
     world = np.array(ob.location)  # the object's origin lies at the centre of the set
@@ -137,8 +140,9 @@ def _mask(bpy, scene, tmp_path, base, name):
     return img[..., 3] > 0.5
 
 
-@pytest.mark.parametrize("base", [(612_345.0, 5_123_456.0, 120.0), (4_201_234.0, 171_234.0, 4_780_123.0)],
-                         ids=["utm", "ecef"])  # fmt: skip
+@pytest.mark.parametrize(
+    "base", [(612_345.0, 5_123_456.0, 120.0), (4_201_234.0, 171_234.0, 4_780_123.0)], ids=["utm", "ecef"]
+)
 def test_georeferenced_spheres_render_round_in_cycles(blender, clean_scene, tmp_path, base):
     bpy = blender
     light(bpy, clean_scene)
@@ -156,8 +160,14 @@ def test_adjacent_tiles_line_up_to_a_millimetre(blender, clean_scene, tmp_path):
     bpy = blender
     rng = np.random.default_rng(4)
     edge = np.column_stack([np.full(20, 612_100.0), 5_123_000 + rng.uniform(0, 100, 20), rng.uniform(80, 90, 20)])
-    a = np.concatenate([edge, np.column_stack([612_000 + rng.uniform(0, 100, 500), 5_123_000 +
-                                               rng.uniform(0, 100, 500), rng.uniform(80, 90, 500)])])  # fmt: skip
+    a = np.concatenate(
+        [
+            edge,
+            np.column_stack(
+                [612_000 + rng.uniform(0, 100, 500), 5_123_000 + rng.uniform(0, 100, 500), rng.uniform(80, 90, 500)]
+            ),
+        ]
+    )
     b = np.concatenate([edge, a[20:] + [100.0, 0.0, 0.0]])
     np.savetxt(tmp_path / "tile_a.csv", a, delimiter=",", header="x,y,z", comments="", fmt="%.4f")
     np.savetxt(tmp_path / "tile_b.csv", b, delimiter=",", header="x,y,z", comments="", fmt="%.4f")
@@ -195,8 +205,9 @@ def test_command_line_frames_utm_data_as_it_frames_the_same_data_at_the_origin(b
     cams = []
     for name, base in (("near", (0.0, 0.0, 0.0)), ("utm", (612_345.0, 5_123_456.0, 0.0))):
         np.save(tmp_path / f"{name}.npy", np.column_stack([pts + base, np.full(50, 0.05)]))
-        args = cli.build_parser().parse_args(["render", str(tmp_path / f"{name}.npy"), "-o", "x.png", "--width", "64",
-                                              "--height", "48"])  # fmt: skip
+        args = cli.build_parser().parse_args(
+            ["render", str(tmp_path / f"{name}.npy"), "-o", "x.png", "--width", "64", "--height", "48"]
+        )
         scene = cli.build_scene(("points", read(tmp_path / f"{name}.npy")), args)
         ob = next(o for o in scene.objects if o.type == "MESH")
         rel = np.array(scene.camera.matrix_world) - np.pad(np.array(ob.location)[:, None], ((0, 1), (3, 0)))

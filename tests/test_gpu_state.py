@@ -15,9 +15,19 @@ def test_every_render_after_a_free_draws_the_points(gpu):
     pts = np.column_stack([g - [3.5, 3.5, 1.5], np.full(len(g), 0.5)])
     c = [(-9.0, -9.0, -2.0), (9.0, -9.0, -2.0), (9.0, 9.0, -2.0), (-9.0, 9.0, -2.0)]
     floor = np.array([c[0], c[1], c[2], c[0], c[2], c[3]])
-    fr = FrameInput(128, 96, look_at((14.0, -14.0, 10.0), (0.0, 0.0, 0.0)), perspective(0.7, 128 / 96, 1.0, 60.0),
-                    1.0, 60.0, False, pts, tri_positions=floor, tri_normals=np.tile([0.0, 0.0, 1.0], (6, 1)),
-                    tri_colors=np.ones((6, 4)))  # fmt: skip
+    fr = FrameInput(
+        128,
+        96,
+        look_at((14.0, -14.0, 10.0), (0.0, 0.0, 0.0)),
+        perspective(0.7, 128 / 96, 1.0, 60.0),
+        1.0,
+        60.0,
+        False,
+        pts,
+        tri_positions=floor,
+        tri_normals=np.tile([0.0, 0.0, 1.0], (6, 1)),
+        tri_colors=np.ones((6, 4)),
+    )
     configs = [ChainConfig(method="PHONG"), ChainConfig(method="SSAO")] + [
         ChainConfig.from_preset(p, method=m) for m in ("GTAO", "POINTAO") for p in ("DRAFT", "MEDIUM", "HIGH", "ULTRA")
     ]

@@ -52,15 +52,21 @@ def corpus(tmp_path_factory):
     big = hostile.build_big(tmp_path_factory.mktemp("hostile"))
     files.update({big[name]: words for name, words in hostile.EXPECTED_BIG.items()})
     # inputs the fuzzing benchmark found: read, or a one-line ReaderError (never worse), quickly
-    files.update({p: hostile.EXPECTED_FUZZ.get(p.name, ANY) for p in sorted((HOSTILE / "fuzz").glob("*"))
-                  if p.is_file()})  # fmt: skip
+    files.update(
+        {p: hostile.EXPECTED_FUZZ.get(p.name, ANY) for p in sorted((HOSTILE / "fuzz").glob("*")) if p.is_file()}
+    )
     assert all((HOSTILE / "fuzz" / name).exists() for name in hostile.EXPECTED_FUZZ)
     return files
 
 
 def read_all(paths, env=None):
-    r = subprocess.run([sys.executable, "-c", DRIVER.format(memory=MEMORY), *map(str, paths)], capture_output=True,
-                       text=True, timeout=300, env=env)  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, "-c", DRIVER.format(memory=MEMORY), *map(str, paths)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     assert r.stderr == "", r.stderr[-2000:]  # nothing on stderr: no warnings, no Rust panic text
     return {Path(p): (seconds, problem) for p, seconds, problem in json.loads(r.stdout)}
@@ -74,8 +80,9 @@ def test_every_hostile_file_fails_fast_with_its_words(corpus):
         if seconds > 1.0:
             slow.append(f"{path.name}: {seconds:.2f} s")
         if words is ANY:  # and not a library's exception wrapped by importers._unforeseen
-            if problem == "MemoryError" or (problem is not None and ("\n" in problem or
-                                                                     "could not be read as" in problem)):  # fmt: skip
+            if problem == "MemoryError" or (
+                problem is not None and ("\n" in problem or "could not be read as" in problem)
+            ):
                 wrong.append(f"{path.name}: {problem!r}")
         elif words is None:  # a file that must be read, quickly
             if problem is not None:
@@ -107,13 +114,23 @@ def test_a_truncated_gsd_frame_is_left_out_with_a_note(tmp_path):
     ps = read(tmp_path / "cut.gsd")
     whole = read(src)
     assert ps.frame_count == whole.frame_count - 1
-    assert ps.metadata["frames_note"] == f"frame {whole.frame_count} of {whole.frame_count} is incomplete " \
-        "(truncated) and was left out"  # fmt: skip
+    assert (
+        ps.metadata["frames_note"] == f"frame {whole.frame_count} of {whole.frame_count} is incomplete "
+        "(truncated) and was left out"
+    )
     ps.load_frame(ps.frame_count - 1)  # every counted frame loads
 
 
-CLI_CASES = ["laz_chunk_count.laz", "las14_evlr_count.las", "las_points.las", "e57_record_count.e57",
-             "pcd_usize.pcd", "bomb.txt.bz2", "npy_negative_shape.npy", "lammps_negative_atoms.lammpstrj"]  # fmt: skip
+CLI_CASES = [
+    "laz_chunk_count.laz",
+    "las14_evlr_count.las",
+    "las_points.las",
+    "e57_record_count.e57",
+    "pcd_usize.pcd",
+    "bomb.txt.bz2",
+    "npy_negative_shape.npy",
+    "lammps_negative_atoms.lammpstrj",
+]
 
 
 def test_the_cli_says_one_line(tmp_path):
@@ -126,20 +143,30 @@ def test_the_cli_says_one_line(tmp_path):
     odd = tmp_path / "two\nlines.ply"
     odd.write_bytes(b"ply\n")
     cases = [(HOSTILE / n, hostile.EXPECTED[n]) for n in CLI_CASES]
-    cases += [(fifo, "named pipe"), (tmp_path / "dir.ply", "is a folder"), (tmp_path / "none.las", "file not found"),
-              (odd, "two\\nlines.ply")]  # fmt: skip
+    cases += [
+        (fifo, "named pipe"),
+        (tmp_path / "dir.ply", "is a folder"),
+        (tmp_path / "none.las", "file not found"),
+        (odd, "two\\nlines.ply"),
+    ]
     runs = [(["info", str(p)], words) for p, words in cases]
     (tmp_path / "afile").write_bytes(b"x")
     demo = ["render", "--demo", "argon", "--demo-size", "100"]
-    runs += [(demo + ["-o", str(tmp_path / "afile" / "x.png")], "cannot write"),  # a folder that is a file
-             (demo + ["--frames", "0-10000000000", "-o", str(tmp_path / "x.png")], "--frames 0-10000000000"),
-             (["render", "--demo", "argon", "--demo-size", "99999999999", "-o", str(tmp_path / "x.png")],
-              "--demo-size must be")]  # fmt: skip
+    runs += [
+        (demo + ["-o", str(tmp_path / "afile" / "x.png")], "cannot write"),  # a folder that is a file
+        (demo + ["--frames", "0-10000000000", "-o", str(tmp_path / "x.png")], "--frames 0-10000000000"),
+        (
+            ["render", "--demo", "argon", "--demo-size", "99999999999", "-o", str(tmp_path / "x.png")],
+            "--demo-size must be",
+        ),
+    ]
     if Path("/proc/self").is_dir():  # a folder that takes no files, even for root (Blender failed to save)
         runs.append((demo + ["-o", "/proc/x.png"], "cannot write /proc/x.png: the folder takes no new files"))
     exe = Path(sys.executable).parent / "pointao"
-    procs = [(args, words, subprocess.Popen([str(exe), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                            text=True)) for args, words in runs]  # fmt: skip
+    procs = [
+        (args, words, subprocess.Popen([str(exe), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+        for args, words in runs
+    ]
     for path, words, proc in procs:
         out, err = proc.communicate(timeout=120)
         assert proc.returncode == 2, (path, out, err)

@@ -3,12 +3,15 @@ Mesh to Points, exact origins for huge coordinates, time series, and no trace on
 
 import numpy as np
 import pytest
+
 from helpers import DUMP, EXTXYZ, data
 
 
 def scene_state(bpy):
-    return {kind: sorted(i.name for i in getattr(bpy.data, kind)) for kind in
-            ("objects", "meshes", "node_groups", "pointclouds", "materials")}  # fmt: skip
+    return {
+        kind: sorted(i.name for i in getattr(bpy.data, kind))
+        for kind in ("objects", "meshes", "node_groups", "pointclouds", "materials")
+    }
 
 
 def run_import(bpy, path, **kw):
@@ -20,9 +23,11 @@ def test_import_ply_makes_one_object_with_attributes_and_spheres(blender, clean_
     n = 500
     rng = np.random.default_rng(3)
     xyz = rng.normal(size=(n, 3)).astype(np.float32)
-    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty float x\nproperty float y\n"
-            "property float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\n"
-            "property float intensity\nend_header\n").encode()  # fmt: skip
+    head = (
+        f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty float x\nproperty float y\n"
+        "property float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\n"
+        "property float intensity\nend_header\n"
+    ).encode()
     dt = np.dtype([("p", "<f4", 3), ("c", "u1", 3), ("i", "<f4")])
     arr = np.zeros(n, dt)
     arr["p"], arr["c"], arr["i"] = xyz, rng.integers(0, 255, (n, 3)), np.arange(n)
@@ -65,8 +70,10 @@ def test_float32_ply_at_utm_magnitudes_round_trips_through_the_fast_path(blender
     n = 3000
     rng = np.random.default_rng(11)
     xyz = (np.array([612_345.0, 5_123_456.0, 80.0]) + rng.uniform(-50, 50, (n, 3))).astype(np.float32)
-    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty float x\nproperty float y\n"
-            "property float z\nend_header\n").encode()  # fmt: skip
+    head = (
+        f"ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty float x\nproperty float y\n"
+        "property float z\nend_header\n"
+    ).encode()
     (tmp_path / "utm32.ply").write_bytes(head + xyz.astype("<f4").tobytes())
     run_import(bpy, tmp_path / "utm32.ply")
     ob = bpy.data.objects["utm32"]
@@ -83,9 +90,20 @@ def test_options_radius_colour_subsample_crop(blender, clean_scene, tmp_path):
     bpy = blender
     rows = "\n".join(f"{i},{i % 7},{-i},{0.1 * (1 + i % 3)},{i % 4}" for i in range(100))
     (tmp_path / "t.csv").write_text("x,y,z,size,class\n" + rows + "\n")
-    run_import(bpy, tmp_path / "t.csv", radius_mode="ATTRIBUTE", radius_attribute="size", radius_scale=2.0,
-               color_mode="ATTRIBUTE", color_attribute="class", colormap="categorical", every_nth=2,
-               use_crop=True, crop_min=(10, -1, -1e9), crop_max=(59, 100, 1e9))  # fmt: skip
+    run_import(
+        bpy,
+        tmp_path / "t.csv",
+        radius_mode="ATTRIBUTE",
+        radius_attribute="size",
+        radius_scale=2.0,
+        color_mode="ATTRIBUTE",
+        color_attribute="class",
+        colormap="categorical",
+        every_nth=2,
+        use_crop=True,
+        crop_min=(10, -1, -1e9),
+        crop_max=(59, 100, 1e9),
+    )
     ob = bpy.data.objects["t"]
     n = len(ob.data.vertices)
     assert n == 25  # x in [10, 59], every second
@@ -143,9 +161,9 @@ def test_time_series_follows_the_scene_frame(blender, clean_scene, tmp_path):
 
 
 def test_compressed_real_trajectory_follows_the_scene_frame(blender, clean_scene):
-    from helpers import data
-
     from pointao.importers import read
+
+    from helpers import data
 
     bpy = blender
     path = data("mdanalysis", "2r9r-1b.xyz.bz2")  # ten frames, read one at a time from the bz2 stream
@@ -190,12 +208,12 @@ def test_las_every_nth_and_crop_are_applied_while_reading(blender, clean_scene):
 BAD = {
     "empty.csv": b"",
     "truncated.ply": b"ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\nproperty float y\n"
-                     b"property float z\nend_header\n" + b"\0" * 40,
+    b"property float z\nend_header\n" + b"\0" * 40,
     "wrong.las": b"PK\x03\x04 this is a zip",
     "nocoords.csv": b"a,b,c\n1,2,3\n",
     "mismatch.csv": b"x,y,z\n1,2,3\n4,5\n",
     "allnan.csv": b"x,y,z\nnan,1,2\ninf,2,3\n",
-}  # fmt: skip
+}
 
 
 @pytest.mark.parametrize("name", BAD)
@@ -209,11 +227,14 @@ def test_bad_input_reports_the_file_and_leaves_the_scene_as_it_was(blender, clea
 
 
 REAL_BAD = {  # other projects' broken test files (tools/fetch_test_data.py): source, file, the problem
-    "pond.0.ply": ("assimp", "truncated"), "empty.ply": ("assimp", "empty"),
+    "pond.0.ply": ("assimp", "truncated"),
+    "empty.ply": ("assimp", "empty"),
     "spce_no_coords.lammpstrj.bz2": ("mdanalysis", "no coordinate columns"),
-    "ascii_invalid_header.pcd": ("pypcd4", "DATA"), "ascii_with_empty_points.pcd": ("pypcd4", "no points left"),
-    "test_gsd_v1.gsd": ("gsd", "not hoomd"), "invalid.e57": ("e57", "E57"),
-}  # fmt: skip
+    "ascii_invalid_header.pcd": ("pypcd4", "DATA"),
+    "ascii_with_empty_points.pcd": ("pypcd4", "no points left"),
+    "test_gsd_v1.gsd": ("gsd", "not hoomd"),
+    "invalid.e57": ("e57", "E57"),
+}
 
 
 @pytest.mark.parametrize("name", REAL_BAD)
@@ -229,11 +250,16 @@ def test_real_broken_files_leave_the_scene_as_it_was(blender, clean_scene, name)
     assert scene_state(bpy) == before
 
 
-@pytest.mark.parametrize("source,name,count", [("mdanalysis", "example_longer.gsd", 5832),
-                                               ("mdanalysis", "albite_triclinic.dump", 17),
-                                               ("pypcd4", "binary_compressed.pcd", 213),
-                                               ("assimp", "issue623.ply", 24),
-                                               ("ase", "opls_structure_ext.xyz", 3)])  # fmt: skip
+@pytest.mark.parametrize(
+    "source,name,count",
+    [
+        ("mdanalysis", "example_longer.gsd", 5832),
+        ("mdanalysis", "albite_triclinic.dump", 17),
+        ("pypcd4", "binary_compressed.pcd", 213),
+        ("assimp", "issue623.ply", 24),
+        ("ase", "opls_structure_ext.xyz", 3),
+    ],
+)
 def test_real_files_import_as_one_object(blender, clean_scene, source, name, count):
     from helpers import data
 

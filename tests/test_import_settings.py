@@ -4,6 +4,7 @@ after the import are applied from the file."""
 
 import numpy as np
 import pytest
+
 from helpers import data
 
 
@@ -54,8 +55,13 @@ def test_crop_max_count_and_constant_radius_survive_frame_changes(blender, clean
     clean_scene.frame_set(clean_scene.frame_start + 2)
     assert len(ob.data.vertices) == 100
     np.testing.assert_allclose(values(ob.data, "radius", 100), 0.3)
-    run_import(bpy, data("mdanalysis", "image_vf.lammpstrj"), use_crop=True, crop_min=(-1e9, -1e9, 0.0),
-               crop_max=(1e9, 1e9, 1e9))  # fmt: skip
+    run_import(
+        bpy,
+        data("mdanalysis", "image_vf.lammpstrj"),
+        use_crop=True,
+        crop_min=(-1e9, -1e9, 0.0),
+        crop_max=(1e9, 1e9, 1e9),
+    )
     ob = bpy.data.objects["image_vf"]
     from pointao.importers import read
 
@@ -96,8 +102,9 @@ def test_colour_by_attribute_follows_the_data_over_frame_0s_range(blender, clean
     assert list(ob["pointao_color_range"]) == pytest.approx([lo, hi])  # the legend shows frame 0's range
     clean_scene.frame_set(clean_scene.frame_start + 2)
     f2 = ref.load_frame(2)
-    np.testing.assert_allclose(values(ob.data, "color", f2.count, 4),
-                               colormaps.apply(f2.attributes[name], "viridis", -1.0, 1.0), atol=1e-5)  # fmt: skip
+    np.testing.assert_allclose(
+        values(ob.data, "color", f2.count, 4), colormaps.apply(f2.attributes[name], "viridis", -1.0, 1.0), atol=1e-5
+    )
 
 
 def test_settings_edited_after_the_import_are_applied_from_the_file(blender, clean_scene):
@@ -119,8 +126,9 @@ def test_settings_edited_after_the_import_are_applied_from_the_file(blender, cle
     assert len(ob.data.vertices) == len(range(0, 1065, 5))  # unchanged
 
 
-@pytest.mark.parametrize("source,name,cut", [("mdanalysis", "image_vf.lammpstrj", 2000),
-                                             ("mdanalysis", "2r9r-1b.xyz", -500)])  # fmt: skip
+@pytest.mark.parametrize(
+    "source,name,cut", [("mdanalysis", "image_vf.lammpstrj", 2000), ("mdanalysis", "2r9r-1b.xyz", -500)]
+)
 def test_a_truncated_last_frame_is_left_out_and_reported(blender, clean_scene, tmp_path, capsys, source, name, cut):
     from pointao.importers import read
 
@@ -177,8 +185,10 @@ def test_import_option_defaults_are_one_table(blender):
 
     from pointao.pointao_addon.core.points import IMPORT_DEFAULTS, Options
 
-    groups = [bpy.types.Object.bl_rna.properties["pointao_import"].fixed_type.properties,
-              bpy.ops.import_scene.pointao_points.get_rna_type().properties]  # fmt: skip
+    groups = [
+        bpy.types.Object.bl_rna.properties["pointao_import"].fixed_type.properties,
+        bpy.ops.import_scene.pointao_points.get_rna_type().properties,
+    ]
     opt = Options()
     for name, default in IMPORT_DEFAULTS.items():
         for props in groups:

@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
-from helpers import BG_DEPTH, assert_finite
 
 from pointao.pointao_addon.core.frame import ChainConfig
 
+from helpers import BG_DEPTH, assert_finite
 from scenes import analytic_depth, frame
 
 PHONG = ChainConfig(method="PHONG")

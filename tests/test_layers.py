@@ -18,7 +18,10 @@ GPU_SIDE = {"gpu", "gpu_extras", "blf", "mathutils"}
 # folder -> (modules it must not import, parts of pointao it must not reach)
 FORBIDDEN = {
     "importers": (BLENDER_ONLY | GPU_SIDE, {"pointao_addon"}),
-    "pointao_addon/core": (BLENDER_ONLY | GPU_SIDE, {"pointao_addon.gpu", "pointao_addon.blender", "pointao_addon.cli"}),
+    "pointao_addon/core": (
+        BLENDER_ONLY | GPU_SIDE,
+        {"pointao_addon.gpu", "pointao_addon.blender", "pointao_addon.cli"},
+    ),
     "pointao_addon/gpu": (BLENDER_ONLY, {"pointao_addon.blender", "pointao_addon.cli"}),
 }
 
@@ -83,8 +86,11 @@ def test_the_checker_sees_every_kind_of_violation(tmp_path):
         "    __import__('gpu_extras.batch')\n"
     )
     modules, reached = FORBIDDEN["pointao_addon/core"]
-    found = [(name, line) for name, line in imports(bad, ["pointao", "pointao_addon", "core"])
-             if breaks(name, modules, reached)]  # fmt: skip
+    found = [
+        (name, line)
+        for name, line in imports(bad, ["pointao", "pointao_addon", "core"])
+        if breaks(name, modules, reached)
+    ]
     assert [line for _, line in found] == [3, 4, 5, 6, 7, 8], found
     # and in a sub-folder of a layer, which the test walks too
     sub = ROOT / "pointao_addon" / "core"

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import pytest
+
 from helpers import ROOT
 
 
@@ -26,8 +27,11 @@ def built_zip(tmp_path_factory):
     cli = extension_cli()
     v = subprocess.run([sys.executable, cli, "validate", str(ROOT)], capture_output=True, text=True)
     assert v.returncode == 0, v.stdout + v.stderr
-    b = subprocess.run([sys.executable, cli, "build", "--source-dir", str(ROOT), "--output-dir", str(out)],
-                       capture_output=True, text=True)  # fmt: skip
+    b = subprocess.run(
+        [sys.executable, cli, "build", "--source-dir", str(ROOT), "--output-dir", str(out)],
+        capture_output=True,
+        text=True,
+    )
     assert b.returncode == 0, b.stdout + b.stderr
     zips = list(out.glob("pointao-*.zip"))
     assert len(zips) == 1
@@ -38,15 +42,29 @@ def test_zip_holds_the_extension_and_nothing_else(built_zip):
     import zipfile
 
     names = set(zipfile.ZipFile(built_zip).namelist())
-    for need in ("blender_manifest.toml", "__init__.py", "pointao_addon/blender/engine.py", "pointao_addon/core/measured_presets.json", "shaders/pointao_frag.glsl",
-                 "importers/__init__.py"):  # fmt: skip
+    for need in (
+        "blender_manifest.toml",
+        "__init__.py",
+        "pointao_addon/blender/engine.py",
+        "pointao_addon/core/measured_presets.json",
+        "shaders/pointao_frag.glsl",
+        "importers/__init__.py",
+    ):
         assert need in names
-    assert not any(n.startswith(("tests/", "tests_blender/", "tools/", "benchmarks/", "docs/", ".venv", "out/",
-                                 "requirements-")) for n in names)  # fmt: skip
+    assert not any(
+        n.startswith(("tests/", "tests_blender/", "tools/", "benchmarks/", "docs/", ".venv", "out/", "requirements-"))
+        for n in names
+    )
     assert not any("__pycache__" in n for n in names)
     wheels = {n.rsplit("/", 1)[-1] for n in names if n.endswith(".whl")}
-    for tag in ("cp311-cp311-manylinux", "cp311-cp311-win_amd64", "cp311-cp311-macosx_11_0_arm64",
-                "cp313-cp313-manylinux", "cp313-cp313-win_amd64", "cp313-cp313-macosx_11_0_arm64"):  # fmt: skip
+    for tag in (
+        "cp311-cp311-manylinux",
+        "cp311-cp311-win_amd64",
+        "cp311-cp311-macosx_11_0_arm64",
+        "cp313-cp313-manylinux",
+        "cp313-cp313-win_amd64",
+        "cp313-cp313-macosx_11_0_arm64",
+    ):
         for package in ("lazrs-0.8.2", "e57-0.2.3"):
             assert any(w.startswith(f"{package}-{tag}") for w in wheels), (package, tag)
     assert "laspy-2.7.0-py3-none-any.whl" in wheels
@@ -94,8 +112,9 @@ def test_built_zip_installs_and_renders(built_zip, tmp_path):
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
     script = tmp_path / "install.py"
     script.write_text(INSTALL_AND_RENDER)
-    r = subprocess.run([sys.executable, str(script), str(built_zip)], capture_output=True, text=True, env=env,
-                       timeout=300)  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, str(script), str(built_zip)], capture_output=True, text=True, env=env, timeout=300
+    )
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     line = [x for x in r.stdout.splitlines() if x.startswith("RENDERED")]
     assert line, r.stdout[-2000:] + r.stderr[-2000:]

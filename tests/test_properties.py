@@ -2,7 +2,6 @@
 NaN or Inf and every value stays inside its documented range."""
 
 import numpy as np
-from helpers import BG_DEPTH, assert_finite
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -15,6 +14,8 @@ from pointao.pointao_addon.core.frame import (
     perspective,
     three_quarter_view,
 )
+
+from helpers import BG_DEPTH, assert_finite
 
 BLOB = np.column_stack([demos.argon(800).positions, demos.argon(800).radii])
 
@@ -37,8 +38,24 @@ BLOB = np.column_stack([demos.argon(800).positions, demos.argon(800).radii])
     thickness=st.floats(0, 32),
     blur=st.booleans(),
 )
-def test_passes_are_finite_and_in_range(gpu, azimuth, elevation, distance, log_scale, width, height, ortho,
-                                        method, levels, samples, r0, radius_scale, strength, thickness, blur):  # fmt: skip
+def test_passes_are_finite_and_in_range(
+    gpu,
+    azimuth,
+    elevation,
+    distance,
+    log_scale,
+    width,
+    height,
+    ortho,
+    method,
+    levels,
+    samples,
+    r0,
+    radius_scale,
+    strength,
+    thickness,
+    blur,
+):
     k = 10.0**log_scale
     pts = BLOB.copy()
     pts *= k
@@ -53,8 +70,16 @@ def test_passes_are_finite_and_in_range(gpu, azimuth, elevation, distance, log_s
     near, far = max(dist * 1e-3, 1e-6 * k), dist + 2 * size
     proj = orthographic(size, aspect, near, far) if ortho else perspective(0.7, aspect, near, far)
     fr = FrameInput(width, height, view, proj, near, far, ortho, pts)
-    cfg = ChainConfig(method=method, levels=levels, samples=samples, r0=r0, radius_scale=radius_scale,
-                      strength=strength, thickness=thickness, blur=blur)  # fmt: skip
+    cfg = ChainConfig(
+        method=method,
+        levels=levels,
+        samples=samples,
+        r0=r0,
+        radius_scale=radius_scale,
+        strength=strength,
+        thickness=thickness,
+        blur=blur,
+    )
     p = gpu(fr, cfg)
     assert_finite(p)
     assert np.all((p["AO"] >= 0) & (p["AO"] <= 1))

@@ -13,7 +13,7 @@ from pointao.pointao_addon.core.frame import (
     orthographic,
     perspective,
     three_quarter_view,
-)  # fmt: skip
+)
 from pointao.pointao_addon.core.images import read_png, to_uint8, write_png
 
 
@@ -78,8 +78,17 @@ def test_three_quarter_view_frames_the_box_tightly(aspect):
 
 
 def test_frame_input_filters_bad_points_and_checks_its_clip_range():
-    fr = FrameInput(8, 8, np.eye(4), perspective(1, 1, 0.1, 10), 0.1, 10, False,
-                    points=[[0, 0, -5, 1], [0, 0, -5, 0], [np.nan, 0, 0, 1]], colors=np.ones((3, 4)))  # fmt: skip
+    fr = FrameInput(
+        8,
+        8,
+        np.eye(4),
+        perspective(1, 1, 0.1, 10),
+        0.1,
+        10,
+        False,
+        points=[[0, 0, -5, 1], [0, 0, -5, 0], [np.nan, 0, 0, 1]],
+        colors=np.ones((3, 4)),
+    )
     assert fr.point_count == 1 and fr.skipped == 2 and fr.colors.shape == (1, 4)
     # rows whose sum is not finite: inf and -inf, or finite values whose sum overflows (kept)
     pts = [[np.inf, -np.inf, 0, 1], [1e308, 1e308, 0, 1], [0, 0, -5, 1]]
@@ -135,8 +144,13 @@ def test_npy_reader(tmp_path):
     garbage.write_bytes(b"not numpy at all")
     strings = tmp_path / "t.npy"
     np.save(strings, np.array([["a", "b", "c"]]))
-    for path, msg in [(bad_shape, "N x 3 or N x 4"), (garbage, "not a readable"), (strings, "numeric"),
-                      (tmp_path / "missing.npy", "not found"), (tmp_path / "x.foo", "unsupported format")]:  # fmt: skip
+    for path, msg in [
+        (bad_shape, "N x 3 or N x 4"),
+        (garbage, "not a readable"),
+        (strings, "numeric"),
+        (tmp_path / "missing.npy", "not found"),
+        (tmp_path / "x.foo", "unsupported format"),
+    ]:
         if path.suffix == ".foo":
             path.write_text("x")
         with pytest.raises(ReaderError, match=msg) as err:

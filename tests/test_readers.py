@@ -4,9 +4,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import DUMP, EXTXYZ, data, need
 
 from pointao.importers import ReaderError, read
+
+from helpers import DUMP, EXTXYZ, data, need
 
 PTS = np.array([[0.0, 1.0, 2.0], [3.5, -4.25, 5.0], [1e3, 2e-3, -7.0]])
 
@@ -21,8 +22,15 @@ def ply_header(fmt, n, props, crlf=False, extra=""):
 @pytest.mark.parametrize("fmt", ["ascii", "binary_little_endian", "binary_big_endian"])
 @pytest.mark.parametrize("crlf", [False, True], ids=["lf", "crlf"])
 def test_ply_formats_types_and_colours(tmp_path, fmt, crlf):
-    props = [("float32", "x"), ("float", "y"), ("double", "z"), ("uchar", "red"), ("uint8", "green"),
-             ("uchar", "blue"), ("float", "intensity")]  # fmt: skip
+    props = [
+        ("float32", "x"),
+        ("float", "y"),
+        ("double", "z"),
+        ("uchar", "red"),
+        ("uint8", "green"),
+        ("uchar", "blue"),
+        ("float", "intensity"),
+    ]
     rgb = np.array([[255, 0, 0], [0, 128, 0], [10, 20, 30]])
     inten = np.array([0.5, 1.5, 2.5])
     head = ply_header(fmt, 3, props, crlf, extra="element face 0\nproperty list uchar int vertex_indices")
@@ -33,8 +41,9 @@ def test_ply_formats_types_and_colours(tmp_path, fmt, crlf):
         body = rows.encode()
     else:
         o = "<" if "little" in fmt else ">"
-        dt = np.dtype([("x", o + "f4"), ("y", o + "f4"), ("z", o + "f8"), ("r", "u1"), ("g", "u1"), ("b", "u1"),
-                       ("i", o + "f4")])  # fmt: skip
+        dt = np.dtype(
+            [("x", o + "f4"), ("y", o + "f4"), ("z", o + "f8"), ("r", "u1"), ("g", "u1"), ("b", "u1"), ("i", o + "f4")]
+        )
         arr = np.zeros(3, dt)
         arr["x"], arr["y"], arr["z"] = PTS.T
         arr["r"], arr["g"], arr["b"] = rgb.T
@@ -60,8 +69,14 @@ def test_ply_failures_name_the_problem(tmp_path):
         "words.ply": ply_header("ascii", 1, [("float", "x"), ("float", "y"), ("float", "z")]) + b"1 two 3\n",
         "badtype.ply": b"ply\nformat ascii 1.0\nelement vertex 1\nproperty quad x\nend_header\n1\n",
     }
-    msgs = {"notply.ply": "signature", "noend.ply": "end_header", "noxyz.ply": "no x, y, z",
-            "short.ply": "truncated", "words.ply": "not a number", "badtype.ply": "unknown property type"}  # fmt: skip
+    msgs = {
+        "notply.ply": "signature",
+        "noend.ply": "end_header",
+        "noxyz.ply": "no x, y, z",
+        "short.ply": "truncated",
+        "words.ply": "not a number",
+        "badtype.ply": "unknown property type",
+    }
     for name, content in cases.items():
         p = tmp_path / name
         p.write_bytes(content)
@@ -88,9 +103,13 @@ def test_text_tables_with_and_without_headers(tmp_path):
 
 
 def test_text_failures(tmp_path):
-    cases = {"empty.csv": ("", "empty"), "ragged.csv": ("x,y,z\n1,2,3\n4,5\n", "row 3 has 2 columns"),
-             "two.txt": ("1 2\n3 4\n", "at least 3 columns"), "names.csv": ("a,b,c\n1,2,3\n", "no x, y, z"),
-             "words.txt": ("1 2 3\n4 five 6\n", "not a number")}  # fmt: skip
+    cases = {
+        "empty.csv": ("", "empty"),
+        "ragged.csv": ("x,y,z\n1,2,3\n4,5\n", "row 3 has 2 columns"),
+        "two.txt": ("1 2\n3 4\n", "at least 3 columns"),
+        "names.csv": ("a,b,c\n1,2,3\n", "no x, y, z"),
+        "words.txt": ("1 2 3\n4 five 6\n", "not a number"),
+    }
     for name, (body, msg) in cases.items():
         (tmp_path / name).write_text(body)
         with pytest.raises(ReaderError, match=msg):
@@ -232,10 +251,15 @@ def test_an_unforeseen_error_in_a_later_frame_is_still_one_reader_error(tmp_path
 def test_lammps_triclinic_scaled_coordinates_use_the_true_origin(tmp_path):
     xy, xz, yz = 1.0, -0.5, 0.25
     xlo, xhi, ylo, yhi, zlo, zhi = 0.0, 10.0, 0.0, 8.0, -2.0, 4.0
-    bounds = (f"{xlo + min(0, xy, xz, xy + xz)} {xhi + max(0, xy, xz, xy + xz)} {xy}\n"
-              f"{ylo + min(0, yz)} {yhi + max(0, yz)} {xz}\n{zlo} {zhi} {yz}\n")  # fmt: skip
-    body = ("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS xy xz yz pp pp pp\n" + bounds +
-            "ITEM: ATOMS id xs ys zs\n1 0 0 0\n2 1 1 1\n")  # fmt: skip
+    bounds = (
+        f"{xlo + min(0, xy, xz, xy + xz)} {xhi + max(0, xy, xz, xy + xz)} {xy}\n"
+        f"{ylo + min(0, yz)} {yhi + max(0, yz)} {xz}\n{zlo} {zhi} {yz}\n"
+    )
+    body = (
+        "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS xy xz yz pp pp pp\n"
+        + bounds
+        + "ITEM: ATOMS id xs ys zs\n1 0 0 0\n2 1 1 1\n"
+    )
     (tmp_path / "tri.dump").write_text(body)
     ps = read(tmp_path / "tri.dump")
     np.testing.assert_allclose(ps.positions[0], [xlo, ylo, zlo])
@@ -244,21 +268,29 @@ def test_lammps_triclinic_scaled_coordinates_use_the_true_origin(tmp_path):
 
 
 def test_lammps_failures(tmp_path):
-    cases = {"nots.dump": ("hello\n", "not a LAMMPS dump"),
-             "cut.dump": (DUMP.split("1 1 0.5")[0], "3 atoms announced, 1 present"),
-             "nocoord.dump": ("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\n"
-                              "ITEM: ATOMS id type q\n1 1 0.5\n", "no coordinate columns"),
-             "ragged.dump": (DUMP.replace("1 1 0.5 0.5 0.5 1 0 0 H 0.4", "1 1 0.5 0.5"), "columns"),
-             "garbled.dump": (DUMP.replace("9.5 -4.5 19.5", "9.5 -4.5 1\x01.5"),
-                              "atom row 3: column 'z' holds '1.x01.5', not a number")}  # fmt: skip
+    cases = {
+        "nots.dump": ("hello\n", "not a LAMMPS dump"),
+        "cut.dump": (DUMP.split("1 1 0.5")[0], "3 atoms announced, 1 present"),
+        "nocoord.dump": (
+            "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\n"
+            "ITEM: ATOMS id type q\n1 1 0.5\n",
+            "no coordinate columns",
+        ),
+        "ragged.dump": (DUMP.replace("1 1 0.5 0.5 0.5 1 0 0 H 0.4", "1 1 0.5 0.5"), "columns"),
+        "garbled.dump": (
+            DUMP.replace("9.5 -4.5 19.5", "9.5 -4.5 1\x01.5"),
+            "atom row 3: column 'z' holds '1.x01.5', not a number",
+        ),
+    }
     for name, (body, msg) in cases.items():
         (tmp_path / name).write_text(body)
         with pytest.raises(ReaderError, match=msg):
             read(tmp_path / name)
 
 
-@pytest.mark.parametrize("name", ["simple.las", "simple.laz", "simple1_4.las", "extrabytes.las", "1_4_w_evlr.laz",
-                                  "plane.laz"])  # fmt: skip
+@pytest.mark.parametrize(
+    "name", ["simple.las", "simple.laz", "simple1_4.las", "extrabytes.las", "1_4_w_evlr.laz", "plane.laz"]
+)
 def test_las_and_laz_from_laspys_own_test_data(name):
     import laspy
 
@@ -302,12 +334,19 @@ def test_las_colours_16_bit_and_8_bit_in_16_bit_fields(tmp_path):
     las.red, las.green, las.blue = [65535, 32768, 0], [0, 65535, 256], [300, 0, 65535]
     las.write(str(tmp_path / "c16.las"))
     c = read(tmp_path / "c16.las").colors
-    np.testing.assert_allclose(c[:, :3], srgb_to_linear(np.array([[65535, 0, 300], [32768, 65535, 0],
-                                                                  [0, 256, 65535]]) / 65535.0), rtol=1e-6)  # fmt: skip
+    np.testing.assert_allclose(
+        c[:, :3], srgb_to_linear(np.array([[65535, 0, 300], [32768, 65535, 0], [0, 256, 65535]]) / 65535.0), rtol=1e-6
+    )
 
 
-@pytest.mark.parametrize("every_nth,crop", [(3, None), (1, ((637_000, 849_000, 400), (638_500, 851_000, 600))),
-                                             (7, ((637_000, 849_000, 400), (638_500, 851_000, 600)))])  # fmt: skip
+@pytest.mark.parametrize(
+    "every_nth,crop",
+    [
+        (3, None),
+        (1, ((637_000, 849_000, 400), (638_500, 851_000, 600))),
+        (7, ((637_000, 849_000, 400), (638_500, 851_000, 600))),
+    ],
+)
 def test_las_thinning_while_reading_matches_thinning_afterwards(monkeypatch, every_nth, crop):
     """Every Nth point inside the crop, taken chunk by chunk (small chunks here, so the stride
     has to carry over chunk boundaries), is exactly the selection made on the whole file."""
@@ -387,8 +426,14 @@ def lzf_cases():
     pattern = (b"xyz" * 2000)[:5999]
     far = rng.integers(0, 256, 8192, dtype=np.uint8).tobytes()
     far += far[:300]  # a copy from the longest distance LZF has
-    return {"scan": scan, "runs": runs, "noise": noise, "pattern": pattern, "far": far,
-            "mix": scan[:3000] + runs[:2000] + noise[:1000] + pattern[:3000] + scan[3000:6000]}  # fmt: skip
+    return {
+        "scan": scan,
+        "runs": runs,
+        "noise": noise,
+        "pattern": pattern,
+        "far": far,
+        "mix": scan[:3000] + runs[:2000] + noise[:1000] + pattern[:3000] + scan[3000:6000],
+    }
 
 
 LZF_PATHS = {
@@ -404,9 +449,9 @@ def test_lzf_decodes_what_an_lzf_compressor_writes(monkeypatch, path):
     """Streams from a liblzf-format compressor (tests/lzf.py) decode to the original bytes
     by each of the decoder's ways of writing the literals: DEFLATE codes, stored blocks (of
     at most 3 tokens, so long runs are cut into several), and segments of 509 input bytes."""
-    from lzf import lzf_compress
-
     from pointao.importers import pcd
+
+    from lzf import lzf_compress
 
     for name, value in LZF_PATHS[path].items():
         monkeypatch.setattr(pcd, name, value)
@@ -418,15 +463,20 @@ def test_lzf_decodes_what_an_lzf_compressor_writes(monkeypatch, path):
 
 
 def test_lzf_damaged_streams_are_value_errors():
-    from lzf import lzf_compress
-
     from pointao.importers.pcd import lzf_decompress
+
+    from lzf import lzf_compress
 
     raw = lzf_cases()["mix"]
     comp = lzf_compress(raw)
-    cases = {"cut in a token": (comp[:-1], len(raw)), "one byte short": (comp, len(raw) + 1),
-             "one byte over": (comp, len(raw) - 1), "reference before the start": (b"\x20\x05", 3),
-             "literal past the end": (b"\x05ab", 6), "cut reference": (b"\x00a\xe0\x01", 10)}  # fmt: skip
+    cases = {
+        "cut in a token": (comp[:-1], len(raw)),
+        "one byte short": (comp, len(raw) + 1),
+        "one byte over": (comp, len(raw) - 1),
+        "reference before the start": (b"\x20\x05", 3),
+        "literal past the end": (b"\x05ab", 6),
+        "cut reference": (b"\x00a\xe0\x01", 10),
+    }
     for name, (src, size) in cases.items():
         with pytest.raises(ValueError, match="LZF"):
             lzf_decompress(src, size)
@@ -448,8 +498,10 @@ def test_pcd_modes_packed_rgb_count_and_organized(tmp_path, mode):
     xyz = np.array([[0, 1, 2], [3.5, -4.25, 5], [np.nan, np.nan, np.nan], [1000, 0.002, -7]], np.float32)
     rgb = np.array([0xFF0000, 0x00FF00, 0, 0x0000FF], np.uint32)
     normal = np.arange(12, dtype=np.float32).reshape(4, 3)
-    head = ("# .PCD v0.7\nVERSION 0.7\nFIELDS x y z rgb normal\nSIZE 4 4 4 4 4\nTYPE F F F F F\n"
-            f"COUNT 1 1 1 1 3\nWIDTH 2\nHEIGHT 2\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA {mode}\n").encode()  # fmt: skip
+    head = (
+        "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z rgb normal\nSIZE 4 4 4 4 4\nTYPE F F F F F\n"
+        f"COUNT 1 1 1 1 3\nWIDTH 2\nHEIGHT 2\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA {mode}\n"
+    ).encode()
     rgbf = rgb.view(np.float32)
     if mode == "ascii":
         body = "".join(
@@ -483,8 +535,10 @@ def test_pcd_packed_rgba_as_unsigned_fields(tmp_path):
     packed = (rgba[:, 3] << 24) | (rgba[:, 0] << 16) | (rgba[:, 1] << 8) | rgba[:, 2]
     rec = np.empty(n, [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("rgba", "<u4")])
     rec["x"], rec["y"], rec["z"], rec["rgba"] = *rng.normal(size=(3, n)).astype(np.float32), packed
-    head = ("VERSION 0.7\nFIELDS x y z rgba\nSIZE 4 4 4 4\nTYPE F F F U\nCOUNT 1 1 1 1\n"
-            f"WIDTH {n}\nHEIGHT 1\nPOINTS {n}\nDATA binary\n").encode()  # fmt: skip
+    head = (
+        "VERSION 0.7\nFIELDS x y z rgba\nSIZE 4 4 4 4\nTYPE F F F U\nCOUNT 1 1 1 1\n"
+        f"WIDTH {n}\nHEIGHT 1\nPOINTS {n}\nDATA binary\n"
+    ).encode()
     (tmp_path / "a.pcd").write_bytes(head + rec.tobytes())
     ps = read(tmp_path / "a.pcd")
     assert ps.stored_positions.dtype == np.float32  # float32 fields stay float32
@@ -494,11 +548,17 @@ def test_pcd_packed_rgba_as_unsigned_fields(tmp_path):
 
 
 def test_pcd_failures(tmp_path):
-    cases = {"nodata.pcd": (b"FIELDS x y z\nSIZE 4 4 4\n", "DATA"),
-             "cut.pcd": (b"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 10\nDATA binary\n" + b"\0" * 12, "truncated"),
-             "lzf.pcd": (b"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 1\nDATA binary_compressed\n"
-                         + np.array([3, 12], "<u4").tobytes() + b"\x40\x05\x01", "damaged"),
-             "noxyz.pcd": (b"FIELDS a b c\nSIZE 4 4 4\nTYPE F F F\nPOINTS 1\nDATA ascii\n1 2 3\n", "no x, y, z")}  # fmt: skip
+    cases = {
+        "nodata.pcd": (b"FIELDS x y z\nSIZE 4 4 4\n", "DATA"),
+        "cut.pcd": (b"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 10\nDATA binary\n" + b"\0" * 12, "truncated"),
+        "lzf.pcd": (
+            b"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nPOINTS 1\nDATA binary_compressed\n"
+            + np.array([3, 12], "<u4").tobytes()
+            + b"\x40\x05\x01",
+            "damaged",
+        ),
+        "noxyz.pcd": (b"FIELDS a b c\nSIZE 4 4 4\nTYPE F F F\nPOINTS 1\nDATA ascii\n1 2 3\n", "no x, y, z"),
+    }
     for name, (body, msg) in cases.items():
         (tmp_path / name).write_bytes(body)
         with pytest.raises(ReaderError, match=msg):
@@ -547,13 +607,18 @@ def test_e57_scans_with_poses_and_invalid_points(tmp_path):
     path = tmp_path / "two.e57"
     e = pye57.E57(str(path), mode="w")
     n = 5
-    data = {"cartesianX": np.arange(n, dtype=float), "cartesianY": np.zeros(n), "cartesianZ": np.ones(n),
-            "cartesianInvalidState": np.array([0, 0, 2, 0, 0], np.int8)}  # fmt: skip
+    data = {
+        "cartesianX": np.arange(n, dtype=float),
+        "cartesianY": np.zeros(n),
+        "cartesianZ": np.ones(n),
+        "cartesianInvalidState": np.array([0, 0, 2, 0, 0], np.int8),
+    }
     e.write_scan_raw(
         data, name="a", rotation=np.array([0.7071068, 0, 0, 0.7071068]), translation=np.array([10.0, 0, 0])
     )
-    e.write_scan_raw({k: v.copy() for k, v in data.items()}, name="b", rotation=np.array([1.0, 0, 0, 0]),
-                     translation=np.zeros(3))  # fmt: skip
+    e.write_scan_raw(
+        {k: v.copy() for k, v in data.items()}, name="b", rotation=np.array([1.0, 0, 0, 0]), translation=np.zeros(3)
+    )
     e.close()
     ps = read(path)
     assert ps.count == 8 and ps.metadata["scans"] == 2  # one invalid point dropped per scan
@@ -565,14 +630,23 @@ def test_e57_scans_with_poses_and_invalid_points(tmp_path):
         read(tmp_path / "bad.e57")
 
 
-@pytest.mark.parametrize("text_mode,byte_order", [(True, "="), (False, "<"), (False, ">")],
-                         ids=["ascii", "binary-le", "binary-be"])  # fmt: skip
+@pytest.mark.parametrize(
+    "text_mode,byte_order", [(True, "="), (False, "<"), (False, ">")], ids=["ascii", "binary-le", "binary-be"]
+)
 def test_ply_written_by_the_plyfile_package(tmp_path, text_mode, byte_order):
     plyfile = need("plyfile")
-    vertex = np.array([(0.0, 1.0, 2.0, 10, 20, 30, 0.5), (3.5, -4.25, 5.0, 40, 50, 60, 1.5),
-                       (1000.0, 0.002, -7.0, 70, 80, 90, 2.5)],
-                      dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
-                             ("quality", "f4")])  # fmt: skip
+    vertex = np.array(
+        [(0.0, 1.0, 2.0, 10, 20, 30, 0.5), (3.5, -4.25, 5.0, 40, 50, 60, 1.5), (1000.0, 0.002, -7.0, 70, 80, 90, 2.5)],
+        dtype=[
+            ("x", "f8"),
+            ("y", "f8"),
+            ("z", "f8"),
+            ("red", "u1"),
+            ("green", "u1"),
+            ("blue", "u1"),
+            ("quality", "f4"),
+        ],
+    )
     face = np.array([([0, 1, 2],)], dtype=[("vertex_indices", "i4", (3,))])
     el = plyfile.PlyElement.describe(vertex, "vertex")
     fe = plyfile.PlyElement.describe(face, "face")
@@ -589,8 +663,19 @@ def test_ply_float32_fast_path_keeps_the_stored_values(tmp_path, byte_order):
     plyfile = need("plyfile")
     n = 5003  # not a multiple of the 1,024-point rows the bounds and offsets work in
     rng = np.random.default_rng(7)
-    v = np.empty(n, [("x", "f4"), ("y", "f4"), ("z", "f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
-                     ("alpha", "u1"), ("temperature", "f4")])  # fmt: skip
+    v = np.empty(
+        n,
+        [
+            ("x", "f4"),
+            ("y", "f4"),
+            ("z", "f4"),
+            ("red", "u1"),
+            ("green", "u1"),
+            ("blue", "u1"),
+            ("alpha", "u1"),
+            ("temperature", "f4"),
+        ],
+    )
     xyz = (rng.normal(size=(n, 3)) * [1000, 1, 1e-3] + [6e5, 0, 0]).astype(np.float32)
     v["x"], v["y"], v["z"] = xyz.T
     rgba = rng.integers(0, 256, (n, 4)).astype(np.uint8)

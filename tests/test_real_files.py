@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import DATA, data, missing, need
 
 from pointao.importers import ReaderError, read
+
+from helpers import DATA, data, missing, need
 
 
 def all_frames(ps):
@@ -41,8 +42,10 @@ def test_lammps_wrapped_coordinates_match_the_files_scaled_and_unwrapped_columns
         assert np.all(np.diff(a["id"]) > 0)  # sorted by atom id
 
 
-@pytest.mark.parametrize("kind,cols,unwrapped", [("xs", ("xs", "ys", "zs"), False), ("xu", ("xu", "yu", "zu"), True),
-                                                   ("xsu", ("xsu", "ysu", "zsu"), True)])  # fmt: skip
+@pytest.mark.parametrize(
+    "kind,cols,unwrapped",
+    [("xs", ("xs", "ys", "zs"), False), ("xu", ("xu", "yu", "zu"), True), ("xsu", ("xsu", "ysu", "zsu"), True)],
+)
 def test_lammps_each_coordinate_kind_of_a_real_dump_gives_the_same_atoms(tmp_path, kind, cols, unwrapped):
     """The real dump cut down to one coordinate kind (the test writes the cut file): scaled
     coordinates go through the box, unwrapped ones keep the periodic images."""
@@ -213,8 +216,9 @@ def test_ply_colours_normals_and_lists_in_the_vertex_element():
     assert set(np.unique(pts.colors[:, :3])) <= {0.0, 1.0}
     lists = read(data("assimp", "issue623.ply"))  # a list declared in the vertex element
     assert lists.count == 24 and {"nx", "ny", "nz"} <= set(lists.attributes)
-    np.testing.assert_allclose(np.linalg.norm(np.column_stack([lists.attributes[k] for k in ("nx", "ny", "nz")]),
-                                              axis=1), 1, atol=1e-5)  # fmt: skip
+    np.testing.assert_allclose(
+        np.linalg.norm(np.column_stack([lists.attributes[k] for k in ("nx", "ny", "nz")]), axis=1), 1, atol=1e-5
+    )
     wuson = read(data("assimp", "Wuson.ply"))  # a header line that is not a keyword
     assert wuson.count == 11184 and {"s", "t"} <= set(wuson.attributes)
 
@@ -289,8 +293,9 @@ def test_damaged_real_files_give_a_reader_error_or_points(tmp_path):
     returns points or raises the one ReaderError naming the file, for every frame."""
     import random
 
-    sources = sorted(p for p in DATA.glob("*/*") if p.is_file() and 0 < p.stat().st_size < 1_000_000
-                     and p.parent.name != "hostile")  # fmt: skip
+    sources = sorted(
+        p for p in DATA.glob("*/*") if p.is_file() and 0 < p.stat().st_size < 1_000_000 and p.parent.name != "hostile"
+    )
     if len(sources) < 20:  # fails in CI, skips elsewhere, as every missing test file (helpers.data)
         missing("run tools/fetch_test_data.py (make test does)")
     rng = random.Random(20261214)

@@ -3,11 +3,12 @@ for elements, never black) and the view's clip range: pure NumPy parts and the i
 
 import numpy as np
 import pytest
-from helpers import data
 
 from pointao.importers import read
 from pointao.importers.elements import element_color
 from pointao.importers.spacing import automatic_radius, nearest_distances
+
+from helpers import data
 
 
 def brute_nearest(points, q):
@@ -19,10 +20,12 @@ def brute_nearest(points, q):
 @pytest.mark.parametrize("kind", ["volume", "plane", "clustered", "duplicates"])
 def test_grid_search_finds_the_exact_nearest_neighbours(kind):
     rng = np.random.default_rng(1)
-    p = {"volume": lambda: rng.uniform(0, 10, (6000, 3)),
-         "plane": lambda: np.column_stack([rng.uniform(0, 100, (6000, 2)), rng.normal(0, 0.01, 6000)]),
-         "clustered": lambda: np.concatenate([rng.normal(0, 1e-3, (3000, 3)), rng.uniform(0, 1000, (3000, 3))]),
-         "duplicates": lambda: np.repeat(rng.uniform(0, 1, (3000, 3)), 2, axis=0)}[kind]()  # fmt: skip
+    p = {
+        "volume": lambda: rng.uniform(0, 10, (6000, 3)),
+        "plane": lambda: np.column_stack([rng.uniform(0, 100, (6000, 2)), rng.normal(0, 0.01, 6000)]),
+        "clustered": lambda: np.concatenate([rng.normal(0, 1e-3, (3000, 3)), rng.uniform(0, 1000, (3000, 3))]),
+        "duplicates": lambda: np.repeat(rng.uniform(0, 1, (3000, 3)), 2, axis=0),
+    }[kind]()
     d = nearest_distances(p, 300, seed=5)
     q = np.sort(np.random.default_rng(5).choice(len(p), 300, replace=False))
     np.testing.assert_allclose(np.sort(d), np.sort(brute_nearest(p, q)), rtol=1e-12)
@@ -32,8 +35,15 @@ def test_no_spacing_without_two_distinct_points():
     assert automatic_radius(np.zeros((5, 3))) is None and automatic_radius(np.ones((1, 3))) is None
 
 
-@pytest.mark.parametrize("source,name", [("laspy", "autzen_trim.laz"), ("laspy", "vegetation_1_3.las"),
-                                         ("e57", "pipeSpherical.e57"), ("assimp", "Wuson.ply")])  # fmt: skip
+@pytest.mark.parametrize(
+    "source,name",
+    [
+        ("laspy", "autzen_trim.laz"),
+        ("laspy", "vegetation_1_3.las"),
+        ("e57", "pipeSpherical.e57"),
+        ("assimp", "Wuson.ply"),
+    ],
+)
 def test_automatic_radius_is_half_to_one_nearest_neighbour_spacing_on_real_scans(source, name):
     ps = read(data(source, name))
     spacing = np.median(nearest_distances(ps.positions, sample=min(ps.count, 20000), seed=9))

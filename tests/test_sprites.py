@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-from helpers import BG_DEPTH
 
 from pointao.pointao_addon.core import demos
 from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, perspective
 
+from helpers import BG_DEPTH
 from scenes import frame
 
 PHONG = ChainConfig(method="PHONG")
@@ -36,8 +36,9 @@ def argon_views(n=20000, w=160, h=100):
         "edge": (np.array([-30.0, -20.0, 10.0]), np.array([10.0, 5.0, 0.0]), 0.3),  # the block cut by the frame
     }
     for name, (eye, target, fov) in views.items():
-        fr = FrameInput(w, h, look_at(eye, target), perspective(fov, aspect, 0.05, 300.0), 0.05, 300.0, False, pts,
-                        d.colors)  # fmt: skip
+        fr = FrameInput(
+            w, h, look_at(eye, target), perspective(fov, aspect, 0.05, 300.0), 0.05, 300.0, False, pts, d.colors
+        )
         yield name, fr
 
 
@@ -133,8 +134,16 @@ def test_occlusion_culling_drops_hidden_chunks_and_changes_no_pixel(gpu, small_c
     rng = np.random.default_rng(5)
     side = (30000 / 0.8) ** (1 / 3)
     pts = np.column_stack([rng.uniform(-side / 2, side / 2, (30000, 3)), np.full(30000, 0.5)])
-    fr = FrameInput(320, 200, look_at(np.array([-2.0, -2.5, 1.5]) * side, np.zeros(3)),
-                    perspective(0.5, 1.6, 1.0, 10 * side), 1.0, 10 * side, False, pts)  # fmt: skip
+    fr = FrameInput(
+        320,
+        200,
+        look_at(np.array([-2.0, -2.5, 1.5]) * side, np.zeros(3)),
+        perspective(0.5, 1.6, 1.0, 10 * side),
+        1.0,
+        10 * side,
+        False,
+        pts,
+    )
     out = {}
     for occlusion in (True, False):
         r = Renderer()

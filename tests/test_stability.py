@@ -4,7 +4,6 @@ parameters. See docs/numerics.md for the guard behind each case."""
 
 import numpy as np
 import pytest
-from helpers import BG_DEPTH, assert_finite
 
 from pointao.pointao_addon.core import demos
 from pointao.pointao_addon.core import reference as ref
@@ -16,6 +15,8 @@ from pointao.pointao_addon.core.frame import (
     perspective,
     three_quarter_view,
 )
+
+from helpers import BG_DEPTH, assert_finite
 
 CFG = ChainConfig(method="POINTAO", levels=3, samples=12)
 
@@ -120,8 +121,10 @@ def test_resolution_invariance(gpu):
     def blocks(img, fg, k):
         h, w = img.shape
         s = (h // k, k, w // k, k)
-        return (np.where(fg, img, 0).reshape(s).sum(axis=(1, 3)) / np.maximum(fg.reshape(s).sum(axis=(1, 3)), 1),
-                fg.reshape(s).all(axis=(1, 3)))  # fmt: skip
+        return (
+            np.where(fg, img, 0).reshape(s).sum(axis=(1, 3)) / np.maximum(fg.reshape(s).sum(axis=(1, 3)), 1),
+            fg.reshape(s).all(axis=(1, 3)),
+        )
 
     ma, fa = blocks(a["AO"], a["Depth"] < BG_DEPTH, 4)
     mb, fb = blocks(b["AO"], b["Depth"] < BG_DEPTH, 8)
@@ -225,8 +228,9 @@ def test_parameter_extremes_gpu_and_reference(gpu, name):
 
 def test_every_sample_of_a_level_off_screen(gpu):
     # one sphere filling a 3 x 3 image: the outer levels' radii land outside the image
-    fr = FrameInput(3, 3, look_at((0, -3, 0), (0, 0, 0)), perspective(0.5, 1, 0.1, 10), 0.1, 10, False,
-                    [[0, 0, 0, 1.0]])  # fmt: skip
+    fr = FrameInput(
+        3, 3, look_at((0, -3, 0), (0, 0, 0)), perspective(0.5, 1, 0.1, 10), 0.1, 10, False, [[0, 0, 0, 1.0]]
+    )
     p = gpu(fr, ChainConfig(levels=5, samples=8, radius_scale=8.0))
     check_ranges(p, fr)
     assert np.all(p["AO"] == 1)

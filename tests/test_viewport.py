@@ -3,9 +3,10 @@ shell around frame_from_view + the same chain; here that path gets viewport-like
 
 import numpy as np
 import pytest
-from helpers import BG_DEPTH, assert_finite
 
 from pointao.pointao_addon.core.frame import ChainConfig, clip_from_projection
+
+from helpers import BG_DEPTH, assert_finite
 
 
 def scene_with_points(bpy, scene, ortho):
@@ -133,8 +134,9 @@ def test_viewport_redraws_reuse_the_arrays_of_unchanged_geometry(blender, clean_
         np.testing.assert_array_equal(p2[name], pf[name])
     a.location.x += 1.0
     bpy.context.view_layer.update()
-    f3 = frame_from_view(bpy.context.evaluated_depsgraph_get(), 32, 24, view2, window, True, cache, versions,
-                         previous=f2)  # fmt: skip
+    f3 = frame_from_view(
+        bpy.context.evaluated_depsgraph_get(), 32, 24, view2, window, True, cache, versions, previous=f2
+    )
     assert f3.points is not f2.points and f3.geometry_key != f2.geometry_key
     np.testing.assert_allclose(f3.points[:, 0], f2.points[:, 0] + 1.0, atol=1e-5)
 

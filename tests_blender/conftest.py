@@ -57,8 +57,9 @@ def extension(name: str):
 
 def run_blender(args, timeout=300, env=None) -> subprocess.CompletedProcess:
     """Another Blender process with this HOME (so the same installed extension)."""
-    proc = subprocess.run([BLENDER, *args], capture_output=True, text=True, timeout=timeout,
-                          env={**os.environ, **(env or {})})  # fmt: skip
+    proc = subprocess.run(
+        [BLENDER, *args], capture_output=True, text=True, timeout=timeout, env={**os.environ, **(env or {})}
+    )
     proc.log = proc.stdout + proc.stderr
     return proc
 
@@ -77,8 +78,11 @@ class Display:
         self.number = next(n for n in range(77, 120) if not Path(f"/tmp/.X{n}-lock").exists())
         self.lock = Path(f"/tmp/.X{self.number}-lock")
         log = open(OUT / f"xvfb-{self.number}.log", "w")  # noqa: SIM115 (closed with the server)
-        self.proc = subprocess.Popen(["Xvfb", f":{self.number}", "-screen", "0", f"{size[0]}x{size[1]}x24",
-                                      "-nolisten", "tcp"], stdout=log, stderr=log)  # fmt: skip
+        self.proc = subprocess.Popen(
+            ["Xvfb", f":{self.number}", "-screen", "0", f"{size[0]}x{size[1]}x24", "-nolisten", "tcp"],
+            stdout=log,
+            stderr=log,
+        )
         socket = Path(f"/tmp/.X11-unix/X{self.number}")
         for _ in range(100):
             if socket.exists() and self.lock.exists():

@@ -25,8 +25,12 @@ def seen(probe, region, rv3d, ob):
     px = view3d_utils.location_3d_to_region_2d(region, rv3d, centre)
     inside = px is not None and 0 <= px.x < region.width and 0 <= px.y < region.height
     background = importlib.import_module(f"{gui_probe.ADDON}.pointao_addon.core.contract").PASS_BACKGROUND_DEPTH
-    return {"foreground": float((depth < background).mean()), "centre_in_region": bool(inside),
-            "view_distance": rv3d.view_distance, "clip_end": rv3d.clip_end if hasattr(rv3d, "clip_end") else None}  # fmt: skip
+    return {
+        "foreground": float((depth < background).mean()),
+        "centre_in_region": bool(inside),
+        "view_distance": rv3d.view_distance,
+        "clip_end": rv3d.clip_end if hasattr(rv3d, "clip_end") else None,
+    }
 
 
 def steps():
@@ -99,8 +103,9 @@ def colour_spread(window, area, region, space):
     off = gpu.types.GPUOffScreen(region.width, region.height)
     try:
         rv3d = space.region_3d
-        off.draw_view3d(scene, window.view_layer, space, region, rv3d.view_matrix, rv3d.window_matrix,
-                        do_color_management=True)  # fmt: skip
+        off.draw_view3d(
+            scene, window.view_layer, space, region, rv3d.view_matrix, rv3d.window_matrix, do_color_management=True
+        )
         px = np.asarray(off.texture_color.read().to_list(), np.float32).reshape(-1, 4)
     finally:
         off.free()

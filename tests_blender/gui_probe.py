@@ -86,12 +86,18 @@ class Probe:
             t1 = time.perf_counter()
             renderer, frame, config = probe._last_render or (None, None, None)
             full = renderer is not None and engine._viewport.get("full") is renderer
-            draw = {"t0": t0, "t1": t1, "full": full, "frame": depsgraph.scene.frame_current,
-                    "region": [context.region.width, context.region.height],
-                    "size": [frame.width, frame.height] if frame else None,
-                    "levels": config.levels if config else None,
-                    "collect": probe._spent.get("collect"), "chain": probe._spent.get("chain"),
-                    "stages": probe._spent.get("stages")}  # fmt: skip
+            draw = {
+                "t0": t0,
+                "t1": t1,
+                "full": full,
+                "frame": depsgraph.scene.frame_current,
+                "region": [context.region.width, context.region.height],
+                "size": [frame.width, frame.height] if frame else None,
+                "levels": config.levels if config else None,
+                "collect": probe._spent.get("collect"),
+                "chain": probe._spent.get("chain"),
+                "stages": probe._spent.get("stages"),
+            }
             if full and probe.capture_names:
                 probe.captured = renderer.read_passes(frame, probe.capture_names)
                 probe.capture_names = None

@@ -97,9 +97,11 @@ def steps():
 
     # panels
     props = gui_probe.area_of("PROPERTIES", window)
-    hooks = [(bpy.types.RENDER_PT_pointao, record_panel("RENDER_PT_pointao")),
-             (bpy.types.VIEWLAYER_PT_pointao_passes, record_panel("VIEWLAYER_PT_pointao_passes")),
-             (bpy.types.RENDER_PT_pointao_compositing, record_panel("RENDER_PT_pointao_compositing"))]  # fmt: skip
+    hooks = [
+        (bpy.types.RENDER_PT_pointao, record_panel("RENDER_PT_pointao")),
+        (bpy.types.VIEWLAYER_PT_pointao_passes, record_panel("VIEWLAYER_PT_pointao_passes")),
+        (bpy.types.RENDER_PT_pointao_compositing, record_panel("RENDER_PT_pointao_compositing")),
+    ]
     for panel, fn in hooks:
         panel.append(fn)
     camera = scene.camera

@@ -50,8 +50,16 @@ def build_series_scene(blend: Path, xyz: Path, size=(128, 96)) -> Path:
     bs = extension("pointao_addon.blender.blender_scene")
     corners = np.array([ob.matrix_world @ Vector(c) for c in ob.bound_box])
     lo, hi = corners.min(axis=0) - 2.0, corners.max(axis=0) + 2.0
-    floor = np.array([[lo[0] - 10, lo[1] - 10, lo[2]], [hi[0] + 10, lo[1] - 10, lo[2]], [hi[0] + 10, hi[1] + 10, lo[2]],
-                      [lo[0] - 10, lo[1] - 10, lo[2]], [hi[0] + 10, hi[1] + 10, lo[2]], [lo[0] - 10, hi[1] + 10, lo[2]]])  # fmt: skip
+    floor = np.array(
+        [
+            [lo[0] - 10, lo[1] - 10, lo[2]],
+            [hi[0] + 10, lo[1] - 10, lo[2]],
+            [hi[0] + 10, hi[1] + 10, lo[2]],
+            [lo[0] - 10, lo[1] - 10, lo[2]],
+            [hi[0] + 10, hi[1] + 10, lo[2]],
+            [lo[0] - 10, hi[1] + 10, lo[2]],
+        ]
+    )
     bs.surface_object("floor", floor, (0.7, 0.7, 0.7, 1.0))
     bs.frame_camera(scene, lo, hi, azimuth=-40.0, elevation=30.0)
     bs.set_world_color(scene, (0.8, 0.85, 0.9))
@@ -59,8 +67,9 @@ def build_series_scene(blend: Path, xyz: Path, size=(128, 96)) -> Path:
     return blend
 
 
-def render_in_process(blend: Path, frame: int, png: Path | None = None, size=None,
-                      passes=("Combined", "AO"), antialias: str | None = None) -> dict:  # fmt: skip
+def render_in_process(
+    blend: Path, frame: int, png: Path | None = None, size=None, passes=("Combined", "AO"), antialias: str | None = None
+) -> dict:
     """Render ``frame`` of ``blend`` in this Blender (bpy.ops.render.render), optionally to a
     PNG, with the file's Anti-Aliasing unless ``antialias`` is given; returns the float passes
     the engine produced (its capture hook)."""

@@ -18,8 +18,15 @@ sys.path.insert(0, str(ROOT.parent))
 from pointao.importers import read  # noqa: E402
 from pointao.importers.spacing import automatic_radius, nearest_distances  # noqa: E402
 
-FILES = ("laspy/autzen_trim.laz", "laspy/vegetation_1_3.las", "laspy/simple.las", "e57/pipeSpherical.e57",
-         "e57/bunnyFloat.e57", "assimp/Wuson.ply", "mdanalysis/example_longer.gsd")  # fmt: skip
+FILES = (
+    "laspy/autzen_trim.laz",
+    "laspy/vegetation_1_3.las",
+    "laspy/simple.las",
+    "e57/pipeSpherical.e57",
+    "e57/bunnyFloat.e57",
+    "assimp/Wuson.ply",
+    "mdanalysis/example_longer.gsd",
+)
 
 
 def main():

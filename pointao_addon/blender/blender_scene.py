@@ -24,8 +24,13 @@ def points_object(name, positions, radii=None, colors=None, collection=None):
     n = len(pos)
     mesh = bpy.data.meshes.new(name)
     try:
-        write_points(mesh, pos - origin, None if radii is None else np.broadcast_to(radii, n),
-                     None if colors is None else np.broadcast_to(colors, (n, 4)), {})  # fmt: skip
+        write_points(
+            mesh,
+            pos - origin,
+            None if radii is None else np.broadcast_to(radii, n),
+            None if colors is None else np.broadcast_to(colors, (n, 4)),
+            {},
+        )
         ob = bpy.data.objects.new(name, mesh)
     except Exception:
         bpy.data.meshes.remove(mesh)

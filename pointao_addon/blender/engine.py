@@ -171,8 +171,16 @@ class PointAORenderEngine(bpy.types.RenderEngine):
         if cap is not None:
             cap.renders += 1
             cap.last = RenderReport(
-                passes=passes, frames=frames, sync_ms=sync_ms, points=frame.point_count, skipped=frame.skipped,
-                stages=stage_names, draw_calls=draw_calls, frame=frame, config=config, read=sorted(wanted),
+                passes=passes,
+                frames=frames,
+                sync_ms=sync_ms,
+                points=frame.point_count,
+                skipped=frame.skipped,
+                stages=stage_names,
+                draw_calls=draw_calls,
+                frame=frame,
+                config=config,
+                read=sorted(wanted),
                 tiles=tiles,
             )
 
@@ -188,8 +196,12 @@ class PointAORenderEngine(bpy.types.RenderEngine):
         scene = depsgraph.scene
         region, rv3d = context.region, context.region_data
         config = scene.pointao.chain_config(scene)
-        view_key = (tuple(map(tuple, rv3d.view_matrix)), tuple(map(tuple, rv3d.window_matrix)), region.width,
-                    region.height)  # fmt: skip
+        view_key = (
+            tuple(map(tuple, rv3d.view_matrix)),
+            tuple(map(tuple, rv3d.window_matrix)),
+            region.width,
+            region.height,
+        )
         now = time.monotonic()
         if self._last_view is not None and view_key != self._last_view:
             self._moved_at = now
@@ -200,8 +212,17 @@ class PointAORenderEngine(bpy.types.RenderEngine):
             width, height = max(1, width // 2), max(1, height // 2)
             config = preview_config(config, scene.pointao.navigation_point_budget)
             self._schedule_refine()
-        frame = frame_from_view(depsgraph, width, height, rv3d.view_matrix, rv3d.window_matrix, rv3d.is_perspective,
-                                cache=self._parts, versions=self._versions, previous=self._frame)  # fmt: skip
+        frame = frame_from_view(
+            depsgraph,
+            width,
+            height,
+            rv3d.view_matrix,
+            rv3d.window_matrix,
+            rv3d.is_perspective,
+            cache=self._parts,
+            versions=self._versions,
+            previous=self._frame,
+        )
         self._frame = frame
         key = "preview" if navigating else "full"
         renderer = self._viewport.get(key)
@@ -214,9 +235,10 @@ class PointAORenderEngine(bpy.types.RenderEngine):
         shader = gpu.shader.from_builtin("IMAGE")
         if self._display_batch is None:
             self._display_batch = batch_for_shader(
-                shader, "TRI_FAN",
+                shader,
+                "TRI_FAN",
                 {"pos": ((0, 0), (1, 0), (1, 1), (0, 1)), "texCoord": ((0, 0), (1, 0), (1, 1), (0, 1))},
-            )  # fmt: skip
+            )
         gpu.matrix.push()
         gpu.matrix.load_identity()
         gpu.matrix.push_projection()

@@ -32,12 +32,6 @@ RENDER_COLOR = "pointao_color"  # the copy of 'color' on the point cloud that th
 _SERIES: dict = {}  # source path -> PointSet of frame 0 (holds the frame index, not the frames)
 
 
-
-
-
-
-
-
 # ------------------------------------------------------------------ Blender data
 MESH_SPHERES = "Mesh Spheres"  # the node group's switch: a sphere mesh per point instead of a point cloud
 HAS_COLOR = "pointao_has_color"  # 1 where the points carry 'color'; the material falls back to the object colour
@@ -59,8 +53,12 @@ def mesh_to_points_group():
     ng.nodes.clear()
     ng.interface.clear()
     ng.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    sw_in = ng.interface.new_socket(MESH_SPHERES, in_out="INPUT", socket_type="NodeSocketBool",
-                                    description="A low-poly sphere mesh per point (Workbench's Attribute colours)")  # fmt: skip
+    sw_in = ng.interface.new_socket(
+        MESH_SPHERES,
+        in_out="INPUT",
+        socket_type="NodeSocketBool",
+        description="A low-poly sphere mesh per point (Workbench's Attribute colours)",
+    )
     sw_in.default_value = False
     ng.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
     nodes, link = ng.nodes, ng.links.new
@@ -117,8 +115,10 @@ def mesh_to_points_group():
 
 def set_mesh_spheres(ob, on: bool):
     """Switch an imported object between a point cloud and a sphere mesh per point."""
-    mod = next((m for m in ob.modifiers if m.type == "NODES" and m.node_group is not None
-                and m.node_group.name == GN_GROUP), None)  # fmt: skip
+    mod = next(
+        (m for m in ob.modifiers if m.type == "NODES" and m.node_group is not None and m.node_group.name == GN_GROUP),
+        None,
+    )
     if mod is not None:
         mod[mod.node_group.interface.items_tree[MESH_SPHERES].identifier] = bool(on)
         ob.update_tag()
@@ -159,26 +159,6 @@ def write_points(mesh, local, radii, colors, attributes):
                 a = mesh.attributes.new(_attribute_name(f"{name}_{k}"), "FLOAT", "POINT")
                 a.data.foreach_set("value", np.ascontiguousarray(v[:, k], np.float32))
     mesh.update()
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
 
 
 # Georeference: the convention of BlenderGIS, the GIS add-on Blender users know. The scene's
@@ -352,8 +332,6 @@ def import_steps(context, filepath, opt: Options | None = None, pointset=None):
     return ob, msg
 
 
-
-
 def import_points(context, filepath, opt: Options | None = None, pointset=None):
     """The whole import at once, with the window manager's progress indicator."""
     wm = context.window_manager
@@ -396,8 +374,9 @@ def load_frame(ob, index: int):
     first = _first_frame(ob)
     ps = first if index == 0 else first.load_frame(index)
     legend = (st.color_min, st.color_max)
-    _, _, pos, radii, colors, attrs, _, fixed = frame_arrays(ps, opt, ob["pointao_source"], st.auto_radius or None,
-                                                             legend)  # fmt: skip
+    _, _, pos, radii, colors, attrs, _, fixed = frame_arrays(
+        ps, opt, ob["pointao_source"], st.auto_radius or None, legend
+    )
     rewrite_points(ob, pos, radii, colors, attrs)
     ob["pointao_frame_loaded"] = index
     if "pointao_frame_error" in ob:
@@ -459,20 +438,28 @@ def ensure_frame_handler():
 
 # ------------------------------------------------------------------ operator, menu, drag and drop
 RADIUS_ITEMS = (
-    ("AUTO", "Automatic", "From the file (radius column, van der Waals radius of the element), else from the "
-                          "point spacing (0.7 x the median nearest-neighbour distance)"),
+    (
+        "AUTO",
+        "Automatic",
+        "From the file (radius column, van der Waals radius of the element), else from the "
+        "point spacing (0.7 x the median nearest-neighbour distance)",
+    ),
     ("CONSTANT", "Constant", "The same radius for every point (0: from the point spacing)"),
     ("ATTRIBUTE", "Attribute", "Take the radius from a named column"),
     ("TYPES", "Per Type", "Radii per species or type ('O=1.52, H=1.2' or '1=0.5 2=0.3'); other types automatic"),
-)  # fmt: skip
+)
 COLOR_ITEMS = (
-    ("AUTO", "Automatic", "The file's colours; without them (or all black) CPK colours for elements, elevation "
-                          "for LIDaR scans, categories by species/type/classification"),
+    (
+        "AUTO",
+        "Automatic",
+        "The file's colours; without them (or all black) CPK colours for elements, elevation "
+        "for LIDaR scans, categories by species/type/classification",
+    ),
     ("ATTRIBUTE", "Attribute", "Colour by a named attribute (or x, y, z) through a colour map"),
     ("ELEVATION", "Elevation", "Colour by z through a colour map"),
     ("CONSTANT", "Constant", "One colour for every point"),
     ("NONE", "None", "Use the object colour"),
-)  # fmt: skip
+)
 AXIS_ITEMS = tuple((a, a.replace("NEGATIVE_", "-"), "") for a in AXES)
 
 
@@ -493,36 +480,59 @@ def option_properties() -> dict:
         "radius_attribute": StringProperty(name="Radius Attribute", default=D["radius_attribute"]),
         "radius_scale": FloatProperty(name="Radius Scale", default=D["radius_scale"], min=0.0, soft_max=10.0),
         "type_radii": StringProperty(
-            name="Type Radii", default=D["type_radii"],
+            name="Type Radii",
+            default=D["type_radii"],
             description="label=radius pairs for the Per Type radius, such as 'O=1.52, H=1.2' or '1=0.5 2=0.3' "
-                        "(species, type, element or classification)"),
+            "(species, type, element or classification)",
+        ),
         "color_mode": EnumProperty(name="Colour", items=COLOR_ITEMS, default=D["color_mode"]),
         "color_attribute": StringProperty(name="Colour Attribute", default=D["color_attribute"]),
-        "colormap": EnumProperty(name="Colour Map", items=[(n, n.title(), "") for n in colormaps.NAMES],
-                                 default=D["colormap"]),
-        "color_constant": FloatVectorProperty(name="Point Colour", subtype="COLOR", size=4, min=0.0, max=1.0,
-                                              default=D["color_constant"], description="The Constant colour"),
-        "color_range_user": BoolProperty(name="Own Colour Range", default=False,
-                                         description="Map the colours over this range (else frame 0's range)"),
+        "colormap": EnumProperty(
+            name="Colour Map", items=[(n, n.title(), "") for n in colormaps.NAMES], default=D["colormap"]
+        ),
+        "color_constant": FloatVectorProperty(
+            name="Point Colour",
+            subtype="COLOR",
+            size=4,
+            min=0.0,
+            max=1.0,
+            default=D["color_constant"],
+            description="The Constant colour",
+        ),
+        "color_range_user": BoolProperty(
+            name="Own Colour Range", default=False, description="Map the colours over this range (else frame 0's range)"
+        ),
         "color_min": FloatProperty(name="Colour Min", default=0.0),
         "color_max": FloatProperty(name="Colour Max", default=1.0),
         "every_nth": IntProperty(name="Every Nth", default=D["every_nth"], min=1),
         "fraction": FloatProperty(name="Random Fraction", default=D["fraction"], min=0.0, max=1.0, subtype="FACTOR"),
         "max_count": IntProperty(name="Maximum Count", description="0: no limit", default=D["max_count"], min=0),
-        "use_crop": BoolProperty(name="Crop", default=False, description="Keep the points inside a box "
-                                                                          "(the file's coordinates)"),
+        "use_crop": BoolProperty(
+            name="Crop", default=False, description="Keep the points inside a box (the file's coordinates)"
+        ),
         "crop_min": FloatVectorProperty(name="Crop Min", size=3, default=(-1e9, -1e9, -1e9)),
         "crop_max": FloatVectorProperty(name="Crop Max", size=3, default=(1e9, 1e9, 1e9)),
-        "forward_axis": EnumProperty(name="Forward Axis", items=AXIS_ITEMS, default=D["forward_axis"],
-                                     description="The file's axis that becomes Blender's Y (forward)"),
-        "up_axis": EnumProperty(name="Up Axis", items=AXIS_ITEMS, default=D["up_axis"],
-                                description="The file's axis that becomes Blender's Z (up); Y for a Y-up scan"),
+        "forward_axis": EnumProperty(
+            name="Forward Axis",
+            items=AXIS_ITEMS,
+            default=D["forward_axis"],
+            description="The file's axis that becomes Blender's Y (forward)",
+        ),
+        "up_axis": EnumProperty(
+            name="Up Axis",
+            items=AXIS_ITEMS,
+            default=D["up_axis"],
+            description="The file's axis that becomes Blender's Z (up); Y for a Y-up scan",
+        ),
         "mesh_spheres": BoolProperty(
-            name="Mesh Spheres", default=D["mesh_spheres"], update=_mesh_spheres_changed,
+            name="Mesh Spheres",
+            default=D["mesh_spheres"],
+            update=_mesh_spheres_changed,
             description="Make each point a small sphere mesh (12 vertices, 20 triangles) so that Workbench's "
-                        "Attribute colour (Solid shading) shows the colours; Blender's Workbench draws point "
-                        "clouds in one colour. Cycles, EEVEE and PointAO render true spheres without it"),
-    }  # fmt: skip
+            "Attribute colour (Solid shading) shows the colours; Blender's Workbench draws point "
+            "clouds in one colour. Cycles, EEVEE and PointAO render true spheres without it",
+        ),
+    }
 
 
 class PointAOImportSettings(bpy.types.PropertyGroup):
@@ -531,9 +541,10 @@ class PointAOImportSettings(bpy.types.PropertyGroup):
 
     __annotations__ = {
         **option_properties(),
-        "auto_radius": FloatProperty(name="Automatic Radius", default=0.0, precision=5,
-                                     description="From frame 0's point spacing (0: not used)"),
-    }  # fmt: skip
+        "auto_radius": FloatProperty(
+            name="Automatic Radius", default=0.0, precision=5, description="From frame 0's point spacing (0: not used)"
+        ),
+    }
 
 
 # the field each radius and colour mode uses
@@ -742,8 +753,6 @@ class OBJECT_PT_pointao_import(bpy.types.Panel):
         layout.operator(OBJECT_OT_pointao_apply_import.bl_idname, icon="FILE_REFRESH")
 
 
-
-
 def frame_new_object(context, ob):
     """Frame ``ob`` in every 3D view of the window and fit the views' clip start to it (the
     clip end only grows, so the rest of the scene stays in view). Does nothing without a
@@ -766,8 +775,13 @@ def frame_new_object(context, ob):
     return True
 
 
-classes = (PointAOImportSettings, IMPORT_SCENE_OT_pointao_points, POINTAO_FH_import, OBJECT_OT_pointao_apply_import,
-           OBJECT_PT_pointao_import)  # fmt: skip
+classes = (
+    PointAOImportSettings,
+    IMPORT_SCENE_OT_pointao_points,
+    POINTAO_FH_import,
+    OBJECT_OT_pointao_apply_import,
+    OBJECT_PT_pointao_import,
+)
 
 
 def register():

@@ -98,8 +98,12 @@ class RENDER_PT_pointao(PointAOPanel, bpy.types.Panel):
         if s.method in ("POINTAO", "GTAO"):
             col.prop(s, "preset")
             r = context.scene.render
-            note = preset_note(s.preset, int(r.resolution_x * r.resolution_percentage / 100),
-                               int(r.resolution_y * r.resolution_percentage / 100), int(s.antialias))  # fmt: skip
+            note = preset_note(
+                s.preset,
+                int(r.resolution_x * r.resolution_percentage / 100),
+                int(r.resolution_y * r.resolution_percentage / 100),
+                int(s.antialias),
+            )
             if note:
                 col.label(text=note, icon="INFO")
             sub = col.column(align=True)

@@ -43,7 +43,9 @@ def blender_property(s: Setting):
 
 def chain_value(s: Setting, value):
     """A property's value as ChainConfig holds it (a number chosen from a list is an int)."""
-    return int(value) if s.kind == "enum" and isinstance(s.default, int) else tuple(value) if s.kind == "vector" else value
+    return (
+        int(value) if s.kind == "enum" and isinstance(s.default, int) else tuple(value) if s.kind == "vector" else value
+    )
 
 
 class PointAOSettings(bpy.types.PropertyGroup):

@@ -137,8 +137,12 @@ def collect(depsgraph, default_radius: float, cache: dict | None = None, version
         if ob.type not in ("MESH", "POINTCLOUD"):
             continue
         ident = (ob.name, tuple(inst.persistent_id) if inst.is_instance else ())
-        stamp = ((versions or {}).get(ob.name, 0), (versions or {}).get("", 0),
-                 np.array(inst.matrix_world, np.float64).tobytes(), default_radius)  # fmt: skip
+        stamp = (
+            (versions or {}).get(ob.name, 0),
+            (versions or {}).get("", 0),
+            np.array(inst.matrix_world, np.float64).tobytes(),
+            default_radius,
+        )
         hit = cache.get(ident) if cache is not None else None
         if hit is not None and hit[0] == stamp:
             part = hit[1]
@@ -183,8 +187,22 @@ def collect_geometry(depsgraph, default_radius: float):
 
 def _frame(geo: Geometry, width, height, view, proj, near, far, ortho) -> FrameInput:
     pts, cols, tpos, tnor, tcol = geo.arrays()
-    return FrameInput(width, height, view, proj, near, far, ortho, pts, cols, tpos, tnor, tcol,
-                      geometry_key=geo.key, point_batches=geo.batches)  # fmt: skip
+    return FrameInput(
+        width,
+        height,
+        view,
+        proj,
+        near,
+        far,
+        ortho,
+        pts,
+        cols,
+        tpos,
+        tnor,
+        tcol,
+        geometry_key=geo.key,
+        point_batches=geo.batches,
+    )
 
 
 def render_size(scene) -> tuple[int, int]:
@@ -218,8 +236,17 @@ def frame_from_scene(depsgraph, width: int, height: int, camera=None) -> FrameIn
     return _frame(geo, width, height, view, perspective(fov, width / height, near, far), near, far, False)
 
 
-def frame_from_view(depsgraph, width, height, view_matrix, window_matrix, is_perspective, cache=None,
-                    versions=None, previous: FrameInput | None = None) -> FrameInput:  # fmt: skip
+def frame_from_view(
+    depsgraph,
+    width,
+    height,
+    view_matrix,
+    window_matrix,
+    is_perspective,
+    cache=None,
+    versions=None,
+    previous: FrameInput | None = None,
+) -> FrameInput:
     """A FrameInput from a 3D viewport's matrices and region size (what view_draw gets),
     handed to the same chain the final render uses. ``cache``/``versions``: see ``collect``.
     ``previous``: the last redraw's frame; when the geometry's key is unchanged (the key the

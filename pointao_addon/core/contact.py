@@ -104,8 +104,12 @@ def form_factor(s: np.ndarray, h: np.ndarray) -> np.ndarray:
     i = np.minimum(fs.astype(np.int64), n_s - 2)
     j = np.minimum(fh.astype(np.int64), n_h - 2)
     a, b = fs - i, fh - j
-    return (tab[i, j] * (1 - a) * (1 - b) + tab[i + 1, j] * a * (1 - b) + tab[i, j + 1] * (1 - a) * b
-            + tab[i + 1, j + 1] * a * b)  # fmt: skip
+    return (
+        tab[i, j] * (1 - a) * (1 - b)
+        + tab[i + 1, j] * a * (1 - b)
+        + tab[i, j + 1] * (1 - a) * b
+        + tab[i + 1, j + 1] * a * b
+    )
 
 
 def log_visibility(x, rho, mu, reach=CONTACT_RADII):
@@ -151,8 +155,9 @@ def pair_tables(reach, rows):
 
 def _lookup(x, rho, reach):
     grid = np.log(_TABLE_RHO)
-    fi = np.clip(np.interp(np.log(np.clip(rho, _TABLE_RHO[0], _TABLE_RHO[-1])), grid, np.arange(len(grid))),
-                 0, len(grid) - 1)  # fmt: skip
+    fi = np.clip(
+        np.interp(np.log(np.clip(rho, _TABLE_RHO[0], _TABLE_RHO[-1])), grid, np.arange(len(grid))), 0, len(grid) - 1
+    )
     i0 = np.minimum(np.floor(fi).astype(np.int64), len(grid) - 2)
     wr = fi - i0
     used = np.unique(i0)

@@ -52,13 +52,36 @@ UPSAMPLE_FLOOR = 1.0e-4  # weight every accepted low-resolution texel keeps (no 
 
 # the constants above that reach GLSL as #defines (floats written so GLSL reads a float)
 SHARED = (
-    "MAX_LEVELS", "MAX_SAMPLES", "PATTERN_SIDE", "PATTERN_CELLS", "PATTERN", "BACKGROUND_Z", "DEPTH_START",
-    "PASS_BACKGROUND_DEPTH", "NEAR_STEPS",
-    "FAR_STEPS", "GOLDEN", "JITTER", "GTAO_STEPS", "GTAO_FADE", "SURFACE_MARK", "SURFACE_THICKNESS",
-    "OWN_SPHERE", "LAYER_TEXELS", "CONTACT_PX_LO", "CONTACT_PX_HI", "SPRITE_MARGIN", "BLUR_POWER_MAX",
-    "BLUR_SPHERE_PX", "BLUR_POWER_MIN", "BLUR_SOFT_PX", "BLUR_GAP_PX", "UPSAMPLE_GAP_PX", "UPSAMPLE_FLOOR",
+    "MAX_LEVELS",
+    "MAX_SAMPLES",
+    "PATTERN_SIDE",
+    "PATTERN_CELLS",
+    "PATTERN",
+    "BACKGROUND_Z",
+    "DEPTH_START",
+    "PASS_BACKGROUND_DEPTH",
+    "NEAR_STEPS",
+    "FAR_STEPS",
+    "GOLDEN",
+    "JITTER",
+    "GTAO_STEPS",
+    "GTAO_FADE",
+    "SURFACE_MARK",
+    "SURFACE_THICKNESS",
+    "OWN_SPHERE",
+    "LAYER_TEXELS",
+    "CONTACT_PX_LO",
+    "CONTACT_PX_HI",
+    "SPRITE_MARGIN",
+    "BLUR_POWER_MAX",
+    "BLUR_SPHERE_PX",
+    "BLUR_POWER_MIN",
+    "BLUR_SOFT_PX",
+    "BLUR_GAP_PX",
+    "UPSAMPLE_GAP_PX",
+    "UPSAMPLE_FLOOR",
     "CONTACT_RADII",
-)  # fmt: skip
+)
 
 # ---------------------------------------------------------------- uniform blocks
 # (member, GLSL type, array length or 0, what it holds). Only vec4 and mat4 members, so the

@@ -174,17 +174,20 @@ def lidar(n: int = DEFAULT_SIZES["lidar"], seed: int = 3) -> DemoScene:
 
     m = counts["cables"]
     cx = rng.uniform(-half_x * 0.92, half_x * 0.92, m)
-    sag = np.where(np.abs(cx) < tower_x, deck_z + 8 + (tower_top - deck_z - 8) * (cx / tower_x) ** 2,
-                   tower_top - (np.abs(cx) - tower_x) * 0.42)  # fmt: skip
+    sag = np.where(
+        np.abs(cx) < tower_x,
+        deck_z + 8 + (tower_top - deck_z - 8) * (cx / tower_x) ** 2,
+        tower_top - (np.abs(cx) - tower_x) * 0.42,
+    )
     cy = rng.choice([-leg_y, leg_y], m) + rng.normal(scale=0.3, size=m)
     parts.append(np.column_stack([cx, cy, sag + rng.normal(scale=0.3, size=m)]))
     cols.append(np.tile(orange * 0.9, (m, 1)))
 
     m = counts["trees"]
     clumps = 14
-    centres = np.column_stack([
-        rng.choice([-1, 1], clumps) * rng.uniform(380, 560, clumps), rng.uniform(-300, 300, clumps)
-    ])  # fmt: skip
+    centres = np.column_stack(
+        [rng.choice([-1, 1], clumps) * rng.uniform(380, 560, clumps), rng.uniform(-300, 300, clumps)]
+    )
     trees_per = 22
     tree_xy = (centres[:, None, :] + rng.normal(scale=22, size=(clumps, trees_per, 2))).reshape(-1, 2)
     crown = rng.uniform(4, 9, len(tree_xy))

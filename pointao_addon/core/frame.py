@@ -281,8 +281,9 @@ def orthographic(height: float, aspect: float, near: float, far: float) -> np.nd
 THREE_QUARTER = (-50.0, 28.0)  # (azimuth, elevation) in degrees of the default view of new scenes
 
 
-def three_quarter_view(lo, hi, fov_y, aspect, azimuth_deg=THREE_QUARTER[0], elevation_deg=THREE_QUARTER[1],
-                       margin=1.04):  # fmt: skip
+def three_quarter_view(
+    lo, hi, fov_y, aspect, azimuth_deg=THREE_QUARTER[0], elevation_deg=THREE_QUARTER[1], margin=1.04
+):
     """Camera pose framing a box [lo, hi] from a readable three-quarter view: the camera
     looks at the box centre from the given azimuth and elevation, as close as the eight
     corners allow. Returns (eye, view matrix, near, far)."""
@@ -296,8 +297,12 @@ def three_quarter_view(lo, hi, fov_y, aspect, azimuth_deg=THREE_QUARTER[0], elev
     tan_y = np.tan(0.5 * fov_y)
     tan_x = tan_y * aspect
     # a corner is inside when |x| <= tan_x * (dist - z) and |y| <= tan_y * (dist - z)
-    dist = float(np.max(np.concatenate([np.abs(cam[:, 0]) * margin / tan_x, np.abs(cam[:, 1]) * margin / tan_y]) +
-                        np.concatenate([cam[:, 2], cam[:, 2]])))  # fmt: skip
+    dist = float(
+        np.max(
+            np.concatenate([np.abs(cam[:, 0]) * margin / tan_x, np.abs(cam[:, 1]) * margin / tan_y])
+            + np.concatenate([cam[:, 2], cam[:, 2]])
+        )
+    )
     extent = float(np.linalg.norm(hi - lo))
     dist = max(dist, 1e-6 * max(extent, 1e-30), float(cam[:, 2].max()) + 1e-6 * max(extent, 1.0))
     eye = centre + dist * direction

@@ -66,17 +66,35 @@ def local_coordinates(pos, origin, in_place=False) -> np.ndarray:
     rows = n // 1024
     if pos.flags.c_contiguous and rows:
         wide = np.tile(origin, 1024)
-        np.subtract(pos[: rows * 1024].reshape(rows, 3072), wide, out=local[: rows * 1024].reshape(rows, 3072),
-                    casting="same_kind")  # fmt: skip
+        np.subtract(
+            pos[: rows * 1024].reshape(rows, 3072),
+            wide,
+            out=local[: rows * 1024].reshape(rows, 3072),
+            casting="same_kind",
+        )
         np.subtract(pos[rows * 1024 :], origin, out=local[rows * 1024 :], casting="same_kind")
     else:
         np.subtract(pos, origin, out=local, casting="same_kind")
     return local
 
 
-OPTION_FIELDS = ("radius_mode", "radius", "radius_attribute", "radius_scale", "type_radii", "color_mode",
-                 "color_attribute", "colormap", "color_constant", "every_nth", "fraction", "max_count", "forward_axis",
-                 "up_axis", "mesh_spheres")  # fmt: skip
+OPTION_FIELDS = (
+    "radius_mode",
+    "radius",
+    "radius_attribute",
+    "radius_scale",
+    "type_radii",
+    "color_mode",
+    "color_attribute",
+    "colormap",
+    "color_constant",
+    "every_nth",
+    "fraction",
+    "max_count",
+    "forward_axis",
+    "up_axis",
+    "mesh_spheres",
+)
 
 
 AXES = ("X", "Y", "Z", "NEGATIVE_X", "NEGATIVE_Y", "NEGATIVE_Z")
@@ -199,8 +217,9 @@ def color_source(ps, attrs, pos, opt: Options, path):
             return "map", (v if v.ndim == 1 else np.linalg.norm(v, axis=1)), name
         if name.lower() in POSITION_COLUMNS:
             return "map", pos[:, POSITION_COLUMNS[name.lower()]], name
-        raise ReaderError(path, f"no attribute {name!r} to colour by (there are: "
-                                f"{', '.join(list(attrs) + ['x', 'y', 'z'])})")  # fmt: skip
+        raise ReaderError(
+            path, f"no attribute {name!r} to colour by (there are: {', '.join(list(attrs) + ['x', 'y', 'z'])})"
+        )
     if opt.color_mode == "CONSTANT":
         return "rgb", np.broadcast_to(np.asarray(opt.color_constant, np.float32), (len(pos), 4))
     # AUTO: the file's colours unless they are all black (unset RGB), then CPK colours for
@@ -263,8 +282,10 @@ def point_values(ps, idx, opt: Options, path, auto_radius=None, color_range=None
     rot = axis_matrix(opt, path)
     if rot is not None:  # the file's axes to Blender's: positions and 3-vectors (normals, velocities)
         pos = np.asarray(pos, np.float64) @ rot.T
-        attrs = {k: (v @ rot.T).astype(v.dtype) if v.ndim == 2 and v.shape[1] == 3 and v.dtype.kind == "f" else v
-                 for k, v in attrs.items()}  # fmt: skip
+        attrs = {
+            k: (v @ rot.T).astype(v.dtype) if v.ndim == 2 and v.shape[1] == 3 and v.dtype.kind == "f" else v
+            for k, v in attrs.items()
+        }
         lo, hi = column_bounds(pos)
     else:
         lo, hi = ps.column_bounds() if isinstance(idx, slice) else column_bounds(pos)  # the kept points are finite
@@ -276,12 +297,16 @@ def point_values(ps, idx, opt: Options, path, auto_radius=None, color_range=None
         auto_radius = spacing_radius(pos)
     if opt.radius_mode == "ATTRIBUTE":
         if opt.radius_attribute not in ps.attributes:
-            raise ReaderError(path, f"no attribute {opt.radius_attribute!r} for the radius "
-                                    f"(there are: {', '.join(ps.attributes) or 'none'})")  # fmt: skip
+            raise ReaderError(
+                path,
+                f"no attribute {opt.radius_attribute!r} for the radius "
+                f"(there are: {', '.join(ps.attributes) or 'none'})",
+            )
         radii = np.asarray(ps.attributes[opt.radius_attribute], np.float64)[idx]
     elif opt.radius_mode == "CONSTANT" or ps.radii is None:
-        radii = np.full(count, opt.radius if opt.radius > 0 and opt.radius_mode == "CONSTANT" else auto_radius,
-                        np.float32)  # fmt: skip
+        radii = np.full(
+            count, opt.radius if opt.radius > 0 and opt.radius_mode == "CONSTANT" else auto_radius, np.float32
+        )
     else:
         radii = ps.radii[idx]
     if opt.radius_mode == "TYPES":
@@ -307,8 +332,9 @@ def frame_arrays(ps, opt: Options, path, auto_radius=None, color_range=None):
     """One frame's points by the options: (kept, non-finite, pos, radii, colors, attrs,
     bounds, fixed); see point_values."""
     thinned = "thinned" in ps.metadata  # every Nth and the crop already applied by the reader
-    idx, nonfinite = select(ps, 1 if thinned else opt.every_nth, opt.fraction, opt.max_count,
-                            None if thinned else opt.crop)  # fmt: skip
+    idx, nonfinite = select(
+        ps, 1 if thinned else opt.every_nth, opt.fraction, opt.max_count, None if thinned else opt.crop
+    )
     kept = ps.count if idx is None else len(idx)
     if kept == 0:
         raise ReaderError(path, "no points left to import" + (f" ({nonfinite} not finite)" if nonfinite else ""))

@@ -88,44 +88,117 @@ SETTINGS = (
     Setting("preset", "Quality", DEFAULT_PRESET, items=PRESET_ITEMS, chain=False),
     Setting("levels", "Levels", _LEVELS, "Pyramid levels (hemispheres) L", min=1, max=MAX_LEVELS, twin=True),
     Setting("samples", "Samples", _SAMPLES, "Samples S on every level", min=1, max=MAX_SAMPLES, twin=True),
-    Setting("r0", "Minimal Radius", 1.5, "r0 in the level radius z(P)(j^2 + j r0)/(1 - d)", min=0.0, soft_max=8.0,
-            twin=True),  # fmt: skip
-    Setting("radius_scale", "Radius Scale", 1.0, "Reach of the AO, relative to the scene size", min=0.0,
-            soft_max=8.0, twin=True),  # fmt: skip
-    Setting("strength", "Strength", 1.0, "1 is the physical estimate of Cycles' AO pass at the AO distance shown "
-            "below; k darkens as if every occluder were there k times", min=0.0, max=8.0, twin=True),  # fmt: skip
-    Setting("thickness", "Thickness", 1.0, "Depth an occluder spans behind its front in the far shells: its "
-            "spheres' diameter, or this many shell widths where the shell sees a clump of spheres (larger: denser "
-            "clumps, but halos behind thin sheets)", min=0.0, soft_max=4.0, twin=True),  # fmt: skip
-    Setting("depth_scaling", "Depth Scaling", 0.0, "c in the paper's 1/(1 - c d): the reach grows towards the back "
-            "of the scene. 0 keeps one AO distance everywhere, as Cycles does", min=0.0, max=MAX_DEPTH_SCALING,
-            twin=True),  # fmt: skip
+    Setting(
+        "r0", "Minimal Radius", 1.5, "r0 in the level radius z(P)(j^2 + j r0)/(1 - d)", min=0.0, soft_max=8.0, twin=True
+    ),
+    Setting(
+        "radius_scale",
+        "Radius Scale",
+        1.0,
+        "Reach of the AO, relative to the scene size",
+        min=0.0,
+        soft_max=8.0,
+        twin=True,
+    ),
+    Setting(
+        "strength",
+        "Strength",
+        1.0,
+        "1 is the physical estimate of Cycles' AO pass at the AO distance shown "
+        "below; k darkens as if every occluder were there k times",
+        min=0.0,
+        max=8.0,
+        twin=True,
+    ),
+    Setting(
+        "thickness",
+        "Thickness",
+        1.0,
+        "Depth an occluder spans behind its front in the far shells: its "
+        "spheres' diameter, or this many shell widths where the shell sees a clump of spheres (larger: denser "
+        "clumps, but halos behind thin sheets)",
+        min=0.0,
+        soft_max=4.0,
+        twin=True,
+    ),
+    Setting(
+        "depth_scaling",
+        "Depth Scaling",
+        0.0,
+        "c in the paper's 1/(1 - c d): the reach grows towards the back "
+        "of the scene. 0 keeps one AO distance everywhere, as Cycles does",
+        min=0.0,
+        max=MAX_DEPTH_SCALING,
+        twin=True,
+    ),
     Setting("blur", "Blur", True, "Depth-aware 4x4 blur of the AO"),
-    Setting("half_res_outer", "Half-Resolution Outer Levels", True, "Evaluate levels 2 and up at half resolution "
-            "and upsample them along depth edges (faster; level 1 keeps full resolution for the contact "
-            "shadows)"),  # fmt: skip
-    Setting("contact", "Sub-Pixel Contact", True, "Occlusion by each sphere's neighbours within 2 radii, computed "
-            "from the points (on the CPU, once per point set: about 1-3 s per 100,000 points) where spheres are "
-            "drawn smaller than 2 pixels, which screen space cannot resolve. Off while the view moves and for "
-            "objects of more than 2,000,000 points"),  # fmt: skip
-    Setting("antialias", "Anti-Aliasing", FINAL_ANTIALIAS, "Final renders: each pixel is the mean of n x n "
-            "sub-pixels (as Cycles and EEVEE filter theirs); the cost grows about as n^2. The viewport draws "
-            "without it", items=ANTIALIAS_ITEMS),  # fmt: skip
-    Setting("navigation_point_budget", "Navigation Point Budget", PREVIEW_POINT_BUDGET, "While the viewport's "
-            "view moves, draw about this many points, thinned evenly on screen with their spheres grown to keep "
-            "surfaces closed (0: every point). The still view and final renders draw every point; the AO reach "
-            "does not change", min=0, soft_max=20_000_000, chain=False),  # fmt: skip
-    Setting("ssao_radius", "SSAO Radius", 0.03, "Crytek SSAO radius, in scene diameters", min=0.0, soft_max=0.3,
-            twin=True),  # fmt: skip
+    Setting(
+        "half_res_outer",
+        "Half-Resolution Outer Levels",
+        True,
+        "Evaluate levels 2 and up at half resolution "
+        "and upsample them along depth edges (faster; level 1 keeps full resolution for the contact "
+        "shadows)",
+    ),
+    Setting(
+        "contact",
+        "Sub-Pixel Contact",
+        True,
+        "Occlusion by each sphere's neighbours within 2 radii, computed "
+        "from the points (on the CPU, once per point set: about 1-3 s per 100,000 points) where spheres are "
+        "drawn smaller than 2 pixels, which screen space cannot resolve. Off while the view moves and for "
+        "objects of more than 2,000,000 points",
+    ),
+    Setting(
+        "antialias",
+        "Anti-Aliasing",
+        FINAL_ANTIALIAS,
+        "Final renders: each pixel is the mean of n x n "
+        "sub-pixels (as Cycles and EEVEE filter theirs); the cost grows about as n^2. The viewport draws "
+        "without it",
+        items=ANTIALIAS_ITEMS,
+    ),
+    Setting(
+        "navigation_point_budget",
+        "Navigation Point Budget",
+        PREVIEW_POINT_BUDGET,
+        "While the viewport's "
+        "view moves, draw about this many points, thinned evenly on screen with their spheres grown to keep "
+        "surfaces closed (0: every point). The still view and final renders draw every point; the AO reach "
+        "does not change",
+        min=0,
+        soft_max=20_000_000,
+        chain=False,
+    ),
+    Setting(
+        "ssao_radius", "SSAO Radius", 0.03, "Crytek SSAO radius, in scene diameters", min=0.0, soft_max=0.3, twin=True
+    ),
     Setting("ssao_strength", "SSAO Strength", 1.0, min=0.0, max=8.0, twin=True),
-    Setting("default_radius", "Default Point Radius", 0.05, "Radius of points without a 'radius' attribute",
-            min=0.0, soft_max=10.0, chain=False),  # fmt: skip
-    Setting("light_direction", "Light Direction", (0.35, 0.45, 1.0), "Direction to the light, in view space "
-            "(x right, y up, z towards the viewer)", subtype="DIRECTION"),  # fmt: skip
+    Setting(
+        "default_radius",
+        "Default Point Radius",
+        0.05,
+        "Radius of points without a 'radius' attribute",
+        min=0.0,
+        soft_max=10.0,
+        chain=False,
+    ),
+    Setting(
+        "light_direction",
+        "Light Direction",
+        (0.35, 0.45, 1.0),
+        "Direction to the light, in view space (x right, y up, z towards the viewer)",
+        subtype="DIRECTION",
+    ),
     Setting("display", "Display", "COMBINED", items=DISPLAY_ITEMS, chain=False),
     Setting("show_scale_bar", "Scale Bar", False, "Draw a scale bar into the Combined pass", chain=False),
-    Setting("show_legend", "Colour Legend", False, "Draw the legend of an object coloured by an attribute (set at "
-            "import) into the Combined pass", chain=False),  # fmt: skip
+    Setting(
+        "show_legend",
+        "Colour Legend",
+        False,
+        "Draw the legend of an object coloured by an attribute (set at import) into the Combined pass",
+        chain=False,
+    ),
 )
 BY_NAME = {s.name: s for s in SETTINGS}
 DEFAULTS = {s.name: s.default for s in SETTINGS}

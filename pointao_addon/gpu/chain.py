@@ -153,8 +153,9 @@ class Renderer:
         self.geometry.upload(frame, self.shader(SURFACE_SPEC))
 
     # -- one frame -------------------------------------------------------------------
-    def render(self, frame: FrameInput, config: ChainConfig, timing: bool = False, upload: bool = True,
-               reuse: bool = True):  # fmt: skip
+    def render(
+        self, frame: FrameInput, config: ChainConfig, timing: bool = False, upload: bool = True, reuse: bool = True
+    ):
         """Run the chain; returns [(stage name, milliseconds)] for the stages that ran (GPU
         finished per stage when ``timing``).
 
@@ -250,8 +251,17 @@ def tile_frame(frame: FrameInput, x0: int, y0: int, x1: int, y1: int) -> FrameIn
     return frame_like(frame, x1 - x0, y1 - y0, m @ frame.proj)
 
 
-def render_tiled(renderer: Renderer, frame: FrameInput, config: ChainConfig, names, limit: int, margin: int = 256,
-                 factor: int = 1, timing: bool = False, stages: list | None = None):  # fmt: skip
+def render_tiled(
+    renderer: Renderer,
+    frame: FrameInput,
+    config: ChainConfig,
+    names,
+    limit: int,
+    margin: int = 256,
+    factor: int = 1,
+    timing: bool = False,
+    stages: list | None = None,
+):
     """Render an image larger than the GPU's largest texture in tiles of at most ``limit``
     pixels a side, each with ``margin`` extra pixels around it so AO samples near a tile's
     edge see the same neighbours as in one big image; the margins are cut away. ``frame`` may
@@ -287,8 +297,9 @@ def render_tiled(renderer: Renderer, frame: FrameInput, config: ChainConfig, nam
                     out[name] = np.zeros((h // factor, w // factor) + arr.shape[2:], np.float32)
                 xe, ye = min(x + step, w), min(y + step, h)
                 f = factor
-                out[name][y // f : ye // f, x // f : xe // f] = arr[(y - ey0) // f : (ye - ey0) // f,
-                                                                     (x - ex0) // f : (xe - ex0) // f]  # fmt: skip
+                out[name][y // f : ye // f, x // f : xe // f] = arr[
+                    (y - ey0) // f : (ye - ey0) // f, (x - ex0) // f : (xe - ex0) // f
+                ]
     if stages is not None:
         stages.extend(spent.items())
     renderer.tiles = tiles
@@ -332,8 +343,9 @@ def overlay_furniture(frame: FrameInput, config: ChainConfig, combined: np.ndarr
         canvas.fb = canvas.textures = None
 
 
-def render_passes(renderer: Renderer, frame: FrameInput, config: ChainConfig, names, limit: int,
-                  timing: bool = False) -> tuple[dict, list]:  # fmt: skip
+def render_passes(
+    renderer: Renderer, frame: FrameInput, config: ChainConfig, names, limit: int, timing: bool = False
+) -> tuple[dict, list]:
     """A final render's passes at the frame's size and its [(stage, ms)]: supersampled by
     ``config.antialias`` (sub-pixels per side) and resolved on the GPU, in tiles when the
     supersampled image is wider or taller than the GPU's largest texture ``limit`` or has more
@@ -353,8 +365,17 @@ def render_passes(renderer: Renderer, frame: FrameInput, config: ChainConfig, na
     renderer.tiles = 0  # one pass; render_tiled sets how many tiles
     if tiled:  # [(stage, ms summed over the tiles)]
         stages = []
-        passes = render_tiled(renderer, big, run_config, names, tile, margin=TILE_MARGIN * factor, factor=factor,
-                              timing=timing, stages=stages)  # fmt: skip
+        passes = render_tiled(
+            renderer,
+            big,
+            run_config,
+            names,
+            tile,
+            margin=TILE_MARGIN * factor,
+            factor=factor,
+            timing=timing,
+            stages=stages,
+        )
     else:
         stages = renderer.render(big, run_config, timing=timing, reuse=False)
         t0 = time.perf_counter()
@@ -365,4 +386,3 @@ def render_passes(renderer: Renderer, frame: FrameInput, config: ChainConfig, na
         passes["Combined"] = overlay_furniture(frame, config, passes["Combined"])
         stages.append(("furniture", (time.perf_counter() - t0) * 1e3))
     return passes, stages
-

@@ -64,8 +64,14 @@ def draw(target, frame, config):
                 length, bar_px = scale_bar_length(frame)
                 if bar_px >= 1:
                     x0, y0, t = 12 * px, 12 * px, 3 * px
-                    quad = [(x0, y0), (x0 + bar_px, y0), (x0 + bar_px, y0 + t), (x0, y0), (x0 + bar_px, y0 + t),
-                            (x0, y0 + t)]  # fmt: skip
+                    quad = [
+                        (x0, y0),
+                        (x0 + bar_px, y0),
+                        (x0 + bar_px, y0 + t),
+                        (x0, y0),
+                        (x0 + bar_px, y0 + t),
+                        (x0, y0 + t),
+                    ]
                     flat.bind()
                     flat.uniform_float("color", ink)
                     batch_for_shader(flat, "TRIS", {"pos": quad}).draw(flat)
@@ -79,8 +85,11 @@ def draw(target, frame, config):
                 pos, col = [], []
                 for i in range(steps):
                     ya, yb = y0 + bh * i / steps, y0 + bh * (i + 1) / steps
-                    for (x, y), c in zip([(x1 - bw, ya), (x1, ya), (x1, yb), (x1 - bw, ya), (x1, yb), (x1 - bw, yb)],
-                                         [i, i, i + 1, i, i + 1, i + 1], strict=True):  # fmt: skip
+                    for (x, y), c in zip(
+                        [(x1 - bw, ya), (x1, ya), (x1, yb), (x1 - bw, ya), (x1, yb), (x1 - bw, yb)],
+                        [i, i, i + 1, i, i + 1, i + 1],
+                        strict=True,
+                    ):
                         pos.append((x, y))
                         col.append(tuple(cols[c]))
                 smooth = gpu.shader.from_builtin("SMOOTH_COLOR")

@@ -260,8 +260,14 @@ class PointBatch:
         view = frame.view_local()
         clip = np.concatenate([grown, np.ones(grown.shape[:2] + (1,))], axis=-1) @ (frame.proj @ view).T
         x, y, z, w = np.moveaxis(clip, -1, 0)
-        visible = ~(np.all(x > w, 1) | np.all(x < -w, 1) | np.all(y > w, 1) | np.all(y < -w, 1) | np.all(z < -w, 1)
-                    | np.all(z > w, 1))  # fmt: skip
+        visible = ~(
+            np.all(x > w, 1)
+            | np.all(x < -w, 1)
+            | np.all(y > w, 1)
+            | np.all(y < -w, 1)
+            | np.all(z < -w, 1)
+            | np.all(z > w, 1)
+        )
         cv = centres @ view[:3, :3].T + view[:3, 3]
         px = max(abs(frame.proj[0, 0]) * frame.width, abs(frame.proj[1, 1]) * frame.height) / 2
         if frame.ortho:

@@ -45,14 +45,20 @@ def impostor_spec(sprite: bool, with_contact: bool) -> ShaderSpec:
         flat += (("VEC4", "v_contact_a"), ("VEC4", "v_contact_b"))
     kind = "sprites" if sprite else "points"
     if sprite:
-        stage = dict(vertex_in=(("VEC4", "pos_r"), ("VEC4", "col")) + contact_in, flat=flat + (("VEC4", "v_pixel"),),
-                     push=(("VEC3", "batch_offset"), ("FLOAT", "sprite_limit"), ("FLOAT", "radius_scale")))  # fmt: skip
+        stage = dict(
+            vertex_in=(("VEC4", "pos_r"), ("VEC4", "col")) + contact_in,
+            flat=flat + (("VEC4", "v_pixel"),),
+            push=(("VEC3", "batch_offset"), ("FLOAT", "sprite_limit"), ("FLOAT", "radius_scale")),
+        )
     else:
         samplers = (("FLOAT_2D", "points_tex"), ("FLOAT_2D", "colors_tex"))
-        stage = dict(vertex_in=(("VEC2", "corner"),), smooth=(("VEC3", "v_q"),), flat=flat,
-                     samplers=samplers + tuple(("FLOAT_2D", name) for _, name in contact_in),
-                     push=(("INT", "tex_width"), ("INT", "first_point"), ("VEC3", "batch_offset"),
-                           ("FLOAT", "sprite_limit")))  # fmt: skip
+        stage = dict(
+            vertex_in=(("VEC2", "corner"),),
+            smooth=(("VEC3", "v_q"),),
+            flat=flat,
+            samplers=samplers + tuple(("FLOAT_2D", name) for _, name in contact_in),
+            push=(("INT", "tex_width"), ("INT", "first_point"), ("VEC3", "batch_offset"), ("FLOAT", "sprite_limit")),
+        )
     return ShaderSpec(
         f"{kind}_contact" if with_contact else kind,
         "gbuffer_points_frag.glsl",
@@ -65,16 +71,26 @@ def impostor_spec(sprite: bool, with_contact: bool) -> ShaderSpec:
 
 
 SURFACE_SPEC = ShaderSpec(
-    "surface", "gbuffer_surface_frag.glsl", vertex="gbuffer_surface_vert.glsl",
+    "surface",
+    "gbuffer_surface_frag.glsl",
+    vertex="gbuffer_surface_vert.glsl",
     vertex_in=(("VEC3", "pos"), ("VEC3", "nor"), ("VEC4", "col")),
-    smooth=(("VEC3", "v_pos"), ("VEC3", "v_nor"), ("VEC4", "v_color")), outputs=GBUFFER_OUTPUTS, depth_write=True,
-)  # fmt: skip
+    smooth=(("VEC3", "v_pos"), ("VEC3", "v_nor"), ("VEC4", "v_color")),
+    outputs=GBUFFER_OUTPUTS,
+    depth_write=True,
+)
 
 
 def fullscreen_spec(name: str, fragment: str, inputs, outputs=(("VEC4", "out_ao"),), defines=(), frag_prefix=""):
     """A stage that shades every pixel of a target from the textures ``inputs`` names."""
-    return ShaderSpec(name, fragment, samplers=tuple(("FLOAT_2D", s) for s in inputs), outputs=tuple(outputs),
-                      defines=tuple(defines), frag_prefix=frag_prefix)  # fmt: skip
+    return ShaderSpec(
+        name,
+        fragment,
+        samplers=tuple(("FLOAT_2D", s) for s in inputs),
+        outputs=tuple(outputs),
+        defines=tuple(defines),
+        frag_prefix=frag_prefix,
+    )
 
 
 # ------------------------------------------------------------------------------- passes
@@ -112,8 +128,9 @@ class FullscreenPass(Pass):
 
     def spec(self) -> ShaderSpec:
         suffix, defines, prefix = self.variant()
-        return fullscreen_spec(self.name + suffix, self.fragment, self.inputs(), (("VEC4", self.out_var),), defines,
-                               prefix)  # fmt: skip
+        return fullscreen_spec(
+            self.name + suffix, self.fragment, self.inputs(), (("VEC4", self.out_var),), defines, prefix
+        )
 
     def size(self, ctx) -> tuple:
         return ctx.full_size
@@ -142,8 +159,13 @@ OCCLUSION_TILE = 8  # pixels a side of the read-back depth's tiles (their farthe
 OCCLUSION_EPS = 1e-5  # relative to depth: float32 rounding of a fragment's depth, with room
 
 
-OCCLUSION_SPEC = fullscreen_spec("occlusion_tiles", "occlusion_tiles_frag.glsl", ("geo",), (("VEC4", "out_tile"),),
-                                 (("OCCLUSION_TILE", str(OCCLUSION_TILE)),))  # fmt: skip
+OCCLUSION_SPEC = fullscreen_spec(
+    "occlusion_tiles",
+    "occlusion_tiles_frag.glsl",
+    ("geo",),
+    (("VEC4", "out_tile"),),
+    (("OCCLUSION_TILE", str(OCCLUSION_TILE)),),
+)
 
 
 def depth_tiles(ctx) -> np.ndarray:
@@ -232,8 +254,9 @@ class GBufferPass(Pass):
             masks = [np.zeros(len(v), bool) for _, _, v, _ in plans]
             for _, k, c in group:
                 masks[k][c] = True
-            self.draw_chunks(ctx, [(b, tuple(o), m, q & m) for (b, o, _, q), m in zip(plans, masks, strict=True)],
-                             limit)  # fmt: skip
+            self.draw_chunks(
+                ctx, [(b, tuple(o), m, q & m) for (b, o, _, q), m in zip(plans, masks, strict=True)], limit
+            )
             if todo:
                 tiles = depth_tiles(ctx)
                 kept = []
@@ -246,8 +269,11 @@ class GBufferPass(Pass):
 
     def draw_chunks(self, ctx, plans, limit):
         """Sprites for the chunks of each (batch, offset, sprite mask, quad mask), then quads."""
-        sprite_runs = [(b.batch(self.contact), o, [(f, n, 1.0) for f, n in b.runs(m)]) for b, o, m, _ in plans
-                       if limit > 0 and m.any()]  # fmt: skip
+        sprite_runs = [
+            (b.batch(self.contact), o, [(f, n, 1.0) for f, n in b.runs(m)])
+            for b, o, m, _ in plans
+            if limit > 0 and m.any()
+        ]
         quad_runs = [(b, o, b.runs(q)) for b, o, _, q in plans if q.any()]
         self.draw_sprites(ctx, sprite_runs, limit)
         if not quad_runs:
@@ -305,8 +331,10 @@ class GBufferPass(Pass):
         counts = [np.diff(b.starts)[v] for b, _, v, _ in plans]
         # chunks that may hold spheres too large for a sprite are drawn whole (area inf)
         areas = [np.where(q[v], np.inf, b.chunk_areas(ctx.frame, o)[v]) for b, o, v, q in plans]
-        keep = np.split(budget_counts(np.concatenate(counts), np.concatenate(areas), self.budget),
-                        np.cumsum([len(c) for c in counts])[:-1])  # fmt: skip
+        keep = np.split(
+            budget_counts(np.concatenate(counts), np.concatenate(areas), self.budget),
+            np.cumsum([len(c) for c in counts])[:-1],
+        )
         sprite_runs, whole = [], []
         drawn = 0
         for (b, offset, visible, quads), n, k in zip(plans, counts, keep, strict=True):
@@ -323,8 +351,11 @@ class GBufferPass(Pass):
             thinned = np.zeros(len(visible), bool)
             thinned[chunks[k < n]] = True
             whole.append((b, tuple(offset), visible & ~thinned, quads & visible))
-            runs = [(int(b.starts[c]), int(m), float(g)) for c, m, g, t in zip(chunks, k, grow, k < n, strict=True)
-                    if t and m > 0]  # fmt: skip
+            runs = [
+                (int(b.starts[c]), int(m), float(g))
+                for c, m, g, t in zip(chunks, k, grow, k < n, strict=True)
+                if t and m > 0
+            ]
             if limit > 0 and runs:
                 sprite_runs.append((b.shuffled_batch(self.contact), tuple(offset), runs))
             drawn += int(k.sum())
@@ -351,8 +382,9 @@ class PyramidPass(Pass):
     @staticmethod
     def spec(first: bool) -> ShaderSpec:
         inputs = ("src", "src_thick") if first else ("src",)
-        return fullscreen_spec("pyramid", "pyramid_frag.glsl", inputs, (("VEC4", "out_geo"),),
-                               (("FROM_GBUFFER", "1"),) if first else ())  # fmt: skip
+        return fullscreen_spec(
+            "pyramid", "pyramid_frag.glsl", inputs, (("VEC4", "out_geo"),), (("FROM_GBUFFER", "1"),) if first else ()
+        )
 
     def run(self, ctx):
         inputs = {"src": ("gbuffer", "geo"), "src_thick": ("gbuffer", "thick")}
@@ -367,8 +399,16 @@ def level_inputs(levels) -> dict:
 
 
 def pointao_params(config: ChainConfig) -> tuple:
-    return (config.levels, config.samples, config.r0, config.radius_scale, config.strength, config.thickness,
-            config.depth_scaling, config.half_res_outer)  # fmt: skip
+    return (
+        config.levels,
+        config.samples,
+        config.r0,
+        config.radius_scale,
+        config.strength,
+        config.thickness,
+        config.depth_scaling,
+        config.half_res_outer,
+    )
 
 
 class OuterLevelsPass(FullscreenPass):
@@ -524,8 +564,13 @@ RESOLVED = attachments(RESOLVE_LAYOUT)
 def resolve_spec(factor: int, use_ao: bool) -> ShaderSpec:
     """The anti-aliasing resolve (resolve_frag.glsl): factor x factor sub-pixels to one pixel."""
     inputs = ("combined_tex", "geo0") + (("ao_tex",) if use_ao else ())
-    return fullscreen_spec(f"resolve{factor}", "resolve_frag.glsl", inputs, shader_outputs(RESOLVE_LAYOUT),
-                           (("AA_FACTOR", str(int(factor))),) + ((("USE_AO", "1"),) if use_ao else ()))  # fmt: skip
+    return fullscreen_spec(
+        f"resolve{factor}",
+        "resolve_frag.glsl",
+        inputs,
+        shader_outputs(RESOLVE_LAYOUT),
+        (("AA_FACTOR", str(int(factor))),) + ((("USE_AO", "1"),) if use_ao else ()),
+    )
 
 
 def ao_is_visible(config: ChainConfig) -> bool:
@@ -585,4 +630,3 @@ def build_chain(config: ChainConfig, frame: FrameInput | None = None) -> list[Pa
     if config.scale_bar or config.legend:
         chain.append(FurniturePass())
     return chain
-

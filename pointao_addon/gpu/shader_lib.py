@@ -127,9 +127,12 @@ def sprite_limit() -> float:
     forget_bound_shader for why a freed shader is a hazard)."""
     if "limit" not in _PROBE:
         sh = _PROBE["shader"] = build(
-            "sprite_probe", "sprite_probe_vert.glsl", "sprite_probe_frag.glsl",
-            vertex_in=(("VEC2", "pos"),), push=(("FLOAT", "probe_size"),),
-        )  # fmt: skip
+            "sprite_probe",
+            "sprite_probe_vert.glsl",
+            "sprite_probe_frag.glsl",
+            vertex_in=(("VEC2", "pos"),),
+            push=(("FLOAT", "probe_size"),),
+        )
         t = _PROBE["target"] = Target((PROBE_WIDTH, 1), (("covered", "RGBA16F"),))
         batch = _PROBE["batch"] = batch_for_shader(sh, "POINTS", {"pos": [(-1.0, 0.0)]})
         with t.fb.bind():

@@ -15,8 +15,6 @@ def buffer_to_array(buf, shape) -> np.ndarray:
     return np.array(buf, dtype=np.float32, copy=True).reshape(shape)
 
 
-
-
 def float_buffer(arr: np.ndarray) -> gpu.types.Buffer:
     flat = np.ascontiguousarray(arr, dtype=np.float32).ravel()
     return gpu.types.Buffer("FLOAT", flat.size, flat)
