@@ -419,32 +419,20 @@ def study(
             row["ms"] = engine_seconds(bpy, scene, row["cfg"], repeats) * 1e3
         ref_med = refs[min(refs, key=lambda d: abs(d - medium))]
         cyc = {}
+
+        timed = []  # (family, label, AO, seconds) of the other renderers
         for spp in spp_list:
             ao, s = cycles_ao(bpy, scene, spp, medium, tmp, cache=False)
             ao = surface_ao(ao, alpha, 0.0)
             cyc[spp] = ao
-            rows.append(
-                dict(
-                    family="Cycles",
-                    label=f"Cycles {spp} spp",
-                    ms=s * 1e3,
-                    distance=medium,
-                    **metrics(ao, ref_med, mask),
-                )
-            )
+            timed.append(("Cycles", f"Cycles {spp} spp", ao, s))
         if eevee_samples:
             eevee_ao(bpy, scene, 1, medium, tmp)  # warm-up: EEVEE compiles its shaders on the first render
         for smp in eevee_samples:
             ao, s = eevee_ao(bpy, scene, smp, medium, tmp)
-            rows.append(
-                dict(
-                    family="EEVEE",
-                    label=f"EEVEE AO {smp} samples",
-                    ms=s * 1e3,
-                    distance=medium,
-                    **metrics(ao, ref_med, mask),
-                )
-            )
+            timed.append(("EEVEE", f"EEVEE AO {smp} samples", ao, s))
+        for family, label, ao, s in timed:
+            rows.append(dict(family=family, label=label, ms=s * 1e3, distance=medium, **metrics(ao, ref_med, mask)))
         results[name] = dict(
             rows=rows,
             ref=ref_med,
