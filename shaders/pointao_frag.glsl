@@ -9,7 +9,8 @@
  * thickness * its sphere diameter) and weighs in with its coverage, so the result is smooth
  * across texels without ever blending a sheet's depth with the wall behind it (twin:
  * reference.coarse_occlusion). */
-float coarse_occlusion(sampler2D lvl, int l, vec2 sp, float zs, float bias, vec3 c_own, float r_own, float clump)
+float coarse_occlusion(sampler2D lvl, int l, vec2 sp, float zs, float bias, vec3 c_own, float r_own, float clump,
+                       float tau, float zprev)
 {
   vec2 lsz = frame.level_size[l].xy;
   vec2 c = sp * (lsz / frame.size.xy) - 0.5;
@@ -43,14 +44,55 @@ float coarse_occlusion(sampler2D lvl, int l, vec2 sp, float zs, float bias, vec3
     vec3 dc = view_position((vec2(q) + 0.5) * texel, g[k].x) - c_own;
     float lim = r_own + foot;
     bool own = r_own > 0.0 && dot(dc, dc) < lim * lim;
-    /* depth of the occluder: its spheres' diameter, or `clump` (thickness x the shell's width)
-     * for spheres that the shell sees as a clump, whichever is larger */
-    float depth = max(g[k].z, clump);
-    if (g[k].y > 0.0 && !own && zs > z + bias && zs < g[k].x + depth) {
+    /* depth of the occluder: its spheres' diameter, or `clump` (thickness x the shell's
+     * width) for spheres that the shell sees as a clump, whichever is larger */
+    float deep = g[k].x + max(g[k].z, clump);
+#ifdef OCCUPANCY
+    /* with the occupancy grid: within the spheres' diameter, or where the ray went through
+     * the texel's front layer since its previous point (depth zprev; through the whole layer,
+     * so a ray grazing a rough surface does not count), fully: it crossed the surface seen
+     * there, sheet or clump. Further behind, up to the clump depth, by what the grid holds
+     * along the ray's last segment (`tau`, its optical depth): a sheet's far side is empty
+     * space, a clump's inside is not */
+    float zlo = min(zprev, zs), zhi = max(zprev, zs);
+    bool crossed = zlo < z && zhi > z + max(bias, g[k].z) && zhi < deep;
+    bool behind = zs > z + bias;
+    if (g[k].y > 0.0 && !own && (behind || crossed)) {
+      bool solid = crossed || (behind && zs < g[k].x + g[k].z);
+      float hit = solid ? 1.0 : ((zs < deep) ? 1.0 - exp(-tau) : 0.0);
+      occ += wb[k] * g[k].y * hit;
+    }
+#else
+    if (g[k].y > 0.0 && !own && zs > z + bias && zs < deep) {
       occ += wb[k] * g[k].y;
     }
+#endif
   }
   return occ;
+}
+
+/* The occupancy grid (core/occupancy.py) at view-space point s: trilinear over the 8 nearest
+ * voxel centres, 0 outside. Twin: reference.matter_at. */
+float matter_at(vec3 s)
+{
+#ifdef OCCUPANCY
+  vec3 v = (frame.grid * vec4(s, 1.0)).xyz;
+  vec3 b = floor(v);
+  vec3 f = v - b;
+  ivec3 n = ivec3(frame.grid_size.xyz);
+  float m = 0.0;
+  for (int k = 0; k < 8; k++) {
+    ivec3 o = ivec3(k & 1, (k >> 1) & 1, (k >> 2) & 1);
+    ivec3 q = ivec3(b) + o;
+    if (all(greaterThanEqual(q, ivec3(0))) && all(lessThan(q, n))) {
+      vec3 w3 = mix(1.0 - f, f, vec3(o));
+      m += w3.x * w3.y * w3.z * texelFetch(occupancy_tex, q, 0).x;
+    }
+  }
+  return m;
+#else
+  return 0.0;
+#endif
 }
 
 /* Transmittance of shell l along the ray pos + t w, t in (R_{l-1}, R_l]: FAR_STEPS points
@@ -67,7 +109,15 @@ float far_shell(sampler2D lvl, int l, vec3 pos, vec3 w, float jitter, float d, v
     vec3 s = pos + t * w;
     vec2 sp;
     if (project_point(s, sp)) { /* otherwise unknown: counts as free */
-      v *= 1.0 - coarse_occlusion(lvl, l, sp, -s.z, bias, c_own, r_own, frame.ao.w * (rb - ra));
+      /* the ray's last segment, back to the previous point: its depth there, and its optical
+       * depth in the occupancy grid (its length x the grid value half way back / h) */
+      float seg = (1.0 / float(FAR_STEPS)) * (rb - ra);
+      float zprev = -(s - seg * w).z;
+      float tau = 0.0;
+#ifdef OCCUPANCY
+      tau = matter_at(s - 0.5 * seg * w) * seg * frame.grid_size.w;
+#endif
+      v *= 1.0 - coarse_occlusion(lvl, l, sp, -s.z, bias, c_own, r_own, frame.ao.w * (rb - ra), tau, zprev);
     }
   }
   return v;

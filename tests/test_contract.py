@@ -23,7 +23,7 @@ def test_packing_puts_each_member_where_the_layout_says():
     assert list(block[contract.FRAME_OFFSETS["size"][0] :][:4]) == [1.0, 2.0, 0.0, 0.0]
     with pytest.raises(ValueError, match="do not fit"):
         contract.put(block, "size", np.ones(5))
-    assert contract.FRAME_FLOATS == 16 * 2 + 4 * 8 + 4 * contract.MAX_LEVELS
+    assert contract.FRAME_FLOATS == 16 * 3 + 4 * 9 + 4 * contract.MAX_LEVELS  # + the occupancy grid (mat4, vec4)
 
 
 BLOCKS = (("frame", contract.FRAME_LAYOUT), ("kernel", contract.KERNEL_LAYOUT))

@@ -40,6 +40,9 @@ CONTACT_PX_LO = 0.5  # sphere radius in pixels below which the contact term stan
 CONTACT_PX_HI = 2.0  # ... and from which the screen-space near shell alone is used
 SPRITE_MARGIN = 0.25  # pixels added to a point sprite's side for rounding (common.glsl sprite_side)
 CONTACT_RADII = 2.0  # reach of the contact term in radii of the sphere it belongs to (core/contact.py)
+GRID_CELLS = 64  # the occupancy grid (core/occupancy.py) has about GRID_CELLS^3 voxels in all,
+GRID_MAX_SIDE = 256  # ... and at most this many along its longest side
+GRID_PAD = 2  # voxels added around the points' box on every side (the outermost stay empty)
 
 # ---------------------------------------------------------------- filters
 BLUR_POWER_MAX = 32.0  # the blur's normal weight max(<n_q, n_P>, 0)^power on resolved spheres and faces
@@ -98,6 +101,8 @@ FRAME_LAYOUT = (
     ("background", "vec4", 0, "premultiplied RGBA of the background"),
     ("shade", "vec4", 0, "show AO only, unused, blur tolerance (scene units), unused"),
     ("level_size", "vec4", MAX_LEVELS, "pyramid level sizes (w, h, 0, 0)"),
+    ("grid", "mat4", 0, "view space -> the occupancy grid's voxel coordinates (voxel centres at integers)"),
+    ("grid_size", "vec4", 0, "the occupancy grid's nx, ny, nz, 1 / voxel side (scene units)"),
 )
 KERNEL_LAYOUT = (("v", "vec4", MAX_LEVELS * MAX_SAMPLES, "[level * MAX_SAMPLES + sample]: xyz offset, w length"),)
 FLOATS = {"vec4": 4, "mat4": 16}

@@ -54,6 +54,14 @@ sees all of them):
         points occlude less. Each texel holds only the front layer of its footprint, and a
         texel whose depth is that of P's own sphere under the lookup is skipped (a convex
         sphere never blocks its own outward rays; the deep far-shell thickness would).
+        With the occupancy grid (setting ``occupancy``; core/occupancy.py: the points' cross-
+        section per voxel, c, built once per point set) the depth buffer no longer decides
+        alone what lies behind a front: a ray point s occludes by a texel fully within the
+        texel's sphere diameter and where the ray went through the texel's whole front layer
+        since its previous point s - (R_l - R_{l-1}) / FAR_STEPS w (it crossed the surface seen
+        there: a sheet blocks what passes through it), and between that and z_q + depth_q by
+        1 - exp(-c(s_mid) |segment| / h), the grid's optical depth of the ray's last segment
+        (s_mid half way back): a sheet's far side is empty space, a clump's inside is not.
     AO(P) = clamp(vis ^ strength, 0, 1),
     vis = w near * far + (1 - w) min(contact, near' * far),  w = smoothstep(CONTACT_PX_LO,
         CONTACT_PX_HI, sphere radius in pixels), near' = near without the spheres within the
@@ -119,6 +127,9 @@ VIEW_FIELDS = [
     ("proj", np.ndarray, field(default_factory=lambda: np.eye(4))),  # view -> clip
     ("near", float, field(default=1e-3)),
     ("seed", int, field(default=7)),  # SSAO's kernel
+    # PointAO's occupancy grid (core/occupancy.py): (grid (nz, ny, nx), view -> voxel 4x4, 1 / voxel
+    # side), or None
+    ("occupancy", object, field(default=None)),
 ]
 
 
@@ -433,7 +444,7 @@ def screen_weight(pos, th_own, p: AOParams):
     return smoothstep(F32(CONTACT_PX_LO), F32(CONTACT_PX_HI), rho).astype(F32)
 
 
-def coarse_occlusion(g, spx, spy, zs, bias, p: AOParams, size, c_own, r_own, clump):
+def coarse_occlusion(g, spx, spy, zs, bias, p: AOParams, size, c_own, r_own, clump, tau=None, zprev=None):
     """Occlusion of ray points (depth zs) by coarse level ``g``, filtered bilinearly: each of
     the 4 nearest texels tests the point against its own front layer (depth to depth +
     thickness * its sphere diameter) and weighs in with its coverage, so the result is smooth
@@ -441,6 +452,14 @@ def coarse_occlusion(g, spx, spy, zs, bias, p: AOParams, size, c_own, r_own, clu
     lie behind a texel by more than the texel disagrees with the interpolated depth: exact on
     a sloped plane, and at a depth edge the wall behind a sheet does not claim the space in
     front of it. Texels on P's own sphere are skipped.
+
+    With the occupancy grid (``tau``: the optical depth of the ray's last segment in the grid,
+    ``zprev``: the depth of the ray's previous point; core/occupancy.py) a texel occludes
+    fully within its spheres' diameter and where the ray went through its whole front layer
+    since the previous point (it crossed the surface seen there, sheet or clump; a ray grazing
+    a rough surface does not go through a whole layer), and further behind, up to the clump
+    depth, by 1 - exp(-tau): a sheet's far side is empty space, a clump's inside is not.
+    Without it, fully anywhere between the front and the clump depth.
     Twin of coarse_occlusion in pointao_frag.glsl."""
     w, h = size
     lh, lw = g.shape[:2]
@@ -468,16 +487,38 @@ def coarse_occlusion(g, spx, spy, zs, bias, p: AOParams, size, c_own, r_own, clu
         xq = view_position((qx.astype(F32) + F32(0.5)) * tex_x, (qy.astype(F32) + F32(0.5)) * tex_y, t[..., 0], p, size)
         lim = r_own + foot
         own = (r_own > 0) & (np.sum((xq - c_own) ** 2, axis=-1) < lim * lim)
-        depth = np.maximum(t[..., 2], clump)  # the spheres' diameter, or the clump depth
-        hit = (t[..., 1] > 0) & ~own & (zs > z + bias) & (zs < t[..., 0] + depth)
-        occ += np.where(hit, wb * t[..., 1], F32(0)).astype(F32)
-    return occ
+        deep = t[..., 0] + np.maximum(t[..., 2], clump)  # the spheres' diameter, or the clump depth
+        live = (t[..., 1] > 0) & ~own
+        behind = zs > z + bias
+        if tau is None:
+            hit = (live & behind & (zs < deep)).astype(F32)
+        else:
+            zlo, zhi = np.minimum(zprev, zs), np.maximum(zprev, zs)
+            crossed = (zlo < z) & (zhi > z + np.maximum(F32(bias), t[..., 2])) & (zhi < deep)
+            solid = crossed | (behind & (zs < t[..., 0] + t[..., 2]))
+            inside = np.where(zs < deep, F32(1) - np.exp(-tau), F32(0))
+            hit = np.where(live & (behind | crossed), np.where(solid, F32(1), inside), F32(0)).astype(F32)
+        occ += (wb * t[..., 1] * hit).astype(F32)
+    return occ.astype(F32)
+
+
+def matter_at(s, p: AOParams):
+    """The occupancy grid at view-space points s (..., 3) (twin of matter_at in
+    pointao_frag.glsl: the view -> voxel matrix in float32, then occupancy_at)."""
+    from .occupancy import occupancy_at
+
+    grid, m, _ = p.occupancy
+    m = np.asarray(m, np.float64).astype(F32)
+    v = (s[..., 0:1] * m[:3, 0] + s[..., 1:2] * m[:3, 1] + s[..., 2:3] * m[:3, 2] + m[:3, 3]).astype(F32)
+    return occupancy_at(grid, v)
 
 
 def far_visibility(pyramid, pos, nrm, th_own, cell, radii, p: AOParams):
     """far(P): the mean over P's rays of their transmittance through shells 1..L-1, each read
-    from its pyramid level (module doc). ``radii`` are the shell radii R_0..R_{L-1}. Twin of
-    far_visibility in pointao_frag.glsl."""
+    from its pyramid level (module doc). ``radii`` are the shell radii R_0..R_{L-1}. With the
+    occupancy grid (``p.occupancy``) each ray point also carries its last segment: the
+    previous point's depth and the segment's optical depth in the grid (its length x the grid
+    value half way back / h; one lookup). Twin of far_visibility in pointao_frag.glsl."""
     h, w = pyramid[0].shape[:2]
     size = (w, h)
     frame = tangent_frame(nrm)
@@ -495,7 +536,15 @@ def far_visibility(pyramid, pos, nrm, th_own, cell, radii, p: AOParams):
                 s = pos + t[..., None] * wdir
                 spx, spy, ok = project(s, p, size)
                 clump = F32(p.thickness) * (r_b - r_a)
-                occ = coarse_occlusion(pyramid[lvl], spx, spy, -s[..., 2], bias, p, size, c_own, r_own, clump)
+                tau = zprev = None
+                if p.occupancy is not None:
+                    seg = (F32(1.0 / FAR_STEPS) * (r_b - r_a)).astype(F32)
+                    zprev = -(s - seg[..., None] * wdir)[..., 2]
+                    half = (s - (F32(0.5) * seg)[..., None] * wdir).astype(F32)
+                    tau = (matter_at(half, p) * seg * F32(p.occupancy[2])).astype(F32)
+                occ = coarse_occlusion(
+                    pyramid[lvl], spx, spy, -s[..., 2], bias, p, size, c_own, r_own, clump, tau, zprev
+                )
                 v = np.where(ok, v * (F32(1) - occ), v).astype(F32)
         total += v
     return (total / F32(p.samples)).astype(F32)

@@ -122,6 +122,14 @@ SETTINGS = (
         twin=True,
     ),
     Setting(
+        "occupancy",
+        "Occupancy Grid",
+        False,
+        "Far shells: behind an occluder's spheres, count only what a coarse 3-D grid of the points says is "
+        "matter (a thin sheet then shadows nothing behind it, a clump still does); built from the points once "
+        "per point set",
+    ),
+    Setting(
         "depth_scaling",
         "Depth Scaling",
         0.0,

@@ -18,12 +18,13 @@ import gpu
 import numpy as np
 from gpu_extras.batch import batch_for_shader
 
-from ..core import contract
+from ..core import contract, occupancy
 from ..core import reference as ref
 from ..core.frame import ChainConfig, FrameInput
 from . import readback
 from .geometry import SceneGeometry
-from .passes import OCCLUSION, SURFACE_SPEC, Pass, build_chain, impostor_spec
+from .occupancy import GridTexture
+from .passes import OCCLUSION, SURFACE_SPEC, Pass, build_chain, impostor_spec, occupancy_used
 from .shader_lib import SPRITES, ShaderCache, ShaderSpec, bind_sampler, forget_bound_shader, sprite_limit
 from .targets import Target, TargetPool, float_buffer
 
@@ -52,6 +53,12 @@ def pack_frame(frame: FrameInput, config: ChainConfig, sizes) -> np.ndarray:
     for i, (lw, lh) in enumerate(sizes[: contract.MAX_LEVELS]):
         level_sizes[i, :2] = (lw, lh)
     put(out, "level_size", level_sizes)
+    grid, grid_size = np.zeros((4, 4)), (0.0, 0.0, 0.0, 0.0)  # read only by the OCCUPANCY variants
+    if occupancy_used(config, frame):
+        lay = occupancy.cached_layout(frame.geometry_key, frame.points)
+        grid, grid_size = lay.view_to_voxel(frame.view_local(), frame.origin()), tuple(lay.dims) + (1.0 / lay.h,)
+    put(out, "grid", grid)
+    put(out, "grid_size", grid_size)
     return out
 
 
@@ -90,6 +97,7 @@ class Renderer:
         self.full_size = (1, 1)
         self.sizes = [(1, 1)]
         self.tiles = 0  # tiles of the last render_passes (0: one pass)
+        self.grid = GridTexture()  # PointAO's occupancy grid, built on first use per geometry
 
     # -- what the passes reach through ctx -------------------------------------------
     def target(self, key, size, attachments, depth=False) -> Target:
@@ -224,6 +232,7 @@ class Renderer:
         self.geometry.free()
         self._quad = self._tri = None
         self.frame_ubo = self.kernel_ubo = None
+        self.grid.free()
         self.chain = []
 
 

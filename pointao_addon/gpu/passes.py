@@ -4,6 +4,7 @@ build_chain picks only the passes a frame's settings call for."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING
 
 import gpu
@@ -408,10 +409,50 @@ def pointao_params(config: ChainConfig) -> tuple:
         config.thickness,
         config.depth_scaling,
         config.half_res_outer,
+        config.occupancy,
     )
 
 
-class OuterLevelsPass(FullscreenPass):
+def occupancy_used(config: ChainConfig, frame: FrameInput | None) -> bool:
+    """Whether PointAO's far shells read the occupancy grid: PointAO with visible AO, far
+    shells (levels > 1), the setting on, and points to build it from."""
+    return (
+        config.method == "POINTAO"
+        and ao_is_visible(config)
+        and config.levels > 1
+        and config.occupancy
+        and (frame is None or frame.point_count > 0)
+    )
+
+
+class OccupancyReader:
+    """A PointAO pass that reads the far shells: with ``grid`` set, its shader variant has the
+    occupancy grid (OCCUPANCY, a FLOAT_3D sampler) and it binds the renderer's grid texture."""
+
+    grid = False
+
+    def spec(self) -> ShaderSpec:
+        base = super().spec()
+        if not self.grid:
+            return base
+        return dataclasses.replace(
+            base,
+            name=base.name + "_occ",
+            samplers=base.samplers + (("FLOAT_3D", "occupancy_tex"),),
+            defines=base.defines + (("OCCUPANCY", "1"),),
+        )
+
+    def run(self, ctx):
+        if not self.grid:
+            return super().run(ctx)
+        key, attachment = self.output
+        t = ctx.target(key, self.size(ctx), ((attachment, "RGBA32F"),))
+        samplers = ctx.textures(self.inputs())
+        samplers["occupancy_tex"] = ctx.grid.get(ctx.frame)
+        ctx.draw_fullscreen(t, ctx.shader(self.spec()), samplers)
+
+
+class OuterLevelsPass(OccupancyReader, FullscreenPass):
     """PointAO's far shells (levels 1..L-1) at half resolution, on the level-1 grid; see
     reference.outer_levels."""
 
@@ -419,8 +460,9 @@ class OuterLevelsPass(FullscreenPass):
     fragment = "pointao_frag.glsl"
     output = ("ao_outer", "ao")
 
-    def __init__(self, levels):
+    def __init__(self, levels, grid=False):
         self.levels = levels
+        self.grid = grid
 
     def params(self, config):
         return pointao_params(config)
@@ -435,7 +477,7 @@ class OuterLevelsPass(FullscreenPass):
         return ctx.sizes[1]
 
 
-class PointAOPass(FullscreenPass):
+class PointAOPass(OccupancyReader, FullscreenPass):
     """PointAO at full resolution: every level, or (split) level 0 plus the upsampled outer
     levels."""
 
@@ -444,9 +486,10 @@ class PointAOPass(FullscreenPass):
     output = ("ao", "ao")
     ao = True
 
-    def __init__(self, levels, split=False):
+    def __init__(self, levels, split=False, grid=False):
         self.levels = levels
         self.split = split and levels > 1
+        self.grid = grid and levels > 1 and not self.split  # split: the far shells are OuterLevelsPass's
 
     def params(self, config):
         return pointao_params(config)
@@ -614,9 +657,10 @@ def build_chain(config: ChainConfig, frame: FrameInput | None = None) -> list[Pa
     elif config.method == "POINTAO":
         if config.levels > 1:
             chain.append(PyramidPass(config.levels))
-        ao = PointAOPass(config.levels, split=config.half_res_outer)
+        grid = occupancy_used(config, frame)
+        ao = PointAOPass(config.levels, split=config.half_res_outer, grid=grid)
         if ao.split:
-            chain.append(OuterLevelsPass(config.levels))
+            chain.append(OuterLevelsPass(config.levels, grid=grid))
     elif config.method == "GTAO":
         ao = GTAOPass()
     elif config.method == "SSAO":

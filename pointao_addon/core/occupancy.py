@@ -1,0 +1,123 @@
+"""A coarse object-space occupancy grid of the points, for PointAO's far shells (no bpy, no gpu).
+
+A depth buffer cannot tell a thin sheet from a solid clump: behind the front surface it sees
+nothing. The far shells therefore let an occluder span ``thickness`` x the shell's width behind
+its front, which darkens whatever lies behind a sheet (the vortex demo's seed plane, sheets
+behind sheets). The grid holds, per cubic voxel of side h, how much of a ray crossing it is
+blocked by the points' spheres:
+
+    c = min(1, sum_i pi r_i^2 / h^2)
+
+the spheres' cross-sections over the voxel's face (a sheet of touching spheres through a voxel
+gives about 1, a clump saturates at 1, empty space 0). Each sphere's cross-section is splatted
+by its centre with trilinear weights over the 8 nearest voxel centres; the grid is sampled
+trilinearly (occupancy_at). The box is that of the points grown by their largest radius and
+GRID_PAD voxels, so the border voxels are empty and a lookup outside reads 0; it holds about
+GRID_CELLS^3 voxels (a flat LIDaR tile gets finer voxels than a cube), at most GRID_MAX_SIDE
+along a side. Faces are not in the grid (they are solid in the far shells anyway).
+
+c / h is the spheres' cross-section per volume, so a ray that runs a length t through matter
+of grid value c is blocked with probability 1 - exp(-c t / h). The far shells use that for the
+depth an occluder spans behind its spheres (reference.coarse_occlusion): a ray point lying t
+behind a texel's front, in grid value c, is occluded by 1 - exp(-c t / h).
+
+Built once per point set (the renderer keeps it by geometry), only for PointAO with far shells.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .contract import GRID_CELLS, GRID_MAX_SIDE, GRID_PAD
+
+F32 = np.float32
+
+
+@dataclass(frozen=True)
+class GridLayout:
+    """Where the grid lies: voxel (i, j, k) has its centre at lo + (i + 0.5, j + 0.5, k + 0.5) h
+    (world coordinates, float64); dims = (nx, ny, nz)."""
+
+    lo: tuple
+    h: float
+    dims: tuple
+
+    def view_to_voxel(self, view_local: np.ndarray, origin: np.ndarray) -> np.ndarray:
+        """4x4 matrix from view space (of ``view_local``: local-origin world -> view, the
+        local origin ``origin``) to continuous voxel coordinates (voxel centres at integers)."""
+        to_local = np.linalg.inv(np.asarray(view_local, np.float64))
+        m = np.eye(4)
+        m[:3, :3] /= self.h
+        m[:3, 3] = (np.asarray(origin, np.float64) - np.asarray(self.lo, np.float64)) / self.h - 0.5
+        return m @ to_local
+
+
+def layout(points: np.ndarray, cells: int = GRID_CELLS, max_side: int = GRID_MAX_SIDE) -> GridLayout | None:
+    """The grid's box for points (N x 4: world xyz + radius); None without points."""
+    pts = np.asarray(points, np.float64)
+    if not len(pts):
+        return None
+    r = float(pts[:, 3].max())
+    lo = np.array([pts[:, i].min() for i in range(3)]) - r
+    hi = np.array([pts[:, i].max() for i in range(3)]) + r
+    ext = np.maximum(hi - lo, 1e-12 * max(1.0, float(np.abs(lo).max()), float(np.max(hi - lo))))
+    h = max(float(np.prod(ext)) ** (1 / 3) / (cells - 2 * GRID_PAD), float(np.max(ext)) / (max_side - 2 * GRID_PAD))
+    dims = tuple(int(d) for d in np.ceil((hi - lo) / h - 1e-9).astype(np.int64) + 2 * GRID_PAD)
+    dims = tuple(max(1 + 2 * GRID_PAD, d) for d in dims)
+    return GridLayout(tuple(float(v) for v in lo - GRID_PAD * h), h, dims)
+
+
+def build(points: np.ndarray, lay: GridLayout) -> np.ndarray:
+    """The occupancy grid (nz, ny, nx) float32 of points (N x 4) on ``lay`` (module doc)."""
+    pts = np.asarray(points, np.float64)
+    nx, ny, nz = lay.dims
+    g = (pts[:, :3] - np.asarray(lay.lo)) / lay.h - 0.5  # continuous voxel coordinates
+    base = np.floor(g)
+    f = g - base
+    base = base.astype(np.int64)
+    area = np.pi * pts[:, 3] ** 2 / (lay.h * lay.h)
+    acc = np.zeros(nx * ny * nz, np.float64)
+    for corner in range(8):
+        o = np.array([corner & 1, corner >> 1 & 1, corner >> 2 & 1])
+        idx = base + o
+        w = np.prod(np.where(o, f, 1 - f), axis=1) * area
+        ok = np.all((idx >= 0) & (idx < np.array([nx, ny, nz])), axis=1)
+        flat = (idx[ok, 2] * ny + idx[ok, 1]) * nx + idx[ok, 0]
+        acc += np.bincount(flat, weights=w[ok], minlength=acc.size)
+    return np.minimum(acc, 1.0).astype(F32).reshape(nz, ny, nx)
+
+
+def occupancy_at(grid: np.ndarray, voxel: np.ndarray) -> np.ndarray:
+    """Trilinear lookup of ``grid`` at continuous voxel coordinates (..., 3) (x, y, z), 0
+    outside. Twin of occupancy_at in pointao_frag.glsl (8 texel fetches, float32)."""
+    nz, ny, nx = grid.shape
+    v = np.asarray(voxel, F32)
+    base = np.floor(v)
+    f = (v - base).astype(F32)
+    b = base.astype(np.int64)
+    out = np.zeros(v.shape[:-1], F32)
+    for corner in range(8):
+        o = (corner & 1, corner >> 1 & 1, corner >> 2 & 1)
+        ix, iy, iz = b[..., 0] + o[0], b[..., 1] + o[1], b[..., 2] + o[2]
+        inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny) & (iz >= 0) & (iz < nz)
+        val = grid[np.clip(iz, 0, nz - 1), np.clip(iy, 0, ny - 1), np.clip(ix, 0, nx - 1)]
+        w = np.ones(v.shape[:-1], F32)
+        for axis in range(3):
+            w = w * (f[..., axis] if o[axis] else F32(1) - f[..., axis])
+        out += np.where(inside, w * val, F32(0)).astype(F32)
+    return out
+
+
+_LAYOUTS: dict = {}
+
+
+def cached_layout(key, points: np.ndarray) -> GridLayout | None:
+    """layout(points), kept for the last few geometry keys (read every frame to pack the
+    frame block; the min/max over the points costs ~1 ms per 100,000)."""
+    if key not in _LAYOUTS:
+        if len(_LAYOUTS) >= 8:
+            _LAYOUTS.pop(next(iter(_LAYOUTS)))
+        _LAYOUTS[key] = layout(points)
+    return _LAYOUTS[key]

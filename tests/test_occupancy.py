@@ -1,0 +1,164 @@
+"""PointAO's occupancy grid (core/occupancy.py): the grid itself, the GLSL against its NumPy
+twin, and what it is for: a thin sheet in front of a wall casts no shadow from its far side,
+a solid clump still does."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pointao.pointao_addon.core import occupancy
+from pointao.pointao_addon.core import reference as ref
+from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, perspective
+
+from .test_gpu_vs_reference import agree, argon_frame
+
+
+def with_grid(frame, params):
+    lay = occupancy.layout(frame.points)
+    grid = occupancy.build(frame.points, lay)
+    m = lay.view_to_voxel(frame.view_local(), frame.origin())
+    return dataclasses.replace(params, occupancy=(grid, m, 1.0 / lay.h))
+
+
+def test_grid_holds_cross_sections_and_is_empty_at_its_border():
+    rng = np.random.default_rng(3)
+    pts = np.column_stack([rng.uniform(0, 10, (4000, 3)), np.full(4000, 0.02)])
+    lay = occupancy.layout(pts)
+    grid = occupancy.build(pts, lay)
+    assert np.prod(lay.dims) == pytest.approx(occupancy.GRID_CELLS**3, rel=0.15)
+    assert grid.shape == lay.dims[::-1]
+    # trilinear splatting keeps every cross-section (none is clipped at 1 here)
+    np.testing.assert_allclose(grid.sum() * lay.h**2, np.pi * 0.02**2 * 4000, rtol=1e-5)
+    assert grid[0].max() == grid[-1].max() == grid[:, 0].max() == grid[:, :, -1].max() == 0
+    # a lookup at a voxel centre is that voxel; outside the grid, 0
+    assert occupancy.occupancy_at(grid, np.array([5.0, 6.0, 7.0])) == pytest.approx(grid[7, 6, 5])
+    assert occupancy.occupancy_at(grid, np.array([-3.0, 6.0, 7.0])) == 0
+
+
+def test_a_dense_block_saturates_and_the_space_beside_it_is_empty():
+    g = np.stack(np.meshgrid(*[np.arange(20.0)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    pts = np.column_stack([g, np.full(len(g), 0.5)])
+    far = np.array([[60.0, 0.0, 0.0, 0.5]])  # stretches the box: the block is a third of it
+    both = np.vstack([pts, far])
+    lay = occupancy.layout(both)
+    grid = occupancy.build(both, lay)
+    centre = (np.array([10.0, 10.0, 10.0]) - lay.lo) / lay.h - 0.5
+    empty = (np.array([40.0, 10.0, 10.0]) - lay.lo) / lay.h - 0.5
+    assert occupancy.occupancy_at(grid, centre) > 0.5
+    assert occupancy.occupancy_at(grid, empty) == 0
+
+
+@pytest.mark.parametrize("half", [False, True], ids=["full", "split"])
+def test_gpu_matches_reference_with_the_grid(gpu, half):
+    fr = argon_frame(96, 72)
+    cfg = ChainConfig(
+        method="POINTAO", levels=3, samples=12, blur=False, half_res_outer=half, occupancy=True, thickness=3.0
+    )
+    p = gpu(fr, cfg, keep=True)
+    renderer = p["_renderer"]
+    try:
+        assert renderer.grid.builds == 1
+        params = with_grid(fr, fr.ao_params(cfg))
+        pyramid = ref.build_pyramid(p["_geo"], 3, params)
+        ref_ao = ref.pointao(pyramid, params, split=half)
+        ok, share, worst = agree(p["AO"], ref_ao)
+        assert ok, f"only {share:.4f} of pixels within 0.02 (worst {worst:.3f})"
+        # the grid changes the picture (else this compares nothing new)
+        plain = ref.pointao(pyramid, dataclasses.replace(params, occupancy=None), split=half)
+        assert np.abs(plain - ref_ao).max() > 0.05
+    finally:
+        renderer.free()
+    assert renderer.grid.texture is None
+
+
+# ---------------------------------------------------------------- sheet against clump
+WALL = 20.0  # half side of the wall (a mesh face at z = 0, facing +z)
+LAYERS_AT = (5.0, 4.0, 3.0, 2.0, 1.0)  # heights of the clump's layers; the sheet is the first alone
+
+
+def sheet_or_clump(layers: int, occupancy: bool, width=192, height=144):
+    """A 12 x 12 layer of touching spheres (r 0.5) 5 units above a wall, seen from above at a
+    slant; with layers > 1 more layers below it fill the gap to the wall (a clump with the same
+    front). Returns the frame, the config and the AO pass."""
+    g = np.arange(12.0) - 5.5
+    xy = np.stack(np.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
+    pts = np.vstack([np.column_stack([xy, np.full(len(xy), z), np.full(len(xy), 0.5)]) for z in LAYERS_AT[:layers]])
+    quad = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float64) * WALL
+    quad[:, 2] = 0.0
+    view = look_at((6.0, -10.0, 40.0), (0.0, 0.0, 0.0))
+    fr = FrameInput(
+        width,
+        height,
+        view,
+        perspective(0.9, width / height, 1.0, 200.0),
+        1.0,
+        200.0,
+        False,
+        pts,
+        tri_positions=quad,
+        tri_normals=np.tile([0.0, 0.0, 1.0], (6, 1)),
+        tri_colors=np.tile([0.8, 0.8, 0.8, 1.0], (6, 1)),
+    )
+    cfg = ChainConfig(method="POINTAO", levels=3, samples=12, thickness=6.0, occupancy=occupancy, contact=False)
+    return fr, cfg
+
+
+def wall_ring(fr, geo, lo=0.5, hi=3.0):
+    """Pixels on the wall whose point lies between ``lo`` and ``hi`` units outside the layer's
+    square (in x and y), and their world positions."""
+    h, w = geo.shape[:2]
+    yy, xx = np.mgrid[0:h, 0:w]
+    p = fr.ao_params(ChainConfig())
+    pos = ref.view_position(xx + 0.5, yy + 0.5, geo[..., 0], p, (w, h)).astype(np.float64)
+    world = pos @ np.linalg.inv(fr.view)[:3, :3].T + np.linalg.inv(fr.view)[:3, 3]
+    outside = np.max(np.abs(world[..., :2]), axis=-1) - 6.0
+    ring = (geo[..., 1] > 0) & (geo[..., 4] < 0) & (outside > lo) & (outside < hi)
+    return ring, world
+
+
+def ray_cast_ao(points, at, distance, rays=4096, seed=1):
+    """Cycles' AO at wall points ``at`` (k x 3, normal +z): the cosine-weighted share of rays
+    that reach ``distance`` without meeting a sphere, by brute force."""
+    rng = np.random.default_rng(seed)
+    u1, u2 = rng.random(rays), rng.random(rays)
+    d = np.column_stack([np.sqrt(u1) * np.cos(2 * np.pi * u2), np.sqrt(u1) * np.sin(2 * np.pi * u2), np.sqrt(1 - u1)])
+    out = []
+    for a in at:
+        o = points[:, :3] - a  # (n, 3)
+        b = d @ o.T  # (rays, n)
+        c = np.sum(o * o, axis=1) - points[:, 3] ** 2
+        disc = b * b - c
+        t_near = b - np.sqrt(np.maximum(disc, 0))
+        hit = (disc > 0) & (t_near > 0) & (t_near < distance)
+        out.append(1.0 - hit.any(axis=1).mean())
+    return np.array(out)
+
+
+def test_a_sheet_casts_no_shadow_from_its_far_side_and_a_clump_does(gpu):
+    """Seen from the front, a single layer of spheres 5 units above a wall and a clump of five
+    layers with the same front are nearly the same depth buffer: without the grid the far
+    shells give the wall right beside them about the same shadow, a deep one at a thickness
+    that fills clumps (between the sheet and the wall there is nothing). With the grid the
+    wall beside the sheet comes close to what ray casting gives, and the clump still darkens."""
+    ring_ao = {}
+    for layers in (1, 5):
+        for occ in (False, True):
+            fr, cfg = sheet_or_clump(layers, occ)
+            p = gpu(fr, cfg)
+            ring, world = wall_ring(fr, p["_geo"], 0.3, 1.5)
+            assert ring.sum() > 200
+            ring_ao[layers, occ] = float(p["AO"][ring].mean())
+        pick = np.flatnonzero(ring.ravel())[:: max(1, ring.sum() // 40)]
+        truth = ray_cast_ao(fr.points, world.reshape(-1, 3)[pick], fr.ao_params(cfg).ao_distance)
+        ring_ao[layers, "ray cast"] = float(truth.mean())
+    print(ring_ao)
+    sheet_truth, clump_truth = ring_ao[1, "ray cast"], ring_ao[5, "ray cast"]
+    assert clump_truth < sheet_truth - 0.1  # the scenes differ where it is tested
+    # depth only: the two look alike, the sheet's far side is taken for matter
+    assert abs(ring_ao[1, False] - ring_ao[5, False]) < 0.05
+    assert ring_ao[1, False] < sheet_truth - 0.2
+    # with the grid: the sheet's false shadow mostly gone, and the clump darker than the sheet
+    assert abs(ring_ao[1, True] - sheet_truth) < 0.3 * abs(ring_ao[1, False] - sheet_truth)
+    assert ring_ao[5, True] < ring_ao[1, True] - 0.03
+    assert abs(ring_ao[5, True] - clump_truth) < abs(ring_ao[5, False] - clump_truth)
