@@ -110,12 +110,12 @@ float far_shell(sampler2D lvl, int l, vec3 pos, vec3 w, float jitter, float d, v
     vec2 sp;
     if (project_point(s, sp)) { /* otherwise unknown: counts as free */
       /* the ray's last segment, back to the previous point: its depth there, and its optical
-       * depth in the occupancy grid (its length x the grid value half way back / h) */
+       * depth in the occupancy grid (its length x the grid value half way back / h, x GRID_GAIN) */
       float seg = (1.0 / float(FAR_STEPS)) * (rb - ra);
       float zprev = -(s - seg * w).z;
       float tau = 0.0;
 #ifdef OCCUPANCY
-      tau = matter_at(s - 0.5 * seg * w) * seg * frame.grid_size.w;
+      tau = GRID_GAIN * matter_at(s - 0.5 * seg * w) * seg * frame.grid_size.w;
 #endif
       v *= 1.0 - coarse_occlusion(lvl, l, sp, -s.z, bias, c_own, r_own, frame.ao.w * (rb - ra), tau, zprev);
     }

@@ -17,9 +17,10 @@ GRID_CELLS^3 voxels (a flat LIDaR tile gets finer voxels than a cube), at most G
 along a side. Faces are not in the grid (they are solid in the far shells anyway).
 
 c / h is the spheres' cross-section per volume, so a ray that runs a length t through matter
-of grid value c is blocked with probability 1 - exp(-c t / h). The far shells use that for the
-depth an occluder spans behind its spheres (reference.coarse_occlusion): a ray point lying t
-behind a texel's front, in grid value c, is occluded by 1 - exp(-c t / h).
+of grid value c is blocked with probability 1 - exp(-c t / h) (spheres spread evenly). The far
+shells use that for what lies behind an occluder's spheres (reference.coarse_occlusion): a ray
+point behind a texel's front occludes by 1 - exp(-GRID_GAIN c t / h), t its last segment, c
+the grid half way along it; the gain (contract.GRID_GAIN) is tuned across the study's scenes.
 
 Built once per point set (the renderer keeps it by geometry), only for PointAO with far shells.
 """

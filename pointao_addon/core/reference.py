@@ -60,8 +60,9 @@ sees all of them):
         texel's sphere diameter and where the ray went through the texel's whole front layer
         since its previous point s - (R_l - R_{l-1}) / FAR_STEPS w (it crossed the surface seen
         there: a sheet blocks what passes through it), and between that and z_q + depth_q by
-        1 - exp(-c(s_mid) |segment| / h), the grid's optical depth of the ray's last segment
-        (s_mid half way back): a sheet's far side is empty space, a clump's inside is not.
+        1 - exp(-GRID_GAIN c(s_mid) |segment| / h), GRID_GAIN x the grid's optical depth of the
+        ray's last segment (s_mid half way back; a gain tuned across the study's scenes): a
+        sheet's far side is empty space, a clump's inside is not.
     AO(P) = clamp(vis ^ strength, 0, 1),
     vis = w near * far + (1 - w) min(contact, near' * far),  w = smoothstep(CONTACT_PX_LO,
         CONTACT_PX_HI, sphere radius in pixels), near' = near without the spheres within the
@@ -96,6 +97,7 @@ from .contract import (
     DEPTH_START,
     FAR_STEPS,
     GOLDEN,
+    GRID_GAIN,
     GTAO_FADE,
     GTAO_STEPS,
     JITTER,
@@ -541,7 +543,7 @@ def far_visibility(pyramid, pos, nrm, th_own, cell, radii, p: AOParams):
                     seg = (F32(1.0 / FAR_STEPS) * (r_b - r_a)).astype(F32)
                     zprev = -(s - seg[..., None] * wdir)[..., 2]
                     half = (s - (F32(0.5) * seg)[..., None] * wdir).astype(F32)
-                    tau = (matter_at(half, p) * seg * F32(p.occupancy[2])).astype(F32)
+                    tau = (F32(GRID_GAIN) * matter_at(half, p) * seg * F32(p.occupancy[2])).astype(F32)
                 occ = coarse_occlusion(
                     pyramid[lvl], spx, spy, -s[..., 2], bias, p, size, c_own, r_own, clump, tau, zprev
                 )
