@@ -228,8 +228,24 @@ class FrameInput:
         return 0.5 * self.height * float(self.proj[1, 1])
 
     def ao_params(self, config: ChainConfig) -> ref.AOParams:
+        """The twin's parameters; with the occupancy grid when PointAO reads it (the chain's
+        passes.occupancy_used: PointAO with far shells, visible AO, the setting on, points)."""
         z_lo, diameter = self.depth_slab()
+        grid = None
+        if (
+            config.method == "POINTAO"
+            and config.occupancy
+            and config.levels > 1
+            and config.strength > 0
+            and config.radius_scale > 0
+            and self.point_count
+        ):
+            from . import occupancy
+
+            g, lay = occupancy.cached_grid(self.geometry_key, self.points)
+            grid = (g, lay.view_to_voxel(self.view_local(), self.origin()), 1.0 / lay.h)
         return ref.AOParams(
+            occupancy=grid,
             **{name: getattr(config, name) for name in TWIN_FIELDS},
             z_lo=z_lo,
             diameter=diameter,

@@ -112,6 +112,18 @@ def occupancy_at(grid: np.ndarray, voxel: np.ndarray) -> np.ndarray:
 
 
 _LAYOUTS: dict = {}
+_GRIDS: dict = {}
+
+
+def cached_grid(key, points: np.ndarray) -> tuple[np.ndarray, GridLayout]:
+    """(build(points, layout), layout) for geometry ``key``, kept for the last few keys: the
+    chain's texture and the twin's parameters share one build per point set."""
+    if key not in _GRIDS:
+        if len(_GRIDS) >= 4:
+            _GRIDS.pop(next(iter(_GRIDS)))
+        lay = cached_layout(key, points)
+        _GRIDS[key] = (build(points, lay), lay)
+    return _GRIDS[key]
 
 
 def cached_layout(key, points: np.ndarray) -> GridLayout | None:

@@ -115,10 +115,11 @@ SETTINGS = (
         "Thickness",
         1.0,
         "Depth an occluder spans behind its front in the far shells: its "
-        "spheres' diameter, or this many shell widths where the shell sees a clump of spheres (larger: denser "
-        "clumps, but halos behind thin sheets)",
+        "spheres' diameter, or this many shell widths where the shell sees a clump of spheres; with the "
+        "Occupancy Grid only as far as the grid finds matter there (about 6 then; without it, larger means denser "
+        "clumps but halos behind thin sheets)",
         min=0.0,
-        soft_max=4.0,
+        soft_max=8.0,
         twin=True,
     ),
     Setting(

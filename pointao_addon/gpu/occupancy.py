@@ -30,8 +30,7 @@ class GridTexture:
     def get(self, frame: FrameInput) -> gpu.types.GPUTexture:
         if self.key != frame.geometry_key or self.texture is None:
             t0 = time.perf_counter()
-            self.layout = occupancy.cached_layout(frame.geometry_key, frame.points)
-            grid = occupancy.build(frame.points, self.layout)
+            grid, self.layout = occupancy.cached_grid(frame.geometry_key, frame.points)
             flat = np.ascontiguousarray(grid, np.float32).ravel()
             self.texture = gpu.types.GPUTexture(
                 self.layout.dims, format="R32F", data=gpu.types.Buffer("FLOAT", flat.size, flat)
