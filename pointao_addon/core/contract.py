@@ -40,6 +40,11 @@ CONTACT_PX_LO = 0.5  # sphere radius in pixels below which the contact term stan
 CONTACT_PX_HI = 2.0  # ... and from which the screen-space near shell alone is used
 SPRITE_MARGIN = 0.25  # pixels added to a point sprite's side for rounding (common.glsl sprite_side)
 CONTACT_RADII = 2.0  # reach of the contact term in radii of the sphere it belongs to (core/contact.py)
+GRID_CELLS = 64  # the occupancy grid (core/occupancy.py) has about GRID_CELLS^3 voxels in all,
+GRID_MAX_SIDE = 256  # ... and at most this many along its longest side
+GRID_PAD = 2  # voxels added around the points' box on every side (the outermost stay empty)
+GRID_GAIN = 4.0  # the far shells take GRID_GAIN x the grid's optical depth behind a front (tuned on the study's
+# five scenes at once: RMSE summed over them 0.278 at 2, 0.277 at 4, 0.281 at 8, 320 x 180)
 
 # ---------------------------------------------------------------- filters
 BLUR_POWER_MAX = 32.0  # the blur's normal weight max(<n_q, n_P>, 0)^power on resolved spheres and faces
@@ -81,6 +86,7 @@ SHARED = (
     "UPSAMPLE_GAP_PX",
     "UPSAMPLE_FLOOR",
     "CONTACT_RADII",
+    "GRID_GAIN",
 )
 
 # ---------------------------------------------------------------- uniform blocks
@@ -98,6 +104,8 @@ FRAME_LAYOUT = (
     ("background", "vec4", 0, "premultiplied RGBA of the background"),
     ("shade", "vec4", 0, "show AO only, unused, blur tolerance (scene units), unused"),
     ("level_size", "vec4", MAX_LEVELS, "pyramid level sizes (w, h, 0, 0)"),
+    ("grid", "mat4", 0, "view space -> the occupancy grid's voxel coordinates (voxel centres at integers)"),
+    ("grid_size", "vec4", 0, "the occupancy grid's nx, ny, nz, 1 / voxel side (scene units)"),
 )
 KERNEL_LAYOUT = (("v", "vec4", MAX_LEVELS * MAX_SAMPLES, "[level * MAX_SAMPLES + sample]: xyz offset, w length"),)
 FLOATS = {"vec4": 4, "mat4": 16}
