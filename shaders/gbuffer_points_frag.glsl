@@ -11,6 +11,13 @@ void main()
   vec3 c = v_sphere.xyz;
   float r = v_sphere.w;
 #ifdef SPRITE
+  /* a sphere the point budget grew (radius_scale) covers more pixels, but its thickness, the
+   * depth the far shells take it to fill, stays the point's own diameter */
+  float grown = radius_scale;
+#else
+  float grown = 1.0;
+#endif
+#ifdef SPRITE
   vec3 m = vec3((gl_FragCoord.xy - v_pixel.xy) * v_pixel.zw, 0.0);
 #else
   vec3 m = v_q;
@@ -40,8 +47,8 @@ void main()
   float an = dot(v_contact_b.yzw, nw);
   float g = v_contact_a.x + dot(v_contact_a.yzw, nw) + v_contact_b.x * an * an;
   /* the sphere is known exactly: centre = position - r * normal */
-  out_thick = vec2(2.0 * r, clamp(exp(min(g, 0.0)), 0.0, 1.0));
+  out_thick = vec2(2.0 * r / grown, clamp(exp(min(g, 0.0)), 0.0, 1.0));
 #else
-  out_thick = vec2(2.0 * r, 1.0); /* V = 1 without the contact term (what the formula gives) */
+  out_thick = vec2(2.0 * r / grown, 1.0); /* V = 1 without the contact term (what the formula gives) */
 #endif
 }

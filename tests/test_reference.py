@@ -161,7 +161,7 @@ def test_strength_is_visibility_through_k_copies_of_the_occluders():
 def test_a_thin_sheet_in_front_of_a_wall_casts_no_halo():
     # the wall (a face) at depth 6; a sheet of small spheres at depth 4.6 over the top rows
     wall = flat_geo(40, 60, z=6.0)
-    p = params(levels=4, diameter=4.0)
+    p = params(levels=4, diameter=4.0, thickness=1.0)  # no occupancy grid here: the no-grid depth of an occluder
     alone = ref.pointao(ref.build_pyramid(wall, 4, p), p)
     sheet = wall.copy()
     sheet[28:, :, 0] = 4.6

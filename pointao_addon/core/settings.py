@@ -113,11 +113,10 @@ SETTINGS = (
     Setting(
         "thickness",
         "Thickness",
-        1.0,
-        "Depth an occluder spans behind its front in the far shells: its "
-        "spheres' diameter, or this many shell widths where the shell sees a clump of spheres; with the "
-        "Occupancy Grid only as far as the grid finds matter there (about 6 then; without it, larger means denser "
-        "clumps but halos behind thin sheets)",
+        6.0,
+        "Depth an occluder spans behind its front in the far shells, in shell widths, as far as the "
+        "Occupancy Grid finds matter there (the study's best across scenes: 6). Without the grid every "
+        "occluder is this deep: about 1 then, larger making clumps denser but casting halos behind thin sheets",
         min=0.0,
         soft_max=8.0,
         twin=True,
@@ -125,7 +124,7 @@ SETTINGS = (
     Setting(
         "occupancy",
         "Occupancy Grid",
-        False,
+        True,
         "Far shells: behind an occluder's spheres, count only what a coarse 3-D grid of the points says is "
         "matter (a thin sheet then shadows nothing behind it, a clump still does); built from the points once "
         "per point set",
