@@ -162,3 +162,20 @@ def test_a_sheet_casts_no_shadow_from_its_far_side_and_a_clump_does(gpu):
     assert abs(ring_ao[1, True] - sheet_truth) < 0.3 * abs(ring_ao[1, False] - sheet_truth)
     assert ring_ao[5, True] < ring_ao[1, True] - 0.03
     assert abs(ring_ao[5, True] - clump_truth) < abs(ring_ao[5, False] - clump_truth)
+
+
+def test_the_grid_cache_follows_the_point_set_not_only_its_geometry_key():
+    """A final render of a time series gives every frame the same geometry key (the same
+    object) but new points: the cached grid must be the new points' (the real-Blender test
+    of `blender -b -f 2` against an in-process render found frame 1's grid reused)."""
+    from pointao.pointao_addon.core import occupancy
+
+    rng = np.random.default_rng(3)
+    first = np.column_stack([rng.uniform(-1, 1, (500, 3)), np.full(500, 0.1)])
+    second = first.copy()
+    second[:, :3] += 0.5
+    g1, _ = occupancy.cached_grid(("same", "key"), first)
+    assert occupancy.cached_grid(("same", "key"), first)[0] is g1  # the same array: built once
+    g2, _ = occupancy.cached_grid(("same", "key"), second)
+    assert g2 is not g1
+    np.testing.assert_array_equal(g2, occupancy.build(second, occupancy.layout(second)))
