@@ -56,6 +56,27 @@ class ChainConfig(make_dataclass("_ChainFields", chain_fields())):
         return c
 
 
+def ao_is_visible(config: ChainConfig) -> bool:
+    """False when the AO term is 1 everywhere by construction (Phong, strength 0, radius 0)."""
+    if config.method in ("POINTAO", "GTAO"):
+        return config.strength > 0 and config.radius_scale > 0
+    if config.method == "SSAO":
+        return config.ssao_strength > 0 and config.ssao_radius > 0
+    return False
+
+
+def occupancy_used(config: ChainConfig, frame: FrameInput | None) -> bool:
+    """Whether PointAO's far shells read the occupancy grid: PointAO with visible AO, far
+    shells (levels > 1), the setting on, and points to build it from."""
+    return (
+        config.method == "POINTAO"
+        and ao_is_visible(config)
+        and config.levels > 1
+        and config.occupancy
+        and (frame is None or frame.point_count > 0)
+    )
+
+
 def preview_config(config: ChainConfig, point_budget: int = PREVIEW_POINT_BUDGET) -> ChainConfig:
     """The cheaper settings drawn while the viewport navigates (at half resolution): the Draft
     preset and a point budget (gpu.passes.GBufferPass.draw_budget: a subsample of even density on
@@ -228,18 +249,11 @@ class FrameInput:
         return 0.5 * self.height * float(self.proj[1, 1])
 
     def ao_params(self, config: ChainConfig) -> ref.AOParams:
-        """The twin's parameters; with the occupancy grid when PointAO reads it (the chain's
-        passes.occupancy_used: PointAO with far shells, visible AO, the setting on, points)."""
+        """The twin's parameters; with the occupancy grid when PointAO reads it
+        (occupancy_used), which the chain's uniform block and texture take too."""
         z_lo, diameter = self.depth_slab()
         grid = None
-        if (
-            config.method == "POINTAO"
-            and config.occupancy
-            and config.levels > 1
-            and config.strength > 0
-            and config.radius_scale > 0
-            and self.point_count
-        ):
+        if occupancy_used(config, self):
             from . import occupancy
 
             g, lay = occupancy.cached_grid(self.geometry_key, self.points)

@@ -112,38 +112,22 @@ def occupancy_at(grid: np.ndarray, voxel: np.ndarray) -> np.ndarray:
     return out
 
 
-_LAYOUTS: dict = {}
 _GRIDS: dict = {}
 
 
-def _cached(cache: dict, size: int, key, points: np.ndarray, make):
-    """make() for geometry ``key`` and this very points array, kept for the last ``size``. The
-    array's identity is part of the key: a geometry key alone does not change between the
-    frames of a time series in a final render (the same object, new points), and a new frame
-    has a new array, while the viewport's redraws of unchanged geometry reuse theirs."""
+def cached_grid(key, points: np.ndarray) -> tuple[np.ndarray, GridLayout]:
+    """(build(points, layout), layout) of a point set, kept for the last 4: the chain's texture
+    and the twin's parameters share one build. The points array's identity is part of the key:
+    a geometry key alone does not change between the frames of a time series in a final render
+    (the same object, new points), and a new frame has a new array, while the viewport's
+    redraws of unchanged geometry reuse theirs."""
     k = (key, id(points))
-    hit = cache.get(k)
+    hit = _GRIDS.get(k)
     if hit is not None and hit[0]() is points:
         return hit[1]
-    while len(cache) >= size:
-        cache.pop(next(iter(cache)))
-    value = make()
-    cache[k] = (weakref.ref(points), value)
+    while len(_GRIDS) >= 4:
+        _GRIDS.pop(next(iter(_GRIDS)))
+    lay = layout(points)
+    value = build(points, lay), lay
+    _GRIDS[k] = (weakref.ref(points), value)
     return value
-
-
-def cached_grid(key, points: np.ndarray) -> tuple[np.ndarray, GridLayout]:
-    """(build(points, layout), layout) of a point set (see _cached): the chain's texture and
-    the twin's parameters share one build per point set."""
-
-    def make():
-        lay = cached_layout(key, points)
-        return build(points, lay), lay
-
-    return _cached(_GRIDS, 4, key, points, make)
-
-
-def cached_layout(key, points: np.ndarray) -> GridLayout | None:
-    """layout(points) of a point set (see _cached; read every frame to pack the frame block,
-    the min/max over the points costs ~1 ms per 100,000)."""
-    return _cached(_LAYOUTS, 8, key, points, lambda: layout(points))

@@ -18,13 +18,13 @@ import gpu
 import numpy as np
 from gpu_extras.batch import batch_for_shader
 
-from ..core import contract, occupancy
+from ..core import contract
 from ..core import reference as ref
 from ..core.frame import ChainConfig, FrameInput
 from . import readback
 from .geometry import SceneGeometry
 from .occupancy import GridTexture
-from .passes import OCCLUSION, SURFACE_SPEC, Pass, build_chain, impostor_spec, occupancy_used
+from .passes import OCCLUSION, SURFACE_SPEC, Pass, build_chain, impostor_spec
 from .shader_lib import SPRITES, ShaderCache, ShaderSpec, bind_sampler, forget_bound_shader, sprite_limit
 from .targets import Target, TargetPool, float_buffer
 
@@ -54,9 +54,9 @@ def pack_frame(frame: FrameInput, config: ChainConfig, sizes) -> np.ndarray:
         level_sizes[i, :2] = (lw, lh)
     put(out, "level_size", level_sizes)
     grid, grid_size = np.zeros((4, 4)), (0.0, 0.0, 0.0, 0.0)  # read only by the OCCUPANCY variants
-    if occupancy_used(config, frame):
-        lay = occupancy.cached_layout(frame.geometry_key, frame.points)
-        grid, grid_size = lay.view_to_voxel(frame.view_local(), frame.origin()), tuple(lay.dims) + (1.0 / lay.h,)
+    if p.occupancy is not None:  # (grid (nz, ny, nx), view -> voxel, 1 / voxel size) of ao_params' build
+        cells, view_to_voxel, inv_h = p.occupancy
+        grid, grid_size = view_to_voxel, tuple(float(n) for n in cells.shape[::-1]) + (inv_h,)
     put(out, "grid", grid)
     put(out, "grid_size", grid_size)
     return out

@@ -11,7 +11,7 @@ import gpu
 import numpy as np
 
 from ..core import contact, contract
-from ..core.frame import ChainConfig, FrameInput
+from ..core.frame import ChainConfig, FrameInput, ao_is_visible, occupancy_used
 from . import shader_lib
 from .geometry import BUDGET_MAX_GROWTH, budget_counts
 from .shader_lib import ShaderSpec, bind_sampler
@@ -413,18 +413,6 @@ def pointao_params(config: ChainConfig) -> tuple:
     )
 
 
-def occupancy_used(config: ChainConfig, frame: FrameInput | None) -> bool:
-    """Whether PointAO's far shells read the occupancy grid: PointAO with visible AO, far
-    shells (levels > 1), the setting on, and points to build it from."""
-    return (
-        config.method == "POINTAO"
-        and ao_is_visible(config)
-        and config.levels > 1
-        and config.occupancy
-        and (frame is None or frame.point_count > 0)
-    )
-
-
 class OccupancyReader:
     """A PointAO pass that reads the far shells: with ``grid`` set, its shader variant has the
     occupancy grid (OCCUPANCY, a FLOAT_3D sampler) and it binds the renderer's grid texture."""
@@ -614,15 +602,6 @@ def resolve_spec(factor: int, use_ao: bool) -> ShaderSpec:
         shader_outputs(RESOLVE_LAYOUT),
         (("AA_FACTOR", str(int(factor))),) + ((("USE_AO", "1"),) if use_ao else ()),
     )
-
-
-def ao_is_visible(config: ChainConfig) -> bool:
-    """False when the AO term is 1 everywhere by construction (Phong, strength 0, radius 0)."""
-    if config.method in ("POINTAO", "GTAO"):
-        return config.strength > 0 and config.radius_scale > 0
-    if config.method == "SSAO":
-        return config.ssao_strength > 0 and config.ssao_radius > 0
-    return False
 
 
 def contact_needed(frame: FrameInput) -> bool:
