@@ -242,11 +242,8 @@ TILE_ALIGN = 128  # tile origins on multiples of this: the 4x4 rotation tile and
 
 def frame_like(frame: FrameInput, width: int, height: int, proj: np.ndarray) -> FrameInput:
     """``frame`` with another image size and projection, sharing its geometry (and geometry
-    key, so the upload cache holds) without filtering the points again."""
-    out = FrameInput.__new__(FrameInput)
-    out.__dict__.update(frame.__dict__)
-    out.width, out.height, out.proj = width, height, proj
-    return out
+    key, so the upload cache holds) without filtering the points again (FrameInput.with_camera)."""
+    return frame.with_camera(width, height, frame.view, proj, frame.near, frame.far, frame.ortho)
 
 
 def tile_frame(frame: FrameInput, x0: int, y0: int, x1: int, y1: int) -> FrameInput:
