@@ -7,8 +7,9 @@ the study's minutes: for trying a change on all five scenes before running the s
 Renders PointAO Medium at the defaults (anti-aliased as a final render is; ``--set`` replaces
 ChainConfig fields) on each study scene and compares it, on the study's pixels and by its
 metrics, with Cycles' AO at the Medium distance from the study's cache (docs/accuracy/_tmp at
-320 x 180: 1024 spp; docs/accuracy/960/_tmp at 960 x 540: 256 spp; run the study once to make
-them). Also prints the correlation after both images are smoothed (Gaussian, sigma 1 and 2
+320 x 180: 1024 spp; docs/accuracy/960/_tmp at 960 x 540: 256 spp). Run the study once to make
+them, or pass ``--make-refs`` to render just these (about 4 min at 320 x 180, 12 min at 960 x
+540). Also prints the correlation after both images are smoothed (Gaussian, sigma 1 and 2
 px): what is left when pixel-scale noise is taken out. No timing (the study times). With
 ``--png``: reference | PointAO | PointAO - reference (red: too bright) per scene.
 """
@@ -51,6 +52,7 @@ def main(argv=None):
     ap.add_argument("--scenes", default=",".join(study.SCENES))
     ap.add_argument("--set", action="append", default=[], help="a ChainConfig field, e.g. thickness=2 (JSON value)")
     ap.add_argument("--png", default="", help="a folder for one comparison PNG per scene")
+    ap.add_argument("--make-refs", action="store_true", help="render a missing Cycles reference (minutes per scene)")
     args = ap.parse_args(argv)
     import bpy
 
@@ -73,6 +75,10 @@ def main(argv=None):
             frame = frame_from_scene(bpy.context.evaluated_depsgraph_get(), args.width, args.height)
             medium = frame.ao_params(ChainConfig.from_preset("MEDIUM")).ao_distance
             key = tmp / f"ref_{name.split()[0]}_{args.width}_{medium:.6g}_{spp}.npz"
+            if args.make_refs and not key.exists():
+                tmp.mkdir(parents=True, exist_ok=True)
+                study.cycles_ao(bpy, scene, spp, medium, tmp, tag=name)
+                scene.render.engine = "POINTAO"
             if not key.exists():
                 print(f"{name}: no cached reference {key} (run the study at this size first)")
                 continue

@@ -95,6 +95,70 @@ float matter_at(vec3 s)
 #endif
 }
 
+/* Whether shell 0, (0, R_0], blocks the ray pos + t w: NEAR_STEPS points are looked up at
+ * level 0; a looked-up sphere (its centre and radius are known from the G-buffer) is tested
+ * against the whole ray segment, so spheres between P and the sample point block the ray and
+ * P's own sphere never does; a sphere the look-ups cannot resolve (below UNRESOLVED_PX px
+ * radius, or smaller than UNRESOLVED_STEPS steps between the ray's points) stands for a rough
+ * layer of such spheres, which the ray point is inside when it lies behind the sphere's front
+ * by less than UNRESOLVED_LAYER diameters; a looked-up face blocks
+ * when the ray point lies behind its plane (exact on a flat face, whatever its slope to the
+ * view). Returns (blocked, blocked by what lies beyond the contact reach). Twin:
+ * reference.near_rays. */
+bvec2 near_ray(vec3 pos, vec3 w, float jitter, float th_own, vec3 nrm, float r_near)
+{
+  vec3 c_own = pos - 0.5 * th_own * nrm;
+  float own_lim = (OWN_SPHERE * 0.5 * th_own) * (OWN_SPHERE * 0.5 * th_own);
+  /* spheres whose near side lies within the contact reach of P are in P's contact term */
+  float reach = CONTACT_RADII * 0.5 * max(th_own, 0.0);
+  float bias = frame.scene.w * frame.scene.y;
+  float solid = SURFACE_THICKNESS * frame.scene.y;
+  ivec2 lmax = ivec2(frame.size.xy) - 1;
+  bool blocked = false, blocked_far = false;
+  for (int k = 0; k < NEAR_STEPS && !blocked_far; k++) {
+    float tk = (float(k) + jitter) * (1.0 / float(NEAR_STEPS)) * r_near;
+    vec3 s = pos + tk * w;
+    vec2 sp;
+    if (!project_point(s, sp)) {
+      continue;
+    }
+    ivec2 qi = clamp(ivec2(sp), ivec2(0), lmax);
+    vec4 q = texelFetch(lvl0, qi, 0);
+    if (q.y <= 0.0) {
+      continue;
+    }
+    float thq = texelFetch(thick0, qi, 0).x;
+    vec3 qpos = view_position(vec2(qi) + 0.5, q.x);
+    vec3 nq = oct_decode(q.zw);
+    if (thq > 0.0) {
+      float rq = 0.5 * thq;
+      vec3 centre = qpos - rq * nq;
+      vec3 dc = centre - c_own;
+      if (th_own > 0.0 && dot(dc, dc) < own_lim) {
+        continue; /* P's own sphere: convex, never blocks its own outward rays */
+      }
+      vec3 o = pos - centre;
+      float bo = dot(o, w);
+      float disc = bo * bo - (dot(o, o) - rq * rq);
+      float sq = sqrt(max(disc, 0.0));
+      bool hit = disc > 0.0 && (sq - bo > 0.0) && (-bo - sq < r_near);
+      float dz = -s.z - q.x;
+      bool unresolved = rq * pixels_per_unit(q.x) < UNRESOLVED_PX ||
+                        thq < UNRESOLVED_STEPS * (1.0 / float(NEAR_STEPS)) * r_near;
+      hit = hit || (unresolved && dz > bias && dz < UNRESOLVED_LAYER * thq);
+      blocked = blocked || hit;
+      blocked_far = blocked_far || (hit && length(o) - rq >= reach);
+    }
+    else {
+      float behind = -dot(s - qpos, nq); /* faces are turned towards the eye */
+      bool hit = behind > bias && behind < solid;
+      blocked = blocked || hit;
+      blocked_far = blocked_far || hit;
+    }
+  }
+  return bvec2(blocked, blocked_far);
+}
+
 /* Transmittance of shell l along the ray pos + t w, t in (R_{l-1}, R_l]: FAR_STEPS points
  * looked up on level l; holes between points (coverage < 1) let light through. Texels on P's
  * own sphere (centre c_own, radius r_own) are skipped. */
@@ -131,16 +195,21 @@ float far_visibility(vec3 pos, vec3 nrm, float th_own, float cell, float d)
   vec3 t, b;
   tangent_frame(nrm, t, b);
   int samples = int(frame.ao2.y);
-  float total = 0.0;
+  float r_near = shell_radius(0, d);
+  float total = 0.0, count = 0.0;
   for (int i = 0; i < samples; i++) {
     float jitter;
     vec3 l = ray_local(i, cell, samples, jitter);
     vec3 w = t * l.x + b * l.y + nrm * l.z;
+    if (near_ray(pos, w, jitter, th_own, nrm, r_near).y) {
+      continue; /* stopped in shell 0: it never reaches the far shells */
+    }
     float v = 1.0;
     FAR_SHELLS
     total += v;
+    count += 1.0;
   }
-  return total / float(samples);
+  return (count > 0.0) ? total / count : 1.0;
 }
 #endif
 
@@ -170,71 +239,20 @@ void main()
 }
 #else
 
-/* near(P): share of the rays that leave shell 0, (0, R_0], unblocked. NEAR_STEPS points per
- * ray are looked up at level 0; a looked-up sphere (its centre and radius are known from the
- * G-buffer) is tested against the whole ray segment, so spheres between P and the sample
- * point block the ray and P's own sphere never does; a looked-up face blocks when the ray
- * point lies behind its plane (exact on a flat face, whatever its slope to the view).
- * Returns (all spheres, only spheres beyond the contact reach): the second is what the
- * contact term does not hold already. Twin: reference.near_visibility. */
+/* near(P): share of the rays that leave shell 0, (0, R_0], unblocked (near_ray). Returns (all
+ * spheres, only spheres beyond the contact reach): the second is what the contact term does
+ * not hold already. Twin: reference.near_visibility. */
 vec2 near_visibility(vec3 pos, vec3 nrm, float th_own, float cell, float r_near)
 {
   vec3 t, b;
   tangent_frame(nrm, t, b);
-  vec3 c_own = pos - 0.5 * th_own * nrm;
-  float own_lim = (OWN_SPHERE * 0.5 * th_own) * (OWN_SPHERE * 0.5 * th_own);
-  /* spheres whose near side lies within the contact reach of P are in P's contact term */
-  float reach = CONTACT_RADII * 0.5 * max(th_own, 0.0);
-  float bias = frame.scene.w * frame.scene.y;
-  float solid = SURFACE_THICKNESS * frame.scene.y;
-  ivec2 lmax = ivec2(frame.size.xy) - 1;
   int samples = int(frame.ao2.y);
   vec2 free_rays = vec2(0.0);
   for (int i = 0; i < samples; i++) {
     float jitter;
     vec3 l = ray_local(i, cell, samples, jitter);
-    vec3 w = t * l.x + b * l.y + nrm * l.z;
-    bool blocked = false, blocked_far = false;
-    for (int k = 0; k < NEAR_STEPS && !blocked_far; k++) {
-      float tk = (float(k) + jitter) * (1.0 / float(NEAR_STEPS)) * r_near;
-      vec3 s = pos + tk * w;
-      vec2 sp;
-      if (!project_point(s, sp)) {
-        continue;
-      }
-      ivec2 qi = clamp(ivec2(sp), ivec2(0), lmax);
-      vec4 q = texelFetch(lvl0, qi, 0);
-      if (q.y <= 0.0) {
-        continue;
-      }
-      float thq = texelFetch(thick0, qi, 0).x;
-      vec3 qpos = view_position(vec2(qi) + 0.5, q.x);
-      vec3 nq = oct_decode(q.zw);
-      if (thq > 0.0) {
-        float rq = 0.5 * thq;
-        vec3 centre = qpos - rq * nq;
-        vec3 dc = centre - c_own;
-        if (th_own > 0.0 && dot(dc, dc) < own_lim) {
-          continue; /* P's own sphere: convex, never blocks its own outward rays */
-        }
-        vec3 o = pos - centre;
-        float bo = dot(o, w);
-        float disc = bo * bo - (dot(o, o) - rq * rq);
-        if (disc > 0.0) {
-          float sq = sqrt(disc);
-          bool hit = (sq - bo > 0.0) && (-bo - sq < r_near);
-          blocked = blocked || hit;
-          blocked_far = blocked_far || (hit && length(o) - rq >= reach);
-        }
-      }
-      else {
-        float behind = -dot(s - qpos, nq); /* faces are turned towards the eye */
-        bool hit = behind > bias && behind < solid;
-        blocked = blocked || hit;
-        blocked_far = blocked_far || hit;
-      }
-    }
-    free_rays += vec2(blocked ? 0.0 : 1.0, blocked_far ? 0.0 : 1.0);
+    bvec2 hit = near_ray(pos, t * l.x + b * l.y + nrm * l.z, jitter, th_own, nrm, r_near);
+    free_rays += vec2(hit.x ? 0.0 : 1.0, hit.y ? 0.0 : 1.0);
   }
   return free_rays / float(samples);
 }

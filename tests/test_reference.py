@@ -207,3 +207,35 @@ def test_blur_averages_the_ray_tile_but_not_across_depth_or_normal_edges():
     crease = flat_geo(16, 16, z=5.0)
     crease[:, 8:, 2:4] = ref.oct_encode(np.array([1.0, 0.0, 0.0], np.float32))  # a 90 degree crease, same depth
     np.testing.assert_array_equal(ref.blur(ao2, crease, p), ao2)
+
+
+def test_unresolved_floor_blocks_the_rays_into_it_once():
+    """Sides of spheres on a floor of spheres drawn below a pixel (a LIDaR tile's ground):
+    the rays that point into the floor are blocked in the near shell (the floor is a layer of
+    spheres the G-buffer does not resolve, not the few it happens to hold), and the far shells
+    do not count them again (far is the mean over the rays the near shell lets through), so
+    the AO is the share of rays above the floor: nothing else is there."""
+    h = w = 40
+    g = flat_geo(h, w, z=5.0)
+    g[..., 4] = 0.006  # spheres of radius 0.003: 0.12 px at this depth, far below CONTACT_PX_HI
+    tilt = np.radians(60.0)
+    n = np.array([np.sin(tilt), 0.0, np.cos(tilt)], np.float32)
+    yy, xx = np.mgrid[10:30:5, 10:30:5]  # 16 sides, apart so they do not shadow each other
+    g[yy, xx, 2:4] = ref.oct_encode(n[None])
+    p = params(levels=3, samples=12, radius_scale=0.6)  # R_0 = 0.03: 10 radii
+    _, pos, nrm, th = ref._pixels(g, xx, yy, p)
+    cell = ref.pattern_cell(xx, yy)
+    frame = ref.tangent_frame(nrm)
+    into = np.mean([ref._ray(i, pos, nrm, frame, cell, 12)[0][..., 2] < -0.05 for i in range(12)])
+    assert 0.12 < into < 0.3  # about (tilt - sin cos) / pi of a cosine-weighted hemisphere
+    r_near = ref.shell_radii(g[yy, xx, 0], p, 1)[0]
+    _, beyond = ref.near_visibility(g, pos, nrm, th, cell, r_near, p)
+    assert beyond.mean() == pytest.approx(1 - into, abs=0.06)
+    for split in (False, True):
+        ao = ref.pointao(ref.build_pyramid(g, 3, p), p, split=split)[yy, xx]
+        assert ao.mean() == pytest.approx(1 - into, abs=0.06), split  # not (1 - into)^2
+    # a floor the pixels resolve (spheres of 3 px radius): the layer rule is off there
+    g[..., 4] = 0.15
+    _, pos, nrm, th = ref._pixels(g, xx, yy, p)
+    _, beyond = ref.near_visibility(g, pos, nrm, th, cell, r_near, p)
+    assert beyond.mean() > 1 - 0.5 * into

@@ -40,6 +40,9 @@ CONTACT_PX_LO = 0.5  # sphere radius in pixels below which the contact term stan
 CONTACT_PX_HI = 2.0  # ... and from which the screen-space near shell alone is used
 SPRITE_MARGIN = 0.25  # pixels added to a point sprite's side for rounding (common.glsl sprite_side)
 CONTACT_RADII = 2.0  # reach of the contact term in radii of the sphere it belongs to (core/contact.py)
+UNRESOLVED_LAYER = 2.0  # near shell: a sphere drawn below UNRESOLVED_PX px radius stands for a layer this
+UNRESOLVED_PX = 2.0  # ... many diameters deep; so does one whose diameter is below UNRESOLVED_STEPS x the
+UNRESOLVED_STEPS = 2.0  # ... step between the ray's points (they skip the spheres between them)
 GRID_CELLS = 64  # the occupancy grid (core/occupancy.py) has about GRID_CELLS^3 voxels in all,
 GRID_MAX_SIDE = 256  # ... and at most this many along its longest side
 GRID_PAD = 2  # voxels added around the points' box on every side (the outermost stay empty)
@@ -86,6 +89,9 @@ SHARED = (
     "UPSAMPLE_GAP_PX",
     "UPSAMPLE_FLOOR",
     "CONTACT_RADII",
+    "UNRESOLVED_LAYER",
+    "UNRESOLVED_PX",
+    "UNRESOLVED_STEPS",
     "GRID_GAIN",
 )
 

@@ -41,10 +41,17 @@ sees all of them):
         NEAR_STEPS points along the ray in (0, R_0] are looked up at level 0. A looked-up
         sphere is tested against the whole ray segment analytically (its centre and radius
         are in the G-buffer), so a sphere between P and the sample point blocks the ray, and
-        P's own sphere never does (near' leaves out the spheres whose near side lies within
-        the contact reach of P). A looked-up face blocks when the ray point lies behind it,
-        by less than SURFACE_THICKNESS * D.
-    far(P) = 1/S sum_i prod_{l >= 1} prod_k (1 - sum_q b_q cov_q [z_q < z_s < z_q + depth_q])
+        P's own sphere never does. A sphere the look-ups cannot resolve (drawn below
+        UNRESOLVED_PX px radius, one of many inside its pixel; or with a diameter below
+        UNRESOLVED_STEPS x the step R_0 / NEAR_STEPS between the ray's points, which then skip
+        the spheres between them) stands for a rough layer of such spheres, and the ray point
+        is inside that layer (blocked) when it lies behind the sphere's front by less than
+        UNRESOLVED_LAYER diameters (without it a ray into the ground of a LIDaR tile, or along
+        a vortex sheet of tracers, passes between the few spheres the look-ups find). near'
+        leaves out the spheres whose near side lies within the contact reach of P. A
+        looked-up face blocks when the ray point lies behind it, by less than
+        SURFACE_THICKNESS * D.
+    far(P) = 1/S' sum_i' prod_{l >= 1} prod_k (1 - sum_q b_q cov_q [z_q < z_s < z_q + depth_q])
     depth_q = max(thick_q, thickness * (R_l - R_{l-1})): the spheres' diameter, or, for what the
               shell sees as a clump of spheres, ``thickness`` times the shell's width (a depth in
               scene units, so the picture does not change with the resolution)
@@ -70,8 +77,10 @@ sees all of them):
         pixel the contact term stands in for them, and it nests with the far shells (the rays it
         blocks, into the surface the sphere sits on, are mostly those the far shells block).
 
-Within a shell group each ray is followed as one ray (a ray blocked near is not counted
-again far); the near and the far group multiply as two independent shells. Strength 1 is
+Each ray is followed as one ray through all shells: far(P) is the mean over the rays the
+near shell lets through (beyond the contact reach), so near x far is the share of rays free
+through every shell and a ray the near shell stops (into the surface P sits on) is not counted
+again far. Strength 1 is
 the physical estimate; strength k is visibility through k copies of the occluders.
 Points of a ray off the image or behind the near plane are unknown and count as free (the
 screen-space limit: an occluder nobody sees cannot be counted). With ``split`` the far group
@@ -109,6 +118,9 @@ from .contract import (
     PATTERN_CELLS,
     PATTERN_SIDE,
     SURFACE_THICKNESS,
+    UNRESOLVED_LAYER,
+    UNRESOLVED_PX,
+    UNRESOLVED_STEPS,
     UPSAMPLE_FLOOR,
     UPSAMPLE_GAP_PX,
 )
@@ -391,11 +403,10 @@ def _ray(i, pos, nrm, frame, cell, samples):
     return wdir.astype(F32), jitter
 
 
-def near_visibility(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
-    """near(P): the share of P's rays that leave the first shell (0, R_0] unblocked, read
-    from level 0 with every looked-up sphere tested analytically against the ray segment
-    (module doc); (all spheres, only spheres beyond the contact reach).
-    Twin of near_visibility in pointao_frag.glsl."""
+def near_rays(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
+    """For each of P's rays, whether the first shell (0, R_0] blocks it, read from level 0
+    (module doc): yields (blocked, blocked beyond the contact reach) per ray. Twin of
+    near_ray in pointao_frag.glsl."""
     h, w = geo0.shape[:2]
     size = (w, h)
     frame = tangent_frame(nrm)
@@ -404,8 +415,6 @@ def near_visibility(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
     reach = F32(CONTACT_RADII * 0.5) * np.maximum(th_own, F32(0))  # the contact term's part
     bias = F32(DEPTH_BIAS * p.diameter)
     solid = F32(SURFACE_THICKNESS * p.diameter)
-    free = np.zeros(pos.shape[:-1], F32)
-    free_far = np.zeros(pos.shape[:-1], F32)
     for i in range(p.samples):
         wdir, jitter = _ray(i, pos, nrm, frame, cell, p.samples)
         blocked = np.zeros(pos.shape[:-1], bool)
@@ -427,13 +436,29 @@ def near_visibility(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
             c = np.sum(o * o, axis=-1) - rq * rq
             disc = b * b - c
             sq = np.sqrt(np.maximum(disc, F32(0)))
-            sphere = (thq > 0) & ~own & (disc > 0) & (sq - b > 0) & (-b - sq < r_near)
+            sphere = (disc > 0) & (sq - b > 0) & (-b - sq < r_near)
+            # a sphere the pixel does not resolve stands for a rough layer of them
+            dz = -s[..., 2] - zq
+            step = F32(1.0 / NEAR_STEPS) * r_near
+            unresolved = (rq * pixels_per_unit(zq, p) < F32(UNRESOLVED_PX)) | (thq < F32(UNRESOLVED_STEPS) * step)
+            layer = unresolved & (dz > bias) & (dz < F32(UNRESOLVED_LAYER) * thq)
+            sphere = (thq > 0) & ~own & (sphere | layer)
             behind = -np.sum((s - qpos) * nq, axis=-1)  # faces are turned towards the eye
             face = (thq < 0) & (behind > bias) & (behind < solid)
             # the GPU stops a ray at its first blocked look-up beyond the reach
             live = ok & (q[..., 1] > 0) & ~blocked_far
             blocked |= live & (sphere | face)
             blocked_far |= live & ((sphere & beyond) | face)
+        yield blocked, blocked_far
+
+
+def near_visibility(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
+    """near(P): the share of P's rays that leave the first shell (0, R_0] unblocked
+    (near_rays); (all spheres, only spheres beyond the contact reach).
+    Twin of near_visibility in pointao_frag.glsl."""
+    free = np.zeros(pos.shape[:-1], F32)
+    free_far = np.zeros(pos.shape[:-1], F32)
+    for blocked, blocked_far in near_rays(geo0, pos, nrm, th_own, cell, r_near, p):
         free += (~blocked).astype(F32)
         free_far += (~blocked_far).astype(F32)
     return (free / F32(p.samples)).astype(F32), (free_far / F32(p.samples)).astype(F32)
@@ -520,7 +545,13 @@ def far_visibility(pyramid, pos, nrm, th_own, cell, radii, p: AOParams):
     from its pyramid level (module doc). ``radii`` are the shell radii R_0..R_{L-1}. With the
     occupancy grid (``p.occupancy``) each ray point also carries its last segment: the
     previous point's depth and the segment's optical depth in the grid (its length x the grid
-    value half way back / h; one lookup). Twin of far_visibility in pointao_frag.glsl."""
+    value half way back / h; one lookup).
+
+    The mean is over the rays that leave the first shell (near_rays, beyond the contact
+    reach): a ray is one ray through all shells, so one that the near shell stops never reaches
+    the far ones (into the surface P sits on, it would be counted there again: near x far then
+    counts it twice). near x far is then the share of rays free through every shell. Without
+    such rays, 1. Twin of far_visibility in pointao_frag.glsl."""
     h, w = pyramid[0].shape[:2]
     size = (w, h)
     frame = tangent_frame(nrm)
@@ -528,7 +559,10 @@ def far_visibility(pyramid, pos, nrm, th_own, cell, radii, p: AOParams):
     r_own = F32(0.5) * np.maximum(th_own, F32(0))
     c_own = pos - r_own[..., None] * nrm
     total = np.zeros(pos.shape[:-1], F32)
+    count = np.zeros(pos.shape[:-1], F32)
+    near = near_rays(pyramid[0], pos, nrm, th_own, cell, radii[0], p)
     for i in range(p.samples):
+        _, stopped = next(near)
         wdir, jitter = _ray(i, pos, nrm, frame, cell, p.samples)
         v = np.ones(pos.shape[:-1], F32)
         for lvl in range(1, len(pyramid)):
@@ -548,8 +582,9 @@ def far_visibility(pyramid, pos, nrm, th_own, cell, radii, p: AOParams):
                     pyramid[lvl], spx, spy, -s[..., 2], bias, p, size, c_own, r_own, clump, tau, zprev
                 )
                 v = np.where(ok, v * (F32(1) - occ), v).astype(F32)
-        total += v
-    return (total / F32(p.samples)).astype(F32)
+        total += np.where(stopped, F32(0), v)
+        count += (~stopped).astype(F32)
+    return np.where(count > 0, total / np.maximum(count, F32(1)), F32(1)).astype(F32)
 
 
 def shell_radii(z, p: AOParams, levels: int):
