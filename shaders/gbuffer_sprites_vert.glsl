@@ -5,7 +5,10 @@
  * sphere from gl_FragCoord (see gbuffer_points_frag.glsl). Spheres with no finite box or a
  * side above sprite_limit are left to the instanced quads (gbuffer_points_vert.glsl, drawn
  * only for the chunks where they may occur). radius_scale is 1 but for the chunks the point
- * budget thins (passes.GBufferPass.draw_budget), whose spheres grow to keep the surface closed. */
+ * budget thins (passes.GBufferPass.draw_budget), whose spheres grow to keep the surface closed.
+ * With cull_tiles, a sphere whose nearest possible depth lies behind the farthest depth drawn
+ * so far in every OCCLUSION_TILE square its box touches (hiz_tex, occlusion_tiles_frag.glsl)
+ * is not drawn: none of its fragments could pass the depth test. */
 void main()
 {
   vec3 c = (frame.view * vec4(pos_r.xyz + batch_offset, 1.0)).xyz;
@@ -17,6 +20,20 @@ void main()
   vec2 mid = clamp(0.5 * (lo + hi), vec2(0.0), frame.size.xy);
   float side = sprite_side(lo, hi, mid);
   keep = keep && side <= sprite_limit;
+  if (keep && cull_tiles != 0) {
+    ivec2 tmax = textureSize(hiz_tex, 0) - 1;
+    ivec2 t0 = clamp(ivec2(floor(max(lo, vec2(0.0)) / float(OCCLUSION_TILE))), ivec2(0), tmax);
+    ivec2 t1 = clamp(ivec2(floor(hi / float(OCCLUSION_TILE))), ivec2(0), tmax);
+    if (all(lessThan(t1 - t0, ivec2(CULL_SPAN)))) { /* larger boxes are drawn */
+      float far_z = 0.0;
+      for (int y = 0; y < CULL_SPAN; y++) {
+        for (int x = 0; x < CULL_SPAN; x++) {
+          far_z = max(far_z, texelFetch(hiz_tex, min(t0 + ivec2(x, y), t1), 0).x);
+        }
+      }
+      keep = !(far_z < (-c.z - r) * (1.0 - OCCLUSION_EPS));
+    }
+  }
   /* the centre's pixel position, from the same linear map the fragment shader inverts */
   mat4 pm = frame.proj;
   vec2 scale = vec2(pm[0][0], pm[1][1]);

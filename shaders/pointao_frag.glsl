@@ -72,24 +72,23 @@ float coarse_occlusion(sampler2D lvl, int l, vec2 sp, float zs, float bias, vec3
 }
 
 /* The occupancy grid (core/occupancy.py) at view-space point s: trilinear over the 8 nearest
- * voxel centres, 0 outside. Twin: reference.matter_at. */
+ * voxel centres, 0 outside. The texture holds each voxel with its +x, +y and +x+y neighbours
+ * and a border of zeros (gpu/occupancy.packed_grid): two fetches, layers z and z + 1.
+ * Twin: reference.matter_at. */
 float matter_at(vec3 s)
 {
 #ifdef OCCUPANCY
   vec3 v = (frame.grid * vec4(s, 1.0)).xyz;
   vec3 b = floor(v);
   vec3 f = v - b;
-  ivec3 n = ivec3(frame.grid_size.xyz);
-  float m = 0.0;
-  for (int k = 0; k < 8; k++) {
-    ivec3 o = ivec3(k & 1, (k >> 1) & 1, (k >> 2) & 1);
-    ivec3 q = ivec3(b) + o;
-    if (all(greaterThanEqual(q, ivec3(0))) && all(lessThan(q, n))) {
-      vec3 w3 = mix(1.0 - f, f, vec3(o));
-      m += w3.x * w3.y * w3.z * texelFetch(occupancy_tex, q, 0).x;
-    }
+  ivec3 i = ivec3(b) + 1; /* the texel of voxel b; voxels -1 and n are the zero border */
+  if (any(lessThan(i, ivec3(0))) || any(greaterThan(i, ivec3(frame.grid_size.xyz)))) {
+    return 0.0; /* every one of the 8 voxels lies outside */
   }
-  return m;
+  vec4 wxy = vec4((1.0 - f.x) * (1.0 - f.y), f.x * (1.0 - f.y), (1.0 - f.x) * f.y, f.x * f.y);
+  float lo = dot(texelFetch(occupancy_tex, i, 0), wxy);
+  float hi = dot(texelFetch(occupancy_tex, i + ivec3(0, 0, 1), 0), wxy);
+  return lo * (1.0 - f.z) + hi * f.z;
 #else
   return 0.0;
 #endif

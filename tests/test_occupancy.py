@@ -179,3 +179,32 @@ def test_the_grid_cache_follows_the_point_set_not_only_its_geometry_key():
     g2, _ = occupancy.cached_grid(("same", "key"), second)
     assert g2 is not g1
     np.testing.assert_array_equal(g2, occupancy.build(second, occupancy.layout(second)))
+
+
+def test_the_packed_grid_gives_the_trilinear_lookup_in_two_fetches(gpu):
+    """gpu/occupancy.packed_grid: each texel holds a voxel with its +x, +y, +x+y neighbours
+    and a zero border, so matter_at in pointao_frag.glsl reads layers z and z + 1 only. The
+    shader's arithmetic in NumPy against occupancy_at (8 lookups, 0 outside), inside the grid,
+    across its border and far outside it."""
+    from pointao.pointao_addon.gpu.occupancy import packed_grid
+
+    rng = np.random.default_rng(8)
+    grid = rng.uniform(0.0, 1.0, (5, 7, 6)).astype(np.float32)  # (nz, ny, nx)
+    tex = packed_grid(grid)
+    assert tex.shape == (7, 8, 7, 4)
+    v = rng.uniform(-2.5, 8.5, (20000, 3)).astype(np.float32)  # (x, y, z) voxel coordinates
+    b = np.floor(v)
+    f = v - b
+    i = b.astype(np.int64) + 1
+    n = np.array(grid.shape[::-1])
+    inside = np.all((i >= 0) & (i <= n), axis=1)
+    ic = np.clip(i, 0, n)
+    wxy = np.stack(
+        [(1 - f[:, 0]) * (1 - f[:, 1]), f[:, 0] * (1 - f[:, 1]), (1 - f[:, 0]) * f[:, 1], f[:, 0] * f[:, 1]], 1
+    )
+    lo = (tex[ic[:, 2], ic[:, 1], ic[:, 0]] * wxy).sum(1)
+    hi = (tex[np.minimum(ic[:, 2] + 1, n[2] + 1), ic[:, 1], ic[:, 0]] * wxy).sum(1)
+    got = np.where(inside, lo * (1 - f[:, 2]) + hi * f[:, 2], 0.0)
+    want = occupancy.occupancy_at(grid, v)
+    assert 0.2 < inside.mean() < 0.9 and (want[inside] > 0).mean() > 0.9
+    np.testing.assert_allclose(got, want, atol=2e-6)

@@ -173,3 +173,55 @@ def test_batches_too_large_for_the_contact_term_skip_its_variant_and_look_the_sa
     drawn = render(fr, cfg)
     for name in ("Combined", "AO", "Depth", "Normal"):
         np.testing.assert_array_equal(skipped[name], drawn[name])
+
+
+def test_sprites_hidden_behind_the_depth_drawn_so_far_are_dropped_and_no_pixel_changes(gpu, small_chunks, monkeypatch):
+    """In the later occlusion rounds each sprite is tested against the depth tiles on the GPU
+    (gbuffer_sprites_vert.glsl, Renderer.cull_sprites; an anti-aliased 3.5M-atom frame draws
+    its G-buffer about 1.6x as fast). The same pixels as without the test, anti-aliased; and
+    the test really drops sprites: told that every tile lies at depth 0, the later rounds draw
+    nothing and only the first round's spheres are left."""
+    import gpu as gpu_module
+
+    from pointao.pointao_addon.gpu import passes
+    from pointao.pointao_addon.gpu.chain import Renderer, render_passes
+
+    monkeypatch.setattr(passes, "OCCLUSION_MIN_POINTS", 0)
+    d = demos.argon(30000)
+    fr = FrameInput(
+        300,
+        200,
+        look_at(np.array([-40.0, -45.0, 30.0]), np.zeros(3)),
+        perspective(0.6, 1.5, 1.0, 300.0),
+        1.0,
+        300.0,
+        False,
+        np.column_stack([d.positions, d.radii]),
+        d.colors,
+    )
+    true_tiles = passes.depth_tiles
+
+    def hiding(ctx):
+        tiles = true_tiles(ctx)  # the chunks' test on the CPU keeps the true depths
+        t = ctx.targets["occlusion_tiles"]
+        with t.fb.bind():
+            t.fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+        gpu_module.state.viewport_set(0, 0, *ctx.full_size)
+        return tiles
+
+    def draw(cull, tiles=true_tiles):
+        monkeypatch.setattr(passes, "depth_tiles", tiles)
+        r = Renderer()
+        r.cull_sprites = cull
+        try:
+            cfg = ChainConfig(method="POINTAO", antialias=2)
+            return render_passes(r, fr, cfg, ("Combined", "AO", "Depth", "Normal"), limit=1 << 14)[0]
+        finally:
+            r.free()
+
+    culled, full, first = draw(True), draw(False), draw(True, hiding)
+    for name in ("Combined", "AO", "Depth", "Normal"):
+        np.testing.assert_array_equal(culled[name], full[name], err_msg=name)
+    covered, left = (full["Depth"] < BG_DEPTH).sum(), (first["Depth"] < BG_DEPTH).sum()
+    print(f"pixels covered {covered}, by the first round alone {left}")
+    assert 0 < left < 0.8 * covered

@@ -24,7 +24,7 @@ from ..core.frame import ChainConfig, FrameInput
 from . import readback
 from .geometry import SceneGeometry
 from .occupancy import GridTexture
-from .passes import OCCLUSION, SURFACE_SPEC, Pass, build_chain, impostor_spec
+from .passes import CULL_SPRITES, OCCLUSION, SURFACE_SPEC, Pass, build_chain, impostor_spec
 from .shader_lib import SPRITES, ShaderCache, ShaderSpec, bind_sampler, forget_bound_shader, sprite_limit
 from .targets import Target, TargetPool, float_buffer
 
@@ -91,6 +91,7 @@ class Renderer:
         self.draw_calls = 0
         self.use_sprites = SPRITES
         self.occlusion = OCCLUSION
+        self.cull_sprites = CULL_SPRITES  # with occlusion culling, each sprite against the depth tiles too
         self.chunks_drawn = self.chunks_total = 0  # spatial chunks in view / in all, last G-buffer
         self.points_drawn = 0  # points of the chunks in view (before occlusion culling) or the budget's, last G-buffer
         self.sprite_limit = 0.0  # side limit of the point sprites this render (0: quads only)

@@ -49,7 +49,13 @@ def impostor_spec(sprite: bool, with_contact: bool) -> ShaderSpec:
         stage = dict(
             vertex_in=(("VEC4", "pos_r"), ("VEC4", "col")) + contact_in,
             flat=flat + (("VEC4", "v_pixel"),),
-            push=(("VEC3", "batch_offset"), ("FLOAT", "sprite_limit"), ("FLOAT", "radius_scale")),
+            samplers=(("FLOAT_2D", "hiz_tex"),),  # the depth tiles per-sphere culling reads (cull_tiles)
+            push=(
+                ("VEC3", "batch_offset"),
+                ("FLOAT", "sprite_limit"),
+                ("FLOAT", "radius_scale"),
+                ("INT", "cull_tiles"),
+            ),
         )
     else:
         samplers = (("FLOAT_2D", "points_tex"), ("FLOAT_2D", "colors_tex"))
@@ -65,7 +71,7 @@ def impostor_spec(sprite: bool, with_contact: bool) -> ShaderSpec:
         "gbuffer_points_frag.glsl",
         vertex=f"gbuffer_{kind}_vert.glsl",
         outputs=GBUFFER_OUTPUTS,
-        defines=((("SPRITE", "1"),) if sprite else ()) + ((("CONTACT", "1"),) if with_contact else ()),
+        defines=(SPRITE_CULL_DEFINES if sprite else ()) + ((("CONTACT", "1"),) if with_contact else ()),
         depth_write=True,
         **stage,
     )
@@ -145,6 +151,9 @@ class FullscreenPass(Pass):
 OCCLUSION = True  # occlusion culling of chunks (Renderer.occlusion)
 
 
+CULL_SPRITES = True  # and of each sprite in the later rounds, on the GPU (Renderer.cull_sprites)
+
+
 OCCLUSION_ROUNDS = 10  # groups of chunks, nearest first, with a depth read back between them (3.5M argon atoms
 
 
@@ -158,6 +167,17 @@ OCCLUSION_TILE = 8  # pixels a side of the read-back depth's tiles (their farthe
 
 # drawn of 900 against 645 at 5 rounds, fewer where a chunk's rectangle reaches the background)
 OCCLUSION_EPS = 1e-5  # relative to depth: float32 rounding of a fragment's depth, with room
+
+
+CULL_SPAN = 4  # depth tiles a side a sprite's box may touch to be tested on its own (larger ones are drawn)
+
+
+SPRITE_CULL_DEFINES = (
+    ("SPRITE", "1"),
+    ("OCCLUSION_TILE", str(OCCLUSION_TILE)),
+    ("OCCLUSION_EPS", repr(OCCLUSION_EPS)),
+    ("CULL_SPAN", str(CULL_SPAN)),
+)
 
 
 OCCLUSION_SPEC = fullscreen_spec(
@@ -192,6 +212,7 @@ class GBufferPass(Pass):
     def __init__(self, contact=False, budget=0):
         self.contact = contact
         self.budget = budget  # points to draw at most (0: every point): draw_budget
+        self.hiz = None  # the depth tiles of what is drawn so far, for the sprites' own test (or None)
 
     def params(self, config):
         return (self.contact, self.budget)
@@ -250,6 +271,7 @@ class GBufferPass(Pass):
             todo += [(float(nearest[c]), k, int(c)) for c in np.flatnonzero(visible)]
         todo.sort()
         group_size = -(-len(todo) // OCCLUSION_ROUNDS)
+        self.hiz = None
         while todo:
             group, todo = todo[:group_size], todo[group_size:]
             masks = [np.zeros(len(v), bool) for _, _, v, _ in plans]
@@ -260,6 +282,7 @@ class GBufferPass(Pass):
             )
             if todo:
                 tiles = depth_tiles(ctx)
+                self.hiz = ctx.texture("occlusion_tiles", "tile") if ctx.cull_sprites else None
                 kept = []
                 for item in todo:
                     x0, y0, x1, y1 = screens[item[1]][item[2]] // OCCLUSION_TILE
@@ -267,6 +290,7 @@ class GBufferPass(Pass):
                         kept.append(item)
                 ctx.chunks_drawn -= len(todo) - len(kept)
                 todo = kept
+        self.hiz = None
 
     def draw_chunks(self, ctx, plans, limit):
         """Sprites for the chunks of each (batch, offset, sprite mask, quad mask), then quads."""
@@ -308,6 +332,8 @@ class GBufferPass(Pass):
         if not sprite_runs:
             return
         sh = self.bind_impostors(ctx, True, limit)
+        sh.uniform_int("cull_tiles", 0 if self.hiz is None else 1)
+        bind_sampler(sh, "hiz_tex", self.hiz if self.hiz is not None else shader_lib.dummy_texture())
         gpu.state.program_point_size_set(True)
         try:
             for batch, offset, runs in sprite_runs:

@@ -90,14 +90,19 @@ def build(
 _DUMMY = {}
 
 
+def dummy_texture() -> gpu.types.GPUTexture:
+    """A 1x1 texture that outlives every renderer (bind_sampler)."""
+    if "tex" not in _DUMMY:
+        _DUMMY["tex"] = gpu.types.GPUTexture((1, 1), format="RGBA32F", data=gpu.types.Buffer("FLOAT", 4, [0.0] * 4))
+    return _DUMMY["tex"]
+
+
 def bind_sampler(shader, name: str, tex) -> None:
     """Bind ``tex`` to sampler ``name``, first through a 1x1 texture that outlives every
     renderer: Blender's GL state cache skips a bind that looks redundant, and a texture made
     after a Renderer.free() can take a freed one's place (the same hazard as in
     forget_bound_shader; measured there, guarded here too)."""
-    if "tex" not in _DUMMY:
-        _DUMMY["tex"] = gpu.types.GPUTexture((1, 1), format="RGBA32F", data=gpu.types.Buffer("FLOAT", 4, [0.0] * 4))
-    shader.uniform_sampler(name, _DUMMY["tex"])
+    shader.uniform_sampler(name, dummy_texture())
     shader.uniform_sampler(name, tex)
 
 
