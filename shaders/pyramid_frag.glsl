@@ -37,13 +37,16 @@ void main()
   const float taps[4] = float[4](1.0, 3.0, 3.0, 1.0);
   float texel = frame.size.x / float(ssz.x); /* a source texel, in level-0 pixels */
   float zmin = DEPTH_START, tol = 0.0;
-  vec4 g;
-  float th;
+  /* the 16 taps are fetched once and read by both loops */
+  vec4 g[16];
+  float th[16];
+  bool in_src[16];
   for (int k = 0; k < 16; k++) {
-    if (tap(o, k, ssz, g, th) && g.y > 0.0 && g.x < zmin) {
-      zmin = g.x;
-      float ppu = pixels_per_unit(g.x);
-      tol = max(th, LAYER_TEXELS * texel / ppu);
+    in_src[k] = tap(o, k, ssz, g[k], th[k]);
+    if (in_src[k] && g[k].y > 0.0 && g[k].x < zmin) {
+      zmin = g[k].x;
+      float ppu = pixels_per_unit(g[k].x);
+      tol = max(th[k], LAYER_TEXELS * texel / ppu);
     }
   }
   /* hidden taps count as coverage within the depth the far shells test this level's occluders
@@ -52,16 +55,16 @@ void main()
   float hidden = max(tol, frame.ao.w * (shell_radius(l_out, 0.0) - shell_radius(l_out - 1, 0.0)));
   float wsum = 0.0, csum = 0.0, zsum = 0.0, tsum = 0.0, call = 0.0;
   for (int k = 0; k < 16; k++) {
-    if (!tap(o, k, ssz, g, th)) {
+    if (!in_src[k]) {
       continue;
     }
     float wt = taps[k & 3] * taps[k >> 2];
-    float cc = (g.y > 0.0 && g.x <= zmin + tol) ? g.y * wt : 0.0;
-    call += (g.y > 0.0 && g.x <= zmin + hidden) ? g.y * wt : 0.0;
+    float cc = (g[k].y > 0.0 && g[k].x <= zmin + tol) ? g[k].y * wt : 0.0;
+    call += (g[k].y > 0.0 && g[k].x <= zmin + hidden) ? g[k].y * wt : 0.0;
     wsum += wt;
     csum += cc;
-    zsum += cc * g.x;
-    tsum += cc * th;
+    zsum += cc * g[k].x;
+    tsum += cc * th[k];
   }
   out_geo = (csum > 0.0) ? vec4(zsum / csum, call / wsum, tsum / csum, 0.0) : vec4(0.0);
 }
