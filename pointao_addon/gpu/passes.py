@@ -246,7 +246,9 @@ class GBufferPass(Pass):
         chunk in view. With ``ctx.occlusion``, chunks go nearest first in OCCLUSION_ROUNDS
         groups; before each later group the depth is read back and every chunk whose nearest
         possible depth lies behind everything already drawn over its rectangle is dropped:
-        none of its fragments could pass the depth test."""
+        none of its fragments could pass the depth test. With ``ctx.cull_sprites`` the sprites
+        of those later groups are tested the same way one by one, on the GPU, against the
+        depth tiles bound as ``hiz`` (gbuffer_sprites_vert.glsl)."""
         limit = ctx.sprite_limit
         plans = []
         for b in ctx.point_batches.values():
