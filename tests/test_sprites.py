@@ -175,30 +175,35 @@ def test_batches_too_large_for_the_contact_term_skip_its_variant_and_look_the_sa
         np.testing.assert_array_equal(skipped[name], drawn[name])
 
 
-def test_sprites_hidden_behind_the_depth_drawn_so_far_are_dropped_and_no_pixel_changes(gpu, small_chunks, monkeypatch):
+@pytest.mark.parametrize("distance", [1.0, 4.0], ids=["resolved", "sub-pixel-contact"])
+def test_sprites_hidden_behind_the_depth_drawn_so_far_are_dropped_and_no_pixel_changes(
+    gpu, small_chunks, monkeypatch, distance
+):
     """In the later occlusion rounds each sprite is tested against the depth tiles on the GPU
     (gbuffer_sprites_vert.glsl, Renderer.cull_sprites; an anti-aliased 3.5M-atom frame draws
     its G-buffer about 1.6x as fast). The same pixels as without the test, anti-aliased; and
     the test really drops sprites: told that every tile lies at depth 0, the later rounds draw
-    nothing and only the first round's spheres are left."""
+    nothing and only the first round's spheres are left. From 4x as far the spheres are below
+    2 px and the sprites carry the contact term (its shader variant)."""
     import gpu as gpu_module
 
     from pointao.pointao_addon.gpu import passes
-    from pointao.pointao_addon.gpu.chain import Renderer, render_passes
+    from pointao.pointao_addon.gpu.chain import Renderer, render_passes, supersampled
 
     monkeypatch.setattr(passes, "OCCLUSION_MIN_POINTS", 0)
     d = demos.argon(30000)
     fr = FrameInput(
         300,
         200,
-        look_at(np.array([-40.0, -45.0, 30.0]), np.zeros(3)),
-        perspective(0.6, 1.5, 1.0, 300.0),
+        look_at(distance * np.array([-40.0, -45.0, 30.0]), np.zeros(3)),
+        perspective(0.6, 1.5, 1.0, 300.0 * distance),
         1.0,
-        300.0,
+        300.0 * distance,
         False,
         np.column_stack([d.positions, d.radii]),
         d.colors,
     )
+    assert passes.contact_needed(supersampled(fr, 2)) == (distance > 1)
     true_tiles = passes.depth_tiles
 
     def hiding(ctx):
