@@ -349,10 +349,11 @@ def configs(presets=None):
     gpost = {"strength": gt["strength"], "offset": gt["offset"]}
     for p in presets:
         out.append(("GTAO", f"GTAO {p.title()}", ChainConfig.from_preset(p, method="GTAO", antialias=AA), gpost))
-    out.append(("GTAO", "GTAO Medium, AA off", ChainConfig.from_preset("MEDIUM", method="GTAO"), gpost))
+    # (antialias=1 said explicitly: the settings table's default is the final render's FINAL_ANTIALIAS)
+    out.append(("GTAO", "GTAO Medium, AA off", ChainConfig.from_preset("MEDIUM", method="GTAO", antialias=1), gpost))
     for p in presets:
         out.append(("PointAO", f"PointAO {p.title()}", ChainConfig.from_preset(p, antialias=AA), {}))
-    out.append(("PointAO", "PointAO Medium, AA off", ChainConfig.from_preset("MEDIUM"), {}))
+    out.append(("PointAO", "PointAO Medium, AA off", ChainConfig.from_preset("MEDIUM", antialias=1), {}))
     return out
 
 
