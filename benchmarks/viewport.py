@@ -32,6 +32,7 @@ OUT = RUN / "out"
 SIZE = (1280, 720)
 ROTATE_STEPS, ZOOM_STEPS = 48, 32
 TARGET_MS, TARGET_REFINE_S = 100.0, 0.5
+PAUSES_S, PAUSE_MOVES = (0.1, 0.2, 0.3), 6  # pauses in a drag (Rendered): does a refine delay the next move?
 
 
 # ---------------------------------------------------------------- inside Blender: scenes
@@ -75,7 +76,7 @@ def build(name: str, blend: str, laz: str | None):
 
 
 # ---------------------------------------------------------------- inside Blender: the window
-def gui(result_path: str, order: str, stage_timing: bool = False):
+def gui(result_path: str, order: str, stage_timing: bool = False, overrides: str = ""):
     import bpy
 
     sys.path.insert(0, str(HERE.parent / "tests_blender"))
@@ -116,6 +117,15 @@ def gui(result_path: str, order: str, stage_timing: bool = False):
         result["blender"] = bpy.app.version_string
         probe = gui_probe.Probe()
         probe.stage_timing = stage_timing
+        # experiments: module globals of the installed extension, "engine.REFINE_DELAY=0.1;chain.OCCLUSION=0"
+        modules = {"engine": probe.engine_mod, "chain": probe.chain_mod}
+        for item in filter(None, overrides.split(";")):
+            name, value = item.split("=")
+            mod, attr = name.split(".")
+            old = getattr(modules[mod], attr)
+            setattr(modules[mod], attr, type(old)(float(value)))
+        result["overrides"] = overrides
+        result["refine_delay"] = probe.engine_mod.REFINE_DELAY
         for mode in order.split(","):
             look_through_camera(scene, rv3d)
             empty = mode == "EMPTY"  # Blender's own redraw with nothing to draw: the floor
@@ -162,8 +172,51 @@ def gui(result_path: str, order: str, stage_timing: bool = False):
                         per_stage.setdefault(stage, []).append(ms)
                 entry["preview_stage_ms"] = {k: med(v) for k, v in per_stage.items()}
                 if refined:
-                    entry["refined_after_s"] = refined[0]["t1"] - last_move
-                    entry["full_view_draw_ms"] = 1e3 * (refined[0]["t1"] - refined[0]["t0"])
+                    r = refined[0]
+                    entry["refined_after_s"] = r["t1"] - last_move
+                    entry["full_view_draw_ms"] = 1e3 * (r["t1"] - r["t0"])
+                    # where the time from the last move to the refined picture goes
+                    last_moved = max((d for d in draws if not d["full"] and d["t0"] < r["t0"]), key=lambda d: d["t0"])
+                    entry["refine_timeline_ms"] = {
+                        "last_move_to_moved_draw": 1e3 * (last_moved["t0"] - last_move),
+                        "moved_draw": 1e3 * (last_moved["t1"] - last_moved["t0"]),
+                        "moved_draw_to_refine": 1e3 * (r["t0"] - last_moved["t1"]),
+                        # the moved redraw's own rest (its POST_PIXEL call) and from there to the refine
+                        "moved_draw_to_tick": 1e3
+                        * (min(t for t in probe.ticks if t >= last_moved["t1"]) - last_moved["t1"]),
+                        "refine_collect": 1e3 * (r["collect"] or 0.0),
+                        "refine_chain": 1e3 * (r["chain"] or 0.0),
+                        "refine_stages": dict(r["stages"] or ()),
+                    }
+                # full-quality draws started while the view was still moving (none wanted)
+                entry["refines_while_moving"] = sum(1 for d in draws if d["full"] and d["t0"] <= last_move)
+                # a pause in a drag: PAUSE_MOVES moves, a pause of PAUSE_S, then a move; how long that
+                # move waits for its picture (from when it was due to the end of its preview view_draw),
+                # and whether the pause was long enough for a refine to start
+                entry["pauses"] = []
+                for pause in PAUSES_S:
+                    for _ in range(PAUSE_MOVES):
+                        gui_probe.rotate_view(rv3d, 2.0)
+                        area.tag_redraw()
+                        paused = time.perf_counter()
+                        yield 0.0
+                    due = paused + pause  # the pause counts from the last move, as a user's would
+                    if due > time.perf_counter():  # (else the move comes at once, in this event-loop turn)
+                        yield due - time.perf_counter()
+                    gui_probe.rotate_view(rv3d, 2.0)
+                    area.tag_redraw()
+                    resumed = time.perf_counter()
+                    yield 0.0
+                    yield 1.0
+                    after = [d for d in probe.draws if d["t0"] >= resumed and not d["full"]]
+                    entry["pauses"].append(
+                        {
+                            "pause_s": pause,
+                            "resume_ms": 1e3 * (after[0]["t1"] - due) if after else float("nan"),
+                            "refined_in_pause": bool(after)
+                            and any(d["full"] and paused <= d["t0"] < after[0]["t0"] for d in probe.draws),
+                        }
+                    )
             result["modes"][mode] = entry
         probe.remove()
 
@@ -208,7 +261,28 @@ def med(values):
     return statistics.median(values) if values else float("nan")
 
 
+def pause_summary(rendered: list) -> str:
+    """Per pause length: the median wait of the next move's picture, and in how many runs a
+    refine started in the pause."""
+    pauses = [p for r in rendered for p in r.get("pauses", ())]
+    parts = []
+    for pause in sorted({p["pause_s"] for p in pauses}):
+        these = [p for p in pauses if p["pause_s"] == pause]
+        each = ", ".join(f"{p['resume_ms']:.0f}" for p in these)
+        refines = sum(p["refined_in_pause"] for p in these)
+        parts.append(
+            f"{pause:g} s: {med([p['resume_ms'] for p in these]):.0f} ms ({each}), {refines}/{len(these)} refined"
+        )
+    return "; ".join(parts)
+
+
 def report(runs: dict, machine: str) -> str:
+    variants = {}  # runs of --variants with globals set: overrides -> scene -> runs
+    for scene, entries in runs.items():
+        for e in entries:
+            if e.get("overrides"):
+                variants.setdefault(e["overrides"], {}).setdefault(scene, []).append(e)
+    runs = {scene: [e for e in entries if not e.get("overrides")] for scene, entries in runs.items()}
     first = next(iter(runs.values()))[0]
     machine += f" Blender {first.get('blender')}, {first.get('gpu')}."
     lines = [
@@ -222,7 +296,8 @@ def report(runs: dict, machine: str) -> str:
         "one step per event-loop turn; a redraw is the time between two calls of a POST_PIXEL draw handler",
         "of the viewport (the whole redraw as the user waits for it, not only the engine's `view_draw`).",
         "Refined: from the last step to the end of the first full-quality `view_draw` after it (the",
-        "engine waits until the view has been still for 0.25 s, then draws at full size and preset).",
+        f"engine waits until the view has been still for {first.get('refine_delay', 0.25):g} s, then draws at full",
+        "size and preset).",
         "Empty viewport: Solid shading with every object hidden, what one redraw of this window costs",
         "Blender itself on this machine before anything is drawn in it.",
         "Medians over the runs (each run is one Blender session with all three, the order",
@@ -283,8 +358,40 @@ def report(runs: dict, machine: str) -> str:
             f"- {scene}: of {r_nav:.0f} ms per Rendered redraw, the engine's `view_draw` (half size, Draft) "
             f"is {pv:.0f} ms; an empty viewport redraw costs Blender {floor:.0f} ms here."
         )
+        timelines = [r["refine_timeline_ms"] for r in per["RENDERED"] if "refine_timeline_ms" in r]
+        if timelines:
+            tl = {k: med([t[k] for t in timelines]) for k in ("last_move_to_moved_draw", "moved_draw")}
+            tl["gap"] = med([t["moved_draw_to_refine"] for t in timelines])
+            full = med([r.get("full_view_draw_ms", float("nan")) for r in per["RENDERED"]])
+            shares.append(
+                f"- {scene}, refined {refine:.2f} s after the last move: the moved redraw's `view_draw` starts "
+                f"{tl['last_move_to_moved_draw']:.0f} ms after the move and takes {tl['moved_draw']:.0f} ms, "
+                f"then {tl['gap']:.0f} ms until the full-quality `view_draw` starts (the wait for stillness, "
+                f"hidden behind the rest of Blender's redraw as far as it is shorter), which takes {full:.0f} ms."
+            )
+        if any(r.get("pauses") for r in per["RENDERED"]):
+            shares.append(
+                f"- {scene}, pauses in a drag (Rendered; the next move's picture drawn this long after the move "
+                f"was due, and in how many runs a refine started in the pause): {pause_summary(per['RENDERED'])}."
+            )
     lines += ["", "Targets (issue 12), navigating = rotate and zoom together:", "", *verdicts, ""]
     lines += ["Where the time goes (medians over the runs):", "", *shares, ""]
+    if variants:
+        lines += [
+            "The same sessions' runs with the engine's globals set otherwise (`--variants`), interleaved with",
+            "the runs above (`--variants '|engine.REFINE_DELAY=0.25'`: every other run with the old wait):",
+            "",
+        ]
+    for overrides, by_scene in variants.items():
+        for scene, entries in by_scene.items():
+            rendered = [e["modes"]["RENDERED"] for e in entries]
+            nav = med([med(r["rotate_ms"] + r["zoom_ms"]) for r in rendered])
+            refine = [r.get("refined_after_s", float("nan")) for r in rendered]
+            lines.append(
+                f"- `{overrides}`, {scene}: navigating {nav:.0f} ms per redraw, refined {med(refine):.2f} s "
+                f"({', '.join(f'{x:.2f}' for x in refine)}); pauses {pause_summary(rendered)}."
+            )
+    lines.append("")
     return "\n".join(lines)
 
 
@@ -297,6 +404,11 @@ def main():
     ap.add_argument("--laz", default=str(RUN / "autzen_trim.laz"))
     ap.add_argument("--stages", action="store_true", help="GPU-finished per-stage times (slower; not for the table)")
     ap.add_argument("--from-json", help="only write the report from a viewport.json of an earlier run")
+    ap.add_argument(
+        "--variants",
+        default="",
+        help="experiments: '|'-separated sets of module globals (gui()), one per run in turn; not for the table",
+    )
     args = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     if args.from_json:
@@ -311,6 +423,10 @@ def main():
             runs[scene] = []
             for i in range(args.runs):
                 order = "RENDERED,SOLID,EMPTY" if i % 2 == 0 else "EMPTY,SOLID,RENDERED"
+                variants = args.variants.split("|")
+                variant = variants[i % len(variants)]
+                if len(variants) > 1:
+                    order = "RENDERED,SOLID,EMPTY" if (i // len(variants)) % 2 == 0 else "EMPTY,SOLID,RENDERED"
                 res = OUT / f"bench_{scene}_{i}.json"
                 blender(
                     [
@@ -328,6 +444,7 @@ def main():
                         str(res),
                         order,
                         "stages" if args.stages else "",
+                        variant,
                     ],
                     env={"DISPLAY": f":{n}"},
                 )
@@ -339,6 +456,7 @@ def main():
                 print(
                     scene,
                     i,
+                    variant,
                     data["region"],
                     {m: round(med(e["rotate_ms"])) for m, e in data["modes"].items()},
                     "collect",
@@ -348,6 +466,16 @@ def main():
                     "view_draw",
                     round(med(rv["preview_view_draw_ms"])),
                     rv["preview_stage_ms"],
+                    "pauses",
+                    [(p["pause_s"], round(p["resume_ms"]), p["refined_in_pause"]) for p in rv.get("pauses", [])],
+                    "moving refines",
+                    rv.get("refines_while_moving"),
+                    "refine",
+                    round(rv.get("refined_after_s", float("nan")), 3),
+                    {
+                        k: (round(v) if isinstance(v, float) else {a: round(b) for a, b in v.items()})
+                        for k, v in rv.get("refine_timeline_ms", {}).items()
+                    },
                     flush=True,
                 )
     finally:
@@ -369,6 +497,6 @@ if __name__ == "__main__":
         if argv[0] == "build":
             build(argv[1], argv[2], argv[3] if len(argv) > 3 else None)
         else:
-            gui(argv[1], argv[2], len(argv) > 3 and argv[3] == "stages")
+            gui(argv[1], argv[2], len(argv) > 3 and argv[3] == "stages", argv[4] if len(argv) > 4 else "")
     else:
         main()

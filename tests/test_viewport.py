@@ -150,3 +150,17 @@ def test_preview_settings_are_cheaper():
     assert full.point_budget == 0 and p.point_budget == PREVIEW_POINT_BUDGET > 0  # the budget: only while moving
     assert preview_config(full, 0).point_budget == 0
     assert (full.levels, full.samples) == (5, 32)
+
+
+def test_refine_timer_wakes_when_the_view_has_been_still_long_enough(blender):
+    """The refine timer's next wake-up: the rest of REFINE_DELAY after the last move (not a
+    fixed polling step), 0 once the view has been still that long."""
+    from pointao.pointao_addon.blender.engine import REFINE_DELAY, refine_wait
+
+    assert 0.0 < REFINE_DELAY <= 0.15  # the refined picture within 0.5 s (docs/benchmarks/viewport.md)
+    assert refine_wait(10.0, 10.0) == pytest.approx(REFINE_DELAY)
+    assert refine_wait(10.0, 10.0 + 0.3 * REFINE_DELAY) == pytest.approx(0.7 * REFINE_DELAY)
+    assert refine_wait(10.0, 10.0 + REFINE_DELAY) == pytest.approx(0.0, abs=1e-12)  # (float rounding)
+    assert refine_wait(10.0, 11.0 + REFINE_DELAY) == 0.0  # never negative
+    # a move after the timer was set pushes the wake-up to that move plus the delay
+    assert refine_wait(10.25, 10.3, delay=0.1) == pytest.approx(0.05)

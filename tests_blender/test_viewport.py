@@ -13,7 +13,7 @@ import pytest
 from conftest import FLOAT_FRACTION, FLOAT_MEAN, FLOAT_TOL, assert_close, errors_in, extension, run_gui
 from scenes import build_series_scene, render_in_process, write_series
 
-REFINE_DELAY = 0.25  # README: full quality once the view has been still for a quarter second
+REFINE_DELAY = 0.1  # README: full quality once the view has been still for a tenth of a second
 
 
 @pytest.fixture(scope="module")
@@ -76,7 +76,7 @@ def test_navigation_draws_previews_then_refines(session):
     refined = after[0]
     last_preview = max(d["t0"] for d in draws if not d["full"] and d["t0"] <= refined["t0"])
     waited = refined["t0"] - last_preview
-    # the refine timer: REFINE_DELAY after the last changed view, checked every 0.05 s; the
+    # the refine timer: it wakes REFINE_DELAY after the last changed view (engine.refine_wait); the
     # upper slack is for a loaded machine (0.63 s seen at load 6.7 on 2 cores): the timer's
     # logic is tested here, its speed in benchmarks/viewport.py
     assert REFINE_DELAY - 0.01 <= waited <= REFINE_DELAY + 1.0, f"refined {waited:.3f} s after the last move"

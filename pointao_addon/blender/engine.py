@@ -19,7 +19,7 @@ from ..gpu.chain import Renderer, render_passes
 from .scene_data import bump_versions, frame_from_scene, frame_from_view, render_size
 
 ENGINE_ID = "POINTAO"
-REFINE_DELAY = 0.25  # seconds the view must be still before the full-quality redraw
+REFINE_DELAY = 0.1  # seconds the view must be still before the full-quality redraw
 PASSES = (  # name, channels, channel ids, type, the view layer switch that asks for it
     ("AO", 1, "X", "VALUE", "use_pass_ambient_occlusion"),
     ("Depth", 1, "Z", "VALUE", "use_pass_z"),
@@ -261,13 +261,22 @@ class PointAORenderEngine(bpy.types.RenderEngine):
             engine = me()
             if engine is None:
                 return None
-            if time.monotonic() - engine._moved_at < REFINE_DELAY:
-                return 0.05
+            wait = refine_wait(engine._moved_at, time.monotonic())
+            if wait > 0.0:  # moved since: wake when it will have been still long enough
+                return wait
             engine._refine_pending = False
             engine.tag_redraw()
             return None
 
         bpy.app.timers.register(tick, first_interval=REFINE_DELAY)
+
+
+def refine_wait(moved_at: float, now: float, delay: float | None = None) -> float:
+    """Seconds until a view last moved at ``moved_at`` will have been still for ``delay``
+    (REFINE_DELAY), 0 when it has: the refine timer wakes then, not on a polling step (a step of
+    0.05 s added up to that much to the wait for the refined picture)."""
+    delay = REFINE_DELAY if delay is None else delay
+    return max(0.0, delay - (now - moved_at))
 
 
 def _pixel_projection(width, height):
