@@ -47,7 +47,8 @@ GRID_CELLS = 64  # the occupancy grid (core/occupancy.py) has about GRID_CELLS^3
 GRID_MAX_SIDE = 256  # ... and at most this many along its longest side
 GRID_PAD = 2  # voxels added around the points' box on every side (the outermost stay empty)
 GRID_GAIN = 4.0  # the far shells take GRID_GAIN x the grid's optical depth behind a front (tuned on the study's
-# five scenes at once: RMSE summed over them 0.278 at 2, 0.277 at 4, 0.281 at 8, 320 x 180)
+# five scenes at once: RMSE summed over them 0.278 at 2, 0.277 at 4, 0.281 at 8, 320 x 180; checked again after
+# the joint shells and unresolved layers: 0.248 at 2, 0.243 at 4, 0.243 at 8)
 
 # ---------------------------------------------------------------- filters
 BLUR_POWER_MAX = 32.0  # the blur's normal weight max(<n_q, n_P>, 0)^power on resolved spheres and faces
