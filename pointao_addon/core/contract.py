@@ -42,7 +42,9 @@ SPRITE_MARGIN = 0.25  # pixels added to a point sprite's side for rounding (comm
 CONTACT_RADII = 2.0  # reach of the contact term in radii of the sphere it belongs to (core/contact.py)
 UNRESOLVED_LAYER = 2.0  # near shell: a sphere drawn below UNRESOLVED_PX px radius stands for a layer this
 UNRESOLVED_PX = 2.0  # ... many diameters deep; so does one whose diameter is below UNRESOLVED_STEPS x the
-UNRESOLVED_STEPS = 2.0  # ... step between the ray's points (they skip the spheres between them)
+UNRESOLVED_STEPS = 1.5  # ... step between the ray's points (they skip the spheres between them). The study's
+# figures are the same from 1.5 to 2 (vortex's tracers at 960 x 540: diameter 0.93 steps); 3 takes in argon's
+# touching spheres (2.55 steps at 30,000 atoms) and darkens them 0.035 too far; the 99,024-atom demo is at 1.68
 GRID_CELLS = 64  # the occupancy grid (core/occupancy.py) has about GRID_CELLS^3 voxels in all,
 GRID_MAX_SIDE = 256  # ... and at most this many along its longest side
 GRID_PAD = 2  # voxels added around the points' box on every side (the outermost stay empty)
