@@ -415,6 +415,7 @@ def near_rays(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
     reach = F32(CONTACT_RADII * 0.5) * np.maximum(th_own, F32(0))  # the contact term's part
     bias = F32(DEPTH_BIAS * p.diameter)
     solid = F32(SURFACE_THICKNESS * p.diameter)
+    step_diameter = F32(UNRESOLVED_STEPS) * F32(1.0 / NEAR_STEPS) * r_near  # smaller: skipped between points
     for i in range(p.samples):
         wdir, jitter = _ray(i, pos, nrm, frame, cell, p.samples)
         blocked = np.zeros(pos.shape[:-1], bool)
@@ -439,8 +440,7 @@ def near_rays(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
             sphere = (disc > 0) & (sq - b > 0) & (-b - sq < r_near)
             # a sphere the pixel does not resolve stands for a rough layer of them
             dz = -s[..., 2] - zq
-            step = F32(1.0 / NEAR_STEPS) * r_near
-            unresolved = (rq * pixels_per_unit(zq, p) < F32(UNRESOLVED_PX)) | (thq < F32(UNRESOLVED_STEPS) * step)
+            unresolved = (rq * pixels_per_unit(zq, p) < F32(UNRESOLVED_PX)) | (thq < step_diameter)
             layer = unresolved & (dz > bias) & (dz < F32(UNRESOLVED_LAYER) * thq)
             sphere = (thq > 0) & ~own & (sphere | layer)
             behind = -np.sum((s - qpos) * nq, axis=-1)  # faces are turned towards the eye
@@ -540,8 +540,11 @@ def matter_at(s, p: AOParams):
     return occupancy_at(grid, v)
 
 
-def far_visibility(pyramid, pos, nrm, th_own, cell, radii, p: AOParams):
-    """far(P): the mean over P's rays of their transmittance through shells 1..L-1, each read
+def shell_visibility(pyramid, pos, nrm, th_own, cell, radii, p: AOParams):
+    """Every shell along each of P's rays, one walk per ray: (near(P) over all spheres, near(P)
+    beyond the contact reach, far(P)), as near_visibility and near_rays define the first two.
+
+    far(P): the mean over P's rays of their transmittance through shells 1..L-1, each read
     from its pyramid level (module doc). ``radii`` are the shell radii R_0..R_{L-1}. With the
     occupancy grid (``p.occupancy``) each ray point also carries its last segment: the
     previous point's depth and the segment's optical depth in the grid (its length x the grid
@@ -551,7 +554,7 @@ def far_visibility(pyramid, pos, nrm, th_own, cell, radii, p: AOParams):
     reach): a ray is one ray through all shells, so one that the near shell stops never reaches
     the far ones (into the surface P sits on, it would be counted there again: near x far then
     counts it twice). near x far is then the share of rays free through every shell. Without
-    such rays, 1. Twin of far_visibility in pointao_frag.glsl."""
+    such rays, 1. Twin of shell_visibility in pointao_frag.glsl."""
     h, w = pyramid[0].shape[:2]
     size = (w, h)
     frame = tangent_frame(nrm)
@@ -559,10 +562,12 @@ def far_visibility(pyramid, pos, nrm, th_own, cell, radii, p: AOParams):
     r_own = F32(0.5) * np.maximum(th_own, F32(0))
     c_own = pos - r_own[..., None] * nrm
     total = np.zeros(pos.shape[:-1], F32)
-    count = np.zeros(pos.shape[:-1], F32)
+    free = np.zeros(pos.shape[:-1], F32)
+    count = np.zeros(pos.shape[:-1], F32)  # rays free beyond the contact reach
     near = near_rays(pyramid[0], pos, nrm, th_own, cell, radii[0], p)
     for i in range(p.samples):
-        _, stopped = next(near)
+        blocked, stopped = next(near)
+        free += (~blocked).astype(F32)
         wdir, jitter = _ray(i, pos, nrm, frame, cell, p.samples)
         v = np.ones(pos.shape[:-1], F32)
         for lvl in range(1, len(pyramid)):
@@ -584,7 +589,9 @@ def far_visibility(pyramid, pos, nrm, th_own, cell, radii, p: AOParams):
                 v = np.where(ok, v * (F32(1) - occ), v).astype(F32)
         total += np.where(stopped, F32(0), v)
         count += (~stopped).astype(F32)
-    return np.where(count > 0, total / np.maximum(count, F32(1)), F32(1)).astype(F32)
+    far = np.where(count > 0, total / np.maximum(count, F32(1)), F32(1)).astype(F32)
+    n = F32(p.samples)
+    return (free / n).astype(F32), (count / n).astype(F32), far
 
 
 def shell_radii(z, p: AOParams, levels: int):
@@ -617,7 +624,7 @@ def outer_levels(pyramid: list[np.ndarray], p: AOParams) -> np.ndarray:
         px, py = np.where(take, cx, px), np.where(take, cy, py)
         found |= take
     g, pos, nrm, th = _pixels(geo0, px, py, p)
-    far = far_visibility(pyramid, pos, nrm, th, pattern_cell(tx, ty), shell_radii(g[..., 0], p, len(pyramid)), p)
+    far = shell_visibility(pyramid, pos, nrm, th, pattern_cell(tx, ty), shell_radii(g[..., 0], p, len(pyramid)), p)[2]
     out = np.zeros((h1, w1, 2), F32)
     out[..., 0] = np.where(found, far, 1)
     out[..., 1] = np.where(found, g[..., 0], F32(BACKGROUND_Z))
@@ -676,13 +683,11 @@ def pointao(pyramid: list[np.ndarray], p: AOParams, split: bool = False) -> np.n
     fg = g[..., 1] > 0
     cell = pattern_cell(xx, yy)
     radii = shell_radii(g[..., 0], p, len(pyramid))
-    full, beyond = near_visibility(geo0, pos, nrm, th, cell, radii[0], p)
-    far = np.ones_like(full)
-    if len(pyramid) > 1:
-        if split:
-            far = upsample_outer(outer_levels(pyramid, p), geo0, p)
-        else:
-            far = far_visibility(pyramid, pos, nrm, th, cell, radii, p)
+    if len(pyramid) > 1 and not split:  # near and far along the same walk of each ray
+        full, beyond, far = shell_visibility(pyramid, pos, nrm, th, cell, radii, p)
+    else:
+        full, beyond = near_visibility(geo0, pos, nrm, th, cell, radii[0], p)
+        far = upsample_outer(outer_levels(pyramid, p), geo0, p) if len(pyramid) > 1 else np.ones_like(full)
     vis_c = geo0[..., 5] if geo0.shape[-1] > 5 else np.ones_like(full)
     w = screen_weight(pos, th, p)
     # contact and screen-space shells block mostly the same rays: nested, not independent
