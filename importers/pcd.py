@@ -5,7 +5,7 @@ small LZF decoder."""
 
 from __future__ import annotations
 
-from bisect import bisect_right
+from bisect import bisect_left, bisect_right
 from functools import cache
 
 import numpy as np
@@ -33,56 +33,47 @@ KINDS = {
 # microsecond a token: 5-20 MB/s on the short matches real point data gives, and copies of
 # copies defeat array tricks. A back reference is what DEFLATE has too (distances up to 32 KB,
 # lengths 3-258), so the tokens are rewritten with array operations as DEFLATE (fixed-Huffman
-# blocks, long literal runs as stored blocks) and zlib's inflate, in C, makes the copies.
+# blocks, literal runs as stored blocks) and zlib's inflate, in C, makes the copies.
+#
+# Token starts: every token's length follows from its first byte, so the start after position
+# i is i + TOKEN_BYTES[src[i]]. Walkers started every BLOCK bytes (WARM_UP bytes early) step
+# through the data together, one array operation a step for all of them; a walker started
+# inside a token soon lands on a true start (the chains of "next start" merge) and follows the
+# true chain from there. The true chain enters a block where the walker of the block before
+# left it; where that position is on the block's walker's path, the walker's path from there is
+# the true chain; where it is not, the true chain is followed from there until it meets the
+# walker's path (all such blocks together), and where it never does, in Python for the blocks
+# after it. Exact whatever the data; data made so that walkers never merge (parallel chains)
+# falls back to pointer doubling on the whole segment, the way before.
 TOKEN_BYTES = bytes(c + 2 if c < 32 else 3 if c >= 224 else 2 for c in range(256))  # from the first byte
-SEGMENT = 1 << 20  # compressed bytes rewritten at a time (bounds the index arrays: ~40 bytes each)
-STRIDE_DOUBLINGS = 5  # token starts are chained 32 at a time in Python, the rest with arrays
+SEGMENT = 1 << 21  # compressed bytes whose token starts are found at a time (~5 index bytes a byte)
+BLOCK, WARM_UP = 1024, 96  # bytes a walker covers, and walks before its block
+CHUNK = 1 << 16  # tokens rewritten at a time (their arrays stay in the cache)
+PYTHON_STEPS = 1 / 16  # blocks walked in Python: at most a step per 16 bytes, else pointer doubling
+STRIDE_DOUBLINGS = 5  # pointer doubling: token starts chained 32 at a time in Python, the rest with arrays
 PROBE_TOKENS, LONG_TOKENS = 1000, 12  # ...unless the first 1,000 average 12 input bytes or more
-STORED_RUN = 16  # literal bytes in a row from which they go as a stored block
+HUFFMAN_LITERALS = 7  # a literal token of at most 7 bytes between references goes as codes (63 bits)
 STORED_TOKENS = 2047  # literal tokens a stored block holds at most (65,504 bytes: its length has 16 bits)
+NEAR = 8192 + 264  # a token whose output ends this far in cannot reach before the start
 
 
 def _reversed_bits(code: int, bits: int) -> int:  # Huffman codes go most significant bit first
     return int(f"{code:0{bits}b}"[::-1], 2) if bits else 0
 
 
-@cache  # built at the first binary_compressed file (30 ms)
-def _deflate_tables():
-    """(value, bits) of every literal byte, every length 0-258 (0: nothing) and every distance
-    0-8192 (0: unused) in DEFLATE's fixed Huffman code (RFC 1951, 3.2.5-3.2.6), extra bits
-    included after the code."""
+@cache  # built at the first binary_compressed file (40 ms)
+def _tables():
+    """DEFLATE's fixed Huffman code (RFC 1951, 3.2.5-3.2.6), extra bits included after the
+    code: (value, bits) of every literal byte, every length 0-258 (0: nothing) and every
+    distance 0-8192 (0: unused); and, for every first two bytes of a token (key = first |
+    second << 8), the token's output length, the output it needs before it (length +
+    distance for a two-byte reference, length for a three-byte one, whose distance is added
+    later, 0 for literals), whether it is a literal run or a three-byte reference, and its
+    code as far as the two bytes tell: all of a two-byte reference, the length of a three-byte
+    one (255 where it is split), the first literal byte of a literal run."""
     lit = [(_reversed_bits(0x30 + b, 8), 8) if b < 144 else (_reversed_bits(0x190 + b - 144, 9), 9) for b in range(256)]
-    base = [
-        3,
-        4,
-        5,
-        6,
-        7,
-        8,
-        9,
-        10,
-        11,
-        13,
-        15,
-        17,
-        19,
-        23,
-        27,
-        31,
-        35,
-        43,
-        51,
-        59,
-        67,
-        83,
-        99,
-        115,
-        131,
-        163,
-        195,
-        227,
-        258,
-    ]
+    base = [3, 4, 5, 6, 7, 8, 9, 10, 11, 13, 15, 17, 19, 23, 27, 31, 35, 43, 51, 59, 67, 83, 99, 115, 131, 163, 195]
+    base += [227, 258]
     extra = [0] * 8 + [k for k in range(1, 6) for _ in range(4)] + [0]
     length = [(0, 0)] * 3
     for n in range(3, 259):
@@ -94,9 +85,28 @@ def _deflate_tables():
     for d in range(1, 8193):
         j = bisect_right(dist_base, d) - 1
         dist.append((_reversed_bits(j, 5) | (d - dist_base[j]) << 5, 5 + max(j // 2 - 1, 0)))
-    return [
-        (np.array([v for v, _ in t], np.uint64), np.array([b for _, b in t], np.uint64)) for t in (lit, length, dist)
-    ]
+    (lit_v, lit_b), (len_v, len_b), (dist_v, dist_b) = (
+        (np.array([v for v, _ in t], np.uint64), np.array([b for _, b in t], np.int64)) for t in (lit, length, dist)
+    )
+    key = np.arange(1 << 16)
+    first, second = key & 255, key >> 8
+    literal, wide = first < 32, first >= 224
+    out = np.where(literal, first + 1, np.where(wide, 9 + second, (first >> 5) + 2))
+    d = np.where(literal | wide, 0, ((first & 31) << 8 | second) + 1)  # a two-byte reference's distance
+    need = np.where(literal, 0, out + d)
+    part = np.where(out > 258, 255, np.minimum(out, 258))  # a three-byte reference's (first) length
+    code = np.where(literal, lit_v[second], len_v[part] | dist_v[d] << len_b[part].astype(np.uint64))
+    bits = np.where(literal, lit_b[second], len_b[part] + dist_b[d])
+    return {
+        "lit": (lit_v, lit_b),
+        "length": (len_v, len_b),
+        "dist": (dist_v, dist_b),
+        "out": out,
+        "need": need,
+        "special": literal | wide,
+        "code": code,
+        "bits": bits,
+    }
 
 
 def lzf_decompress(src: bytes, size: int) -> bytes:
@@ -108,51 +118,194 @@ def lzf_decompress(src: bytes, size: int) -> bytes:
     src = bytes(src)
     n = len(src)
     steps = src.translate(TOKEN_BYTES)
+    step = np.zeros(n + 64, np.uint8)  # walkers that pass the end stop there
+    step[:n] = np.frombuffer(steps, np.uint8)
     wide = np.frombuffer(src, np.uint8)
-    inflate = zlib.decompressobj(-15)  # raw DEFLATE
     parts, carry, carry_bits = [], 2, 3  # a block header: not the last block, fixed Huffman codes
     at = o = 0  # the next token's start in src, the next output byte
     while at < n:
-        starts = _token_starts(steps, at, min(at + SEGMENT, n))
+        end = min(at + SEGMENT, n)
+        starts = _walked_starts(step, steps, at, end)
+        if starts is None:  # chains that do not merge: made so, or long stretches of parallel chains
+            starts = _doubled_starts(steps, at, end)
         last = int(starts[-1])
         at = last + steps[last]
         if at > n:
             raise ValueError(
                 "LZF literal run past the end" if src[last] < 32 else "LZF data ends inside a back reference"
             )
-        ctrl = wide[starts].astype(np.int64)
-        lit = ctrl < 32
-        code = ctrl >> 5
-        long = code == 7
-        length = np.where(lit, ctrl + 1, code + 2)
-        length[long] += wide[starts[long] + 1]
-        distance = ((ctrl & 31) << 8) + wide[starts + 1 + long] + 1
-        ends = np.cumsum(length) + o
-        if ends[-1] > size:
-            raise ValueError(f"LZF data gives more than the {size:,} bytes the header says")
-        if np.any(~lit & (ends - length < distance)):
-            raise ValueError("LZF back reference out of range")
-        o = int(ends[-1])
-        data, carry, carry_bits = _deflate(wide, starts, lit, length, distance, carry, carry_bits)
-        parts.append(data)
+        for c in range(0, len(starts), CHUNK):
+            data, carry, carry_bits, o = _deflate(wide, starts[c : c + CHUNK], o, size, carry, carry_bits)
+            parts.append(data)
     # end of block, then an empty last block (header 1, 1, 0 and its end of block)
     parts.append((carry | 3 << (carry_bits + 7)).to_bytes(3, "little")[: (carry_bits + 24) // 8])
+    inflate = zlib.decompressobj(-15)  # raw DEFLATE
+    pieces, got = [], 0
     try:
-        out = b"".join(inflate.decompress(part, size + 1) for part in parts)
+        for part in parts:
+            pieces.append(inflate.decompress(part, size + 1 - got))
+            got += len(pieces[-1])
     except zlib.error as exc:  # cannot happen either: what zlib is given is checked first
         raise ValueError(f"LZF data could not be decoded ({exc})") from None
     if o != size:
         raise ValueError(f"LZF data gave {o:,} bytes, header says {size:,}")
-    if len(out) != size or not inflate.eof:  # cannot happen: the tokens were all checked
+    if got != size or not inflate.eof:  # cannot happen: the tokens were all checked
         raise ValueError(f"LZF data did not decode to {size:,} bytes")
-    return out
+    return b"".join(pieces)
 
 
-def _token_starts(steps: bytes, at: int, end: int) -> np.ndarray:
-    """Starts of the tokens that begin in src[at:end], ``at`` being one: next[i] = i + token
-    length is doubled to next^32, whose chain from ``at`` is short enough to walk in Python;
-    the 31 starts between two of its links follow with one array step each. Where tokens are
-    long (incompressible data: literal runs of 33 bytes) the chain is walked in Python."""
+def _walked_starts(step, steps: bytes, at: int, end: int):
+    """Starts of the tokens that begin in src[at:end], ``at`` being one, found by walkers
+    (see above); None where too many blocks need Python."""
+    blocks = -(-(end - at) // BLOCK)
+    col = np.arange(blocks)
+    first = at + BLOCK * col
+    limit = np.minimum(first + BLOCK, end)
+    width = (BLOCK + WARM_UP) // 2 + 2  # a walker passes its limit in this many steps (tokens have 2+ bytes)
+    path = np.empty((blocks, width), np.int64)  # walker k's positions, in row k
+    pos = path[:, 0] = np.maximum(first - WARM_UP, at)
+    pos = pos.copy()
+    live_cols, live_limit, done = col, limit, np.empty(blocks, np.int64)
+    t = 0
+    while True:
+        t += 1
+        pos += step[pos]
+        if len(pos) == blocks:
+            path[:, t] = pos
+        else:
+            path[live_cols, t] = pos
+        if t & 7 == 0 or t == width - 1:
+            live = pos < live_limit
+            alive = int(np.count_nonzero(live))
+            if alive == 0:
+                break
+            if alive * 2 < len(pos):  # go on with the walkers that have not passed their limit
+                done[live_cols[~live]] = t
+                live_cols, pos, live_limit = live_cols[live], pos[live], live_limit[live]
+    done[live_cols] = t
+    # cnt: the steps a walker takes in its block; the true chain enters block k at entry[k]
+    cnt = _first_at_least(path, limit, done)
+    exits = path[col, cnt]
+    entry = np.concatenate(([at], exits[:-1]))
+    below = _first_at_least(path, entry, cnt)
+    extras = None
+    bad = np.flatnonzero(path[col, below] != entry)
+    if bad.size:
+        extras = _resolve(path, step, steps, at, bad, entry, below, cnt, limit, exits)
+        if extras is None:
+            return None
+        if extras.size:  # true starts before their walker's path: in the rows before it, room allowing
+            block = (extras - at) // BLOCK
+            many = np.bincount(block, minlength=blocks)
+            row = below[block] - many[block] + np.arange(len(extras)) - (np.cumsum(many) - many)[block]
+            if row.min() >= 0:
+                path[block, row] = extras
+                below -= many
+                extras = None
+    taken = cnt - below
+    before = np.cumsum(taken) - taken
+    flat = np.arange(int(before[-1] + taken[-1]), dtype=np.int64)
+    flat += np.repeat(below - before + col * width, taken)
+    starts = path.ravel()[flat]
+    if extras is not None:
+        starts = np.insert(starts, np.searchsorted(starts, extras), extras)
+    return starts
+
+
+def _first_at_least(rows, value, hi):
+    """For every row k, the first column up to hi[k] whose value is at least value[k] (rows
+    are sorted; hi[k] if none is)."""
+    k = np.arange(len(rows))
+    lo, hi = np.zeros(len(rows), np.int64), hi.copy()
+    while True:
+        open_ = lo < hi
+        if not open_.any():
+            return lo
+        mid = (lo + hi) >> 1
+        ge = rows[k, mid] >= value
+        hi = np.where(ge, mid, hi)
+        lo = np.where(ge | ~open_, lo, mid + 1)
+
+
+def _resolve(path, step, steps: bytes, at: int, bad, entry, below, cnt, limit, exits):
+    """Blocks whose entry is not on their walker's path: the true chain is followed from the
+    entry until it lands on the walker's path (all of them together), which sets ``below``;
+    the starts it passes first are returned (sorted). Where it leaves the block without
+    landing there, the next block's entry was wrong: that block, and any after it that this
+    moves, is walked in Python. None when that would take more than PYTHON_STEPS steps a
+    byte."""
+    taken = cnt[bad] - below[bad]
+    before = np.cumsum(taken) - taken
+    flat = np.arange(int(before[-1] + taken[-1]), dtype=np.int64)
+    flat += np.repeat(below[bad] - before + bad * path.shape[1], taken)
+    on_path = np.zeros(int(limit[-1]) - at + 64, np.bool_)
+    on_path[path.ravel()[flat] - at] = True
+    p, lim, which = entry[bad], limit[bad], np.arange(len(bad))
+    met, left = np.full(len(bad), -1, np.int64), np.empty(len(bad), np.int64)
+    passed = []
+    while True:
+        out = p >= lim
+        hit = on_path[p - at] & ~out  # (a position past the limit is another block's)
+        stop = hit | out
+        if stop.any():
+            met[which[hit]] = p[hit]
+            gone = out & ~hit
+            left[which[gone]] = p[gone]
+            go = ~stop
+            which, p, lim = which[go], p[go], lim[go]
+            if which.size == 0:
+                break
+        passed.append(p)
+        p = p + step[p]
+    extras = np.sort(np.concatenate(passed)) if passed else np.empty(0, np.int64)
+    ok = met >= 0
+    below[bad[ok]] = _first_at_least(path[bad[ok]], met[ok], cnt[bad[ok]])
+    below[bad[~ok]] = cnt[bad[~ok]]
+    moved = {k: e for k, e in zip(bad[~ok].tolist(), left[~ok].tolist(), strict=True) if e != exits[k]}
+    if not moved:
+        return extras
+    budget = PYTHON_STEPS * (int(limit[-1]) - at)
+    redone = {}
+    for k in sorted(moved):
+        if k not in moved:  # walked again after a block before it moved
+            continue
+        e = moved.pop(k)
+        k += 1
+        while k < len(path):
+            walked, row, e = _walk_block(path[k, : cnt[k] + 1].tolist(), steps, e, int(limit[k]))
+            budget -= len(walked) + cnt[k]
+            if budget < 0:
+                return None
+            redone[k] = walked
+            below[k] = cnt[k] if row < 0 else row
+            moved.pop(k, None)
+            if e == exits[k]:
+                break
+            k += 1
+    extras = extras[~np.isin((extras - at) // BLOCK, list(redone))]
+    return np.sort(np.concatenate((extras, np.array([p for w in redone.values() for p in w], np.int64))))
+
+
+def _walk_block(path: list, steps: bytes, p: int, lim: int):
+    """The true chain from p through a block whose walker visited ``path`` (sorted, up to the
+    position where it left the block): (the starts it passes before it lands on the path, the
+    row where it does or -1, where the chain leaves the block)."""
+    walked, row = [], bisect_left(path, p)
+    while p < lim:
+        while path[row] < p:
+            row += 1
+        if path[row] == p:
+            return walked, row, path[-1]
+        walked.append(p)
+        p += steps[p]
+    return walked, -1, p
+
+
+def _doubled_starts(steps: bytes, at: int, end: int) -> np.ndarray:
+    """Starts of the tokens that begin in src[at:end], ``at`` being one, by pointer doubling:
+    next[i] = i + token length is doubled to next^32, whose chain from ``at`` is short enough
+    to walk in Python; the 31 starts between two of its links follow with one array step each.
+    Where tokens are long (literal runs of 33 bytes) the chain is walked in Python."""
     m = end - at
     here, links, p = steps[at:end], [], 0
     add = links.append
@@ -181,78 +334,136 @@ def _token_starts(steps: bytes, at: int, end: int) -> np.ndarray:
     return starts[starts < m] + at
 
 
-def _deflate(wide, starts, lit, length, distance, carry: int, carry_bits: int):
-    """The tokens as DEFLATE after ``carry_bits`` bits ``carry`` of a fixed-Huffman block:
-    (whole bytes, the bits left over, how many), ending inside a fixed-Huffman block again.
-    A back reference is one code (two references of the same distance, 255 bytes and the
-    rest, where LZF's length passes DEFLATE's 258). A run of literal tokens of at least
-    STORED_RUN bytes becomes a stored block (its bytes copied as they are: end of block,
-    stored header, padding to a byte, length, its complement, the bytes, then a new fixed
-    block's header); shorter runs are one code a byte."""
-    LIT, LENGTH, DISTANCE = _deflate_tables()
-    tokens = len(lit)
-    before = np.concatenate(([0], np.cumsum(length)))  # output bytes before each token
-    # runs of literal tokens long enough for stored blocks, cut at STORED_TOKENS tokens
-    edges = np.flatnonzero(lit[1:] != lit[:-1]) + 1
-    run_begin, run_end = np.concatenate(([0], edges)), np.concatenate((edges, [tokens]))
-    keep = lit[run_begin] & (before[run_end] - before[run_begin] >= STORED_RUN)
-    run_begin, run_end = run_begin[keep], run_end[keep]
+def _deflate(wide, starts, o: int, size: int, carry: int, carry_bits: int):
+    """The tokens at ``starts`` (whose output begins at byte ``o``) as DEFLATE after
+    ``carry_bits`` bits ``carry`` of a fixed-Huffman block: (whole bytes, the bits left over,
+    how many, the output byte after them), ending inside a fixed-Huffman block again. Each
+    token is one code of at most 64 bits: a back reference (two of the same distance, 255 bytes
+    and the rest, where LZF's length passes DEFLATE's 258), or a literal token of at most
+    HUFFMAN_LITERALS bytes between references (a code a byte). Other literal tokens, runs of
+    them cut at STORED_TOKENS, become stored blocks: the first token's code ends the block and
+    opens the stored one (end of block, stored header, padding to a byte, length, its
+    complement, then a new fixed block's header after the bytes), the others have no code,
+    and their bytes are put in as they are where the opening leaves room. Checked first: no
+    more output than ``size``, no reference before the start."""
+    T = _tables()
+    key = wide[starts].astype(np.intp)
+    key |= np.left_shift(wide[1:][starts], 8, dtype=np.intp)
+    out = T["out"][key]
+    out[0] += o
+    ends = np.cumsum(out)  # output bytes after each token
+    out[0] -= o
+    if ends[-1] > size:
+        raise ValueError(f"LZF data gives more than the {size:,} bytes the header says")
+    tokens = len(starts)
+    values, nbits = np.empty(tokens + 1, np.uint64), np.empty(tokens + 1, np.int64)  # [0]: the carry
+    values[0], nbits[0] = carry, carry_bits
+    np.take(T["code"], key, out=values[1:], mode="clip")
+    np.take(T["bits"], key, out=nbits[1:], mode="clip")
+    special = np.flatnonzero(T["special"][key])
+    literal = (key[special] & 255) < 32
+    lits, longs = special[literal], special[~literal]
+    if longs.size:  # three-byte references: the distance from the third byte
+        d = ((key[longs] & 31) << 8 | wide[starts[longs] + 2]) + 1
+        (dist_v, dist_b), (len_v, len_b) = T["dist"], T["length"]
+        u = longs + 1
+        dv, db, lb = dist_v[d], dist_b[d], nbits[u]
+        values[u] |= dv << lb.view(np.uint64)
+        lb += db
+        cut = np.flatnonzero(out[longs] > 258)  # 259-264: 255 bytes, then the rest (4-9) from the same distance
+        if cut.size:
+            rest = out[longs[cut]] - 255
+            values[u[cut]] |= (len_v[rest] | dv[cut] << len_b[rest].view(np.uint64)) << lb[cut].view(np.uint64)
+            lb[cut] += len_b[rest] + db[cut]
+        nbits[u] = lb
+    if o < NEAR:  # later tokens cannot reach before the start (distances are at most 8,192)
+        near = int(np.searchsorted(ends, NEAR))
+        need = T["need"][key[:near]]
+        if longs.size:
+            k = int(np.searchsorted(longs, near))
+            need[longs[:k]] += d[:k]
+        if np.any(ends[:near] < need):
+            raise ValueError("LZF back reference out of range")
+    stored = np.empty(0, np.int64)
+    if lits.size:
+        length = out[lits]
+        keep = length <= HUFFMAN_LITERALS
+        joined = np.diff(lits) == 1  # literal tokens in a row (LZF's runs longer than 32 bytes)
+        keep[1:] &= ~joined
+        keep[:-1] &= ~joined
+        coded, left = lits[keep], length[keep]
+        lit_v, lit_b = T["lit"]
+        for j in range(2, HUFFMAN_LITERALS + 1):  # the first byte's code came with the token's
+            more = left >= j
+            coded, left = coded[more], left[more]
+            if not coded.size:
+                break
+            byte = wide[starts[coded] + j]
+            u = coded + 1
+            values[u] |= lit_v[byte] << nbits[u].view(np.uint64)
+            nbits[u] += lit_b[byte]
+        stored = lits[~keep]
+    if stored.size:
+        opening, pad, nbytes = _openings(stored, values, nbits, ends, out)
+    ob = np.empty(tokens + 2, np.int64)  # bit offsets of the codes
+    ob[0] = 0
+    np.cumsum(nbits, out=ob[1:])
+    total = int(ob[-1])
+    ob = ob[:-1]
+    # the codes (at most 64 bits each) into 64-bit words: a code is in at most two, and bits
+    # of different codes never overlap, so adding is or-ing
+    words = np.zeros((total >> 6) + 2, np.uint64)
+    w, shift = ob >> 6, (ob & 63).view(np.uint64)
+    np.add.at(words, w, values << shift)
+    w += 1
+    np.add.at(words, w, values >> (np.uint64(64) - shift))  # a shift by 64 gives 0
+    stream = words.astype("<u8", copy=False).view(np.uint8)[: (total >> 3) + 1]
+    if stored.size:  # the stored blocks' bytes, where their openings left room
+        lo, hi = int(starts[stored[0]]) + 1, int(starts[stored[-1]] + 1 + out[stored[-1]])
+        data = wide[lo:hi][_spans(hi - lo, starts[stored] + 1 - lo, out[stored])]
+        hole = (ob[opening] + 42 + pad) >> 3
+        if len(hole) <= 64:
+            pieces, prev, at = [], 0, 0
+            for h, k in zip(hole.tolist(), nbytes.tolist(), strict=True):
+                pieces += (stream[prev:h], data[at : at + k])
+                prev, at = h, at + k
+            pieces.append(stream[prev:])
+            stream = np.concatenate(pieces)
+        else:
+            full = np.empty(len(stream) + len(data), np.uint8)
+            mask = _spans(len(full), hole + np.cumsum(nbytes) - nbytes, nbytes)
+            full[mask] = data
+            full[~mask] = stream
+            stream = full
+    return stream[:-1].tobytes(), int(stream[-1]), total & 7, int(ends[-1])
+
+
+def _openings(stored, values, nbits, ends, out):
+    """Stored blocks for the literal tokens ``stored`` (runs of them in a row, cut at
+    STORED_TOKENS): their codes set (an opening on each block's first token, nothing on the
+    others); (the openings' code indices, their padding bits, the blocks' byte counts)."""
+    values[stored + 1] = 0
+    nbits[stored + 1] = 0
+    edge = np.flatnonzero(np.diff(stored) != 1) + 1
+    run_begin, run_end = np.concatenate(([0], edge)), np.concatenate((edge, [len(stored)]))
     pieces = (run_end - run_begin + STORED_TOKENS - 1) // STORED_TOKENS
-    piece_of_run = np.repeat(np.arange(len(run_begin)), pieces)
-    piece = np.arange(int(pieces.sum())) - np.repeat(np.cumsum(pieces) - pieces, pieces)
-    chunk = run_begin[piece_of_run] + piece * STORED_TOKENS  # the first token of each stored block
-    chunk_end = np.minimum(chunk + STORED_TOKENS, run_end[piece_of_run])
-    inside = np.zeros(tokens + 1, np.int64)
-    np.add.at(inside, run_begin, 1)
-    np.add.at(inside, run_end, -1)
-    stored = np.cumsum(inside[:-1]) > 0
-    # codes a token: a byte each for literals outside stored blocks, one a reference, two a
-    # stored block (its opening and the next block's header) on its first token, none the rest
-    count = np.where(lit, length, 1)
-    count[stored] = 0
-    count[chunk] = 2
-    first = np.cumsum(count) - count
-    at = np.where(lit & ~stored, starts + 1, starts) - first
-    byte = wide[np.repeat(at, count) + np.arange(int(first[-1] + count[-1]))]
-    values, bits = LIT[0][byte], LIT[1][byte]
-    ref = np.flatnonzero(~lit)
-    k, d = np.minimum(length[ref], 258), distance[ref]
-    dv, db = DISTANCE[0][d], DISTANCE[1][d]
-    code, code_bits = LENGTH[0][k] | dv << LENGTH[1][k], LENGTH[1][k] + db
-    cut = np.flatnonzero(k == 258)
-    cut = cut[length[ref[cut]] > 258]  # 259-264: 255 bytes, then the rest (4-9) from the same distance
-    if len(cut):
-        rest = length[ref[cut]] - 255
-        first_bits = LENGTH[1][255] + db[cut]
-        code[cut] = (
-            LENGTH[0][255] | dv[cut] << LENGTH[1][255] | (LENGTH[0][rest] | dv[cut] << LENGTH[1][rest]) << first_bits
-        )
-        code_bits[cut] = first_bits + LENGTH[1][rest] + db[cut]
-    values[first[ref]], bits[first[ref]] = code, code_bits
-    advance = bits.copy()  # the bits a code moves the stream on: a stored block's bytes too
-    opening = first[chunk]
-    nbytes = (before[chunk_end] - before[chunk]).astype(np.uint64)
-    bits[opening], bits[opening + 1], values[opening + 1] = 42, 3, 2  # 7 + 3 zero bits, 16 + 16; next header
-    advance[opening], advance[opening + 1] = 42 + 8 * nbytes, 3
+    run = np.repeat(np.arange(len(run_begin)), pieces)
+    begin = run_begin[run] + (np.arange(len(run)) - np.repeat(np.cumsum(pieces) - pieces, pieces)) * STORED_TOKENS
+    end = np.minimum(begin + STORED_TOKENS, run_end[run])
+    head = stored[begin]
+    nbytes = ends[stored[end - 1]] - ends[head] + out[head]
+    opening = head + 1
+    nbits[opening] = 45  # 7 + 3 bits, 16 + 16, 3 (the padding comes next)
     # padding to a byte: the stream is byte-aligned after every stored block, so each pad
-    # follows from the bits since the previous block (or the carry, for the first)
-    end = np.cumsum(advance) + np.uint64(carry_bits)
-    since = end[opening] - advance[opening]
-    since[1:] -= end[opening[:-1]]
-    pad = (np.uint64(0) - since - np.uint64(10)) & np.uint64(7)
-    values[opening] = (nbytes | (nbytes ^ np.uint64(0xFFFF)) << np.uint64(16)) << (np.uint64(10) + pad)
-    bits[opening] += pad
-    advance[opening] += pad
-    end = np.cumsum(advance) + np.uint64(carry_bits)
-    stream, total = _pack(values, bits, end - advance, int(end[-1]), carry)
-    if len(chunk):  # the stored blocks' bytes, where their openings left room
-        kept = np.flatnonzero(stored)
-        hole = ((end[opening] - advance[opening] + bits[opening]) >> np.uint64(3)).astype(np.int64)
-        stream[_spans(len(stream), hole, nbytes.astype(np.int64))] = wide[
-            _spans(len(wide), starts[kept] + 1, length[kept])
-        ]
-    whole = total >> 3
-    return stream[:whole].tobytes(), int(stream[whole]), total & 7
+    # follows from the bits since the previous opening (or from the start, for the first)
+    since = np.cumsum(nbits)[opening] - 45
+    pad = np.empty(len(since), np.int64)
+    pad[0] = -(since[0] + 10) & 7
+    pad[1:] = (since[:-1] - since[1:]) & 7
+    nbits[opening] += pad
+    size = (nbytes | (nbytes ^ 0xFFFF) << 16).astype(np.uint64)
+    values[opening] = size << (10 + pad).astype(np.uint64) | np.uint64(2) << (42 + pad).astype(np.uint64)
+    return opening, pad, nbytes
 
 
 def _spans(size: int, begin, length) -> np.ndarray:
@@ -264,20 +475,6 @@ def _spans(size: int, begin, length) -> np.ndarray:
     flags = np.zeros(len(runs) + 1, np.bool_)
     flags[1::2] = True
     return np.repeat(flags, np.append(runs, size - int(end[-1])))
-
-
-def _pack(values, bits, begin, total: int, carry: int):
-    """The codes (``bits`` of ``values`` each, least significant first, at bit ``begin``)
-    as bytes, after the bits ``carry``; (the bytes, ``total`` bits in all). A code has at most
-    60 bits, so it is in at most two 64-bit words; the gaps between codes stay zero."""
-    word, shift = begin >> np.uint64(6), begin & np.uint64(63)
-    words = np.zeros((total >> 6) + 2, np.uint64)
-    heads = np.flatnonzero(np.concatenate(([True], word[1:] != word[:-1])))
-    words[word[heads]] = np.bitwise_or.reduceat(values << shift, heads)
-    over = np.flatnonzero(shift + bits > np.uint64(64))
-    words[word[over] + np.uint64(1)] |= values[over] >> (np.uint64(64) - shift[over])
-    words[0] |= np.uint64(carry)
-    return words.astype("<u8").view(np.uint8), total
 
 
 LZF_MAX_RATIO = 88  # a 3-byte back reference gives at most 264 bytes

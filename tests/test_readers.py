@@ -1,5 +1,6 @@
 """File readers (pure: no bpy): every variant written by the test, and every failure named."""
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -438,17 +439,20 @@ def lzf_cases():
 
 LZF_PATHS = {
     "defaults": {},
-    "no stored blocks": {"STORED_RUN": 10**9},  # every literal byte a Huffman code
-    "every literal run stored": {"STORED_RUN": 1, "STORED_TOKENS": 3},  # and many blocks of few tokens
-    "small segments": {"SEGMENT": 509},  # the bit stream carried across segments every ~100 tokens
+    "every literal run stored": {"HUFFMAN_LITERALS": 0, "STORED_TOKENS": 3},  # and many blocks of few tokens
+    # many walkers, little warm-up (many blocks to resolve), the bit stream carried every ~40 tokens
+    "small segments": {"SEGMENT": 509, "BLOCK": 61, "WARM_UP": 9, "CHUNK": 41},
+    "walked in Python": {"BLOCK": 40, "WARM_UP": 0, "PYTHON_STEPS": 10**9},  # walkers from anywhere
+    "pointer doubling": {"_walked_starts": lambda *args: None},  # the fallback for chains that do not merge
 }
 
 
 @pytest.mark.parametrize("path", LZF_PATHS)
 def test_lzf_decodes_what_an_lzf_compressor_writes(monkeypatch, path):
     """Streams from a liblzf-format compressor (tests/lzf.py) decode to the original bytes
-    by each of the decoder's ways of writing the literals: DEFLATE codes, stored blocks (of
-    at most 3 tokens, so long runs are cut into several), and segments of 509 input bytes."""
+    by each of the decoder's ways: literal tokens as DEFLATE codes or stored blocks (of at
+    most 3 tokens, so long runs are cut into several), small segments, blocks and chunks,
+    blocks whose walker does not meet the true chain, and pointer doubling."""
     from pointao.importers import pcd
 
     from lzf import lzf_compress
@@ -460,6 +464,63 @@ def test_lzf_decodes_what_an_lzf_compressor_writes(monkeypatch, path):
             comp = lzf_compress(raw, min_match)
             assert len(comp) < len(raw) or name == "noise", name
             assert pcd.lzf_decompress(comp, len(raw)) == raw, (name, min_match)
+
+
+@functools.cache
+def random_lzf_cases():
+    """(stream, size, what a plain token-by-token decoder gives or None where it refuses):
+    random token streams of every kind of token, compressor output, one token again and again
+    (chains a few bytes apart that never meet), random bytes; each also with a byte changed,
+    cut short, and with sizes one off."""
+    from lzf import lzf_compress, lzf_reference, random_tokens
+
+    rng = np.random.default_rng(21)
+    repeated = [b"\x00a", b"\x20\x00", b"\xe0\xff\x00", b"\x01ab", b"\x1f" + bytes(32), b"\x40\x00"]
+    cases = []
+    for case in range(120):
+        kind = case % 4
+        size = None
+        if kind == 0:
+            src, size = random_tokens(rng, int(rng.integers(1, 400)), rng.random(), rng.random())
+        elif kind == 1:
+            raw = rng.integers(0, int(rng.integers(2, 257)), int(rng.integers(1, 2000)), dtype="u1").tobytes()
+            src = lzf_compress(raw * int(rng.integers(1, 4)))
+        elif kind == 2:
+            src = b"\x1f" + rng.integers(0, 256, 32, dtype="u1").tobytes()
+            src += repeated[case % 6] * int(rng.integers(1, 1200))
+        else:
+            src = rng.integers(0, 256, int(rng.integers(0, 1500)), dtype="u1").tobytes()
+            size = int(rng.integers(0, 4 * len(src) + 2))
+        if size is None:
+            size = len(lzf_reference(src))
+        tries = [(src, size), (src, size + 1), (src, max(size - 1, 0))]
+        if src:
+            bad = bytearray(src)
+            bad[rng.integers(len(bad))] = rng.integers(256)
+            tries += [(bytes(bad), size), (src[: rng.integers(len(src))], size)]
+        for stream, n in tries:
+            try:
+                want = lzf_reference(stream, n)
+            except ValueError:
+                want = None
+            cases.append((stream, n, want))
+    return cases
+
+
+@pytest.mark.parametrize("path", LZF_PATHS)
+def test_lzf_matches_a_plain_decoder_on_random_streams(monkeypatch, path):
+    """The array decoder gives what a plain token-by-token decoder gives, or both refuse, on
+    random streams valid and damaged, by each of the decoder's ways."""
+    from pointao.importers import pcd
+
+    for name, value in LZF_PATHS[path].items():
+        monkeypatch.setattr(pcd, name, value)
+    for stream, size, want in random_lzf_cases():
+        try:
+            got = pcd.lzf_decompress(stream, size)
+        except ValueError:
+            got = None
+        assert got == want, (stream[:40], size, len(stream))
 
 
 def test_lzf_damaged_streams_are_value_errors():
