@@ -97,7 +97,12 @@ def _tables():
     part = np.where(out > 258, 255, np.minimum(out, 258))  # a three-byte reference's (first) length
     code = np.where(literal, lit_v[second], len_v[part] | dist_v[d] << len_b[part].astype(np.uint64))
     bits = np.where(literal, lit_b[second], len_b[part] + dist_b[d])
+    aligned = _aligned_code(base, extra, dist_base)
+    len_code, dist_code = aligned[1], aligned[2]
+    code24 = np.where(literal | wide, 0, len_code[np.minimum(out, 257)] | dist_code[d] << np.uint64(11))
     return {
+        "aligned": aligned,
+        "code24": code24.astype(np.uint64),
         "lit": (lit_v, lit_b),
         "length": (len_v, len_b),
         "dist": (dist_v, dist_b),
@@ -109,6 +114,53 @@ def _tables():
     }
 
 
+def _canonical(lengths: list) -> list:  # RFC 1951, 3.2.2: the codes that these code lengths give
+    codes, code, count = [0] * len(lengths), 0, [lengths.count(b) for b in range(16)]
+    start = [0] * 16
+    for b in range(1, 16):
+        code = (code + (count[b - 1] if b > 1 else 0)) << 1
+        start[b] = code
+    for s, b in enumerate(lengths):
+        if b:
+            codes[s], start[b] = _reversed_bits(start[b], b), start[b] + 1
+    return codes
+
+
+def _aligned_code(base, extra, dist_base):
+    """A dynamic Huffman code in which every back reference takes 24 bits: a length code of
+    11 bits less its extra bits (lengths 3-257: 256 values in 11 bits), a distance code of 13
+    bits less its extra bits (distances 1-8,192 in 13 bits), so that both codes are complete;
+    literals 8 or 9 bits and the end of block 9 fill the rest. (the block's header, byte-aligned;
+    the 11-bit length codes 0-257, the 13-bit distance codes 0-8192, the end-of-block code)."""
+    dist_extra = [max(j // 2 - 1, 0) for j in range(26)]
+    lit_len = [8] * 191 + [9] * 66 + [11 - e for e in extra[:-1]]  # literals, end of block, lengths 257-284
+    dist_len = [13 - e for e in dist_extra]
+    lit, dist = _canonical(lit_len), _canonical(dist_len)
+    cl_len = [4] * 15 + [0] + [4, 0, 0]  # the code-length code: 0-14 and 16 (repeat), 4 bits each
+    cl = _canonical(cl_len)
+    bits, n = 0, 0
+    for v, b in [(0, 1), (2, 2), (len(lit_len) - 257, 5), (len(dist_len) - 1, 5), (15, 4)]:
+        bits, n = bits | v << n, n + b
+    for sym in (16, 17, 18, 0, 8, 7, 9, 6, 10, 5, 11, 4, 12, 3, 13, 2, 14, 1, 15):
+        bits, n = bits | cl_len[sym] << n, n + 3
+    lengths = lit_len + dist_len
+    for i, b in enumerate(lengths):
+        if i == 1:  # lengths 1-3 (all 8) as "the previous one 3 times": the header then ends on a byte
+            bits, n = bits | cl[16] << n, n + 6  # (extra bits 0)
+        elif i not in (2, 3):
+            bits, n = bits | cl[b] << n, n + 4
+    assert n % 8 == 0
+    len_code = np.zeros(258, np.uint64)
+    for k in range(3, 258):
+        i = bisect_right(base, k) - 1
+        len_code[k] = lit[257 + i] | (k - base[i]) << (11 - extra[i])
+    dist_code = np.zeros(8193, np.uint64)
+    for k in range(1, 8193):
+        j = bisect_right(dist_base, k) - 1
+        dist_code[k] = dist[j] | (k - dist_base[j]) << dist_len[j]
+    return bits.to_bytes(n // 8, "little"), len_code, dist_code, lit[256]
+
+
 def lzf_decompress(src: bytes, size: int) -> bytes:
     """The ``size`` bytes LZF data ``src`` expands to; ValueError when it is damaged (a token
     cut at the end, a reference before the start, more or fewer bytes than ``size``). Every
@@ -118,8 +170,7 @@ def lzf_decompress(src: bytes, size: int) -> bytes:
     src = bytes(src)
     n = len(src)
     steps = src.translate(TOKEN_BYTES)
-    step = np.zeros(n + 64, np.uint8)  # walkers that pass the end stop there
-    step[:n] = np.frombuffer(steps, np.uint8)
+    step = np.frombuffer(steps + bytes(64), np.uint8)  # walkers that pass the end stop there
     wide = np.frombuffer(src, np.uint8)
     parts, carry, carry_bits = [], 2, 3  # a block header: not the last block, fixed Huffman codes
     at = o = 0  # the next token's start in src, the next output byte
@@ -163,8 +214,8 @@ def _walked_starts(step, steps: bytes, at: int, end: int):
     limit = np.minimum(first + BLOCK, end)
     width = (BLOCK + WARM_UP) // 2 + 2  # a walker passes its limit in this many steps (tokens have 2+ bytes)
     path = np.empty((blocks, width), np.int64)  # walker k's positions, in row k
-    pos = path[:, 0] = np.maximum(first - WARM_UP, at)
-    pos = pos.copy()
+    pos = np.maximum(first - WARM_UP, at)
+    path[:, 0] = pos
     live_cols, live_limit, done = col, limit, np.empty(blocks, np.int64)
     t = 0
     while True:
@@ -203,10 +254,13 @@ def _walked_starts(step, steps: bytes, at: int, end: int):
                 below -= many
                 extras = None
     taken = cnt - below
-    before = np.cumsum(taken) - taken
-    flat = np.arange(int(before[-1] + taken[-1]), dtype=np.int64)
-    flat += np.repeat(below - before + col * width, taken)
-    starts = path.ravel()[flat]
+    if int(taken.sum()) >= 64 * blocks:  # long rows: a slice each
+        starts = np.concatenate([row[b:c] for row, b, c in zip(path, below.tolist(), cnt.tolist(), strict=True)])
+    else:
+        before = np.cumsum(taken) - taken
+        flat = np.arange(int(before[-1] + taken[-1]), dtype=np.int64)
+        flat += np.repeat(below - before + col * width, taken)
+        starts = path.ravel()[flat]
     if extras is not None:
         starts = np.insert(starts, np.searchsorted(starts, extras), extras)
     return starts
@@ -355,16 +409,29 @@ def _deflate(wide, starts, o: int, size: int, carry: int, carry_bits: int):
     out[0] -= o
     if ends[-1] > size:
         raise ValueError(f"LZF data gives more than the {size:,} bytes the header says")
-    tokens = len(starts)
-    values, nbits = np.empty(tokens + 1, np.uint64), np.empty(tokens + 1, np.int64)  # [0]: the carry
-    values[0], nbits[0] = carry, carry_bits
-    np.take(T["code"], key, out=values[1:], mode="clip")
-    np.take(T["bits"], key, out=nbits[1:], mode="clip")
     special = np.flatnonzero(T["special"][key])
     literal = (key[special] & 255) < 32
     lits, longs = special[literal], special[~literal]
     if longs.size:  # three-byte references: the distance from the third byte
         d = ((key[longs] & 31) << 8 | wide[starts[longs] + 2]) + 1
+    if o < NEAR:  # later tokens cannot reach before the start (distances are at most 8,192)
+        near = int(np.searchsorted(ends, NEAR))
+        need = T["need"][key[:near]]
+        if longs.size:
+            k = int(np.searchsorted(longs, near))
+            need[longs[:k]] += d[:k]
+        if np.any(ends[:near] < need):
+            raise ValueError("LZF back reference out of range")
+    if not lits.size:
+        block = _aligned(T, key, longs, d if longs.size else None, out, carry, carry_bits)
+        if block is not None:
+            return (*block, int(ends[-1]))
+    tokens = len(starts)
+    values, nbits = np.empty(tokens + 1, np.uint64), np.empty(tokens + 1, np.int64)  # [0]: the carry
+    values[0], nbits[0] = carry, carry_bits
+    np.take(T["code"], key, out=values[1:], mode="clip")
+    np.take(T["bits"], key, out=nbits[1:], mode="clip")
+    if longs.size:
         (dist_v, dist_b), (len_v, len_b) = T["dist"], T["length"]
         u = longs + 1
         dv, db, lb = dist_v[d], dist_b[d], nbits[u]
@@ -376,14 +443,6 @@ def _deflate(wide, starts, o: int, size: int, carry: int, carry_bits: int):
             values[u[cut]] |= (len_v[rest] | dv[cut] << len_b[rest].view(np.uint64)) << lb[cut].view(np.uint64)
             lb[cut] += len_b[rest] + db[cut]
         nbits[u] = lb
-    if o < NEAR:  # later tokens cannot reach before the start (distances are at most 8,192)
-        near = int(np.searchsorted(ends, NEAR))
-        need = T["need"][key[:near]]
-        if longs.size:
-            k = int(np.searchsorted(longs, near))
-            need[longs[:k]] += d[:k]
-        if np.any(ends[:near] < need):
-            raise ValueError("LZF back reference out of range")
     stored = np.empty(0, np.int64)
     if lits.size:
         length = out[lits]
@@ -391,17 +450,20 @@ def _deflate(wide, starts, o: int, size: int, carry: int, carry_bits: int):
         joined = np.diff(lits) == 1  # literal tokens in a row (LZF's runs longer than 32 bytes)
         keep[1:] &= ~joined
         keep[:-1] &= ~joined
-        coded, left = lits[keep], length[keep]
-        lit_v, lit_b = T["lit"]
-        for j in range(2, HUFFMAN_LITERALS + 1):  # the first byte's code came with the token's
-            more = left >= j
-            coded, left = coded[more], left[more]
-            if not coded.size:
-                break
-            byte = wide[starts[coded] + j]
-            u = coded + 1
-            values[u] |= lit_v[byte] << nbits[u].view(np.uint64)
-            nbits[u] += lit_b[byte]
+        more = keep & (length > 1)  # the first byte's code came with the token's
+        if more.any():
+            coded, left = lits[more], length[more]
+            order = np.argsort(-left, kind="stable")  # longest first: the tokens with a j-th byte lead
+            coded, left = coded[order], left[order]
+            at, u = starts[coded], coded + 1
+            v, b = values[u], nbits[u]
+            lit_v, lit_b = T["lit"]
+            for j in range(2, int(left[0]) + 1):
+                k = int(np.searchsorted(-left, -j, "right"))  # tokens with at least j bytes
+                byte = wide[at[:k] + j]
+                v[:k] |= lit_v[byte] << b[:k].view(np.uint64)
+                b[:k] += lit_b[byte]
+            values[u], nbits[u] = v, b
         stored = lits[~keep]
     if stored.size:
         opening, pad, nbytes = _openings(stored, values, nbits, ends, out)
@@ -436,6 +498,32 @@ def _deflate(wide, starts, o: int, size: int, carry: int, carry_bits: int):
             full[~mask] = stream
             stream = full
     return stream[:-1].tobytes(), int(stream[-1]), total & 7, int(ends[-1])
+
+
+def _aligned(T, key, longs, d, out, carry: int, carry_bits: int):
+    """Back references only, as one dynamic-Huffman block whose every reference is 24 bits
+    (see _aligned_code): after an empty stored block the stream is byte-aligned, so the
+    references are just bytes, three each (six for lengths past 257, 255 and the rest, if all
+    are). None for a mix of the two. (whole bytes, the bits left over, how many), as _deflate."""
+    header, len_code, dist_code, end_code = T["aligned"]
+    split = out[longs] > 257 if longs.size else np.zeros(0, np.bool_)
+    cuts = int(np.count_nonzero(split))
+    if cuts and cuts != len(key):
+        return None
+    code = T["code24"][key]
+    if longs.size:
+        dc = dist_code[d] << np.uint64(11)
+        code[longs] = len_code[np.where(split, 255, out[longs])] | dc
+        if cuts:
+            code[longs] |= (len_code[out[longs] - 255] | dc) << np.uint64(24)
+    record = 6 if cuts else 3
+    lanes, body = code.view(np.uint8).reshape(-1, 8), np.empty((len(code), record), np.uint8)
+    for i in range(record):  # (a byte lane at a time: much quicker than one strided copy)
+        body[:, i] = lanes[:, i]
+    # end of the fixed block (7 bits) and a stored block's header (3), padding, length 0 and its complement
+    opening = carry.to_bytes((carry_bits + 17) // 8, "little") + b"\x00\x00\xff\xff"
+    tail = end_code | 2 << 9  # end of the block, then a fixed block's header
+    return opening + header + body.tobytes() + bytes((tail & 255,)), tail >> 8, 4
 
 
 def _openings(stored, values, nbits, ends, out):

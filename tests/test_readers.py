@@ -443,6 +443,7 @@ LZF_PATHS = {
     # many walkers, little warm-up (many blocks to resolve), the bit stream carried every ~40 tokens
     "small segments": {"SEGMENT": 509, "BLOCK": 61, "WARM_UP": 9, "CHUNK": 41},
     "walked in Python": {"BLOCK": 40, "WARM_UP": 0, "PYTHON_STEPS": 10**9},  # walkers from anywhere
+    "tiny chunks": {"CHUNK": 5},  # many of references only (the aligned block), carries every 5 tokens
     "pointer doubling": {"_walked_starts": lambda *args: None},  # the fallback for chains that do not merge
 }
 
