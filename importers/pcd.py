@@ -213,7 +213,7 @@ def _walked_starts(step, steps: bytes, at: int, end: int):
     first = at + BLOCK * col
     limit = np.minimum(first + BLOCK, end)
     width = (BLOCK + WARM_UP) // 2 + 2  # a walker passes its limit in this many steps (tokens have 2+ bytes)
-    path = np.empty((blocks, width), np.int64)  # walker k's positions, in row k
+    path = np.empty((blocks, width), np.int32 if end < 1 << 30 else np.int64)  # walker k's positions, in row k
     pos = np.maximum(first - WARM_UP, at)
     path[:, 0] = pos
     live_cols, live_limit, done = col, limit, np.empty(blocks, np.int64)
@@ -263,7 +263,7 @@ def _walked_starts(step, steps: bytes, at: int, end: int):
         starts = path.ravel()[flat]
     if extras is not None:
         starts = np.insert(starts, np.searchsorted(starts, extras), extras)
-    return starts
+    return starts.astype(np.int64, copy=False)
 
 
 def _first_at_least(rows, value, hi):
