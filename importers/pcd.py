@@ -241,6 +241,8 @@ def _walked_starts(step, steps: bytes, at: int, end: int):
     below = _first_at_least(path, entry, cnt)
     extras = None
     bad = np.flatnonzero(path[col, below] != entry)
+    if len(bad) * 2 > blocks > 8:  # most walkers off the true chain: it runs beside theirs (made so, or runs)
+        return None
     if bad.size:
         extras = _resolve(path, step, steps, at, bad, entry, below, cnt, limit, exits)
         if extras is None:
