@@ -102,9 +102,12 @@ float matter_at(vec3 s)
  * layer of such spheres, which the ray point is inside when it lies behind the sphere's front
  * by less than UNRESOLVED_LAYER diameters; a looked-up face blocks
  * when the ray point lies behind its plane (exact on a flat face, whatever its slope to the
- * view). Returns (blocked, blocked by what lies beyond the contact reach). Twin:
+ * view). The stretch of the ray that runs behind looked-up spheres without being blocked
+ * (hidden from the G-buffer) is dimmed by the occupancy grid, exp(-NEAR_GRID_GAIN c L / h)
+ * with c at the stretch's middle. Returns the ray's transmittance through shell 0 (0 when
+ * blocked), and the same counting only what lies beyond the contact reach. Twin:
  * reference.near_rays. */
-bvec2 near_ray(vec3 pos, vec3 w, float jitter, float th_own, vec3 nrm, float r_near)
+vec2 near_ray(vec3 pos, vec3 w, float jitter, float th_own, vec3 nrm, float r_near)
 {
   vec3 c_own = pos - 0.5 * th_own * nrm;
   float own_lim = (OWN_SPHERE * 0.5 * th_own) * (OWN_SPHERE * 0.5 * th_own);
@@ -115,8 +118,10 @@ bvec2 near_ray(vec3 pos, vec3 w, float jitter, float th_own, vec3 nrm, float r_n
   ivec2 lmax = ivec2(frame.size.xy) - 1;
   float step_diameter = UNRESOLVED_STEPS * (1.0 / float(NEAR_STEPS)) * r_near; /* smaller: skipped between points */
   bool blocked = false, blocked_far = false;
+  float behind = 0.0, t_behind = 0.0;
   for (int k = 0; k < NEAR_STEPS && !blocked_far; k++) {
     float tk = (float(k) + jitter) * (1.0 / float(NEAR_STEPS)) * r_near;
+    float seg = min(tk, (1.0 / float(NEAR_STEPS)) * r_near);
     vec3 s = pos + tk * w;
     vec2 sp;
     if (!project_point(s, sp)) {
@@ -147,6 +152,10 @@ bvec2 near_ray(vec3 pos, vec3 w, float jitter, float th_own, vec3 nrm, float r_n
       hit = hit || (unresolved && dz > bias && dz < UNRESOLVED_LAYER * thq);
       blocked = blocked || hit;
       blocked_far = blocked_far || (hit && length(o) - rq >= reach);
+      if (!hit && dz > bias && tk > reach) {
+        behind += seg;
+        t_behind += seg * (tk - 0.5 * seg);
+      }
     }
     else {
       float behind = -dot(s - qpos, nq); /* faces are turned towards the eye */
@@ -155,7 +164,13 @@ bvec2 near_ray(vec3 pos, vec3 w, float jitter, float th_own, vec3 nrm, float r_n
       blocked_far = blocked_far || hit;
     }
   }
-  return bvec2(blocked, blocked_far);
+  float tr = 1.0;
+#ifdef OCCUPANCY
+  if (behind > 0.0 && !blocked_far) {
+    tr = exp(-NEAR_GRID_GAIN * matter_at(pos + (t_behind / behind) * w) * behind * frame.grid_size.w);
+  }
+#endif
+  return vec2(blocked ? 0.0 : tr, blocked_far ? 0.0 : tr);
 }
 
 /* Transmittance of shell l along the ray pos + t w, t in (R_{l-1}, R_l]: FAR_STEPS points
@@ -189,7 +204,8 @@ float far_shell(sampler2D lvl, int l, vec3 pos, vec3 w, float jitter, float d, v
 #if defined(FAR_SHELLS)
 /* Every shell along each of P's rays, one walk per ray: (near(P) over all spheres, near(P)
  * beyond the contact reach, far(P)). far(P) is the mean over the rays shell 0 lets through
- * (beyond the contact reach): a ray it stops never reaches the far shells. Twin:
+ * (beyond the contact reach), each weighed by its transmittance through shell 0: a ray it
+ * stops never reaches the far shells. Twin:
  * reference.shell_visibility. */
 vec3 shell_visibility(vec3 pos, vec3 nrm, float th_own, float cell, float d)
 {
@@ -205,14 +221,14 @@ vec3 shell_visibility(vec3 pos, vec3 nrm, float th_own, float cell, float d)
     float jitter;
     vec3 l = ray_local(i, cell, samples, jitter);
     vec3 w = t * l.x + b * l.y + nrm * l.z;
-    bvec2 hit = near_ray(pos, w, jitter, th_own, nrm, r_near);
-    free_rays += vec2(hit.x ? 0.0 : 1.0, hit.y ? 0.0 : 1.0);
-    if (hit.y) {
+    vec2 tr = near_ray(pos, w, jitter, th_own, nrm, r_near);
+    free_rays += tr;
+    if (tr.y <= 0.0) {
       continue; /* stopped in shell 0: it never reaches the far shells */
     }
     float v = 1.0;
     FAR_SHELLS
-    total += v;
+    total += tr.y * v;
   }
   float far = (free_rays.y > 0.0) ? total / free_rays.y : 1.0;
   return vec3(free_rays / float(samples), far);
@@ -241,7 +257,7 @@ void main()
   vec3 pos = view_position(vec2(pix) + 0.5, g.x);
   float th = texelFetch(thick0, pix, 0).x;
   float far = shell_visibility(pos, oct_decode(g.zw), th, float(pattern_cell(t)), depth_in_slab(g.x)).z;
-  out_ao = vec4(far, g.x, 0.0, 0.0);
+  out_ao = vec4(far, g.x, g.zw);
 }
 #else
 
@@ -257,8 +273,7 @@ vec2 near_visibility(vec3 pos, vec3 nrm, float th_own, float cell, float r_near)
   for (int i = 0; i < samples; i++) {
     float jitter;
     vec3 l = ray_local(i, cell, samples, jitter);
-    bvec2 hit = near_ray(pos, t * l.x + b * l.y + nrm * l.z, jitter, th_own, nrm, r_near);
-    free_rays += vec2(hit.x ? 0.0 : 1.0, hit.y ? 0.0 : 1.0);
+    free_rays += near_ray(pos, t * l.x + b * l.y + nrm * l.z, jitter, th_own, nrm, r_near);
   }
   return free_rays / float(samples);
 }
@@ -277,9 +292,11 @@ float screen_weight(vec3 pos, float th)
 /* Joint-bilateral upsampling of the half-resolution far term over the 4x4 nearest coarse
  * texels (a tent of two texels' radius): a 4x4 block of coarse texels holds all 16 ray cells,
  * so the cell pattern averages out (the 4x4 blur at full resolution sees only 4 of them).
- * Texels beyond the depth tolerance are left out; without any, the closest in depth.
+ * Texels beyond the depth tolerance are left out; without any, the closest in depth. A texel
+ * also weighs max(<n_q, n_P>, 0)^power (power: UPSAMPLE_NORMAL_POWER on spheres the G-buffer
+ * resolves, 0 on those it does not): far(P) is that of P's hemisphere.
  * Twin: reference.upsample_outer. */
-float upsampled_far(vec2 pc, float z0)
+float upsampled_far(vec2 pc, float z0, vec3 n0, float power)
 {
   vec2 lsz = frame.level_size[1].xy;
   vec2 cpos = pc * (lsz / frame.size.xy) - 0.5;
@@ -292,13 +309,13 @@ float upsampled_far(vec2 pc, float z0)
   float best = DEPTH_START, best_v = 1.0;
   for (int dy = -1; dy < 3; dy++) {
     for (int dx = -1; dx < 3; dx++) {
-      vec2 c = texelFetch(outer_tex, clamp(ivec2(b) + ivec2(dx, dy), ivec2(0), lmax), 0).xy;
+      vec4 c = texelFetch(outer_tex, clamp(ivec2(b) + ivec2(dx, dy), ivec2(0), lmax), 0);
       vec2 tent = max(1.0 - abs(vec2(dx, dy) - f) * 0.5, 0.0);
       float wb = tent.x * tent.y;
       float gap = abs(c.y - z0);
       bool fg = c.y < BACKGROUND_Z;
       if (fg && gap <= lim) {
-        float wt = wb + UPSAMPLE_FLOOR;
+        float wt = (wb + UPSAMPLE_FLOOR) * pow(max(dot(oct_decode(c.zw), n0), 1e-6), power) + UPSAMPLE_FLOOR;
         wsum += wt;
         vsum += wt * c.x;
       }
@@ -334,7 +351,7 @@ void main()
   vec2 nv = near_visibility(pos, nrm, th, cell, shell_radius(0, d));
   float far = 1.0;
 #    if defined(SPLIT)
-  far = upsampled_far(vec2(pix) + 0.5, g0.x);
+  far = upsampled_far(vec2(pix) + 0.5, g0.x, nrm, UPSAMPLE_NORMAL_POWER * screen_weight(pos, th));
 #    endif
 #  endif
   /* the rays the contact term blocks are mostly those the screen-space shells block too (into

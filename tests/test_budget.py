@@ -86,13 +86,15 @@ def test_a_budgeted_frame_is_close_to_the_full_one_and_the_still_frame_is_unchan
             f"budget {budget} of {fr.point_count}: 8 x 8 means differ by {diff.mean():.4f} (Combined), "
             f"{ao_diff.mean():.4f} (AO); AO mean {thin['AO'][both].mean():.3f} against {full['AO'][both].mean():.3f}"
         )
-        # 0.030 measured at the default thickness 6 (0.019 at thickness 1): the thinned, grown spheres' clumps
-        assert diff.mean() < 0.03 and ao_diff.mean() < 0.04
+        # 0.022 (Combined) and 0.040 (AO) measured at the default thickness 6: the thinned, grown spheres' clumps
+        assert diff.mean() < 0.03 and ao_diff.mean() < 0.045
         # the AO reach is the frame's: about the same darkening on average, not a much stronger or weaker one.
         # 0.065 darker: the thinned near shell finds fewer neighbours (near alone 0.78 against 0.72), so more
         # rays go on to the far shells, which count only the rays the near shell lets through (0.038 darker
-        # when they counted every ray; 0.062 before the grown spheres kept their own thickness)
-        assert abs(thin["AO"][both].mean() - full["AO"][both].mean()) < 0.075
+        # when they counted every ray; 0.062 before the grown spheres kept their own thickness); 0.080 since the
+        # near shell's rays hidden behind fronts are dimmed by the occupancy grid (NEAR_GRID_GAIN; 0.068 at 0):
+        # behind the grown spheres more of them are hidden
+        assert abs(thin["AO"][both].mean() - full["AO"][both].mean()) < 0.09
         assert np.abs(thin["Combined"] - full["Combined"]).max() > 0.05  # but it is a subsample
         # the view keeps still: every point again, the same pixels as a renderer that never thinned
         again = passes_of(r, fr, preview_config(medium, 0))

@@ -77,17 +77,11 @@ WALL = 20.0  # half side of the wall (a mesh face at z = 0, facing +z)
 LAYERS_AT = (5.0, 4.0, 3.0, 2.0, 1.0)  # heights of the clump's layers; the sheet is the first alone
 
 
-def sheet_or_clump(layers: int, occupancy: bool, width=192, height=144):
-    """A 12 x 12 layer of touching spheres (r 0.5) 5 units above a wall, seen from above at a
-    slant; with layers > 1 more layers below it fill the gap to the wall (a clump with the same
-    front). Returns the frame, the config and the AO pass."""
-    g = np.arange(12.0) - 5.5
-    xy = np.stack(np.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
-    pts = np.vstack([np.column_stack([xy, np.full(len(xy), z), np.full(len(xy), 0.5)]) for z in LAYERS_AT[:layers]])
+def over_wall(pts, view, width, height):
+    """A frame of spheres ``pts`` above the wall (a face at z = 0, facing +z) seen through ``view``."""
     quad = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float64) * WALL
     quad[:, 2] = 0.0
-    view = look_at((6.0, -10.0, 40.0), (0.0, 0.0, 0.0))
-    fr = FrameInput(
+    return FrameInput(
         width,
         height,
         view,
@@ -100,6 +94,16 @@ def sheet_or_clump(layers: int, occupancy: bool, width=192, height=144):
         tri_normals=np.tile([0.0, 0.0, 1.0], (6, 1)),
         tri_colors=np.tile([0.8, 0.8, 0.8, 1.0], (6, 1)),
     )
+
+
+def sheet_or_clump(layers: int, occupancy: bool, width=192, height=144):
+    """A 12 x 12 layer of touching spheres (r 0.5) 5 units above a wall, seen from above at a
+    slant; with layers > 1 more layers below it fill the gap to the wall (a clump with the same
+    front). Returns the frame, the config and the AO pass."""
+    g = np.arange(12.0) - 5.5
+    xy = np.stack(np.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
+    pts = np.vstack([np.column_stack([xy, np.full(len(xy), z), np.full(len(xy), 0.5)]) for z in LAYERS_AT[:layers]])
+    fr = over_wall(pts, look_at((6.0, -10.0, 40.0), (0.0, 0.0, 0.0)), width, height)
     cfg = ChainConfig(method="POINTAO", levels=3, samples=12, thickness=6.0, occupancy=occupancy, contact=False)
     return fr, cfg
 
@@ -117,20 +121,27 @@ def wall_ring(fr, geo, lo=0.5, hi=3.0):
     return ring, world
 
 
-def ray_cast_ao(points, at, distance, rays=4096, seed=1):
-    """Cycles' AO at wall points ``at`` (k x 3, normal +z): the cosine-weighted share of rays
-    that reach ``distance`` without meeting a sphere, by brute force."""
+def ray_cast_ao(points, at, distance, rays=4096, seed=1, normals=None):
+    """Cycles' AO at points ``at`` (k x 3; normal +z, or ``normals``): the cosine-weighted share
+    of rays that reach ``distance`` without meeting a sphere, by brute force. A point on a
+    sphere's surface is not inside it (c > 0 below), so its own sphere never blocks it."""
     rng = np.random.default_rng(seed)
     u1, u2 = rng.random(rays), rng.random(rays)
-    d = np.column_stack([np.sqrt(u1) * np.cos(2 * np.pi * u2), np.sqrt(u1) * np.sin(2 * np.pi * u2), np.sqrt(1 - u1)])
+    local = np.column_stack(
+        [np.sqrt(u1) * np.cos(2 * np.pi * u2), np.sqrt(u1) * np.sin(2 * np.pi * u2), np.sqrt(1 - u1)]
+    )
     out = []
-    for a in at:
-        o = points[:, :3] - a  # (n, 3)
+    for k, a in enumerate(at):
+        n = np.array([0.0, 0.0, 1.0]) if normals is None else normals[k] / np.linalg.norm(normals[k])
+        t = np.cross(n, [0.0, 0.0, 1.0] if abs(n[2]) < 0.9 else [1.0, 0.0, 0.0])
+        t /= np.linalg.norm(t)
+        d = local[:, :1] * t + local[:, 1:2] * np.cross(n, t) + local[:, 2:3] * n
+        o = points[:, :3] - (a + 1e-4 * n)  # (n, 3)
         b = d @ o.T  # (rays, n)
         c = np.sum(o * o, axis=1) - points[:, 3] ** 2
         disc = b * b - c
         t_near = b - np.sqrt(np.maximum(disc, 0))
-        hit = (disc > 0) & (t_near > 0) & (t_near < distance)
+        hit = (disc > 0) & (t_near > 0) & (t_near < distance) & (c > 0)
         out.append(1.0 - hit.any(axis=1).mean())
     return np.array(out)
 
@@ -208,3 +219,64 @@ def test_the_packed_grid_gives_the_trilinear_lookup_in_two_fetches(gpu):
     want = occupancy.occupancy_at(grid, v)
     assert 0.2 < inside.mean() < 0.9 and (want[inside] > 0).mean() > 0.9
     np.testing.assert_allclose(got, want, atol=2e-6)
+
+
+# ---------------------------------------------------------------- the near shell inside a cloud
+def floating_cloud(width=192, height=144, per_unit3=400, radius=0.06):
+    """A slab of spheres too small for the pixels (0.3 px radius: a tree's crown in a LIDaR scan)
+    3 x 1 x 3 units, floating 5 units above a floor (a face at z = 0, which sets the scene's
+    size and so the reach), seen from the front (-y) with the sky behind its upper part."""
+    rng = np.random.default_rng(11)
+    lo, hi = np.array([-1.5, -0.5, 5.0]), np.array([1.5, 0.5, 8.0])
+    xyz = lo + rng.random((int(per_unit3 * np.prod(hi - lo)), 3)) * (hi - lo)
+    pts = np.column_stack([xyz, np.full(len(xyz), radius)])
+    fr = over_wall(pts, look_at((3.0, -16.0, 9.0), (0.0, 0.0, 5.0)), width, height)
+    return fr, ChainConfig(method="POINTAO", levels=3, samples=12, blur=False)
+
+
+def test_the_near_shell_dims_the_rays_that_run_hidden_inside_a_cloud(gpu, monkeypatch):
+    """A ray from the front of a cloud of unresolved spheres runs behind the front the G-buffer
+    sees; the near shell's layer rule blocks it only in the first diameters behind that front,
+    and beyond the cloud's back (within the far shells) there is sky. The occupancy grid knows
+    the matter in between (NEAR_GRID_GAIN): with it the cloud is darker and closer to ray
+    casting (still too bright: points inside the cloud but in front of the fronts the G-buffer
+    holds count as free), in the full-resolution and the split chain alike."""
+    fr, cfg = floating_cloud()
+    p = gpu(fr, cfg, keep=True)
+    renderer = p["_renderer"]
+    try:
+        geo = p["_geo"]
+        params = with_grid(fr, fr.ao_params(cfg))
+        pyramid = ref.build_pyramid(geo, 3, params)
+        split = ref.pointao(pyramid, params, split=True)
+        ok, share, worst = agree(p["AO"], split)
+        assert ok, f"GPU against twin: only {share:.4f} of pixels within 0.02 (worst {worst:.3f})"
+        full = ref.pointao(pyramid, params)
+        monkeypatch.setattr(ref, "NEAR_GRID_GAIN", 0.0)
+        split_off, full_off = ref.pointao(pyramid, params, split=True), ref.pointao(pyramid, params)
+    finally:
+        renderer.free()
+    h, w = geo.shape[:2]
+    yy, xx = np.mgrid[0:h, 0:w]
+    inv = np.linalg.inv(fr.view)
+    pos = ref.view_position(xx + 0.5, yy + 0.5, geo[..., 0], params, (w, h)).astype(np.float64)
+    world = pos @ inv[:3, :3].T + inv[:3, 3]
+    normals = ref.oct_decode(geo[..., 2:4]).astype(np.float64) @ inv[:3, :3].T
+    cloud = (geo[..., 1] > 0) & (geo[..., 4] > 0)
+    inner = cloud.copy()  # away from its outline
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            inner &= np.roll(np.roll(cloud, dy, 0), dx, 1)
+    pick = np.flatnonzero(inner.ravel())
+    assert len(pick) > 300
+    pick = pick[:: len(pick) // 60]
+    truth = ray_cast_ao(
+        fr.points, world.reshape(-1, 3)[pick], params.ao_distance, 1024, 3, normals.reshape(-1, 3)[pick]
+    )
+    for name, on, off in (("full", full, full_off), ("split", split, split_off)):
+        a_on, a_off = on.ravel()[pick], off.ravel()[pick]
+        print(f"{name}: ray cast {truth.mean():.3f}, near grid {a_on.mean():.3f}, without {a_off.mean():.3f}")
+        assert a_on.mean() < a_off.mean() - 0.008
+        assert np.sqrt(np.mean((a_on - truth) ** 2)) < np.sqrt(np.mean((a_off - truth) ** 2)) - 0.005
+    floor = (geo[..., 1] > 0) & (geo[..., 4] < 0) & ~np.any(inner, axis=0)[None]  # floor pixels left and right of it
+    np.testing.assert_allclose(full[floor], full_off[floor], atol=0.02)

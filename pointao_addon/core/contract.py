@@ -51,6 +51,11 @@ GRID_PAD = 2  # voxels added around the points' box on every side (the outermost
 GRID_GAIN = 4.0  # the far shells take GRID_GAIN x the grid's optical depth behind a front (tuned on the study's
 # five scenes at once: RMSE summed over them 0.278 at 2, 0.277 at 4, 0.281 at 8, 320 x 180; checked again after
 # the joint shells and unresolved layers: 0.248 at 2, 0.243 at 4, 0.243 at 8)
+NEAR_GRID_GAIN = 1.0  # the near shell: the stretch of a ray that runs behind the fronts it looks up (hidden from
+# the G-buffer; not blocked by the front's sphere or layer) is dimmed by exp(-NEAR_GRID_GAIN c L / h), L its length,
+# c the grid at its middle (one look-up per ray): a tree's crown in a LIDaR scan, whose back opens onto the sky, is
+# matter there. 1 is the optical depth of evenly spread spheres; RMSE summed over the study's five scenes at
+# 320 x 180: 0.233 at 0, 0.227 at 0.5, 0.229 at 1 (autzen's correlation 0.69, 0.75, 0.79); at 960 x 540 1 is best
 
 # ---------------------------------------------------------------- filters
 BLUR_POWER_MAX = 32.0  # the blur's normal weight max(<n_q, n_P>, 0)^power on resolved spheres and faces
@@ -59,6 +64,10 @@ BLUR_POWER_MIN = 2.0  # ... and the soft power on spheres smaller than BLUR_SOFT
 BLUR_SOFT_PX = 0.5
 BLUR_GAP_PX = 8.0  # the blur's depth tolerance grows by this many pixels' footprint
 UPSAMPLE_GAP_PX = 16.0  # ... and the far shells' depth-aware upsampling's by this many
+UPSAMPLE_NORMAL_POWER = 8.0  # ... and on spheres the G-buffer resolves (screen_weight) a coarse texel also weighs
+# max(<n_q, n_P>, 0)^this: far(P) is that of P's hemisphere. RMSE at 320 x 180 (cluster, cavity, argon, autzen,
+# vortex): without it and the near shell's grid 0.028, 0.040, 0.074, 0.049, 0.052; this alone 0.027, 0.040, 0.062,
+# 0.050, 0.055 (16: the same within 0.001); both 0.026, 0.040, 0.060, 0.049, 0.054
 UPSAMPLE_FLOOR = 1.0e-4  # weight every accepted low-resolution texel keeps (no division by 0)
 
 # the constants above that reach GLSL as #defines (floats written so GLSL reads a float)
@@ -91,11 +100,13 @@ SHARED = (
     "BLUR_GAP_PX",
     "UPSAMPLE_GAP_PX",
     "UPSAMPLE_FLOOR",
+    "UPSAMPLE_NORMAL_POWER",
     "CONTACT_RADII",
     "UNRESOLVED_LAYER",
     "UNRESOLVED_PX",
     "UNRESOLVED_STEPS",
     "GRID_GAIN",
+    "NEAR_GRID_GAIN",
 )
 
 # ---------------------------------------------------------------- uniform blocks

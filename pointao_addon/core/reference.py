@@ -37,7 +37,7 @@ sees all of them):
     contact(P) = V_i(n), sphere i's own visibility function (contact.py): what its neighbours
         within CONTACT_RADII r_i block, seen in object space, so also inside a pixel; computed
         only when some sphere may be drawn below CONTACT_PX_HI px (1 otherwise)
-    near(P) = 1/S sum_i [ray i leaves shell 0 unblocked]
+    near(P) = 1/S sum_i T_i, T_i ray i's transmittance through shell 0
         NEAR_STEPS points along the ray in (0, R_0] are looked up at level 0. A looked-up
         sphere is tested against the whole ray segment analytically (its centre and radius
         are in the G-buffer), so a sphere between P and the sample point blocks the ray, and
@@ -50,7 +50,10 @@ sees all of them):
         a vortex sheet of tracers, passes between the few spheres the look-ups find). near'
         leaves out the spheres whose near side lies within the contact reach of P. A
         looked-up face blocks when the ray point lies behind it, by less than
-        SURFACE_THICKNESS * D.
+        SURFACE_THICKNESS * D. T_i is 0 for a blocked ray; with the occupancy grid, an
+        unblocked one is dimmed by exp(-NEAR_GRID_GAIN c L / h) over the stretch L it runs
+        behind looked-up spheres (hidden from the G-buffer; c at the stretch's middle, one
+        look-up): the inside of a tree's crown whose back opens onto the sky is matter.
     far(P) = 1/S' sum_i' prod_{l >= 1} prod_k (1 - sum_q b_q cov_q [z_q < z_s < z_q + depth_q])
     depth_q = max(thick_q, thickness * (R_l - R_{l-1})): the spheres' diameter, or, for what the
               shell sees as a clump of spheres, ``thickness`` times the shell's width (a depth in
@@ -78,13 +81,14 @@ sees all of them):
         blocks, into the surface the sphere sits on, are mostly those the far shells block).
 
 Each ray is followed as one ray through all shells: far(P) is the mean over the rays the
-near shell lets through (beyond the contact reach), so near x far is the share of rays free
+near shell lets through (beyond the contact reach; weighed by T_i), so near x far is the share of rays free
 through every shell and a ray the near shell stops (into the surface P sits on) is not counted
 again far. Strength 1 is
 the physical estimate; strength k is visibility through k copies of the occluders.
 Points of a ray off the image or behind the near plane are unknown and count as free (the
 screen-space limit: an occluder nobody sees cannot be counted). With ``split`` the far group
-is evaluated on the level-1 grid and upsampled across depth edges.
+is evaluated on the level-1 grid and upsampled across depth edges (and, on resolved spheres,
+normal edges: far(P) depends on P's hemisphere).
 """
 
 from __future__ import annotations
@@ -111,6 +115,7 @@ from .contract import (
     GTAO_STEPS,
     JITTER,
     LAYER_TEXELS,
+    NEAR_GRID_GAIN,
     NEAR_STEPS,
     OWN_SPHERE,
     PASS_BACKGROUND_DEPTH,
@@ -123,6 +128,7 @@ from .contract import (
     UNRESOLVED_STEPS,
     UPSAMPLE_FLOOR,
     UPSAMPLE_GAP_PX,
+    UPSAMPLE_NORMAL_POWER,
 )
 from .settings import twin_fields
 
@@ -404,9 +410,11 @@ def _ray(i, pos, nrm, frame, cell, samples):
 
 
 def near_rays(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
-    """For each of P's rays, whether the first shell (0, R_0] blocks it, read from level 0
-    (module doc): yields (blocked, blocked beyond the contact reach) per ray. Twin of
-    near_ray in pointao_frag.glsl."""
+    """For each of P's rays, its transmittance through the first shell (0, R_0], read from
+    level 0 (module doc): 0 where a look-up blocks it, else exp(-NEAR_GRID_GAIN c L / h) over
+    the stretch L it runs behind looked-up spheres unblocked (c: the occupancy grid at the
+    stretch's middle; 1 without the grid). Yields (over all spheres, counting only what lies
+    beyond the contact reach) per ray. Twin of near_ray in pointao_frag.glsl."""
     h, w = geo0.shape[:2]
     size = (w, h)
     frame = tangent_frame(nrm)
@@ -416,12 +424,16 @@ def near_rays(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
     bias = F32(DEPTH_BIAS * p.diameter)
     solid = F32(SURFACE_THICKNESS * p.diameter)
     step_diameter = F32(UNRESOLVED_STEPS) * F32(1.0 / NEAR_STEPS) * r_near  # smaller: skipped between points
+    step = F32(1.0 / NEAR_STEPS) * r_near
     for i in range(p.samples):
         wdir, jitter = _ray(i, pos, nrm, frame, cell, p.samples)
         blocked = np.zeros(pos.shape[:-1], bool)
         blocked_far = np.zeros(pos.shape[:-1], bool)
+        behind = np.zeros(pos.shape[:-1], F32)  # length of the ray behind unblocking fronts
+        t_behind = np.zeros(pos.shape[:-1], F32)  # ... and its first moment
         for k in range(NEAR_STEPS):
             t = (F32(k) + jitter) * F32(1.0 / NEAR_STEPS) * r_near
+            seg = np.minimum(t, step)
             s = pos + t[..., None] * wdir
             spx, spy, ok = project(s, p, size)
             q, qx, qy = _texel(geo0, spx, spy, size)
@@ -442,25 +454,35 @@ def near_rays(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
             dz = -s[..., 2] - zq
             unresolved = (rq * pixels_per_unit(zq, p) < F32(UNRESOLVED_PX)) | (thq < step_diameter)
             layer = unresolved & (dz > bias) & (dz < F32(UNRESOLVED_LAYER) * thq)
-            sphere = (thq > 0) & ~own & (sphere | layer)
-            behind = -np.sum((s - qpos) * nq, axis=-1)  # faces are turned towards the eye
-            face = (thq < 0) & (behind > bias) & (behind < solid)
+            hit = sphere | layer
+            sphere = (thq > 0) & ~own & hit
+            below = -np.sum((s - qpos) * nq, axis=-1)  # faces are turned towards the eye
+            face = (thq < 0) & (below > bias) & (below < solid)
             # the GPU stops a ray at its first blocked look-up beyond the reach
             live = ok & (q[..., 1] > 0) & ~blocked_far
             blocked |= live & (sphere | face)
             blocked_far |= live & ((sphere & beyond) | face)
-        yield blocked, blocked_far
+            hidden = live & (thq > 0) & ~own & ~hit & (dz > bias) & (t > reach)
+            behind = np.where(hidden, behind + seg, behind).astype(F32)
+            t_behind = np.where(hidden, t_behind + seg * (t - F32(0.5) * seg), t_behind).astype(F32)
+        tr = np.ones(pos.shape[:-1], F32)
+        if p.occupancy is not None:
+            gone = (behind > 0) & ~blocked_far
+            mid = (pos + (t_behind / np.where(gone, behind, F32(1)))[..., None] * wdir).astype(F32)
+            tau = F32(NEAR_GRID_GAIN) * matter_at(mid, p) * behind * F32(p.occupancy[2])
+            tr = np.where(gone, np.exp(-tau.astype(F32)), F32(1)).astype(F32)
+        yield np.where(blocked, F32(0), tr), np.where(blocked_far, F32(0), tr)
 
 
 def near_visibility(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
-    """near(P): the share of P's rays that leave the first shell (0, R_0] unblocked
+    """near(P): the mean transmittance of P's rays through the first shell (0, R_0]
     (near_rays); (all spheres, only spheres beyond the contact reach).
     Twin of near_visibility in pointao_frag.glsl."""
     free = np.zeros(pos.shape[:-1], F32)
     free_far = np.zeros(pos.shape[:-1], F32)
-    for blocked, blocked_far in near_rays(geo0, pos, nrm, th_own, cell, r_near, p):
-        free += (~blocked).astype(F32)
-        free_far += (~blocked_far).astype(F32)
+    for through, through_far in near_rays(geo0, pos, nrm, th_own, cell, r_near, p):
+        free += through
+        free_far += through_far
     return (free / F32(p.samples)).astype(F32), (free_far / F32(p.samples)).astype(F32)
 
 
@@ -551,10 +573,11 @@ def shell_visibility(pyramid, pos, nrm, th_own, cell, radii, p: AOParams):
     value half way back / h; one lookup).
 
     The mean is over the rays that leave the first shell (near_rays, beyond the contact
-    reach): a ray is one ray through all shells, so one that the near shell stops never reaches
-    the far ones (into the surface P sits on, it would be counted there again: near x far then
-    counts it twice). near x far is then the share of rays free through every shell. Without
-    such rays, 1. Twin of shell_visibility in pointao_frag.glsl."""
+    reach), each weighed by its transmittance through it: a ray is one ray through all shells,
+    so one that the near shell stops never reaches the far ones (into the surface P sits on, it
+    would be counted there again: near x far then counts it twice). near x far is then the
+    share of rays free through every shell. Without such rays, 1. Twin of shell_visibility in
+    pointao_frag.glsl."""
     h, w = pyramid[0].shape[:2]
     size = (w, h)
     frame = tangent_frame(nrm)
@@ -566,8 +589,8 @@ def shell_visibility(pyramid, pos, nrm, th_own, cell, radii, p: AOParams):
     count = np.zeros(pos.shape[:-1], F32)  # rays free beyond the contact reach
     near = near_rays(pyramid[0], pos, nrm, th_own, cell, radii[0], p)
     for i in range(p.samples):
-        blocked, stopped = next(near)
-        free += (~blocked).astype(F32)
+        through, through_far = next(near)
+        free += through
         wdir, jitter = _ray(i, pos, nrm, frame, cell, p.samples)
         v = np.ones(pos.shape[:-1], F32)
         for lvl in range(1, len(pyramid)):
@@ -587,9 +610,9 @@ def shell_visibility(pyramid, pos, nrm, th_own, cell, radii, p: AOParams):
                     pyramid[lvl], spx, spy, -s[..., 2], bias, p, size, c_own, r_own, clump, tau, zprev
                 )
                 v = np.where(ok, v * (F32(1) - occ), v).astype(F32)
-        total += np.where(stopped, F32(0), v)
-        count += (~stopped).astype(F32)
-    far = np.where(count > 0, total / np.maximum(count, F32(1)), F32(1)).astype(F32)
+        total += through_far * v
+        count += through_far
+    far = np.where(count > 0, total / np.where(count > 0, count, F32(1)), F32(1)).astype(F32)
     n = F32(p.samples)
     return (free / n).astype(F32), (count / n).astype(F32), far
 
@@ -610,8 +633,9 @@ def _pixels(geo0, xx, yy, p: AOParams):
 def outer_levels(pyramid: list[np.ndarray], p: AOParams) -> np.ndarray:
     """far(P) on the level-1 grid (half resolution), as the split chain does. P of a coarse
     texel is the first covered pixel of its 2 x 2 level-0 block; its rays follow the texel's
-    own tile cell. Returns (level-1 h, w, 2): far, and P's depth (BACKGROUND_Z where the block
-    is empty). Twin of the OUTER_LEVELS variant of pointao_frag.glsl."""
+    own tile cell. Returns (level-1 h, w, 4): far, P's depth (BACKGROUND_Z where the block is
+    empty) and P's normal (octahedral, as in the G-buffer). Twin of the OUTER_LEVELS variant of
+    pointao_frag.glsl."""
     geo0 = pyramid[0]
     h, w = geo0.shape[:2]
     h1, w1 = pyramid[1].shape[:2]
@@ -625,9 +649,10 @@ def outer_levels(pyramid: list[np.ndarray], p: AOParams) -> np.ndarray:
         found |= take
     g, pos, nrm, th = _pixels(geo0, px, py, p)
     far = shell_visibility(pyramid, pos, nrm, th, pattern_cell(tx, ty), shell_radii(g[..., 0], p, len(pyramid)), p)[2]
-    out = np.zeros((h1, w1, 2), F32)
+    out = np.zeros((h1, w1, 4), F32)
     out[..., 0] = np.where(found, far, 1)
     out[..., 1] = np.where(found, g[..., 0], F32(BACKGROUND_Z))
+    out[..., 2:4] = np.where(found[..., None], g[..., 2:4], F32(0))
     return out
 
 
@@ -636,7 +661,9 @@ def upsample_outer(outer: np.ndarray, geo0: np.ndarray, p: AOParams) -> np.ndarr
     4 x 4 nearest coarse texels (a tent of two texels' radius): a 4 x 4 block of coarse texels
     holds all 16 ray cells, so the cell pattern averages out (the full-resolution 4 x 4 blur
     sees only 4 of them). Texels beyond the blur's depth tolerance (x2, coarse texels are 2
-    pixels) are left out; without any, the closest in depth."""
+    pixels) are left out; without any, the closest in depth. On spheres the G-buffer resolves
+    (screen_weight) a texel also weighs max(<n_q, n_P>, 0)^UPSAMPLE_NORMAL_POWER: far(P) is
+    that of P's hemisphere, and a coarse texel's P may face elsewhere on the same sphere."""
     h, w = geo0.shape[:2]
     h1, w1 = outer.shape[:2]
     yy, xx = np.mgrid[0:h, 0:w]
@@ -645,6 +672,8 @@ def upsample_outer(outer: np.ndarray, geo0: np.ndarray, p: AOParams) -> np.ndarr
     bx, by = np.floor(cx), np.floor(cy)
     fx, fy = cx - bx, cy - by
     z0 = geo0[..., 0]
+    _, pos, n0, th = _pixels(geo0, xx, yy, p)
+    power = (F32(UPSAMPLE_NORMAL_POWER) * screen_weight(pos, th, p)).astype(F32)
     lim = F32(BLUR_TOLERANCE * p.diameter) + F32(UPSAMPLE_GAP_PX) / np.maximum(pixels_per_unit(z0, p), F32(1e-30))
     wsum = np.zeros((h, w), F32)
     vsum = np.zeros((h, w), F32)
@@ -659,7 +688,9 @@ def upsample_outer(outer: np.ndarray, geo0: np.ndarray, p: AOParams) -> np.ndarr
             ty = np.maximum(F32(1) - np.abs(F32(dy) - fy) * F32(0.5), F32(0))
             gap = np.abs(c[..., 1] - z0)
             fg = c[..., 1] < F32(BACKGROUND_Z)
-            wt = np.where(fg & (gap <= lim), tx * ty + F32(UPSAMPLE_FLOOR), 0).astype(F32)
+            facing = np.maximum(np.sum(oct_decode(c[..., 2:4]) * n0, axis=-1), F32(1e-6))
+            wn = np.power(facing, power).astype(F32)
+            wt = np.where(fg & (gap <= lim), (tx * ty + F32(UPSAMPLE_FLOOR)) * wn + F32(UPSAMPLE_FLOOR), 0).astype(F32)
             wsum += wt
             vsum += wt * c[..., 0]
             closer = fg & (gap < best)

@@ -505,7 +505,7 @@ class PointAOPass(OccupancyReader, FullscreenPass):
     def __init__(self, levels, split=False, grid=False):
         self.levels = levels
         self.split = split and levels > 1
-        self.grid = grid and levels > 1 and not self.split  # split: the far shells are OuterLevelsPass's
+        self.grid = grid and levels > 1  # split too: the near shell dims the stretches hidden behind fronts
 
     def params(self, config):
         return pointao_params(config)
