@@ -104,6 +104,8 @@ def _parse_xml(path, xml: bytes):
                 if depth > MAX_DEPTH:
                     raise ReaderError(path, f"E57 XML nests deeper than {MAX_DEPTH} levels")
         parser.close()
+    except ReaderError:  # (a ValueError too: it must not pass for the encoding's below)
+        raise
     except ElementTree.ParseError as exc:
         raise ReaderError(path, f"E57 XML is damaged ({exc})") from None
     except (LookupError, ValueError) as exc:  # <?xml encoding="..."?> names no encoding expat can use

@@ -77,6 +77,8 @@ def test_every_hostile_file_fails_fast_with_its_words(corpus):
     slow, wrong = [], []
     for path, words in corpus.items():
         seconds, problem = results[path]
+        if problem is not None and path.name in problem:  # a ReaderError inside another's words
+            wrong.append(f"{path.name}: {problem!r} (its name twice)")
         if seconds > 1.0:
             slow.append(f"{path.name}: {seconds:.2f} s")
         if words is ANY:  # and not a library's exception wrapped by importers._unforeseen
