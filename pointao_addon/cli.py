@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import json
 import os
 import re
@@ -231,6 +232,8 @@ def os_words(exc: OSError) -> str:
         return "a part of the path is a file, not a folder"
     if isinstance(exc, IsADirectoryError):
         return "is a folder"
+    if exc.errno == errno.EROFS:
+        return "read-only file system"
     return exc.strerror or str(exc)
 
 
@@ -255,15 +258,17 @@ def writable(path: Path, is_folder=False) -> Path:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot write {path}: {os_words(exc)}") from None
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise InputError(f"cannot write {path}: permission denied")
-    try:  # a file made and removed: what os.access cannot tell (root in /proc, a read-only mount)
+    # a file made and removed first: its error tells a read-only mount from permissions (os.access
+    # says 'no' to both) and sees what os.access cannot (root in /proc)
+    try:
         handle, probe = tempfile.mkstemp(dir=folder, prefix=".pointao-probe-")
         os.close(handle)
         os.unlink(probe)
     except OSError as exc:
         words = "the folder takes no new files" if isinstance(exc, FileNotFoundError) else os_words(exc)
         raise InputError(f"cannot write {path}: {words}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(f"cannot write {path}: permission denied")
     return path
 
 

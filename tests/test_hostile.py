@@ -177,6 +177,25 @@ def test_the_cli_says_one_line(tmp_path):
         assert out == ""
 
 
+def test_an_output_on_a_read_only_mount_says_so(tmp_path, monkeypatch):
+    """A folder on a read-only file system: os.access says no there as it does for missing
+    permissions, so the probe file's error gives the words (it once said 'permission denied',
+    or 'Read-only file system' for a folder to be made)."""
+    import errno
+    import tempfile
+
+    from pointao.pointao_addon import cli
+
+    def refuse(*args, **kwargs):
+        raise OSError(errno.EROFS, "Read-only file system")
+
+    monkeypatch.setattr(os, "access", lambda *args: False)
+    monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    with pytest.raises(cli.InputError, match=r"^cannot write .*x\.png: read-only file system$"):
+        cli.writable(tmp_path / "x.png")
+    assert cli.os_words(OSError(errno.EROFS, "Read-only file system")) == "read-only file system"
+
+
 @pytest.mark.parametrize("how", ["abort", "exit"])
 def test_a_reader_process_that_dies_is_one_error(tmp_path, monkeypatch, capfd, how):
     """What the isolation is for: the child reading a LAZ or E57 file aborts (as lazrs and the
