@@ -52,7 +52,10 @@ def test_zip_holds_the_extension_and_nothing_else(built_zip):
     ):
         assert need in names
     assert not any(
-        n.startswith(("tests/", "tests_blender/", "tools/", "benchmarks/", "docs/", ".venv", "out/", "requirements-"))
+        n.startswith(
+            ("tests/", "tests_blender/", "tools/", "benchmarks/", "docs/", ".venv", "out/", "requirements-")
+            + ("shaders/bench_", "Makefile", "pyproject.toml", ".ci/", ".git")  # bench_*: benchmarks/scale.py's
+        )
         for n in names
     )
     assert not any("__pycache__" in n for n in names)
