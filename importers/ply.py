@@ -94,6 +94,8 @@ def _read_ascii(path, elements, pos) -> PointSet:
         at += count
         if name != "vertex":
             continue
+        if len({p[0] for p in props}) != len(props):  # (the columns' dict would keep the last)
+            raise ReaderError(path, f"element {name!r} names a property twice")
         if len(rows) < count:
             raise ReaderError(path, f"file is truncated: {count} vertices announced, {len(rows)} present")
         kinds = {p[0]: p[1] for p in props if len(p) != 4}

@@ -49,6 +49,14 @@ EXPECTED = {
     "npy_header_length.npy": "header is damaged",
     "gsd_index.gsd": "truncated inside the index",
     "ply_faces_count.ply": "truncated",
+    # causes the first fuzzing rounds found (their inputs were not kept then): written again by hand
+    "ply_ascii_property_twice.ply": "element 'vertex' names a property twice",  # was read: x from the 4th column
+    "ply_list_type.ply": "bad list property",
+    "pcd_vector_x.pcd": "PCD header is damaged (FIELDS x y z, COUNT [2, 1, 1])",
+    "pcd_vector_rgb.pcd": "PCD header is damaged (FIELDS x y z rgb, COUNT [1, 1, 1, 2])",
+    "pcd_width_nan.pcd": "PCD header lacks FIELDS, SIZE, TYPE, POINTS or DATA",
+    "xyz_properties_zero.xyz": "a column count out of range in Properties=species:S:1:pos:R:0",
+    "xyz_properties_huge.xyz": "a column count out of range in Properties=species:S:1:pos:R:100000000000000000000",
 }
 # tests/data/hostile/fuzz/ inputs whose error once was a library's words wrapped in one line
 # (importers._unforeseen); the others there need only a one-line error that is not wrapped
@@ -256,12 +264,38 @@ def build(folder: Path = HERE):
         b"property list uchar int vertex_indices\nelement vertex 1\nproperty float x\n"
         b"property float y\nproperty float z\nend_header\n"
     ) + bytes(16)
+    out.update(first_round_causes())
     for name, data in out.items():
         (folder / name).write_bytes(bytes(data))
     for p in tmp.iterdir():
         p.unlink()
     tmp.rmdir()
     return sorted(out)
+
+
+def first_round_causes() -> dict[str, bytes]:
+    """Small text files with the header faults of the first fuzzing rounds' wrapped messages
+    (docs/benchmarks/fuzz.md), whose inputs were not kept."""
+    xyz_ply = b"property float x\nproperty float y\nproperty float z\n"
+    pcd = b"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA ascii\n0 0 0\n1 1 1\n"
+    extxyz = b'2\nProperties=species:S:1:pos:R:3 Lattice="1 0 0 0 1 0 0 0 1"\nH 0 0 0\nH 1 1 1\n'
+    return {
+        "ply_ascii_property_twice.ply": b"ply\nformat ascii 1.0\nelement vertex 2\n"
+        + xyz_ply
+        + b"property float x\nend_header\n0 0 0 7\n1 1 1 9\n",
+        "ply_list_type.ply": b"ply\nformat binary_little_endian 1.0\nelement vertex 1\n"
+        + xyz_ply
+        + b"element face 1\nproperty list uchar nonsense vertex_indices\nend_header\n"
+        + bytes(12)
+        + b"\x01"
+        + bytes(4),
+        "pcd_vector_x.pcd": pcd.replace(b"COUNT 1 1 1", b"COUNT 2 1 1"),
+        "pcd_vector_rgb.pcd": b"FIELDS x y z rgb\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 2\nWIDTH 2\nHEIGHT 1\n"
+        b"POINTS 2\nDATA ascii\n0 0 0 1 1\n1 1 1 1 1\n",
+        "pcd_width_nan.pcd": pcd.replace(b"WIDTH 2", b"WIDTH nan").replace(b"POINTS 2\n", b""),
+        "xyz_properties_zero.xyz": extxyz.replace(b"pos:R:3", b"pos:R:0"),
+        "xyz_properties_huge.xyz": extxyz.replace(b"pos:R:3", b"pos:R:100000000000000000000"),
+    }
 
 
 def build_big(folder: Path) -> dict[str, Path]:
