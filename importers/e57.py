@@ -7,6 +7,7 @@ also gives a per-point 'scan' attribute; else the e57 package (the Rust e57 crat
 from __future__ import annotations
 
 import os
+import re
 from xml.etree import ElementTree
 
 import numpy as np
@@ -185,7 +186,7 @@ def read(path) -> PointSet:
     except ReaderError:
         raise
     except Exception as exc:
-        raise ReaderError(path, f"cannot be read as E57 ({type(exc).__name__}: {exc})") from None
+        raise _library_error(path, exc) from None
     if not parts:
         raise ReaderError(path, "E57 file holds no scans")
     positions = np.concatenate(parts)
@@ -200,6 +201,18 @@ def read(path) -> PointSet:
     return PointSet(
         positions, colors=colors, attributes=attrs, metadata={"format": "e57", "scans": len(parts), "reader": "pye57"}
     )
+
+
+def _library_error(path, exc) -> ReaderError:
+    """A library's exception as one line: a page checksum that does not match (a damaged copy,
+    the common case; libE57Format's message is 10 lines of debug context, the Rust one a
+    panic's) in plain words, anything else with the library's words."""
+    words = str(exc)
+    if "checksum" in words.lower():
+        page = re.search(r"page[= ](\d+)", words)
+        where = f" (the page at byte {int(page.group(1)) * 1024:,})" if page else ""
+        return ReaderError(path, f"the file is damaged: an E57 page checksum does not match{where}")
+    return ReaderError(path, f"cannot be read as E57 ({type(exc).__name__}: {words})")
 
 
 def read_with_e57(path) -> PointSet:
@@ -220,7 +233,7 @@ def read_with_e57(path) -> PointSet:
     except BaseException as exc:  # its Rust code panics on damaged files (PanicException is a BaseException)
         if isinstance(exc, (KeyboardInterrupt, SystemExit)):
             raise
-        raise ReaderError(path, f"cannot be read as E57 ({type(exc).__name__}: {exc})") from None
+        raise _library_error(path, exc) from None
     positions = np.asarray(pc.points, np.float64).reshape(-1, 3)
     n = len(positions)
     if n == 0:

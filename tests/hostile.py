@@ -36,6 +36,7 @@ EXPECTED = {
     "e57_record_count_2e7.e57": "announces 20,000,000 points",
     "e57_xml_length.e57": "E57 header is damaged",
     "e57_doctype.e57": "document type",
+    "e57_page_checksum.e57": "the file is damaged: an E57 page checksum does not match (the page at byte 0)",
     "pcd_usize.pcd": "expands to 3,000,000,000 bytes",
     "pcd_points.pcd": "truncated",
     "bomb.csv.gz": "expands to more than 64 times",
@@ -221,6 +222,9 @@ def build(folder: Path = HERE):
     f = bytearray(e57)
     struct.pack_into("<Q", f, 32, 1 << 40)
     out["e57_xml_length.e57"] = fix_e57_pages(f, [0])
+    f = bytearray(e57)
+    f[100] ^= 0x55  # a point's byte in the binary section (page 0), the page's checksum left as it was
+    out["e57_page_checksum.e57"] = f
     out["e57_doctype.e57"] = e57_with_xml(
         e57, xml.replace(b"<e57Root", b'<!DOCTYPE e [<!ENTITY a "aaaa">]><e57Root', 1)
     )

@@ -95,6 +95,17 @@ def test_every_hostile_file_fails_fast_with_its_words(corpus):
     assert not slow, slow
 
 
+@pytest.mark.parametrize("reader", ["pye57", "e57"])
+def test_an_e57_page_checksum_is_named_by_both_libraries(reader):
+    """A damaged copy's page checksum: libE57Format's 10 lines of debug context and the Rust
+    reader's panic text were passed on (cut at 400 characters); both are now one sentence."""
+    need(reader)
+    path = HOSTILE / "e57_page_checksum.e57"
+    seconds, problem = read_all([path], dict(os.environ, POINTAO_E57_READER=reader))[path]
+    assert problem == hostile.EXPECTED["e57_page_checksum.e57"]
+    assert seconds < 1.0
+
+
 def test_the_decompression_cap_can_be_lifted(tmp_path):
     """POINTAO_MAX_EXPANSION raises the cap for people who really have such files: the LZF
     bomb (120 MB from 1.4 MB, 86x) is then read, at NumPy speed."""
