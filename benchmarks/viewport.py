@@ -378,18 +378,23 @@ def report(runs: dict, machine: str) -> str:
     lines += ["Where the time goes (medians over the runs):", "", *shares, ""]
     if variants:
         lines += [
-            "The same sessions' runs with the engine's globals set otherwise (`--variants`), interleaved with",
-            "the runs above (`--variants '|engine.REFINE_DELAY=0.25'`: every other run with the old wait):",
+            "The same sessions' runs with the engine's globals set otherwise (`--variants`, one set per run in",
+            "turn, the first set being the defaults of the table above), interleaved with the runs above:",
             "",
         ]
     for overrides, by_scene in variants.items():
         for scene, entries in by_scene.items():
             rendered = [e["modes"]["RENDERED"] for e in entries]
             nav = med([med(r["rotate_ms"] + r["zoom_ms"]) for r in rendered])
+            solid = med([med(e["modes"]["SOLID"]["rotate_ms"] + e["modes"]["SOLID"]["zoom_ms"]) for e in entries])
+            pv = med([med(r.get("preview_view_draw_ms", [])) for r in rendered])
+            full = med([r.get("full_view_draw_ms", float("nan")) for r in rendered])
             refine = [r.get("refined_after_s", float("nan")) for r in rendered]
             lines.append(
-                f"- `{overrides}`, {scene}: navigating {nav:.0f} ms per redraw, refined {med(refine):.2f} s "
-                f"({', '.join(f'{x:.2f}' for x in refine)}); pauses {pause_summary(rendered)}."
+                f"- `{overrides}`, {scene}: navigating {nav:.0f} ms per redraw (Solid {solid:.0f} ms), engine "
+                f"view_draw {pv:.0f} ms (preview), refined {med(refine):.2f} s "
+                f"({', '.join(f'{x:.2f}' for x in refine)}) with a full-quality view_draw of {full:.0f} ms; "
+                f"pauses {pause_summary(rendered)}."
             )
     lines.append("")
     return "\n".join(lines)

@@ -126,3 +126,38 @@ def test_final_renders_ignore_the_budget(gpu):
             r.free()
     for name in ("Combined", "AO", "Depth"):
         np.testing.assert_array_equal(out[5000][name], out[0][name])
+
+
+def test_navigating_frames_draw_at_most_the_cap_of_points_per_pixel(gpu):
+    """preview_budget: the user's budget, at most PREVIEW_POINTS_PER_PIXEL points per pixel of the
+    navigating frame unless that thinned more than PREVIEW_MAX_THINNING times (the largest growth
+    of a thinned surface's spheres); what the G-buffer then draws (argon's 120,000 points at
+    256 x 144, 118,795 in the block: 7,425, the thinning limit, above the 4,608 of 0.125 per pixel)."""
+    from pointao.pointao_addon.core.frame import PREVIEW_MAX_THINNING, PREVIEW_POINTS_PER_PIXEL, preview_budget
+    from pointao.pointao_addon.gpu.chain import Renderer
+    from pointao.pointao_addon.gpu.geometry import BUDGET_MAX_GROWTH
+
+    assert PREVIEW_MAX_THINNING == BUDGET_MAX_GROWTH**2  # a surface (D = 2) thinned that much still closes
+    per_pixel = int(PREVIEW_POINTS_PER_PIXEL * 640 * 360)
+    assert preview_budget(1_000_000, 640, 360, 110_000) == per_pixel < 110_000
+    assert preview_budget(5_000, 640, 360, 110_000) == 5_000  # a smaller budget of the user's stands
+    assert preview_budget(0, 640, 360, 110_000) == 0  # 0: every point, no cap
+    assert preview_budget(1_000_000, 640, 360, 110_000, per_pixel=0) == 1_000_000  # no cap
+    assert preview_budget(1_000_000, 1, 1, 0, per_pixel=0.25) == 1  # never 0 (that would mean every point)
+    big = 14_600_000  # the paper's LIDaR tile: thinned at most 16 times, not to per_pixel
+    assert preview_budget(1_000_000, 640, 360, big) == -(-big // PREVIEW_MAX_THINNING) > per_pixel
+    assert preview_budget(1_000_000, 640, 360, 20_000_000) == 1_000_000
+    fr = argon_frame()
+    medium = ChainConfig.from_preset("MEDIUM", method="POINTAO")
+    cap = preview_budget(1_000_000, fr.width, fr.height, fr.point_count)
+    r = Renderer()
+    try:
+        r.render(fr, preview_config(medium, cap))
+        assert cap == -(-fr.point_count // PREVIEW_MAX_THINNING) and r.points_drawn <= 1.05 * cap
+        small = preview_budget(1_000_000, fr.width, fr.height, fr.point_count, per_pixel=1.0)
+        r.render(fr, preview_config(medium, small))
+        assert small == fr.width * fr.height and r.points_drawn <= 1.05 * small
+        r.render(fr, preview_config(medium, 1_000_000))
+        assert r.points_drawn == fr.point_count  # the user's budget alone would draw them all
+    finally:
+        r.free()

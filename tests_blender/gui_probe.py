@@ -94,6 +94,9 @@ class Probe:
                 "region": [context.region.width, context.region.height],
                 "size": [frame.width, frame.height] if frame else None,
                 "levels": config.levels if config else None,
+                # points the last G-buffer drew (the point budget's) and the frame's
+                "points_drawn": renderer.points_drawn if renderer is not None else None,
+                "point_count": frame.point_count if frame else None,
                 "collect": probe._spent.get("collect"),
                 "chain": probe._spent.get("chain"),
                 "stages": probe._spent.get("stages"),

@@ -81,8 +81,12 @@ def steps():
     result["draw_f2"] = draw
     result["frame_change_s"] = draw["t1"] - t_change
 
-    # navigation: leave the camera, rotate 3 degrees per step, stop, wait
+    # navigation: leave the camera, rotate 3 degrees per step, stop, wait; the navigating frames'
+    # cap of points per pixel set so that it thins this small block to about 100 points
     rv3d.view_perspective = "PERSP"
+    per_pixel = probe.engine_mod.PREVIEW_POINTS_PER_PIXEL
+    probe.engine_mod.PREVIEW_POINTS_PER_PIXEL = 100.0 / ((region.width // 2) * (region.height // 2))
+    result["preview_cap"] = 100
     yield 0.5
     moves = []
     for _ in range(24):
@@ -93,6 +97,7 @@ def steps():
     result["last_move"] = moves[-1]
     result["moves"] = moves
     yield 2.0
+    probe.engine_mod.PREVIEW_POINTS_PER_PIXEL = per_pixel
     result["draws"] = list(probe.draws)
 
     # panels

@@ -13,13 +13,17 @@ import gpu
 import numpy as np
 from gpu_extras.batch import batch_for_shader
 
-from ..core.frame import ChainConfig, FrameInput, preview_config
+from ..core import frame as frame_mod
+from ..core.frame import ChainConfig, FrameInput, preview_budget, preview_config
 from ..core.settings import METHODS
 from ..gpu.chain import Renderer, render_passes
 from .scene_data import bump_versions, frame_from_scene, frame_from_view, render_size
 
 ENGINE_ID = "POINTAO"
 REFINE_DELAY = 0.1  # seconds the view must be still before the full-quality redraw
+# points per pixel of the navigating (half-size) frame at most (core.frame.PREVIEW_POINTS_PER_PIXEL;
+# a global here so that benchmarks/viewport.py --variants can set it; 0: only the user's budget)
+PREVIEW_POINTS_PER_PIXEL = frame_mod.PREVIEW_POINTS_PER_PIXEL
 PASSES = (  # name, channels, channel ids, type, the view layer switch that asks for it
     ("AO", 1, "X", "VALUE", "use_pass_ambient_occlusion"),
     ("Depth", 1, "Z", "VALUE", "use_pass_z"),
@@ -190,7 +194,8 @@ class PointAORenderEngine(bpy.types.RenderEngine):
 
     def view_draw(self, context, depsgraph):
         """Thin shell: the viewport's matrices and size go to the same chain the final render
-        uses. While the view moves: half resolution and the Draft preset; once it has been
+        uses. While the view moves: half resolution, the Draft preset and a point budget of at
+        most PREVIEW_POINTS_PER_PIXEL points per pixel (core.frame.preview_budget); once it has been
         still for REFINE_DELAY seconds a timer asks for one more draw at full quality. The
         renderers reuse every stage whose inputs did not change (chain.Renderer.render)."""
         scene = depsgraph.scene
@@ -210,7 +215,6 @@ class PointAORenderEngine(bpy.types.RenderEngine):
         width, height = region.width, region.height
         if navigating:
             width, height = max(1, width // 2), max(1, height // 2)
-            config = preview_config(config, scene.pointao.navigation_point_budget)
             self._schedule_refine()
         frame = frame_from_view(
             depsgraph,
@@ -224,6 +228,10 @@ class PointAORenderEngine(bpy.types.RenderEngine):
             previous=self._frame,
         )
         self._frame = frame
+        if navigating:  # the Draft preset, the user's point budget and at most a few points per pixel
+            budget = scene.pointao.navigation_point_budget
+            budget = preview_budget(budget, width, height, frame.point_count, PREVIEW_POINTS_PER_PIXEL)
+            config = preview_config(config, budget)
         key = "preview" if navigating else "full"
         renderer = self._viewport.get(key)
         if renderer is None:

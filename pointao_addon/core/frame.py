@@ -77,10 +77,41 @@ def occupancy_used(config: ChainConfig, frame: FrameInput | None) -> bool:
     )
 
 
+# While the viewport navigates, at most this many points per pixel of the (half-size) image it
+# draws: more points than that only add G-buffer work (on llvmpipe its cost is mostly per point)
+# for spheres of a pixel or two. At 1280 x 720 (a 640 x 360 navigating frame) 28,800 points. In
+# Blender 4.3.2 on autzen_trim.laz (110,000 points), G-buffer finished: 27 ms without the cap,
+# 17 ms at 0.25, 9 ms at 0.125 (docs/benchmarks/viewport.md). The picture, the lidar demo at
+# 110,000 points and the vortex demo at 640 x 360 against every point: 8 x 8 pixel means of Combined
+# 0.0025 and 0.0040 apart, of AO 0.007 and 0.009; AO mean 0.741 against 0.744, 0.743 against 0.717.
+PREVIEW_POINTS_PER_PIXEL = 0.125
+# but the cap thins by at most this much: the thinned spheres grow by (n / k)^(1/D), at most
+# gpu.geometry.BUDGET_MAX_GROWTH = 4 (= 16^(1/2) on a surface, D = 2), so beyond that a scan's
+# surface would open. A cloud of 14.6 million points keeps 912,500 (its budget, 1,000,000 by default,
+# is smaller than that only from 16 million).
+PREVIEW_MAX_THINNING = 16
+
+
+def preview_budget(
+    point_budget: int, width: int, height: int, point_count: int = 0, per_pixel: float | None = None
+) -> int:
+    """The point budget of a navigating frame of ``width`` x ``height`` pixels with
+    ``point_count`` points: the user's (*Navigation Point Budget*), and at most ``per_pixel``
+    (PREVIEW_POINTS_PER_PIXEL) points per pixel unless that thinned the points more than
+    PREVIEW_MAX_THINNING times. 0 (every point) stays 0; a cap of 0 leaves the user's budget."""
+    per_pixel = PREVIEW_POINTS_PER_PIXEL if per_pixel is None else per_pixel
+    budget = max(0, int(point_budget))
+    if budget and per_pixel > 0:
+        cap = max(1, int(per_pixel * max(1, width) * max(1, height)), -(-int(point_count) // PREVIEW_MAX_THINNING))
+        budget = min(budget, cap)
+    return budget
+
+
 def preview_config(config: ChainConfig, point_budget: int = PREVIEW_POINT_BUDGET) -> ChainConfig:
     """The cheaper settings drawn while the viewport navigates (at half resolution): the Draft
     preset and a point budget (gpu.passes.GBufferPass.draw_budget: a subsample of even density on
-    screen, its spheres grown where thinned; 0 draws every point). The AO settings and reach
+    screen, its spheres grown where thinned; 0 draws every point; the viewport passes
+    preview_budget's, which is at most PREVIEW_POINTS_PER_PIXEL per pixel). The AO settings and reach
     are not changed by the budget: the reach comes from the whole frame's bounds and camera,
     not from the points drawn; the still view and final renders draw every point."""
     c = replace(config)

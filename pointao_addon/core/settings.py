@@ -171,7 +171,8 @@ SETTINGS = (
         "Navigation Point Budget",
         PREVIEW_POINT_BUDGET,
         "While the viewport's "
-        "view moves, draw about this many points, thinned evenly on screen with their spheres grown to keep "
+        "view moves, draw about this many points, and at most one per 8 pixels of the half-size frame drawn "
+        "then (unless that thins more than 16 times), thinned evenly on screen with their spheres grown to keep "
         "surfaces closed (0: every point). The still view and final renders draw every point; the AO reach "
         "does not change",
         min=0,
