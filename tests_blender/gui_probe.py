@@ -96,6 +96,7 @@ class Probe:
                 "levels": config.levels if config else None,
                 # points the last G-buffer drew (the point budget's) and the frame's
                 "points_drawn": renderer.points_drawn if renderer is not None else None,
+                "point_budget": config.point_budget if config else None,
                 "point_count": frame.point_count if frame else None,
                 "collect": probe._spent.get("collect"),
                 "chain": probe._spent.get("chain"),

@@ -82,10 +82,10 @@ def steps():
     result["frame_change_s"] = draw["t1"] - t_change
 
     # navigation: leave the camera, rotate 3 degrees per step, stop, wait; the navigating frames'
-    # cap of points per pixel set so that it thins this small block to about 100 points
+    # cap of points per pixel set so that their point budget is 100 of this small block's points
     rv3d.view_perspective = "PERSP"
     per_pixel = probe.engine_mod.PREVIEW_POINTS_PER_PIXEL
-    probe.engine_mod.PREVIEW_POINTS_PER_PIXEL = 100.0 / ((region.width // 2) * (region.height // 2))
+    probe.engine_mod.PREVIEW_POINTS_PER_PIXEL = 100.5 / ((region.width // 2) * (region.height // 2))
     result["preview_cap"] = 100
     yield 0.5
     moves = []
