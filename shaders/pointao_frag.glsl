@@ -94,7 +94,7 @@ float matter_at(vec3 s)
 #endif
 }
 
-/* Whether shell 0, (0, R_0], blocks the ray pos + t w: NEAR_STEPS points are looked up at
+/* The transmittance of shell 0, (0, R_0], along the ray pos + t w: NEAR_STEPS points are looked up at
  * level 0; a looked-up sphere (its centre and radius are known from the G-buffer) is tested
  * against the whole ray segment, so spheres between P and the sample point block the ray and
  * P's own sphere never does; a sphere the look-ups cannot resolve (below UNRESOLVED_PX px
@@ -261,7 +261,7 @@ void main()
 }
 #else
 
-/* near(P): share of the rays that leave shell 0, (0, R_0], unblocked (near_ray). Returns (all
+/* near(P): the mean transmittance of the rays through shell 0, (0, R_0] (near_ray). Returns (all
  * spheres, only spheres beyond the contact reach): the second is what the contact term does
  * not hold already. Twin: reference.near_visibility. */
 vec2 near_visibility(vec3 pos, vec3 nrm, float th_own, float cell, float r_near)
@@ -315,7 +315,9 @@ float upsampled_far(vec2 pc, float z0, vec3 n0, float power)
       float gap = abs(c.y - z0);
       bool fg = c.y < BACKGROUND_Z;
       if (fg && gap <= lim) {
-        float wt = (wb + UPSAMPLE_FLOOR) * pow(max(dot(oct_decode(c.zw), n0), 1e-6), power) + UPSAMPLE_FLOOR;
+        /* power 0 (unresolved spheres): no normal weight, and no normal to decode */
+        float wn = (power > 0.0) ? pow(max(dot(oct_decode(c.zw), n0), 1e-6), power) : 1.0;
+        float wt = (wb + UPSAMPLE_FLOOR) * wn + UPSAMPLE_FLOOR;
         wsum += wt;
         vsum += wt * c.x;
       }
@@ -343,6 +345,7 @@ void main()
   float d = depth_in_slab(g0.x);
   vec2 tc = texelFetch(thick0, pix, 0).xy;
   float th = tc.x;
+  float sw = screen_weight(pos, th); /* the screen-space shells' weight against the contact term */
 #  if defined(FAR_SHELLS)
   vec3 sv = shell_visibility(pos, nrm, th, cell, d);
   vec2 nv = sv.xy;
@@ -351,12 +354,12 @@ void main()
   vec2 nv = near_visibility(pos, nrm, th, cell, shell_radius(0, d));
   float far = 1.0;
 #    if defined(SPLIT)
-  far = upsampled_far(vec2(pix) + 0.5, g0.x, nrm, UPSAMPLE_NORMAL_POWER * screen_weight(pos, th));
+  far = upsampled_far(vec2(pix) + 0.5, g0.x, nrm, UPSAMPLE_NORMAL_POWER * sw);
 #    endif
 #  endif
   /* the rays the contact term blocks are mostly those the screen-space shells block too (into
    * the surface the sphere sits on): the two combine as nested, not independent */
-  float vis = mix(min(tc.y, nv.y * far), nv.x * far, screen_weight(pos, th));
+  float vis = mix(min(tc.y, nv.y * far), nv.x * far, sw);
   /* strength k: visibility through k copies of the occluders; 1 is the physical estimate */
   float ao = clamp(pow(clamp(vis, 0.0, 1.0), frame.ao.z), 0.0, 1.0);
   out_ao = vec4(ao, g0.x, g0.zw);

@@ -13,17 +13,15 @@ import gpu
 import numpy as np
 from gpu_extras.batch import batch_for_shader
 
-from ..core import frame as frame_mod
-from ..core.frame import ChainConfig, FrameInput, preview_budget, preview_config
+from ..core.frame import PREVIEW_POINTS_PER_PIXEL, ChainConfig, FrameInput, preview_budget, preview_config
 from ..core.settings import METHODS
 from ..gpu.chain import Renderer, render_passes
 from .scene_data import bump_versions, frame_from_scene, frame_from_view, render_size
 
 ENGINE_ID = "POINTAO"
 REFINE_DELAY = 0.1  # seconds the view must be still before the full-quality redraw
-# points per pixel of the navigating (half-size) frame at most (core.frame.PREVIEW_POINTS_PER_PIXEL;
-# a global here so that benchmarks/viewport.py --variants can set it; 0: only the user's budget)
-PREVIEW_POINTS_PER_PIXEL = frame_mod.PREVIEW_POINTS_PER_PIXEL
+# PREVIEW_POINTS_PER_PIXEL (imported above): points per pixel of the navigating (half-size) frame at most,
+# a global of this module too so that benchmarks/viewport.py --variants can set it (0: only the user's budget)
 PASSES = (  # name, channels, channel ids, type, the view layer switch that asks for it
     ("AO", 1, "X", "VALUE", "use_pass_ambient_occlusion"),
     ("Depth", 1, "Z", "VALUE", "use_pass_z"),

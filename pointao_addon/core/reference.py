@@ -449,12 +449,12 @@ def near_rays(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
             c = np.sum(o * o, axis=-1) - rq * rq
             disc = b * b - c
             sq = np.sqrt(np.maximum(disc, F32(0)))
-            sphere = (disc > 0) & (sq - b > 0) & (-b - sq < r_near)
+            crossed = (disc > 0) & (sq - b > 0) & (-b - sq < r_near)  # the segment meets the sphere
             # a sphere the pixel does not resolve stands for a rough layer of them
             dz = -s[..., 2] - zq
             unresolved = (rq * pixels_per_unit(zq, p) < F32(UNRESOLVED_PX)) | (thq < step_diameter)
             layer = unresolved & (dz > bias) & (dz < F32(UNRESOLVED_LAYER) * thq)
-            hit = sphere | layer
+            hit = crossed | layer
             sphere = (thq > 0) & ~own & hit
             below = -np.sum((s - qpos) * nq, axis=-1)  # faces are turned towards the eye
             face = (thq < 0) & (below > bias) & (below < solid)
