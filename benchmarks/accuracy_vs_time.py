@@ -17,8 +17,9 @@ once per scene) and in PointAO's anti-aliased render. Both sides are compared as
 the surface alone: Cycles' AO pass is premultiplied by the pixel's coverage and divided by
 it here; a screen-space method's AO pass has AO 1 on the background and is unmixed by its
 own coverage (Combined's alpha). Every screen-space method is anti-aliased as a final render
-is by default (3 x 3 sub-pixels, box-filtered); the rows "AA off" show what that costs and
-buys.
+is by default (3 x 3 sub-pixels weighed by the Film's Filter Size, 1.5 px Blackman-Harris, the
+pixel filter Cycles applies to its reference too); the rows "AA off" show what that costs and
+buys (one sample at each pixel's centre, no pixel filter).
 
 Metrics: RMSE; RMSE after the best affine fit a*AO + b (what no strength or offset can fix);
 correlation; low-pass and high-pass error (Gaussian, sigma 2 px, split of the error image);

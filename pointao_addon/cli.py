@@ -2,7 +2,8 @@
 
     pointao render [INPUT] [--demo NAME] --output OUT.png [--width W] [--height H]
                    [--method phong|ssao|gtao|pointao] [--preset draft|medium|high|ultra]
-                   [--antialias N] [--passes DIR] [--stats FILE.json] [--repeat N] [--demo-size N] [--frames A-B]
+                   [--antialias N] [--filter-size PX] [--passes DIR] [--stats FILE.json] [--repeat N]
+                   [--demo-size N] [--frames A-B]
                    [--radius R] [--radius-scale S] [--color-by NAME] [--colormap MAP]
                    [--color-range MIN MAX] [--color COLOUR] [--forward-axis AXIS] [--up-axis AXIS]
                    [--view NAME] [--azimuth DEG] [--elevation DEG] [--zoom Z]
@@ -82,6 +83,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="N x N sub-pixels per pixel "
         f"(1 = off; default: the scene's setting, {settings.FINAL_ANTIALIAS} for a new scene)",
+    )
+    r.add_argument(
+        "--filter-size",
+        type=float,
+        metavar="PX",
+        help="the anti-aliasing's pixel filter width in pixels, Blackman-Harris as Cycles' (0 = the mean "
+        f"of a pixel's own sub-pixels; default: the scene's Filter Size, {settings.FILM_FILTER_SIZE} for a new scene)",
     )
     r.add_argument("--passes", help="folder for Combined/AO/Depth/Normal .npy and .png")
     r.add_argument("--stats", help="JSON file with frame and stage timings")
@@ -286,6 +294,8 @@ def load_input(args):
         raise InputError(f"--height must be in 1..16384, got {args.height}")
     if args.repeat < 0:
         raise InputError(f"--repeat must be >= 0, got {args.repeat}")
+    if args.filter_size is not None and not 0.0 <= args.filter_size <= 500.0:  # Blender's Filter Size range
+        raise InputError(f"--filter-size must be in 0..500 pixels, got {args.filter_size:g}")
     check_view(args)
     given = [o for o in POINT_OPTIONS if getattr(args, o, None) is not None]
     if given and (not args.input or Path(args.input).suffix.lower() == ".blend"):
@@ -481,6 +491,8 @@ def build_scene(source, args):
         s.preset = args.preset.upper()
     if args.antialias:
         s.antialias = str(args.antialias)
+    if args.filter_size is not None:
+        scene.render.filter_size = args.filter_size
     return scene
 
 
@@ -672,6 +684,7 @@ def write_stats(path: Path, last, scene):
         "levels": cfg.levels,
         "samples": cfg.samples,
         "antialias": cfg.antialias,  # sub-pixels per pixel side
+        "filter_size": cfg.filter_size,  # the pixel filter's width (px) the sub-pixels were weighed by
         # the Cycles AO distance the settings correspond to, in scene units (PointAO, GTAO)
         "ao_distance": last.frame.ao_params(cfg).ao_distance if cfg.method in ("POINTAO", "GTAO") else None,
         "strength": cfg.strength,

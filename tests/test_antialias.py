@@ -1,15 +1,18 @@
-"""Anti-aliasing of final renders: n x n sub-pixels per pixel, box-filtered on the GPU before
-read-back (chain.render_passes, resolve_frag.glsl). Cycles' and EEVEE's passes are
+"""Anti-aliasing of final renders: n x n sub-pixels per pixel, weighed by Blender's pixel filter
+(the Film's Filter Size, Blackman-Harris as Cycles') on the GPU before read-back
+(chain.render_passes, resolve_frag.glsl). Cycles' and EEVEE's passes are
 pixel-filtered; without it PointAO point-samples a picture whose sphere-scale detail is finer
 than a pixel."""
+
+import dataclasses
 
 import bpy  # noqa: F401  (imported first: it provides the gpu module chain.py needs)
 import numpy as np
 import pytest
 
 from pointao.pointao_addon.core.frame import ChainConfig
-from pointao.pointao_addon.core.reference import downsample_passes
-from pointao.pointao_addon.core.settings import FINAL_ANTIALIAS
+from pointao.pointao_addon.core.reference import downsample_passes, film_matrix, film_weight, film_width
+from pointao.pointao_addon.core.settings import FILM_FILTER_SIZE, FINAL_ANTIALIAS
 from pointao.pointao_addon.gpu.chain import Renderer, render_passes, supersampled
 
 from helpers import BG_DEPTH
@@ -39,9 +42,32 @@ def test_downsample_filters_each_pass_as_its_meaning_asks():
     assert np.allclose(out["Combined"][0, 1], [0.1, 0.05, 0.025, 0.25])  # premultiplied: a quarter covered
 
 
+def test_the_pixel_filter_is_blenders_blackman_harris_of_the_film_filter_size():
+    """Cycles weighs its samples by a Blackman-Harris window reaching Filter Size pixels from the
+    pixel's centre (its film.cpp doubles the user's width for this window); the resolve weighs
+    sub-pixels by the same, separably, renormalised where the image ends."""
+    x = np.linspace(-2.0, 2.0, 401)
+    w = film_weight(x, 1.5)
+    assert w.argmax() == 200 and np.isclose(w[200], 1.0)  # 1 at the centre (the window's peak)
+    assert np.allclose(w, w[::-1]) and np.all(w[np.abs(x) >= 1.5] == 0) and np.all(w[np.abs(x) < 1.45] > 0)
+    assert np.isclose(film_weight(1.0, 1.5), 0.0556, atol=1e-4)  # the next pixel's centre, 2/3 of the way out
+    assert np.all(np.diff(w[200:]) <= 1e-12)  # falls off monotonically
+    m = film_matrix(30, 3, 1.5)  # 10 pixels of 3 sub-pixels
+    assert m.shape == (10, 30) and np.allclose(m.sum(axis=1), 1.0)
+    assert np.count_nonzero(m[5]) == 9  # 3 sub-pixels beyond the pixel's own 3 on each side (to 4/3 px < 1.5)
+    assert np.count_nonzero(m[0]) == 3 + 3  # at the image's edge only those inside
+    box = film_matrix(30, 3, film_width(0.0))
+    assert np.allclose(box[4], np.repeat(np.eye(10)[4], 3) / 3)  # 0: the pixel's own sub-pixels' mean
+    assert film_width(-1) == 0.0 and film_width(0.1) == 0.5 and film_width(1.5) == 1.5 and film_width(100) == 3.0
+    assert FILM_FILTER_SIZE == 1.5  # Blender's default Filter Size
+
+
 def test_a_new_scene_renders_anti_aliased(clean_scene):
     assert clean_scene.pointao.antialias == str(FINAL_ANTIALIAS) and FINAL_ANTIALIAS > 1
     assert clean_scene.pointao.chain_config(clean_scene).antialias == FINAL_ANTIALIAS
+    assert clean_scene.pointao.chain_config(clean_scene).filter_size == clean_scene.render.filter_size == 1.5
+    clean_scene.render.filter_size = 0.75
+    assert clean_scene.pointao.chain_config(clean_scene).filter_size == 0.75
     assert ChainConfig(antialias=0).clamped().antialias == 1 and ChainConfig(antialias=9).clamped().antialias == 4
 
 
@@ -65,7 +91,7 @@ def test_anti_aliased_ao_converges_to_the_pixel_average(gpu, lattice):
     r = Renderer()
     try:
         fine = render_passes(r, supersampled(fr, 8), cfg, ("AO", "Depth"), limit=1 << 14)[0]
-        target = downsample_passes({"AO": fine["AO"]}, 8)["AO"]
+        target = downsample_passes({"AO": fine["AO"]}, 8, cfg.filter_size)["AO"]  # the same pixel filter
         err = {}
         for n in (1, 2, 4):
             p, _ = render_passes(
@@ -93,7 +119,12 @@ def test_anti_aliased_silhouettes_blend_and_the_gpu_resolve_equals_its_twin(gpu,
         aa, stages = render_passes(r, fr, cfg, names, limit=1 << 14)
         big = supersampled(fr, 3)
         r.render(big, cfg, reuse=False)
-        twin = downsample_passes(r.read_passes(big, names), 3)
+        twin = downsample_passes(r.read_passes(big, names), 3, cfg.filter_size)
+        others = {}  # the same sub-pixels through other filter widths
+        for size in (0.0, 0.7, 3.0):
+            sub = r.read_passes(big, names)
+            r.config = dataclasses.replace(r.config, filter_size=size)
+            others[size] = (r.read_passes(big, names, 3), downsample_passes(sub, 3, size))
         wide = frame(lattice, 150, 40, eye=(0.0, -8.0, 0.0), fov=0.75)
         whole, _ = render_passes(r, wide, cfg, names, limit=1 << 14)
         tiled, tile_stages = render_passes(r, wide, cfg, names, limit=400)
@@ -109,6 +140,17 @@ def test_anti_aliased_silhouettes_blend_and_the_gpu_resolve_equals_its_twin(gpu,
         assert aa[name].shape == twin[name].shape == (34, 50) + twin[name].shape[2:]
         tol = 1e-3 if name == "Normal" else 1e-5  # the normal goes through the octahedral encoding once more
         np.testing.assert_allclose(aa[name], twin[name], atol=tol, rtol=1e-6, err_msg=name)
+    for size, (gpu_passes, twin_passes) in others.items():
+        for name in names:
+            tol = 1e-3 if name == "Normal" else 1e-5
+            np.testing.assert_allclose(
+                gpu_passes[name], twin_passes[name], atol=tol, rtol=1e-6, err_msg=f"{size} {name}"
+            )
+    # a wider filter blurs the sheet's edge over more pixels; Depth and Normal are never filtered
+    edge = [others[0.0][0], aa, others[3.0][0]]  # widths 0, 1.5 (the default), 3
+    partly = [int(((p["Combined"][..., 3] > 0.02) & (p["Combined"][..., 3] < 0.98)).sum()) for p in edge]
+    assert partly[0] < partly[1] < partly[2], partly
+    assert np.array_equal(others[0.0][0]["Depth"], others[3.0][0]["Depth"])
     for name in ("Depth", "Normal", "Combined"):  # AO near tile edges may differ (fewer neighbours seen)
         np.testing.assert_allclose(tiled[name], whole[name], atol=1e-3, rtol=1e-5, err_msg=f"tiled {name}")
     assert np.abs(tiled["AO"] - whole["AO"]).mean() < 0.02

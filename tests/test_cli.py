@@ -64,7 +64,7 @@ def test_render_npy_with_passes_and_stats(points_file, tmp_path):
     # the timed frames reuse the uploaded points: upload ran once, in the warm-up frame
     # a new scene's final render is anti-aliased (3 x 3 sub-pixels), resolved on the GPU before read-back
     assert names == ["gbuffer", "pyramid", "pointao_outer", "pointao", "blur", "shade", "readback"]
-    assert s["antialias"] == 3
+    assert s["antialias"] == 3 and s["filter_size"] == 1.5  # weighed by Blender's default pixel filter
     assert s["upload_ms"] > 0
     assert all(st["ms_median"] >= 0 for st in s["stages"])
 
@@ -76,6 +76,7 @@ def test_render_blend_uses_its_settings_and_flags_override(blender, clean_scene,
     points_object("p", np.random.default_rng(2).normal(size=(500, 3)), 0.1)
     clean_scene.pointao.method = "SSAO"
     clean_scene.render.resolution_x, clean_scene.render.resolution_y = 80, 40
+    clean_scene.render.filter_size = 0.75
     frame_camera(clean_scene, (-3, -3, -3), (3, 3, 3))
     blend = tmp_path / "scene.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
@@ -83,11 +84,12 @@ def test_render_blend_uses_its_settings_and_flags_override(blender, clean_scene,
     r = run_cli("render", blend, "-o", tmp_path / "a.png", "--stats", s1)
     assert r.returncode == 0, r.stderr
     a = json.loads(s1.read_text())
-    assert (a["method"], a["width"], a["height"], a["points"]) == ("ssao", 80, 40, 500)
-    r = run_cli("render", blend, "-o", tmp_path / "b.png", "--stats", s2, "--method", "phong", "--width", 40)
+    assert (a["method"], a["width"], a["height"], a["points"], a["filter_size"]) == ("ssao", 80, 40, 500, 0.75)
+    flags = ("--method", "phong", "--width", 40, "--filter-size", 0)
+    r = run_cli("render", blend, "-o", tmp_path / "b.png", "--stats", s2, *flags)
     assert r.returncode == 0, r.stderr
     b = json.loads(s2.read_text())
-    assert (b["method"], b["width"], b["height"]) == ("phong", 40, 20)
+    assert (b["method"], b["width"], b["height"], b["filter_size"]) == ("phong", 40, 20, 0.0)
     assert [st["name"] for st in b["stages"]] == ["upload", "gbuffer", "shade", "readback"]  # one frame
     # a view flag replaces the .blend's camera view: from the top the points frame differently
     r = run_cli("render", blend, "-o", tmp_path / "c.png", "--method", "phong", "--width", 40, "--view", "top")
@@ -348,6 +350,8 @@ def test_bad_render_options_exit_2_with_one_line(tmp_path):
         (["--view", "top", "--azimuth", 10], "either --view or --azimuth"),
         (["--elevation", 100], "--elevation must be in -90..90"),
         (["--zoom", 0], "--zoom must be > 0"),
+        (["--filter-size", -1], "--filter-size must be in 0..500 pixels"),
+        (["--filter-size", "nan"], "--filter-size must be in 0..500 pixels"),
         (["--color-by", "nothere"], "plane.csv: no attribute 'nothere' to colour by (there are: v, x, y, z)"),
     ]:
         r = run_cli("render", src, *out, *flags)

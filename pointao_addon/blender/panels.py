@@ -128,6 +128,9 @@ class RENDER_PT_pointao(PointAOPanel, bpy.types.Panel):
             col.prop(s, "ssao_strength")
             col.prop(s, "blur")
         layout.prop(s, "antialias")  # every method: Combined's silhouettes too
+        sub = layout.row()
+        sub.enabled = s.antialias != "1"  # the pixel filter weighs sub-pixels: none without them
+        sub.prop(context.scene.render, "filter_size", text="Filter Size")
         layout.prop(s, "navigation_point_budget")
         layout.separator()
         layout.prop(s, "default_radius")

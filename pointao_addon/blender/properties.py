@@ -69,6 +69,7 @@ class PointAOSettings(bpy.types.PropertyGroup):
             **{s.name: chain_value(s, getattr(self, s.name)) for s in SETTINGS if s.chain},
             ao_only=self.display == "AO",
             transparent=scene.render.film_transparent,
+            filter_size=scene.render.filter_size,
             background=bg,
             scale_bar=self.show_scale_bar,
             legend=self.legend(scene) if self.show_legend else None,

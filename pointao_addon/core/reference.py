@@ -872,14 +872,61 @@ def ssao(geo0: np.ndarray, proj: np.ndarray, p: AOParams) -> np.ndarray:
 # ---------------------------------------------------------------- anti-aliasing resolve
 
 
-def downsample_passes(passes: dict, factor: int) -> dict:
+# filter widths (pixels) the resolve uses: narrower than half a pixel would leave the sub-pixels
+# of an even factor out altogether; wider than 3 pixels costs taps and blurs what a figure shows
+FILM_MIN_WIDTH, FILM_MAX_WIDTH = 0.5, 3.0
+
+
+def film_width(filter_size: float) -> float:
+    """The resolve's filter width for Blender's Film > Filter Size (pixels): 0 or less is the
+    box over each pixel's own sub-pixels (returned as 0), else the size within
+    [FILM_MIN_WIDTH, FILM_MAX_WIDTH]."""
+    size = float(filter_size)
+    return 0.0 if not size > 0.0 else min(max(size, FILM_MIN_WIDTH), FILM_MAX_WIDTH)
+
+
+def film_weight(x, width: float):
+    """Blender's pixel filter at ``x`` pixels from a pixel's centre, unnormalised: Cycles'
+    Blackman-Harris window, whose support is (-width, width) for the user's filter width (its
+    film.cpp doubles the width for this window); width 0: a box over the pixel itself.
+    Twin of common.glsl's film_weight (float64 here)."""
+    x = np.asarray(x, np.float64)
+    if width <= 0.0:
+        return (np.abs(x) < 0.5).astype(np.float64)
+    v = 2.0 * np.pi * (x / (2.0 * width) + 0.5)
+    bh = 0.35875 - 0.48829 * np.cos(v) + 0.14128 * np.cos(2 * v) - 0.01168 * np.cos(3 * v)
+    return np.where(np.abs(x) < width, bh, 0.0)
+
+
+def film_taps(factor: int, width: float) -> tuple[int, np.ndarray]:
+    """(reach, weights) of the pixel filter along one axis, the same for every pixel: the
+    weights of the sub-pixels from ``reach`` before a pixel's own ``factor`` to ``reach``
+    after them (unnormalised; the GPU's resolve has them as constants, FILM_W)."""
+    reach = 0 if width <= 0.0 else max(int(np.ceil(factor * (width - 0.5) - 1e-9)), 0)
+    t = np.arange(-reach, factor + reach)
+    return reach, film_weight((t + 0.5) / factor - 0.5, width)
+
+
+def film_matrix(sub_pixels: int, factor: int, width: float) -> np.ndarray:
+    """(pixels, sub_pixels): row p holds the normalised weights of the sub-pixels along one axis
+    for pixel p; sub-pixels outside the image are left out (the rest renormalised)."""
+    centres = (np.arange(sub_pixels) + 0.5) / factor
+    pixels = np.arange(sub_pixels // factor) + 0.5
+    m = film_weight(centres[None, :] - pixels[:, None], width)
+    return m / m.sum(axis=1, keepdims=True)
+
+
+def downsample_passes(passes: dict, factor: int, filter_size: float = 0.0) -> dict:
     """Passes of a supersampled render brought to the image size (row 0 = bottom; twin of
-    resolve_frag.glsl, the GPU's anti-aliasing resolve): Combined and AO are the means of each
-    pixel's factor x factor sub-pixels (a box filter of one pixel: background AO is 1, Combined
+    resolve_frag.glsl, the GPU's anti-aliasing resolve in two passes): Combined and
+    AO are filtered by Blender's pixel filter of ``filter_size`` pixels (film_width: a
+    Blackman-Harris window reaching ``filter_size`` pixels from the pixel's centre, separable;
+    0 is the mean of each pixel's own factor x factor sub-pixels) (background AO is 1, Combined
     is premultiplied, so silhouettes blend). Depth and Normal are never blended with the
-    background: a pixel at least half covered has the nearest covered sub-pixel's depth and the
-    renormalised mean of the covered normals, as the silhouette of Combined's alpha at 0.5; a
-    pixel less than half covered is background (1e10, normal 0)."""
+    background nor filtered across pixels: a pixel at least half of whose own sub-pixels are
+    covered has the nearest covered sub-pixel's depth and the renormalised mean of the covered
+    normals, as the silhouette of Combined's alpha at 0.5; a pixel less than half covered is
+    background (1e10, normal 0)."""
     if factor <= 1:
         return passes
 
@@ -887,6 +934,7 @@ def downsample_passes(passes: dict, factor: int) -> dict:
         h, w = arr.shape[0] // factor, arr.shape[1] // factor
         return arr[: h * factor, : w * factor].reshape((h, factor, w, factor) + arr.shape[2:])
 
+    width = film_width(filter_size)
     out = {}
     covered = None
     if "Depth" in passes:
@@ -898,12 +946,14 @@ def downsample_passes(passes: dict, factor: int) -> dict:
     for name, arr in passes.items():
         if name.startswith("_") or name == "Depth":
             continue
-        b = blocks(arr)
         if name == "Normal":
-            s = b.sum(axis=(1, 3), dtype=np.float64)
+            s = blocks(arr).sum(axis=(1, 3), dtype=np.float64)
             n = np.linalg.norm(s, axis=-1, keepdims=True)
             keep = (n > 1e-12) if covered is None else (n > 1e-12) & covered[..., None]
             out[name] = np.where(keep, s / np.maximum(n, 1e-12), 0.0).astype(np.float32)
         else:
-            out[name] = b.mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
+            h, w = arr.shape[0] // factor * factor, arr.shape[1] // factor * factor
+            my, mx = film_matrix(h, factor, width), film_matrix(w, factor, width)
+            a = arr[:h, :w].astype(np.float64)
+            out[name] = np.einsum("ph,hw...,qw->pq...", my, a, mx).astype(np.float32)
     return out

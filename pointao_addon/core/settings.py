@@ -68,6 +68,9 @@ PRESET_ITEMS = tuple((name, name.title(), f"{lv} levels x {s} samples") for name
 MAX_ANTIALIAS = 4  # sub-pixels per pixel side in final renders
 FINAL_ANTIALIAS = 3  # the final render's default: the accuracy study's choice (docs/accuracy)
 MAX_DEPTH_SCALING = 0.9  # 1/(1 - c d) stays <= 10 (the paper's c = 1 is infinite at the back)
+# the anti-aliasing's pixel filter width in pixels: Blender's Film > Filter Size
+# (scene.render.filter_size) and its default, a Blackman-Harris window as Cycles' and EEVEE's
+FILM_FILTER_SIZE = 1.5
 BACKGROUND = (0.05, 0.05, 0.05)  # linear RGB behind the points when the scene has no world
 
 ANTIALIAS_ITEMS = (
@@ -161,9 +164,9 @@ SETTINGS = (
         "antialias",
         "Anti-Aliasing",
         FINAL_ANTIALIAS,
-        "Final renders: each pixel is the mean of n x n "
-        "sub-pixels (as Cycles and EEVEE filter theirs); the cost grows about as n^2. The viewport draws "
-        "without it",
+        "Final renders: n x n sub-pixels a pixel, "
+        "weighed into each pixel by the Film's Filter Size as Cycles filters its samples (Blackman-Harris; "
+        "0: the mean of the pixel's own); the cost grows about as n^2. The viewport draws without it",
         items=ANTIALIAS_ITEMS,
     ),
     Setting(
@@ -222,6 +225,8 @@ SCENE_FIELDS = (
     ("units", str, ""),  # appended to the scale bar's length (the scene's unit system)
     ("furniture_color", tuple, (1.0, 1.0, 1.0)),  # scale bar and legend: black on a light background
     ("transparent", bool, False),  # Film > Transparent
+    # Film > Filter Size: anti-aliased renders filter their sub-pixels with it (reference.film_width)
+    ("filter_size", float, FILM_FILTER_SIZE),
     ("background", tuple, BACKGROUND),  # the world colour
     # the viewport while it moves: about this many points (core.frame.preview_config, from the
     # navigation_point_budget setting); 0 = every point, as still views and final renders always draw

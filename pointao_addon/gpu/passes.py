@@ -12,6 +12,7 @@ import numpy as np
 
 from ..core import contact, contract
 from ..core.frame import ChainConfig, FrameInput, ao_is_visible, occupancy_used
+from ..core.reference import film_taps, film_width
 from . import shader_lib
 from .geometry import BUDGET_MAX_GROWTH, budget_counts
 from .shader_lib import ShaderSpec, bind_sampler
@@ -615,20 +616,51 @@ RESOLVE_LAYOUT = (
     ("geo", "RGBA32F", "VEC4", "out_geo"),
     ("ao", "RGBA32F", "VEC4", "out_ao"),
 )
+# the pixel filter's first half (rows of sub-pixels filtered along x): Combined, AO
+FILM_ROWS_LAYOUT = (
+    ("combined", "RGBA32F", "VEC4", "out_combined"),
+    ("ao", "R32F", "VEC4", "out_ao"),
+)
 
 
 RESOLVED = attachments(RESOLVE_LAYOUT)
+FILM_ROWS = attachments(FILM_ROWS_LAYOUT)
 
 
-def resolve_spec(factor: int, use_ao: bool) -> ShaderSpec:
-    """The anti-aliasing resolve (resolve_frag.glsl): factor x factor sub-pixels to one pixel."""
-    inputs = ("combined_tex", "geo0") + (("ao_tex",) if use_ao else ())
+def film_prefix(factor: int, filter_size: float) -> str:
+    """The pixel filter's taps as GLSL constants (reference.film_taps of the Filter Size):
+    FILM_REACH, FILM_TAPS and the weights FILM_W."""
+    reach, w = film_taps(factor, film_width(filter_size))
+    values = ", ".join(repr(float(v)) for v in w)
+    head = f"#define FILM_REACH {reach}\n#define FILM_TAPS {len(w)}\n"
+    return head + f"const float FILM_W[{len(w)}] = float[{len(w)}]({values});\n"
+
+
+def film_rows_spec(factor: int, filter_size: float, use_ao: bool) -> ShaderSpec:
+    """The pixel filter along x (resolve_frag.glsl with FILM_ROWS): sub-pixel columns to image
+    columns."""
+    inputs = ("combined_tex",) + (("ao_tex",) if use_ao else ())
+    return fullscreen_spec(
+        f"film_rows{factor}",
+        "resolve_frag.glsl",
+        inputs,
+        shader_outputs(FILM_ROWS_LAYOUT),
+        (("AA_FACTOR", str(int(factor))), ("FILM_ROWS", "1"), ("FILM_COLOR", "combined_tex"))
+        + ((("FILM_AO", "ao_tex"),) if use_ao else ()),
+        film_prefix(factor, filter_size),
+    )
+
+
+def resolve_spec(factor: int, filter_size: float) -> ShaderSpec:
+    """The anti-aliasing resolve (resolve_frag.glsl): the pixel filter along y over the
+    filtered rows, and each pixel's own factor x factor sub-pixels' depth and normal."""
     return fullscreen_spec(
         f"resolve{factor}",
         "resolve_frag.glsl",
-        inputs,
+        ("rows_combined", "rows_ao", "geo0"),
         shader_outputs(RESOLVE_LAYOUT),
-        (("AA_FACTOR", str(int(factor))),) + ((("USE_AO", "1"),) if use_ao else ()),
+        (("AA_FACTOR", str(int(factor))), ("FILM_COLOR", "rows_combined"), ("FILM_AO", "rows_ao")),
+        film_prefix(factor, filter_size),
     )
 
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..core import contract
 from ..core.frame import FrameInput
-from .passes import RESOLVED, ShadePass, resolve_spec
+from .passes import FILM_ROWS, RESOLVED, ShadePass, film_rows_spec, resolve_spec
 from .targets import Target
 
 if TYPE_CHECKING:
@@ -81,11 +81,17 @@ def read_passes(r: Renderer, frame: FrameInput, names=("Combined", "AO", "Depth"
 def resolve(r: Renderer, factor: int, ao: tuple | None) -> Target:
     """The image-size target "resolve" of the last render's sub-pixels filtered down
     (RESOLVED: Combined, G-buffer-style geometry (nearest depth, coverage, mean normal),
-    AO); ``ao`` is the (target, attachment) of the AO to filter, None for none."""
+    AO); ``ao`` is the (target, attachment) of the AO to filter, None for none. Combined and
+    AO go through the scene's pixel filter (reference.film_taps of the frame's filter_size),
+    first along x into "film_rows" (image columns, sub-pixel rows), then along y."""
     w, h = r.full_size[0] // factor, r.full_size[1] // factor
-    t = r.target("resolve", (w, h), RESOLVED)
-    inputs = {"combined_tex": ShadePass.output, "geo0": ("gbuffer", "geo")}
+    size = r.config.filter_size
+    rows = r.target("film_rows", (w, r.full_size[1]), FILM_ROWS)
+    inputs = {"combined_tex": ShadePass.output}
     if ao is not None:
         inputs["ao_tex"] = ao
-    r.draw_fullscreen(t, r.shader(resolve_spec(factor, ao is not None)), r.textures(inputs))
+    r.draw_fullscreen(rows, r.shader(film_rows_spec(factor, size, ao is not None)), r.textures(inputs))
+    t = r.target("resolve", (w, h), RESOLVED)
+    inputs = {"rows_combined": ("film_rows", "combined"), "rows_ao": ("film_rows", "ao"), "geo0": ("gbuffer", "geo")}
+    r.draw_fullscreen(t, r.shader(resolve_spec(factor, size)), r.textures(inputs))
     return t
