@@ -94,4 +94,5 @@ def resolve(r: Renderer, factor: int, ao: tuple | None) -> Target:
     t = r.target("resolve", (w, h), RESOLVED)
     inputs = {"rows_combined": ("film_rows", "combined"), "rows_ao": ("film_rows", "ao"), "geo0": ("gbuffer", "geo")}
     r.draw_fullscreen(t, r.shader(resolve_spec(factor, size)), r.textures(inputs))
+    r.targets.pop("film_rows")  # its 1 + 1/4 sub-pixel images are not needed again (1080p at 3 x 3: 125 MB)
     return t
