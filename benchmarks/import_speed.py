@@ -78,14 +78,10 @@ def make_cloud(n, seed=0):
     return xyz, rgb, inten
 
 
-def write_files(n):
-    CACHE.mkdir(parents=True, exist_ok=True)
-    paths = {k: CACHE / f"cloud_{n}.{k}" for k in ("ply", "las", "laz")}
-    if all(p.exists() for p in paths.values()):
-        return paths
+def las_data(xyz, rgb, inten):
+    """The cloud as LAS point format 3 (1 mm steps from its lower corner)."""
     import laspy
 
-    xyz, rgb, inten = make_cloud(n)
     header = laspy.LasHeader(point_format=3, version="1.2")
     header.offsets = xyz.min(0)
     header.scales = [0.001, 0.001, 0.001]
@@ -93,6 +89,16 @@ def write_files(n):
     las.x, las.y, las.z = xyz.T
     las.red, las.green, las.blue = rgb.T
     las.intensity = inten
+    return las
+
+
+def write_files(n):
+    CACHE.mkdir(parents=True, exist_ok=True)
+    paths = {k: CACHE / f"cloud_{n}.{k}" for k in ("ply", "las", "laz")}
+    if all(p.exists() for p in paths.values()):
+        return paths
+    xyz, rgb, inten = make_cloud(n)
+    las = las_data(xyz, rgb, inten)
     las.write(str(paths["las"]))
     las.write(str(paths["laz"]))
     # binary PLY with the same points, local float32 coordinates as most tools write them

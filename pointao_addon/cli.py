@@ -542,23 +542,29 @@ def cmd_render(args) -> int:
         writable(Path(args.passes), is_folder=True)
     if args.stats:
         writable(Path(args.stats))
+    held = [source]  # render_frames lets go of it once the scene holds the points
+    del source
     with without_egl_noise():
-        return render_frames(args, source, out, frames)
+        return render_frames(args, held, out, frames)
 
 
-def render_frames(args, source, out: Path, frames) -> int:
-    """The renders of ``pointao render`` once its input and outputs are checked."""
+def render_frames(args, held: list, out: Path, frames) -> int:
+    """The renders of ``pointao render`` once its input and outputs are checked; ``held`` is
+    [load_input's source], emptied when the scene is built: the demo's or the file's arrays
+    are not kept through the render (0.7 GB for the lidar demo at 14.6 M points)."""
     import bpy
 
     from .. import pointao_addon as addon
     from .blender import engine
 
+    source = held.pop()
     if source[0] == "points" and source[1].metadata.get("frames_note"):
         print(f"pointao: {args.input}: {source[1].metadata['frames_note']}")
     addon.register()
     stack = contextlib.ExitStack()
     try:
         scene = build_scene(source, args)
+        del source
         cap = stack.enter_context(engine.capture(repeat=args.repeat, timing=bool(args.stats)))
         set_output_format(scene, out.suffix.lower())
         scene.render.use_file_extension = False

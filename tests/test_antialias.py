@@ -201,3 +201,32 @@ def test_tiles_only_above_the_gpu_limit_or_the_sub_pixel_budget(gpu, lattice, mo
     assert [n for n, _ in one_stages][-1] == "readback" and tile_count >= 1 and "gbuffer" in dict(tile_stages)
     np.testing.assert_allclose(tiles["Combined"], one["Combined"], atol=1e-5)
     np.testing.assert_array_equal(tiles["Depth"] < BG_DEPTH, one["Depth"] < BG_DEPTH)
+
+
+def test_a_final_render_frees_each_target_once_no_later_stage_reads_it(gpu, lattice):
+    """Renderer.render(release=True), as render_passes runs final renders: the pyramid, the
+    outer levels and the unblurred AO are freed once read, the G-buffer, the blurred AO and the
+    shaded image stay for the read back; the passes are those of a render that keeps every
+    target, to the bit, and a later render with reuse runs again what was freed."""
+    names = ("Combined", "AO", "Depth", "Normal")
+    cfg = ChainConfig.from_preset("MEDIUM", antialias=2)  # PointAO: pyramid, outer levels, AO, blur
+    big = supersampled(frame(lattice, 40, 30, eye=(0.0, -8.0, 0.0), fov=0.75), 2)
+    r = Renderer()
+    try:
+        r.render(big, cfg, reuse=False)
+        every = set(r.targets)
+        kept_all = r.read_passes(big, names, 2)
+        r.render(big, cfg, reuse=False, release=True)
+        held = set(r.targets)
+        released = r.read_passes(big, names, 2)
+        r.render(big, cfg)  # reuse: the freed stages run again
+        ran = list(r.ran)
+        again = r.read_passes(big, names, 2)
+    finally:
+        r.free()
+    assert {"level1", "ao_outer", "ao", "ao_blur"} <= every
+    assert held == {"gbuffer", "ao_blur", "combined"}
+    assert ran == ["pyramid", "pointao_outer", "pointao", "blur", "shade"]  # not the G-buffer: it was kept
+    for name in names:
+        np.testing.assert_array_equal(released[name], kept_all[name], err_msg=name)
+        np.testing.assert_array_equal(again[name], kept_all[name], err_msg=name)

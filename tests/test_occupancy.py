@@ -280,3 +280,37 @@ def test_the_near_shell_dims_the_rays_that_run_hidden_inside_a_cloud(gpu, monkey
         assert np.sqrt(np.mean((a_on - truth) ** 2)) < np.sqrt(np.mean((a_off - truth) ** 2)) - 0.005
     floor = (geo[..., 1] > 0) & (geo[..., 4] < 0) & ~np.any(inner, axis=0)[None]  # floor pixels left and right of it
     np.testing.assert_allclose(full[floor], full_off[floor], atol=0.02)
+
+
+def splat_corners(pts, lay):
+    """The grid as the plain splat of every point's 8 corners over an (N, 3) array: what
+    occupancy.build computes axis by axis (the same sums, in the same order)."""
+    nx, ny, nz = lay.dims
+    g = (pts[:, :3] - np.asarray(lay.lo)) / lay.h - 0.5
+    base = np.floor(g)
+    f = g - base
+    base = base.astype(np.int64)
+    area = np.pi * pts[:, 3] ** 2 / (lay.h * lay.h)
+    acc = np.zeros(nx * ny * nz)
+    for corner in range(8):
+        o = np.array([corner & 1, corner >> 1 & 1, corner >> 2 & 1])
+        idx = base + o
+        w = np.prod(np.where(o, f, 1 - f), axis=1) * area
+        ok = np.all((idx >= 0) & (idx < np.array([nx, ny, nz])), axis=1)
+        acc += np.bincount((idx[ok, 2] * ny + idx[ok, 1]) * nx + idx[ok, 0], weights=w[ok], minlength=acc.size)
+    return np.minimum(acc, 1.0).astype(np.float32).reshape(nz, ny, nx)
+
+
+def test_build_is_the_plain_splat_to_the_bit():
+    rng = np.random.default_rng(7)
+    pts = np.column_stack([rng.normal(0, 3, (20000, 3)) * (1, 2, 0.3), rng.uniform(0.01, 0.2, 20000)])
+    lay = occupancy.layout(pts)
+    np.testing.assert_array_equal(occupancy.build(pts, lay), splat_corners(pts, lay))
+    # a layout that does not hold every point (corners outside are dropped, as in the splat)
+    small = occupancy.layout(pts[:200])
+    np.testing.assert_array_equal(occupancy.build(pts, small), splat_corners(pts, small))
+    outside = np.any(
+        (pts[:, :3] < np.asarray(small.lo)) | (pts[:, :3] > np.asarray(small.lo) + np.asarray(small.dims) * small.h),
+        axis=1,
+    )
+    assert outside.sum() > 100

@@ -84,6 +84,8 @@ class Geometry:
 
     def arrays(self):
         def cat(parts, width, dtype):
+            if len(parts) == 1:  # one object: its arrays as they are (no copy of 14.6 M points)
+                return np.asarray(parts[0]).astype(dtype, copy=False)
             return np.concatenate(parts).astype(dtype, copy=False) if parts else np.zeros((0, width), dtype)
 
         return (

@@ -72,22 +72,36 @@ def layout(points: np.ndarray, cells: int = GRID_CELLS, max_side: int = GRID_MAX
 
 
 def build(points: np.ndarray, lay: GridLayout) -> np.ndarray:
-    """The occupancy grid (nz, ny, nx) float32 of points (N x 4) on ``lay`` (module doc)."""
+    """The occupancy grid (nz, ny, nx) float32 of points (N x 4) on ``lay`` (module doc).
+
+    Axis by axis: each point's lower voxel index and its two trilinear weights, the flat index
+    of its lower corner; then the 8 corners as that index plus a constant offset, weighted by
+    ((w_x w_y) w_z) area, summed corner after corner (the same sums, in the same order, as
+    splatting the corners of an (N, 3) array: 14.6 M points 13.8 s -> 2.7 s)."""
     pts = np.asarray(points, np.float64)
     nx, ny, nz = lay.dims
-    g = (pts[:, :3] - np.asarray(lay.lo)) / lay.h - 0.5  # continuous voxel coordinates
-    base = np.floor(g)
-    f = g - base
-    base = base.astype(np.int64)
+    n = len(pts)
     area = np.pi * pts[:, 3] ** 2 / (lay.h * lay.h)
+    flat = np.zeros(n, np.int64)
+    axes = []  # per axis: (weight of the lower voxel, of the upper, lower in range, upper in range)
+    for axis, (dim, stride) in enumerate(((nx, 1), (ny, nx), (nz, nx * ny))):
+        g = (pts[:, axis] - lay.lo[axis]) / lay.h - 0.5  # continuous voxel coordinate
+        base = np.floor(g)
+        f = g - base
+        base = base.astype(np.int64)
+        flat += base * stride
+        axes.append((1 - f, f, (base >= 0) & (base < dim), (base + 1 >= 0) & (base + 1 < dim)))
     acc = np.zeros(nx * ny * nz, np.float64)
     for corner in range(8):
-        o = np.array([corner & 1, corner >> 1 & 1, corner >> 2 & 1])
-        idx = base + o
-        w = np.prod(np.where(o, f, 1 - f), axis=1) * area
-        ok = np.all((idx >= 0) & (idx < np.array([nx, ny, nz])), axis=1)
-        flat = (idx[ok, 2] * ny + idx[ok, 1]) * nx + idx[ok, 0]
-        acc += np.bincount(flat, weights=w[ok], minlength=acc.size)
+        o = (corner & 1, corner >> 1 & 1, corner >> 2 & 1)
+        w = axes[0][o[0]] * axes[1][o[1]]
+        w *= axes[2][o[2]]
+        w *= area
+        ok = axes[0][2 + o[0]] & axes[1][2 + o[1]] & axes[2][2 + o[2]]
+        idx = flat + (o[0] + o[1] * nx + o[2] * nx * ny)
+        if not ok.all():  # the box's GRID_PAD border keeps every corner inside: only for a foreign layout
+            idx, w = idx[ok], w[ok]
+        acc += np.bincount(idx, weights=w, minlength=acc.size)
     return np.minimum(acc, 1.0).astype(F32).reshape(nz, ny, nx)
 
 

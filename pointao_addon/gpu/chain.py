@@ -163,10 +163,21 @@ class Renderer:
 
     # -- one frame -------------------------------------------------------------------
     def render(
-        self, frame: FrameInput, config: ChainConfig, timing: bool = False, upload: bool = True, reuse: bool = True
+        self,
+        frame: FrameInput,
+        config: ChainConfig,
+        timing: bool = False,
+        upload: bool = True,
+        reuse: bool = True,
+        release: bool = False,
     ):
         """Run the chain; returns [(stage name, milliseconds)] for the stages that ran (GPU
         finished per stage when ``timing``).
+
+        With ``release`` (final renders, one frame at a time) a target is freed as soon as no
+        later stage and no read back (release_targets) needs it, so the stages' targets are not
+        all held at once: at 5760 x 3240 sub-pixels the pyramid, the outer levels and the
+        unblurred AO are 0.47 GB of the 1.74 GB; their stages cannot be reused afterwards.
 
         Stages whose inputs did not change since the last call on this renderer are reused:
         each stage's key is its input's key plus the settings it reads, so a change of
@@ -199,7 +210,7 @@ class Renderer:
         self.ran = []
         key: object = (self.geometry_key, frame.view_key(), self.sprite_limit)
         fresh = False
-        for p in self.chain:
+        for i, p in enumerate(self.chain):
             key = (key, p.name, p.params(config))
             if not fresh and self.stage_keys.get(p.name) == key:
                 continue  # output still valid
@@ -211,7 +222,25 @@ class Renderer:
             stages.append((p.name, (time.perf_counter() - t0) * 1e3))
             self.stage_keys[p.name] = key
             self.ran.append(p.name)
+            if release:
+                self.release_targets(self.chain[i + 1 :])
         return stages
+
+    def release_targets(self, later) -> None:
+        """Free the targets that neither the passes ``later`` read nor a read back of the last
+        pass needs (the G-buffer, the AO pass, the shaded image: read_passes and the
+        resolve); their stages no longer count as done."""
+        needed = {"gbuffer", self.chain[-1].output[0]}
+        ao = self.ao_output()
+        if ao is not None:
+            needed.add(ao[0])
+        for p in later:
+            needed |= p.reads()
+        for key in [k for k in self.targets if k not in needed]:
+            del self.targets[key]
+        done = {p.name for p in self.chain if p.output[0] in self.targets}
+        for name in [n for n in self.stage_keys if n not in done]:
+            del self.stage_keys[name]
 
     def ao_output(self) -> tuple | None:
         """(target, attachment) of the AO pass of the last render, None without AO."""
@@ -291,7 +320,7 @@ def render_tiled(
             ex0, ey0 = max(0, x - margin), max(0, y - margin)
             ex1, ey1 = min(w, x + step + margin), min(h, y + step + margin)
             sub = tile_frame(frame, ex0, ey0, ex1, ey1)
-            ran = renderer.render(sub, config, timing=timing, reuse=False)
+            ran = renderer.render(sub, config, timing=timing, reuse=False, release=True)
             t0 = time.perf_counter()
             part = renderer.read_passes(sub, names, factor)
             for name, ms in ran + [("readback", (time.perf_counter() - t0) * 1e3)]:
@@ -384,7 +413,7 @@ def render_passes(
             stages=stages,
         )
     else:
-        stages = renderer.render(big, run_config, timing=timing, reuse=False)
+        stages = renderer.render(big, run_config, timing=timing, reuse=False, release=True)
         t0 = time.perf_counter()
         passes = renderer.read_passes(big, names, factor)  # resolved on the GPU when factor > 1
         stages.append(("readback", (time.perf_counter() - t0) * 1e3))

@@ -121,23 +121,35 @@ class PointBatch:
         local = np.empty((n, 4), np.float32)  # subtracted in float64, then rounded (one pass)
         np.subtract(pts, np.append(self.origin, 0.0), out=local, casting="unsafe")
         order, self.starts = grid_chunks(local, CHUNK_POINTS, lo - self.origin, hi - self.origin)
-        self.order = order
-        local = np.take(local, order, axis=0)  # (np.take: several times faster than local[order])
+        self.order = order.astype(np.int32) if n < 2**31 else order
+        local = np.take(local, self.order, axis=0)  # (np.take: several times faster than local[order])
         first = self.starts[:-1]
         self.chunk_lo = np.minimum.reduceat(local[:, :3], first).astype(np.float64)
         self.chunk_hi = np.maximum.reduceat(local[:, :3], first).astype(np.float64)
         self.chunk_r = np.maximum.reduceat(local[:, 3], first).astype(np.float64)
-        self._local = local
-        self._colors = np.take(np.asarray(frame.colors[start:end], np.float32), order, axis=0)
-        self._vbo = vertex_buffer({"pos_r": local, "col": self._colors})
+        self._pts = pts
+        self._cols = frame.colors[start:end]
+        # the vertex buffer holds the sorted points and colours; the quads' textures and the
+        # point budget's dimensions sort them again when first used (sorted_points,
+        # sorted_colors) instead of keeping 32 bytes a point more (0.47 GB at 14.6 M points)
+        self._vbo = vertex_buffer({"pos_r": local, "col": np.take(self._cols, self.order, axis=0)})
+        del local
         self._batches = {}
         self._textures = None
-        self._pts = pts
         self._coef = None
         self._contact = None
         self._contact_vbo = None
         self._shuffled_ibo = None
         self._dims = None
+
+    def sorted_points(self) -> np.ndarray:
+        """(n, 4) float32 local xyz + radius in chunk order: what the vertex buffer holds."""
+        local = np.empty((self.count, 4), np.float32)
+        np.subtract(self._pts, np.append(self.origin, 0.0), out=local, casting="unsafe")
+        return np.take(local, self.order, axis=0)
+
+    def sorted_colors(self) -> np.ndarray:
+        return np.take(np.asarray(self._cols, np.float32), self.order, axis=0)
 
     def texture(self, arr: np.ndarray, fmt: str) -> gpu.types.GPUTexture:
         """(n, 4) per-point values as a POINT_TEX_WIDTH-wide texture (texel i = point i)."""
@@ -150,7 +162,10 @@ class PointBatch:
     def textures(self):
         """Position + radius and colour textures, read by the instanced quads (by gl_InstanceID)."""
         if self._textures is None:
-            self._textures = (self.texture(self._local, "RGBA32F"), self.texture(self._colors, "RGBA16F"))
+            self._textures = (
+                self.texture(self.sorted_points(), "RGBA32F"),
+                self.texture(self.sorted_colors(), "RGBA16F"),
+            )
         return self._textures
 
     def contact_coefficients(self) -> np.ndarray:
@@ -218,7 +233,7 @@ class PointBatch:
             n_chunks = len(counts)
             chunk = np.repeat(np.arange(n_chunks), counts)
             side = np.maximum((self.chunk_hi - self.chunk_lo).max(1), 1e-30)
-            u = (self._local[:, :3] - self.chunk_lo[chunk]) / side[chunk, None]
+            u = (self.sorted_points()[:, :3] - self.chunk_lo[chunk]) / side[chunk, None]
             occupied = {}
             for k in (1, 2, 4, 8):
                 cell = np.clip((u * k).astype(np.int64), 0, k - 1)

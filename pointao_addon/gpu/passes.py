@@ -115,6 +115,10 @@ class Pass:
     def params(self, config: ChainConfig) -> tuple:
         return ()
 
+    def reads(self) -> set:
+        """The targets (keys) this pass samples."""
+        return set()
+
     def run(self, ctx: Renderer):
         raise NotImplementedError
 
@@ -129,6 +133,9 @@ class FullscreenPass(Pass):
 
     def inputs(self) -> dict:
         raise NotImplementedError
+
+    def reads(self) -> set:
+        return {key for key, _ in self.inputs().values()}
 
     def variant(self) -> tuple:
         """(name suffix, defines, fragment prefix) of this pass's shader variant."""
@@ -416,6 +423,9 @@ class PyramidPass(Pass):
             "pyramid", "pyramid_frag.glsl", inputs, (("VEC4", "out_geo"),), (("FROM_GBUFFER", "1"),) if first else ()
         )
 
+    def reads(self):
+        return {"gbuffer"}
+
     def run(self, ctx):
         inputs = {"src": ("gbuffer", "geo"), "src_thick": ("gbuffer", "thick")}
         for lvl in range(1, self.levels):
@@ -602,6 +612,9 @@ class FurniturePass(Pass):
 
     def params(self, config):
         return (config.scale_bar, config.legend, config.units, tuple(config.furniture_color))
+
+    def reads(self):
+        return {self.output[0]}
 
     def run(self, ctx):
         from . import furniture
