@@ -204,9 +204,10 @@ def test_tiles_only_above_the_gpu_limit_or_the_sub_pixel_budget(gpu, lattice, mo
 
 
 def test_a_final_render_frees_each_target_once_no_later_stage_reads_it(gpu, lattice):
-    """Renderer.render(release=True), as render_passes runs final renders: the pyramid, the
-    outer levels and the unblurred AO are freed once read, the G-buffer, the blurred AO and the
-    shaded image stay for the read back; the passes are those of a render that keeps every
+    """Renderer.render(release=factor), as render_passes runs final renders: the pyramid, the
+    outer levels and the unblurred AO are freed once read, of the G-buffer only the geometry
+    the read back needs is left (its depth, colour and thickness freed after their last
+    reader), the blurred AO is one channel; the passes are those of a render that keeps every
     target, to the bit, and a later render with reuse runs again what was freed."""
     names = ("Combined", "AO", "Depth", "Normal")
     cfg = ChainConfig.from_preset("MEDIUM", antialias=2)  # PointAO: pyramid, outer levels, AO, blur
@@ -216,17 +217,23 @@ def test_a_final_render_frees_each_target_once_no_later_stage_reads_it(gpu, latt
         r.render(big, cfg, reuse=False)
         every = set(r.targets)
         kept_all = r.read_passes(big, names, 2)
-        r.render(big, cfg, reuse=False, release=True)
-        held = set(r.targets)
+        r.render(big, cfg, reuse=False, release=2)
+        held = {k: [a for a in t.names if t.texture(a) is not None] for k, t in r.targets.items()}
+        depth = r.targets["gbuffer"].depth
+        blurred = r.targets["ao_blur"].attachments
         released = r.read_passes(big, names, 2)
         r.render(big, cfg)  # reuse: the freed stages run again
         ran = list(r.ran)
         again = r.read_passes(big, names, 2)
+        r.render(big, cfg, reuse=False, release=1)  # at 1 x 1 the read back takes the thickness too
+        plain = {k: [a for a in t.names if t.texture(a) is not None] for k, t in r.targets.items()}
     finally:
         r.free()
     assert {"level1", "ao_outer", "ao", "ao_blur"} <= every
-    assert held == {"gbuffer", "ao_blur", "combined"}
-    assert ran == ["pyramid", "pointao_outer", "pointao", "blur", "shade"]  # not the G-buffer: it was kept
+    assert held == {"gbuffer": ["geo"], "ao_blur": ["ao"], "combined": ["combined"]} and depth is None
+    assert blurred == (("ao", "R32F"),)
+    assert plain == {"gbuffer": ["geo", "thick"], "ao_blur": ["ao"], "combined": ["combined"]}
+    assert ran == ["gbuffer", "pyramid", "pointao_outer", "pointao", "blur", "shade"]  # the G-buffer was partial
     for name in names:
         np.testing.assert_array_equal(released[name], kept_all[name], err_msg=name)
         np.testing.assert_array_equal(again[name], kept_all[name], err_msg=name)

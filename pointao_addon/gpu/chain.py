@@ -82,6 +82,7 @@ class Renderer:
         self.geometry = SceneGeometry()
         self._quad = None
         self._tri = None
+        self._unbind = None
         self.frame_ubo = None
         self.kernel_ubo = None
         self.chain: list[Pass] = []
@@ -169,15 +170,16 @@ class Renderer:
         timing: bool = False,
         upload: bool = True,
         reuse: bool = True,
-        release: bool = False,
+        release: int = 0,
     ):
         """Run the chain; returns [(stage name, milliseconds)] for the stages that ran (GPU
         finished per stage when ``timing``).
 
-        With ``release`` (final renders, one frame at a time) a target is freed as soon as no
-        later stage and no read back (release_targets) needs it, so the stages' targets are not
-        all held at once: at 5760 x 3240 sub-pixels the pyramid, the outer levels and the
-        unblurred AO are 0.47 GB of the 1.74 GB; their stages cannot be reused afterwards.
+        With ``release`` (final renders, one frame at a time: the anti-aliasing factor of the
+        read_passes that follows) a target or attachment is freed as soon as no later stage
+        reads it and that read back does not (release_targets), so the stages' targets are not
+        all held at once; the stages whose output was freed, or partly, run again in a later
+        render.
 
         Stages whose inputs did not change since the last call on this renderer are reused:
         each stage's key is its input's key plus the settings it reads, so a change of
@@ -223,24 +225,49 @@ class Renderer:
             self.stage_keys[p.name] = key
             self.ran.append(p.name)
             if release:
-                self.release_targets(self.chain[i + 1 :])
+                self.release_targets(self.chain[i + 1 :], readback.read_back(self, release))
         return stages
 
-    def release_targets(self, later) -> None:
-        """Free the targets that neither the passes ``later`` read nor a read back of the last
-        pass needs (the G-buffer, the AO pass, the shaded image: read_passes and the
-        resolve); their stages no longer count as done."""
-        needed = {"gbuffer", self.chain[-1].output[0]}
-        ao = self.ao_output()
-        if ao is not None:
-            needed.add(ao[0])
+    def release_targets(self, later, keep) -> None:
+        """Free the targets, and the attachments of a target (the G-buffer's depth once drawn,
+        its thickness after the blur, ...), that neither the passes ``later`` read nor the read
+        back (``keep``: (target, attachment) pairs); the stages whose output is freed, or
+        partly, no longer count as done."""
+        needed = set(keep)
         for p in later:
             needed |= p.reads()
-        for key in [k for k in self.targets if k not in needed]:
-            del self.targets[key]
-        done = {p.name for p in self.chain if p.output[0] in self.targets}
+        freed = False
+        for key, t in list(self.targets.items()):
+            used = {a for k, a in needed if k == key}
+            if not used:
+                del self.targets[key]
+                freed = True
+            else:
+                unused = [a for a in t.names if a not in used and t.texture(a) is not None]
+                unused += ["depth"] if t.depth is not None else []  # only the G-buffer's drawing tests depth
+                t.drop(unused)
+                freed |= bool(unused)
+        if freed:
+            self.unbind_textures()
+        done = {p.name for p in self.chain if p.output[0] in self.targets and not self.targets[p.output[0]].partial}
         for name in [n for n in self.stage_keys if n not in done]:
             del self.stage_keys[name]
+
+    def unbind_textures(self) -> None:
+        """One draw without textures into a 1 x 1 target: the driver holds on to the textures
+        the last draw sampled until another draw binds others, so a freed target's memory
+        would come back only after the next stage had made its own (measured: 0.28 GB above the
+        targets' peak at 5760 x 3240)."""
+        sh = gpu.shader.from_builtin("UNIFORM_COLOR")
+        if self._unbind is None:
+            tri = [(-1.0, -1.0, 0.0), (3.0, -1.0, 0.0), (-1.0, 3.0, 0.0)]
+            self._unbind = (Target((1, 1), (("x", "RGBA16F"),)), batch_for_shader(sh, "TRIS", {"pos": tri}))
+        target, batch = self._unbind
+        with target.fb.bind():
+            gpu.state.viewport_set(0, 0, 1, 1)
+            sh.bind()
+            sh.uniform_float("color", (0.0, 0.0, 0.0, 0.0))
+            batch.draw(sh)
 
     def ao_output(self) -> tuple | None:
         """(target, attachment) of the AO pass of the last render, None without AO."""
@@ -260,7 +287,7 @@ class Renderer:
         self.stage_keys.clear()
         self.geometry_key = None
         self.geometry.free()
-        self._quad = self._tri = None
+        self._quad = self._tri = self._unbind = None
         self.frame_ubo = self.kernel_ubo = None
         self.grid.free()
         self.chain = []
@@ -320,7 +347,7 @@ def render_tiled(
             ex0, ey0 = max(0, x - margin), max(0, y - margin)
             ex1, ey1 = min(w, x + step + margin), min(h, y + step + margin)
             sub = tile_frame(frame, ex0, ey0, ex1, ey1)
-            ran = renderer.render(sub, config, timing=timing, reuse=False, release=True)
+            ran = renderer.render(sub, config, timing=timing, reuse=False, release=factor)
             t0 = time.perf_counter()
             part = renderer.read_passes(sub, names, factor)
             for name, ms in ran + [("readback", (time.perf_counter() - t0) * 1e3)]:
@@ -413,7 +440,7 @@ def render_passes(
             stages=stages,
         )
     else:
-        stages = renderer.render(big, run_config, timing=timing, reuse=False, release=True)
+        stages = renderer.render(big, run_config, timing=timing, reuse=False, release=factor)
         t0 = time.perf_counter()
         passes = renderer.read_passes(big, names, factor)  # resolved on the GPU when factor > 1
         stages.append(("readback", (time.perf_counter() - t0) * 1e3))

@@ -116,7 +116,7 @@ class Pass:
         return ()
 
     def reads(self) -> set:
-        """The targets (keys) this pass samples."""
+        """The (target, attachment) pairs this pass samples."""
         return set()
 
     def run(self, ctx: Renderer):
@@ -130,12 +130,13 @@ class FullscreenPass(Pass):
 
     fragment = ""
     out_var = "out_ao"
+    out_format = "RGBA32F"
 
     def inputs(self) -> dict:
         raise NotImplementedError
 
     def reads(self) -> set:
-        return {key for key, _ in self.inputs().values()}
+        return set(self.inputs().values())
 
     def variant(self) -> tuple:
         """(name suffix, defines, fragment prefix) of this pass's shader variant."""
@@ -152,7 +153,7 @@ class FullscreenPass(Pass):
 
     def run(self, ctx):
         key, attachment = self.output
-        t = ctx.target(key, self.size(ctx), ((attachment, "RGBA32F"),))
+        t = ctx.target(key, self.size(ctx), ((attachment, self.out_format),))
         ctx.draw_fullscreen(t, ctx.shader(self.spec()), ctx.textures(self.inputs()))
 
 
@@ -424,7 +425,7 @@ class PyramidPass(Pass):
         )
 
     def reads(self):
-        return {"gbuffer"}
+        return {("gbuffer", "geo"), ("gbuffer", "thick")}
 
     def run(self, ctx):
         inputs = {"src": ("gbuffer", "geo"), "src_thick": ("gbuffer", "thick")}
@@ -572,6 +573,9 @@ class BlurPass(FullscreenPass):
     fragment = "blur_frag.glsl"
     output = ("ao_blur", "ao")
     ao = True
+    # only the AO (.x) is read from here (shade, the resolve, the AO pass): one float32 channel
+    # instead of four, the same values (12 bytes a sub-pixel less: 0.22 GB at 5760 x 3240)
+    out_format = "R32F"
 
     def __init__(self, source: Pass):
         self.source = source
@@ -614,7 +618,7 @@ class FurniturePass(Pass):
         return (config.scale_bar, config.legend, config.units, tuple(config.furniture_color))
 
     def reads(self):
-        return {self.output[0]}
+        return {self.output}
 
     def run(self, ctx):
         from . import furniture

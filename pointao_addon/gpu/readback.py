@@ -42,6 +42,14 @@ def world_normals(geo: np.ndarray, view: np.ndarray) -> np.ndarray:
     return out
 
 
+def read_back(r: Renderer, factor: int = 1) -> set:
+    """The (target, attachment) pairs read_passes (and its resolve, with ``factor`` > 1) may
+    read after the last render: what a final render keeps when it frees the rest."""
+    pairs = {ShadePass.output, ("gbuffer", "geo")} | ({("gbuffer", "thick")} if factor <= 1 else set())
+    ao = r.ao_output()
+    return pairs | ({ao} if ao is not None else set())
+
+
 def read_passes(r: Renderer, frame: FrameInput, names=("Combined", "AO", "Depth", "Normal"), factor: int = 1) -> dict:
     """Passes as float32 arrays, row 0 = bottom (Blender's render-result order).
 

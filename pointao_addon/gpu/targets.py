@@ -31,6 +31,7 @@ class Target:
         self.names = tuple(name for name, _ in self.attachments)
         self.textures = [gpu.types.GPUTexture(size, format=f) for _, f in self.attachments]
         self.depth = gpu.types.GPUTexture(size, format="DEPTH_COMPONENT32F") if depth else None
+        self.partial = False  # some attachments freed (drop): not to be drawn into again
         if self.depth is not None:
             self.fb = gpu.types.GPUFrameBuffer(depth_slot=self.depth, color_slots=tuple(self.textures))
         else:
@@ -38,6 +39,17 @@ class Target:
 
     def texture(self, name: str) -> gpu.types.GPUTexture:
         return self.textures[self.names.index(name)]
+
+    def drop(self, names) -> None:
+        """Free these attachments ("depth": the depth texture); Blender detaches a freed
+        texture from the framebuffer. The target is partial from then on: the pool makes it
+        anew when it is asked for again."""
+        for name in names:
+            if name == "depth":
+                self.depth = None
+            else:
+                self.textures[self.names.index(name)] = None
+            self.partial = True
 
     def finish(self):
         """Wait for the GPU: a one-pixel read back cannot return before the target is drawn."""
@@ -66,7 +78,7 @@ class TargetPool(dict):
 
     def get_target(self, key, size, attachments, depth=False) -> Target:
         t = self.get(key)
-        if t is None or t.size != tuple(size) or t.attachments != tuple(attachments):
+        if t is None or t.size != tuple(size) or t.attachments != tuple(attachments) or t.partial:
             t = self[key] = Target(tuple(size), attachments, depth)
         return t
 
