@@ -5,9 +5,10 @@
 tools/test_blender.sh runs this file with the tree's python3 (the driver). For each scene
 (the vortex demo, 81,554 tracers and the seed plane; laspy's autzen_trim.laz LIDaR tile,
 110,000 points, imported through the operator, or the LIDaR demo at that size when the file
-is missing) it saves a .blend with a background Blender, then opens it in a window whose 3D
-viewport fills it at 1280 x 720 and, in one session, for PointAO Rendered and Blender's own
-Solid shading (order alternating between runs):
+is missing; ``--scenes lidar_paper``: the LIDaR demo at the paper's 14,614,901 points) it
+saves a .blend with a background Blender, then opens it in a window whose 3D viewport fills it
+at 1280 x 720 and, in one session, for PointAO Rendered and Blender's own Solid shading (order
+alternating between runs):
 - rotates the view 2 degrees per step (48 steps), then zooms 2 % per step (32 steps), one step
   per event-loop turn, so the time between two calls of a POST_PIXEL draw handler is the
   redraw time;
@@ -35,6 +36,12 @@ TARGET_MS, TARGET_REFINE_S = 100.0, 0.5
 PAUSES_S, PAUSE_MOVES = (0.1, 0.2, 0.3), 6  # pauses in a drag (Rendered): does a refine delay the next move?
 
 
+# points of the demos: lidar (when the LAZ is missing) at autzen_trim's size, lidar_paper at the
+# paper's 14,614,901 points (issue 15: navigating at 1280 x 720 within 150 ms per redraw)
+DEMO_SIZES = {"lidar": 110_000, "lidar_paper": 14_614_901}
+TARGET_PAPER_MS = 150.0
+
+
 # ---------------------------------------------------------------- inside Blender: scenes
 def build(name: str, blend: str, laz: str | None):
     import importlib
@@ -59,7 +66,7 @@ def build(name: str, blend: str, laz: str | None):
         lo, hi, az, el = corners.min(0), corners.max(0), -35.0, 32.0
         source = Path(laz).name
     else:
-        d = demos.make(name, 110_000 if name == "lidar" else None)
+        d = demos.make(name.removesuffix("_paper"), DEMO_SIZES.get(name))
         ob = bs.points_object(name, d.positions, d.radii, d.colors)
         ng, _ = importer.mesh_to_points_group()  # so Solid mode draws the same spheres
         ob.modifiers.new("PointAO Points", "NODES").node_group = ng
@@ -310,9 +317,13 @@ def report(runs: dict, machine: str) -> str:
     verdicts, shares = [], []
     for scene, entries in runs.items():
         info = entries[0]["info"]
-        per = {mode: [e["modes"][mode] for e in entries] for mode in ("RENDERED", "SOLID", "EMPTY")}
+        # --modes may leave some out (Solid of lidar_paper: seconds a redraw)
+        nan = {"rotate_ms": [], "zoom_ms": []}
+        per = {mode: [e["modes"].get(mode, nan) for e in entries] for mode in ("RENDERED", "SOLID", "EMPTY")}
         modes = (("RENDERED", "PointAO Rendered"), ("SOLID", "Blender Solid"), ("EMPTY", "empty viewport (floor)"))
         for mode, label in modes:
+            if mode not in entries[0]["modes"]:
+                continue
             rows = per[mode]
             rot = [med(r["rotate_ms"]) for r in rows]
             zoom = [med(r["zoom_ms"]) for r in rows]
@@ -339,15 +350,21 @@ def report(runs: dict, machine: str) -> str:
         r_nav = med([med(r["rotate_ms"] + r["zoom_ms"]) for r in per["RENDERED"]])
         s_nav = med([med(r["rotate_ms"] + r["zoom_ms"]) for r in per["SOLID"]])
         refine = med([r.get("refined_after_s", float("nan")) for r in per["RENDERED"]])
+        if scene == "lidar_paper":
+            verdicts.append(
+                f"- lidar_paper (issue 15), navigating at <= {TARGET_PAPER_MS:.0f} ms per redraw: {r_nav:.0f} ms, "
+                f"{'met' if r_nav <= TARGET_PAPER_MS else 'not met'}."
+            )
         if scene == "vortex":
             verdicts.append(
                 f"- vortex, navigating at <= {TARGET_MS:.0f} ms per redraw: {r_nav:.0f} ms, "
                 f"{'met' if r_nav <= TARGET_MS else 'not met'}."
             )
-        verdicts.append(
-            f"- {scene}, no slower than Solid: Rendered {r_nav:.0f} ms against Solid {s_nav:.0f} ms per "
-            f"redraw, {'met' if r_nav <= s_nav else 'not met'}."
-        )
+        if s_nav == s_nav:
+            verdicts.append(
+                f"- {scene}, no slower than Solid: Rendered {r_nav:.0f} ms against Solid {s_nav:.0f} ms per "
+                f"redraw, {'met' if r_nav <= s_nav else 'not met'}."
+            )
         verdicts.append(
             f"- {scene}, refined within {TARGET_REFINE_S} s of the last move: {refine:.2f} s, "
             f"{'met' if refine <= TARGET_REFINE_S else 'not met'}."
@@ -408,6 +425,8 @@ def main():
     ap.add_argument("--scenes", default="vortex,lidar")
     ap.add_argument("--laz", default=str(RUN / "autzen_trim.laz"))
     ap.add_argument("--stages", action="store_true", help="GPU-finished per-stage times (slower; not for the table)")
+    ap.add_argument("--modes", default="RENDERED,SOLID,EMPTY", help="shadings to measure, of RENDERED,SOLID,EMPTY")
+    ap.add_argument("--timeout", type=float, default=900, help="seconds a Blender session may take")
     ap.add_argument("--from-json", help="only write the report from a viewport.json of an earlier run")
     ap.add_argument(
         "--variants",
@@ -427,11 +446,11 @@ def main():
             blender(["-b", "--python", __file__, "--", "build", scene, str(blend), args.laz])
             runs[scene] = []
             for i in range(args.runs):
-                order = "RENDERED,SOLID,EMPTY" if i % 2 == 0 else "EMPTY,SOLID,RENDERED"
+                modes = args.modes.split(",")
                 variants = args.variants.split("|")
                 variant = variants[i % len(variants)]
-                if len(variants) > 1:
-                    order = "RENDERED,SOLID,EMPTY" if (i // len(variants)) % 2 == 0 else "EMPTY,SOLID,RENDERED"
+                turn = i // len(variants) if len(variants) > 1 else i
+                order = ",".join(modes if turn % 2 == 0 else modes[::-1])
                 res = OUT / f"bench_{scene}_{i}.json"
                 blender(
                     [
@@ -452,6 +471,7 @@ def main():
                         variant,
                     ],
                     env={"DISPLAY": f":{n}"},
+                    timeout=args.timeout,
                 )
                 data = json.loads(res.read_text())
                 if data.get("error"):
@@ -464,6 +484,8 @@ def main():
                     variant,
                     data["region"],
                     {m: round(med(e["rotate_ms"])) for m, e in data["modes"].items()},
+                    "zoom",
+                    {m: round(med(e["zoom_ms"])) for m, e in data["modes"].items()},
                     "collect",
                     round(med(rv["preview_collect_ms"])),
                     "chain",
