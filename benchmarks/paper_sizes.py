@@ -44,9 +44,11 @@ def laz_file(n: int) -> Path:
     return path
 
 
-def run(cmd: list[str]) -> dict:
+def run(cmd: list[str], env: dict | None = None) -> dict:
     """One process under /usr/bin/time -v: wall s, peak MB (maximum resident set), CPU s."""
-    proc = subprocess.run(["/usr/bin/time", "-v", *cmd], capture_output=True, text=True, timeout=3600)
+    proc = subprocess.run(
+        ["/usr/bin/time", "-v", *cmd], capture_output=True, text=True, timeout=3600, env={**os.environ, **(env or {})}
+    )
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)}: {proc.stdout[-1500:]} {proc.stderr[-1500:]}")
 
@@ -66,25 +68,41 @@ def main(argv=None):
     ap.add_argument("--antialias", default="3,1", help="sub-pixels per side to measure (3 is the default)")
     ap.add_argument("--inputs", default="demo,laz")
     ap.add_argument("--json", default=str(ROOT / "out" / "paper_sizes.json"))
+    ap.add_argument(
+        "--before",
+        metavar="DIR",
+        help="also run another revision: DIR holds it as a package 'pointao' (git archive REV into DIR/pointao), "
+        "put first on PYTHONPATH, at --before-antialias",
+    )
+    ap.add_argument("--before-antialias", default="3")
     args = ap.parse_args(argv)
     pointao = str(Path(sys.executable).with_name("pointao"))
     sources = {"demo": ["--demo", "lidar", "--demo-size", str(args.points)]}
     if "laz" in args.inputs.split(","):
         sources["laz"] = [str(laz_file(args.points))]
-    variants = [(s, int(a)) for s in args.inputs.split(",") for a in args.antialias.split(",")]
+    variants = [(s, int(a), "") for s in args.inputs.split(",") for a in args.antialias.split(",")]
+    if args.before:
+        variants += [(s, int(a), "before") for s in args.inputs.split(",") for a in args.before_antialias.split(",")]
+    cli = [
+        sys.executable,
+        "-c",
+        "import sys, bpy; from pointao.pointao_addon import cli; sys.exit(cli.main(sys.argv[1:]))",
+    ]
     runs: dict = {v: [] for v in variants}
     tmp = Path(tempfile.mkdtemp(prefix="paper_sizes."))
     for rep in range(args.reps):
-        for source, aa in variants if rep % 2 == 0 else variants[::-1]:
-            stats = tmp / f"{source}_{aa}.json"
-            cmd = [pointao, "render", *sources[source], "--width", "1920", "--height", "1080"]
-            cmd += ["--stats", str(stats), "-o", str(tmp / f"{source}_{aa}.png")]
+        for source, aa, rev in variants if rep % 2 == 0 else variants[::-1]:
+            stats = tmp / f"{source}_{aa}{rev}.json"
+            cmd = [*(cli if rev else [pointao]), "render", *sources[source], "--width", "1920", "--height", "1080"]
+            cmd += ["--stats", str(stats), "-o", str(tmp / f"{source}_{aa}{rev}.png")]
             if aa != 3:
                 cmd += ["--antialias", str(aa)]
-            one = run(cmd) | {"load": os.getloadavg()[0], "stats": json.loads(stats.read_text())}
-            runs[(source, aa)].append(one)
+            env = {"PYTHONPATH": args.before} if rev else None
+            one = run(cmd, env) | {"load": os.getloadavg()[0], "stats": json.loads(stats.read_text())}
+            runs[(source, aa, rev)].append(one)
             st = one["stats"]
             print(
+                rev or "now",
                 source,
                 f"{aa}x{aa}",
                 f"wall {one['wall_s']:.1f} s",
@@ -96,11 +114,11 @@ def main(argv=None):
                 flush=True,
             )
     lines = [
-        f"| input | {args.points:,} points, 1920 x 1080 | wall s (import + first frame) | peak MB | CPU s "
-        "| sync ms | upload ms | frame ms (after the upload) | load |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        f"| revision | input | {args.points:,} points, 1920 x 1080 | wall s (import + first frame) | peak MB "
+        "| CPU s | sync ms | upload ms | frame ms (after the upload) | load |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for (source, aa), rs in runs.items():
+    for (source, aa, rev), rs in runs.items():
         st = [r["stats"] for r in rs]
         frame = [s["frame_ms_median"] - s["upload_ms"] for s in st]
         wall = statistics.median(r["wall_s"] for r in rs)
@@ -110,17 +128,23 @@ def main(argv=None):
         upload = statistics.median(s["upload_ms"] for s in st)
         loads = [r["load"] for r in rs]
         lines.append(
-            f"| {source} | {aa} x {aa} | {wall:.1f} ({each}) | {peak:.0f} "
+            f"| {rev or 'this'} | {source} | {aa} x {aa} | {wall:.1f} ({each}) | {peak:.0f} "
             f"| {statistics.median(r['cpu_s'] for r in rs):.1f} | {sync:.0f} | {upload:.0f} "
             f"| {statistics.median(frame):.0f} | {min(loads):.1f}-{max(loads):.1f} |"
         )
         verdict = "met" if wall <= TARGET_S and peak * 2**20 <= TARGET_GB * 2**30 else "not met"
-        print(f"{source} {aa}x{aa}: wall {wall:.1f} s (<= {TARGET_S:g}), peak {peak / 1024:.2f} GiB: {verdict}")
+        print(
+            f"{rev or 'now'} {source} {aa}x{aa}: wall {wall:.1f} s (<= {TARGET_S:g}), "
+            f"peak {peak / 1024:.2f} GiB = {peak * 2**20 / 1e9:.2f} GB: {verdict} (GiB)"
+        )
     print("\n".join(lines))
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(
         json.dumps(
-            {"when": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "runs": {str(k): v for k, v in runs.items()}}
+            {
+                "when": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                "runs": {" ".join(map(str, k)): v for k, v in runs.items()},
+            }
         )
     )
 

@@ -372,6 +372,7 @@ def table(results) -> list[str]:
         ("RSS MB", lambda r: f"{r.get('mem', {}).get('before', float('nan')):.0f}"),
         ("+ upload MB", lambda r: f"{r.get('mem', {}).get('upload', float('nan')):.0f}"),
         ("+ frame MB", lambda r: f"{r.get('mem', {}).get('frame', float('nan')):.0f}"),
+        ("load", lambda r: f"{r['load'][0]:.1f}" if "load" in r else "-"),
     ]
     right = {"scene", "image", "navigating image"}
     return [
@@ -512,6 +513,8 @@ def when():
 def write_outputs(results, args, renderer_name, measured):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    scenes = list(dict.fromkeys(r["scene"] for r in results))  # rows by scene, points, image
+    results = sorted(results, key=lambda r: (scenes.index(r["scene"]), r["points"], r["size"][0]))
     write_report(results, args, renderer_name, measured, out)
     try:
         chart(results, out / "scale.png")
