@@ -28,6 +28,7 @@ import numpy as np
 
 from .core import colormaps, contract, demos, settings
 from .core.frame import THREE_QUARTER
+from .core.reference import FILM_MAX_WIDTH, FILM_MIN_WIDTH, film_width
 
 AXIS_CHOICES = ("X", "Y", "Z", "-X", "-Y", "-Z")
 VIEWS = {  # name: (azimuth, elevation) in degrees, as three_quarter_view takes them
@@ -88,8 +89,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--filter-size",
         type=float,
         metavar="PX",
-        help="the anti-aliasing's pixel filter width in pixels, Blackman-Harris as Cycles' (0 = the mean "
-        f"of a pixel's own sub-pixels; default: the scene's Filter Size, {settings.FILM_FILTER_SIZE} for a new scene)",
+        help="anti-aliasing's pixel filter: how far (pixels) from a pixel's centre its sub-pixels are weighed "
+        "in, a Blackman-Harris window as Cycles' Filter Size; 0 = the plain mean of the pixel's own "
+        f"sub-pixels, else 0.5..3; no effect with --antialias 1 (default: the scene's Filter Size, "
+        f"{settings.FILM_FILTER_SIZE} for a new scene)",
     )
     r.add_argument("--passes", help="folder for Combined/AO/Depth/Normal .npy and .png")
     r.add_argument("--stats", help="JSON file with frame and stage timings")
@@ -294,8 +297,9 @@ def load_input(args):
         raise InputError(f"--height must be in 1..16384, got {args.height}")
     if args.repeat < 0:
         raise InputError(f"--repeat must be >= 0, got {args.repeat}")
-    if args.filter_size is not None and not 0.0 <= args.filter_size <= 500.0:  # Blender's Filter Size range
-        raise InputError(f"--filter-size must be in 0..500 pixels, got {args.filter_size:g}")
+    lo, hi = FILM_MIN_WIDTH, FILM_MAX_WIDTH
+    if args.filter_size is not None and not (args.filter_size == 0.0 or lo <= args.filter_size <= hi):
+        raise InputError(f"--filter-size must be 0 or in {lo:g}..{hi:g} pixels, got {args.filter_size:g}")
     check_view(args)
     given = [o for o in POINT_OPTIONS if getattr(args, o, None) is not None]
     if given and (not args.input or Path(args.input).suffix.lower() == ".blend"):
@@ -690,7 +694,8 @@ def write_stats(path: Path, last, scene):
         "levels": cfg.levels,
         "samples": cfg.samples,
         "antialias": cfg.antialias,  # sub-pixels per pixel side
-        "filter_size": cfg.filter_size,  # the pixel filter's width (px) the sub-pixels were weighed by
+        # how far (px) the pixel filter weighed sub-pixels in (the scene's Filter Size as used); None: no sub-pixels
+        "filter_size": round(film_width(cfg.filter_size), 6) if cfg.antialias > 1 else None,
         # the Cycles AO distance the settings correspond to, in scene units (PointAO, GTAO)
         "ao_distance": last.frame.ao_params(cfg).ao_distance if cfg.method in ("POINTAO", "GTAO") else None,
         "strength": cfg.strength,

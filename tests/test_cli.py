@@ -350,8 +350,9 @@ def test_bad_render_options_exit_2_with_one_line(tmp_path):
         (["--view", "top", "--azimuth", 10], "either --view or --azimuth"),
         (["--elevation", 100], "--elevation must be in -90..90"),
         (["--zoom", 0], "--zoom must be > 0"),
-        (["--filter-size", -1], "--filter-size must be in 0..500 pixels"),
-        (["--filter-size", "nan"], "--filter-size must be in 0..500 pixels"),
+        (["--filter-size", -1], "--filter-size must be 0 or in 0.5..3 pixels"),
+        (["--filter-size", "nan"], "--filter-size must be 0 or in 0.5..3 pixels"),
+        (["--filter-size", 10], "--filter-size must be 0 or in 0.5..3 pixels, got 10"),
         (["--color-by", "nothere"], "plane.csv: no attribute 'nothere' to colour by (there are: v, x, y, z)"),
     ]:
         r = run_cli("render", src, *out, *flags)

@@ -114,6 +114,7 @@ def steps():
     result["methods"] = methods
     for has_camera in (True, False):
         scene.camera = camera if has_camera else None
+        scene.render.filter_size = 1.5 if has_camera else 10.0  # 10: the panel says the size used (3)
         for method in methods:
             scene.pointao.method = method
             for tab in ("RENDER", "VIEW_LAYER"):
@@ -122,6 +123,7 @@ def steps():
                 props.tag_redraw()
                 area.tag_redraw()
                 yield 0.4
+    scene.render.filter_size = 1.5
     scene.render.engine = "BLENDER_WORKBENCH"
     props.spaces.active.context = "RENDER"
     props.tag_redraw()

@@ -131,6 +131,9 @@ class RENDER_PT_pointao(PointAOPanel, bpy.types.Panel):
         sub = layout.row()
         sub.enabled = s.antialias != "1"  # the pixel filter weighs sub-pixels: none without them
         sub.prop(context.scene.render, "filter_size", text="Filter Size")
+        size = context.scene.render.filter_size
+        if s.antialias != "1" and ref.film_width(size) != size:  # Blender's slider reaches 500 px
+            layout.label(text=f"Filter Size used: {ref.film_width(size):g} px (0, or 0.5-3)", icon="INFO")
         layout.prop(s, "navigation_point_budget")
         layout.separator()
         layout.prop(s, "default_radius")

@@ -954,6 +954,6 @@ def downsample_passes(passes: dict, factor: int, filter_size: float = 0.0) -> di
         else:
             h, w = arr.shape[0] // factor * factor, arr.shape[1] // factor * factor
             my, mx = film_matrix(h, factor, width), film_matrix(w, factor, width)
-            a = arr[:h, :w].astype(np.float64)
-            out[name] = np.einsum("ph,hw...,qw->pq...", my, a, mx).astype(np.float32)
+            a = np.moveaxis(arr[:h, :w].astype(np.float64), (0, 1), (-2, -1))  # (channels..., h, w)
+            out[name] = np.moveaxis(my @ a @ mx.T, (-2, -1), (0, 1)).astype(np.float32)
     return out
