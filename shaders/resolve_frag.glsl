@@ -19,7 +19,8 @@ void film_filter(ivec2 o, out vec4 color, out float ao)
 #else
   ivec2 axis = ivec2(0, 1);
 #endif
-  int n = textureSize(FILM_COLOR, 0).x * axis.x + textureSize(FILM_COLOR, 0).y * axis.y;
+  ivec2 size = textureSize(FILM_COLOR, 0);
+  int n = size.x * axis.x + size.y * axis.y;
   int first = (o.x * axis.x + o.y * axis.y) * AA_FACTOR - FILM_REACH;
   float wsum = 0.0;
   color = vec4(0.0);

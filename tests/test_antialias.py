@@ -121,8 +121,8 @@ def test_anti_aliased_silhouettes_blend_and_the_gpu_resolve_equals_its_twin(gpu,
         r.render(big, cfg, reuse=False)
         twin = downsample_passes(r.read_passes(big, names), 3, cfg.filter_size)
         others = {}  # the same sub-pixels through other filter widths
+        sub = r.read_passes(big, names)
         for size in (0.0, 0.7, 3.0):
-            sub = r.read_passes(big, names)
             r.config = dataclasses.replace(r.config, filter_size=size)
             others[size] = (r.read_passes(big, names, 3), downsample_passes(sub, 3, size))
         wide = frame(lattice, 150, 40, eye=(0.0, -8.0, 0.0), fov=0.75)

@@ -132,8 +132,9 @@ class RENDER_PT_pointao(PointAOPanel, bpy.types.Panel):
         sub.enabled = s.antialias != "1"  # the pixel filter weighs sub-pixels: none without them
         sub.prop(context.scene.render, "filter_size", text="Filter Size")
         size = context.scene.render.filter_size
-        if s.antialias != "1" and ref.film_width(size) != size:  # Blender's slider reaches 500 px
-            layout.label(text=f"Filter Size used: {ref.film_width(size):g} px (0, or 0.5-3)", icon="INFO")
+        used = ref.film_width(size)
+        if sub.enabled and used != size:  # Blender's slider reaches 500 px
+            layout.label(text=f"Filter Size used: {used:g} px (0, or 0.5-3)", icon="INFO")
         layout.prop(s, "navigation_point_budget")
         layout.separator()
         layout.prop(s, "default_radius")

@@ -888,8 +888,8 @@ def film_width(filter_size: float) -> float:
 def film_weight(x, width: float):
     """Blender's pixel filter at ``x`` pixels from a pixel's centre, unnormalised: Cycles'
     Blackman-Harris window, whose support is (-width, width) for the user's filter width (its
-    film.cpp doubles the width for this window); width 0: a box over the pixel itself.
-    Twin of common.glsl's film_weight (float64 here)."""
+    film.cpp doubles the width for this window); width 0: a box over the pixel itself. The GPU
+    gets its values as constants (film_taps, passes.film_prefix)."""
     x = np.asarray(x, np.float64)
     if width <= 0.0:
         return (np.abs(x) < 0.5).astype(np.float64)
