@@ -2,7 +2,7 @@
 the study's minutes: for trying a change on all five scenes before running the study.
 
     .venv/bin/python benchmarks/accuracy_quick.py [--width 320 --height 180] [--set thickness=2]
-        [--scenes 'argon,vortex'] [--png DIR]
+        [--scenes 'argon,vortex'] [--png DIR] [--npz DIR]
 
 Renders PointAO Medium at the defaults (anti-aliased as a final render is; ``--set`` replaces
 ChainConfig fields) on each study scene and compares it, on the study's pixels and by its
@@ -11,7 +11,8 @@ metrics, with Cycles' AO at the Medium distance from the study's cache (docs/acc
 them, or pass ``--make-refs`` to render just these (about 4 min at 320 x 180, 12 min at 960 x
 540). Also prints the correlation after both images are smoothed (Gaussian, sigma 1 and 2
 px): what is left when pixel-scale noise is taken out. No timing (the study times). With
-``--png``: reference | PointAO | PointAO - reference (red: too bright) per scene.
+``--png``: reference | PointAO | PointAO - reference (red: too bright) per scene; with ``--npz``
+the three arrays (reference, PointAO, compared pixels) per scene, to study the error further.
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ def main(argv=None):
     ap.add_argument("--scenes", default=",".join(study.SCENES))
     ap.add_argument("--set", action="append", default=[], help="a ChainConfig field, e.g. thickness=2 (JSON value)")
     ap.add_argument("--png", default="", help="a folder for one comparison PNG per scene")
+    ap.add_argument("--npz", default="", help="a folder for the reference, PointAO and mask arrays per scene")
     ap.add_argument("--make-refs", action="store_true", help="render a missing Cycles reference (minutes per scene)")
     args = ap.parse_args(argv)
     import bpy
@@ -95,6 +97,9 @@ def main(argv=None):
                 f"{m['dark_ref']:.3f}",
                 flush=True,
             )
+            if args.npz:
+                Path(args.npz).mkdir(parents=True, exist_ok=True)
+                np.savez(Path(args.npz) / f"{name.split()[0]}_{args.width}.npz", ref=ref, ao=ao, mask=mask)
             if args.png:
                 from PIL import Image
 

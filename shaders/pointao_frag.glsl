@@ -100,10 +100,12 @@ float matter_at(vec3 s)
  * P's own sphere never does; a sphere the look-ups cannot resolve (below UNRESOLVED_PX px
  * radius, or smaller than UNRESOLVED_STEPS steps between the ray's points) stands for a rough
  * layer of such spheres, which the ray point is inside when it lies behind the sphere's front
- * by less than UNRESOLVED_LAYER diameters; a looked-up face blocks
+ * by less than UNRESOLVED_LAYER diameters: each such point dims the ray by
+ * exp(-LAYER_GAIN step / diameter), an optical depth per diameter of path, so the layer does not
+ * block more when more points are looked up; a looked-up face blocks
  * when the ray point lies behind its plane (exact on a flat face, whatever its slope to the
- * view). The stretch of the ray that runs behind looked-up spheres without being blocked
- * (hidden from the G-buffer) is dimmed by the occupancy grid, exp(-NEAR_GRID_GAIN c L / h)
+ * view). The stretch of the ray that runs behind looked-up spheres without being blocked or in
+ * a layer (hidden from the G-buffer) is dimmed by the occupancy grid, exp(-NEAR_GRID_GAIN c L / h)
  * with c at the stretch's middle. Returns the ray's transmittance through shell 0 (0 when
  * blocked), and the same counting only what lies beyond the contact reach. Twin:
  * reference.near_rays. */
@@ -119,10 +121,14 @@ vec2 near_ray(vec3 pos, vec3 w, float jitter, float th_own, vec3 nrm, float r_ne
   float step_diameter = UNRESOLVED_STEPS * (1.0 / float(NEAR_STEPS)) * r_near; /* smaller: skipped between points */
   bool blocked = false, blocked_far = false;
   float behind = 0.0, t_behind = 0.0;
+  float tau_layer = 0.0, tau_layer_far = 0.0;
+  float zs_prev = -pos.z; /* depth of the ray's previous point (P's at first) */
   for (int k = 0; k < NEAR_STEPS && !blocked_far; k++) {
     float tk = (float(k) + jitter) * (1.0 / float(NEAR_STEPS)) * r_near;
     float seg = min(tk, (1.0 / float(NEAR_STEPS)) * r_near);
     vec3 s = pos + tk * w;
+    float zp = zs_prev;
+    zs_prev = -s.z;
     vec2 sp;
     if (!project_point(s, sp)) {
       continue;
@@ -149,10 +155,20 @@ vec2 near_ray(vec3 pos, vec3 w, float jitter, float th_own, vec3 nrm, float r_ne
       bool hit = disc > 0.0 && (sq - bo > 0.0) && (-bo - sq < r_near);
       float dz = -s.z - q.x;
       bool unresolved = rq * pixels_per_unit(q.x) < UNRESOLVED_PX || thq < step_diameter;
-      hit = hit || (unresolved && dz > bias && dz < UNRESOLVED_LAYER * thq);
+      float back = UNRESOLVED_LAYER * thq;
+      /* through the layer's back since the previous point, which lay in front of it: crossed */
+      hit = hit || (unresolved && dz >= back && zp - q.x < back);
+      bool in_layer = !hit && unresolved && dz > bias && dz < back;
+      if (in_layer) { /* the ray's length between points, in diameters, x LAYER_GAIN */
+        float dt = LAYER_GAIN * (1.0 / float(NEAR_STEPS)) * r_near / thq;
+        tau_layer += dt;
+        if (length(o) - rq >= reach) {
+          tau_layer_far += dt;
+        }
+      }
       blocked = blocked || hit;
       blocked_far = blocked_far || (hit && length(o) - rq >= reach);
-      if (!hit && dz > bias && tk > reach) {
+      if (!hit && !in_layer && dz > bias && tk > reach) {
         behind += seg;
         t_behind += seg * (tk - 0.5 * seg);
       }
@@ -170,7 +186,7 @@ vec2 near_ray(vec3 pos, vec3 w, float jitter, float th_own, vec3 nrm, float r_ne
     tr = exp(-NEAR_GRID_GAIN * matter_at(pos + (t_behind / behind) * w) * behind * frame.grid_size.w);
   }
 #endif
-  return vec2(blocked ? 0.0 : tr, blocked_far ? 0.0 : tr);
+  return vec2(blocked ? 0.0 : tr * exp(-tau_layer), blocked_far ? 0.0 : tr * exp(-tau_layer_far));
 }
 
 /* Transmittance of shell l along the ray pos + t w, t in (R_{l-1}, R_l]: FAR_STEPS points

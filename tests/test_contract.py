@@ -110,7 +110,7 @@ def test_packing_fills_every_member(monkeypatch):
 
 # values common enough that a shader writes them for other reasons
 COMMON = {0.0, 0.25, 0.5, 1.0, 2.0, 3.0, 4.0}
-OWN_NUMBERS = {("shade_frag.glsl", 32.0)}  # Blinn-Phong's exponent, not the blur's power
+OWN_NUMBERS = {("shade_frag.glsl", 32.0), ("shade_frag.glsl", 0.3)}  # Blinn-Phong (exponent, ambient)
 
 
 def test_shared_constants_reach_glsl_with_the_twins_values(blender):

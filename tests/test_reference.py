@@ -211,10 +211,12 @@ def test_blur_averages_the_ray_tile_but_not_across_depth_or_normal_edges():
 
 def test_unresolved_floor_blocks_the_rays_into_it_once():
     """Sides of spheres on a floor of spheres drawn below a pixel (a LIDaR tile's ground):
-    the rays that point into the floor are blocked in the near shell (the floor is a layer of
-    spheres the G-buffer does not resolve, not the few it happens to hold), and the far shells
-    do not count them again (far is the mean over the rays the near shell lets through), so
-    the AO is the share of rays above the floor: nothing else is there."""
+    the near shell stops most of the rays that point into the floor (it is a layer of spheres
+    the G-buffer does not resolve, not the few it happens to hold: a ray inside it is dimmed
+    by LAYER_GAIN per diameter of its path, one through its back is blocked) and none of
+    those above it (nothing else is there); the far shells do not count the stopped rays
+    again (far is the mean over the rays the near shell lets through), so the AO is about the
+    share of rays above the floor, not its square."""
     h = w = 40
     g = flat_geo(h, w, z=5.0)
     g[..., 4] = 0.006  # spheres of radius 0.003: 0.12 px at this depth, far below CONTACT_PX_HI
@@ -230,10 +232,10 @@ def test_unresolved_floor_blocks_the_rays_into_it_once():
     assert 0.12 < into < 0.3  # about (tilt - sin cos) / pi of a cosine-weighted hemisphere
     r_near = ref.shell_radii(g[yy, xx, 0], p, 1)[0]
     _, beyond = ref.near_visibility(g, pos, nrm, th, cell, r_near, p)
-    assert beyond.mean() == pytest.approx(1 - into, abs=0.06)
+    assert 1 - into - 0.02 < beyond.mean() < 1 - 0.5 * into
     for split in (False, True):
         ao = ref.pointao(ref.build_pyramid(g, 3, p), p, split=split)[yy, xx]
-        assert ao.mean() == pytest.approx(1 - into, abs=0.06), split  # not (1 - into)^2
+        assert 1 - into - 0.06 < ao.mean() < 1 - 0.5 * into, split  # not (1 - into)^2
     # a floor the pixels resolve (spheres of 3 px radius): the layer rule is off there
     g[..., 4] = 0.15
     _, pos, nrm, th = ref._pixels(g, xx, yy, p)

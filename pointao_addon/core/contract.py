@@ -24,7 +24,7 @@ DEPTH_START = 3.4e38  # a depth beyond every other: where a search for the neare
 PASS_BACKGROUND_DEPTH = 1.0e10  # the Depth pass on background (Blender's convention)
 
 # ---------------------------------------------------------------- sampling
-NEAR_STEPS = 4  # ray points looked up in the near shell (level 0)
+NEAR_STEPS = 8  # ray points looked up in the near shell (level 0); 4 until 24 Dec 2026 (see LAYER_GAIN)
 FAR_STEPS = 3  # ray points looked up in each far shell (levels 1..L-1)
 GOLDEN = 0.6180339887498949  # fractional part of the golden ratio
 JITTER = 0.7548776662466927  # 1 / plastic number: step jitter, independent of the directions
@@ -45,6 +45,18 @@ UNRESOLVED_PX = 2.0  # ... many diameters deep; so does one whose diameter is be
 UNRESOLVED_STEPS = 1.5  # ... step between the ray's points (they skip the spheres between them). The study's
 # figures are the same from 1.5 to 2 (vortex's tracers at 960 x 540: diameter 0.93 steps); 3 takes in argon's
 # touching spheres (2.55 steps at 30,000 atoms) and darkens them 0.035 too far; the 99,024-atom demo is at 1.68
+LAYER_GAIN = 0.3  # near shell: a ray point inside such a layer (behind its front by less than UNRESOLVED_LAYER
+# diameters) dims the ray by exp(-LAYER_GAIN step / diameter), step = R_0 / NEAR_STEPS, the ray's length between
+# points: a rough layer of optical depth LAYER_GAIN per diameter of path (1.5 x a packing fraction of 0.2); a ray
+# point behind the layer's back whose previous point lay in front of it has crossed the layer: blocked. Until 24
+# Dec 2026 a point inside the layer blocked outright, so the layer darkened with every point looked up (autzen's
+# bias -0.027 at 8 points, 320 x 180). RMSE / correlation at 320 x 180 and 960 x 540 (benchmarks/accuracy_quick.py),
+# 4 points and blocking -> 8 points and this: autzen 0.0437 / 0.821 -> 0.0446 / 0.839 and 0.0514 / 0.826 ->
+# 0.0487 / 0.851, vortex 0.041 -> 0.035 and 0.049 -> 0.039, argon 0.0558 -> 0.0576 and 0.0616 -> 0.0621, cluster
+# and cavity within 0.001. Autzen's RMSE / correlation and vortex's RMSE at 960 x 540 for gains 0 / 0.1 / 0.2 / 0.3
+# / 0.5 / 1: 0.0488 / 0.839, 0.0474 / 0.846, 0.0476 / 0.849, 0.0487 / 0.851, 0.0513 / 0.852, 0.0558 / 0.851;
+# vortex 0.0421, 0.0405, 0.0397, 0.0392, 0.0389, 0.0399 (at 320 x 180 the same order). 0.2 has the lowest summed
+# RMSE by 0.001, 0.3 a correlation on autzen above 0.85 (the study's target): 0.3 kept
 GRID_CELLS = 64  # the occupancy grid (core/occupancy.py) has about GRID_CELLS^3 voxels in all,
 GRID_MAX_SIDE = 256  # ... and at most this many along its longest side
 GRID_PAD = 2  # voxels added around the points' box on every side (the outermost stay empty)
@@ -105,6 +117,7 @@ SHARED = (
     "UNRESOLVED_LAYER",
     "UNRESOLVED_PX",
     "UNRESOLVED_STEPS",
+    "LAYER_GAIN",
     "GRID_GAIN",
     "NEAR_GRID_GAIN",
 )

@@ -45,13 +45,16 @@ sees all of them):
         UNRESOLVED_PX px radius, one of many inside its pixel; or with a diameter below
         UNRESOLVED_STEPS x the step R_0 / NEAR_STEPS between the ray's points, which then skip
         the spheres between them) stands for a rough layer of such spheres, and the ray point
-        is inside that layer (blocked) when it lies behind the sphere's front by less than
+        is inside that layer when it lies behind the sphere's front by less than
         UNRESOLVED_LAYER diameters (without it a ray into the ground of a LIDaR tile, or along
-        a vortex sheet of tracers, passes between the few spheres the look-ups find). near'
+        a vortex sheet of tracers, passes between the few spheres the look-ups find). Each
+        point inside a layer dims the ray by exp(-LAYER_GAIN step / diameter): the layer has
+        an optical depth of LAYER_GAIN per diameter of path, so what it blocks does not grow
+        with the number of points looked up. near'
         leaves out the spheres whose near side lies within the contact reach of P. A
         looked-up face blocks when the ray point lies behind it, by less than
         SURFACE_THICKNESS * D. T_i is 0 for a blocked ray; with the occupancy grid, an
-        unblocked one is dimmed by exp(-NEAR_GRID_GAIN c L / h) over the stretch L it runs
+        unblocked one is also dimmed by exp(-NEAR_GRID_GAIN c L / h) over the stretch L it runs
         behind looked-up spheres (hidden from the G-buffer; c at the stretch's middle, one
         look-up): the inside of a tree's crown whose back opens onto the sky is matter.
     far(P) = 1/S' sum_i' prod_{l >= 1} prod_k (1 - sum_q b_q cov_q [z_q < z_s < z_q + depth_q])
@@ -114,6 +117,7 @@ from .contract import (
     GTAO_FADE,
     GTAO_STEPS,
     JITTER,
+    LAYER_GAIN,
     LAYER_TEXELS,
     NEAR_GRID_GAIN,
     NEAR_STEPS,
@@ -431,6 +435,9 @@ def near_rays(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
         blocked_far = np.zeros(pos.shape[:-1], bool)
         behind = np.zeros(pos.shape[:-1], F32)  # length of the ray behind unblocking fronts
         t_behind = np.zeros(pos.shape[:-1], F32)  # ... and its first moment
+        tau_layer = np.zeros(pos.shape[:-1], F32)  # optical depth of the unresolved layers it ran through
+        tau_layer_far = np.zeros(pos.shape[:-1], F32)  # ... of those beyond the contact reach
+        z_prev = -pos[..., 2]  # depth of the ray's previous point
         for k in range(NEAR_STEPS):
             t = (F32(k) + jitter) * F32(1.0 / NEAR_STEPS) * r_near
             seg = np.minimum(t, step)
@@ -453,8 +460,13 @@ def near_rays(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
             # a sphere the pixel does not resolve stands for a rough layer of them
             dz = -s[..., 2] - zq
             unresolved = (rq * pixels_per_unit(zq, p) < F32(UNRESOLVED_PX)) | (thq < step_diameter)
-            layer = unresolved & (dz > bias) & (dz < F32(UNRESOLVED_LAYER) * thq)
-            hit = crossed | layer
+            back = F32(UNRESOLVED_LAYER) * thq
+            # ... which the ray crossed when it went through its back since its previous point
+            # (depth z_prev), in front of it; inside it, a ray is dimmed by an optical depth of
+            # LAYER_GAIN per diameter of its path
+            hit = crossed | (unresolved & (dz >= back) & (z_prev - zq < back))
+            layer = unresolved & ~hit & (dz > bias) & (dz < back)
+            z_prev = -s[..., 2]
             sphere = (thq > 0) & ~own & hit
             below = -np.sum((s - qpos) * nq, axis=-1)  # faces are turned towards the eye
             face = (thq < 0) & (below > bias) & (below < solid)
@@ -462,7 +474,11 @@ def near_rays(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
             live = ok & (q[..., 1] > 0) & ~blocked_far
             blocked |= live & (sphere | face)
             blocked_far |= live & ((sphere & beyond) | face)
-            hidden = live & (thq > 0) & ~own & ~hit & (dz > bias) & (t > reach)
+            dimmed = live & (thq > 0) & ~own & layer
+            dt = F32(LAYER_GAIN) * step / np.where(dimmed, thq, F32(1))
+            tau_layer = np.where(dimmed, tau_layer + dt, tau_layer).astype(F32)
+            tau_layer_far = np.where(dimmed & beyond, tau_layer_far + dt, tau_layer_far).astype(F32)
+            hidden = live & (thq > 0) & ~own & ~hit & ~layer & (dz > bias) & (t > reach)
             behind = np.where(hidden, behind + seg, behind).astype(F32)
             t_behind = np.where(hidden, t_behind + seg * (t - F32(0.5) * seg), t_behind).astype(F32)
         tr = np.ones(pos.shape[:-1], F32)
@@ -471,7 +487,10 @@ def near_rays(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
             mid = (pos + (t_behind / np.where(gone, behind, F32(1)))[..., None] * wdir).astype(F32)
             tau = F32(NEAR_GRID_GAIN) * matter_at(mid, p) * behind * F32(p.occupancy[2])
             tr = np.where(gone, np.exp(-tau.astype(F32)), F32(1)).astype(F32)
-        yield np.where(blocked, F32(0), tr), np.where(blocked_far, F32(0), tr)
+        yield (
+            np.where(blocked, F32(0), tr * np.exp(-tau_layer)).astype(F32),
+            np.where(blocked_far, F32(0), tr * np.exp(-tau_layer_far)).astype(F32),
+        )
 
 
 def near_visibility(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
