@@ -43,11 +43,35 @@ void main()
 #ifdef CONTACT
   /* contact visibility V(n) = exp(c0 + c1.n + b (a.n)^2), n in world space (twin:
    * contact.visibility) */
-  vec3 nw = transpose(mat3(frame.view)) * n;
+  mat3 to_world = transpose(mat3(frame.view));
+  vec3 nw = to_world * n;
   float an = dot(v_contact_b.yzw, nw);
   float g = v_contact_a.x + dot(v_contact_a.yzw, nw) + v_contact_b.x * an * an;
+  float vis = clamp(exp(min(g, 0.0)), 0.0, 1.0);
+  /* a sphere below a pixel: the pixel shows all of the half the eye sees, so V is the mean
+   * over it (SEEN_NORMALS normals, cosine-weighted about the eye), each normal weighed by V
+   * itself, the chance that the eye sees that part (twin: contact.seen_visibility) */
+  float spread = 1.0 - smoothstep(SEEN_PX_LO, SEEN_PX_HI, r * pixels_per_unit(z));
+  if (spread > 0.0) {
+    vec3 e = -d; /* towards the eye */
+    vec3 t, b;
+    tangent_frame(e, t, b);
+    float mean = 0.0, wsum = 0.0;
+    for (int j = 0; j < SEEN_NORMALS; j++) {
+      float u = (float(j) + 0.5) / float(SEEN_NORMALS);
+      float st = sqrt(u);
+      float phi = 6.283185307179586 * fract(float(j) * GOLDEN);
+      vec3 nj = to_world * (sqrt(1.0 - u) * e + st * (cos(phi) * t + sin(phi) * b));
+      float aj = dot(v_contact_b.yzw, nj);
+      float gj = v_contact_a.x + dot(v_contact_a.yzw, nj) + v_contact_b.x * aj * aj;
+      float vj = clamp(exp(min(gj, 0.0)), 0.0, 1.0);
+      mean += vj * vj;
+      wsum += vj;
+    }
+    vis = mix(vis, (wsum > 0.0) ? mean / wsum : vis, spread);
+  }
   /* the sphere is known exactly: centre = position - r * normal */
-  out_thick = vec2(2.0 * r / grown, clamp(exp(min(g, 0.0)), 0.0, 1.0));
+  out_thick = vec2(2.0 * r / grown, vis);
 #else
   out_thick = vec2(2.0 * r / grown, 1.0); /* V = 1 without the contact term (what the formula gives) */
 #endif

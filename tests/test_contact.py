@@ -202,6 +202,49 @@ def test_gbuffer_contact_equals_numpy_at_each_pixel_normal(gpu):
     assert got.min() < 0.8 and got.max() > 0.99  # the facing sides are darkened, the outer ones not
 
 
+def test_gbuffer_contact_of_a_sphere_below_a_pixel_is_the_mean_over_its_seen_half(gpu):
+    """A layer of touching spheres far below a pixel (0.3 px radius, a LIDaR tile's ground):
+    the G-buffer's contact value is contact.seen_visibility's mean over the half of a sphere
+    the eye sees, not V at the one normal the pixel's centre hits; that mean lies within the V
+    of the half's normals and weighs the dark ones (facing into the neighbours, hidden) less
+    than a plain mean would."""
+    xs = np.arange(-10, 10) * 2.05
+    gx, gy = np.meshgrid(xs, xs)
+    pts = np.c_[gx.ravel(), gy.ravel(), np.zeros(gx.size), np.ones(gx.size)]
+    eye = np.array([0.0, -300.0, 200.0])
+    proj = perspective(0.5, 1.0, 1.0, 1000.0)
+    fr = FrameInput(64, 64, look_at(eye, np.zeros(3)), proj, 1.0, 1000.0, False, pts)
+    p = gpu(fr, ChainConfig(method="POINTAO"))
+    geo = p["_geo"]
+    fg = geo[..., 1] > 0
+    coef = contact.coefficients(pts)
+    view = fr.view
+    centres = (np.c_[pts[:, :3], np.ones(len(pts))] @ view.T)[:, :3]
+    rho = pts[:, 3] * fr.pixels_per_unit_coeff() / -centres[:, 2]
+    assert fg.sum() > 30 and np.all(rho < contact.SEEN_PX_LO)
+    n_world = p["Normal"][fg]
+    eyes = -centres / np.linalg.norm(centres, axis=1, keepdims=True)
+    got = geo[..., 5][fg]
+    inner = len(xs) // 2 * len(xs) + len(xs) // 2  # a sphere in the middle, neighbours all round
+    want = contact.seen_visibility(coef, n_world[:1].repeat(len(pts), 0), eyes, view[:3, :3].T, rho)
+    at_normal = contact.visibility(coef[:, None, :], n_world[None])  # (spheres, pixels)
+    # each pixel shows one sphere: its seen mean, not its V at the pixel's normal
+    err = np.abs(want[:, None] - got[None]).min(axis=0)
+    assert np.quantile(err, 0.95) < 2e-3, err
+    assert np.quantile(np.abs(at_normal - got[None]).min(axis=0), 0.5) > 0.01
+    from pointao.pointao_addon.core.reference import tangent_frame
+
+    k = np.arange(contact.SEEN_NORMALS)
+    u = (k + 0.5) / contact.SEEN_NORMALS
+    phi = 2 * np.pi * ((k * contact.GOLDEN) % 1.0)
+    t, b = tangent_frame(eyes[inner].astype(np.float32))
+    half = np.sqrt(1 - u)[:, None] * eyes[inner] + np.sqrt(u)[:, None] * (
+        np.cos(phi)[:, None] * t + np.sin(phi)[:, None] * b
+    )
+    v = contact.visibility(coef[inner], half @ view[:3, :3])
+    assert v.min() < 0.8 and v.min() <= want[inner] <= v.max() and want[inner] > v.mean()
+
+
 def test_contact_is_left_out_where_every_sphere_is_resolved_and_for_other_methods(gpu):
     from pointao.pointao_addon.gpu.chain import Renderer
 

@@ -53,7 +53,7 @@ import hashlib
 import numpy as np
 
 from ...importers.spacing import NEIGHBOUR_CELLS, expand_runs
-from .contract import CONTACT_RADII
+from .contract import CONTACT_RADII, GOLDEN, SEEN_NORMALS, SEEN_PX_HI, SEEN_PX_LO
 
 BURIED_VISIBILITY = 1.0  # a normal buried inside a neighbour is never seen: it counts as free
 _LOG_FLOOR = float(np.log(BURIED_VISIBILITY))  # log V given to buried normals
@@ -368,6 +368,40 @@ def cached_coefficients(points: np.ndarray) -> np.ndarray:
     while len(_cache) > 1 and sum(len(v) for v in _cache.values()) > CACHE_POINTS:
         _cache.pop(next(iter(_cache)))
     return coef
+
+
+def seen_visibility(coef: np.ndarray, normal: np.ndarray, eye: np.ndarray, to_world: np.ndarray, rho) -> np.ndarray:
+    """The contact value the G-buffer writes for a pixel of a sphere (twin of
+    gbuffer_points_frag.glsl): V at the pixel's world normal ``normal``, and for a sphere of
+    ``rho`` px radius below SEEN_PX_HI the mean of V over the half of the sphere the eye sees
+    instead (all of it below SEEN_PX_LO, blended between): a pixel that holds a whole sphere
+    shows all of that half, not the one point its centre hits. SEEN_NORMALS normals,
+    distributed as the eye sees them (cosine-weighted about ``eye``, the view-space unit vector
+    from the sphere towards the eye; ``to_world`` the view's 3 x 3 rotation back to world), each
+    weighed by V itself: the part of a sphere facing n is seen about as often as the
+    hemisphere over n is free, and the parts that face into its neighbours are hidden. Rows of
+    coef (..., 8), normal and eye (..., 3), rho (...)."""
+    from .reference import tangent_frame
+
+    coef = np.asarray(coef, np.float32)
+    vis = visibility(coef, normal)
+    e = np.asarray(eye, np.float32)
+    t, b = tangent_frame(e)
+    rot = np.asarray(to_world, np.float32)
+    mean = np.zeros(vis.shape, np.float32)
+    wsum = np.zeros(vis.shape, np.float32)
+    for j in range(SEEN_NORMALS):
+        u = np.float32((j + 0.5) / SEEN_NORMALS)
+        phi = np.float32(2 * np.pi) * np.float32((j * GOLDEN) % 1.0)
+        nj = np.sqrt(np.float32(1) - u) * e + np.sqrt(u) * (np.cos(phi) * t + np.sin(phi) * b)
+        vj = visibility(coef, nj @ rot.T)
+        mean += vj * vj
+        wsum += vj
+    lo, hi = np.float32(SEEN_PX_LO), np.float32(SEEN_PX_HI)
+    x = np.clip((np.asarray(rho, np.float32) - lo) / (hi - lo), 0, 1)
+    spread = np.float32(1) - x * x * (3 - 2 * x)
+    seen = np.where(wsum > 0, mean / np.maximum(wsum, np.float32(1e-30)), vis)
+    return (vis + (seen - vis) * spread).astype(np.float32)
 
 
 def visibility(coef: np.ndarray, normals: np.ndarray) -> np.ndarray:

@@ -57,6 +57,12 @@ LAYER_GAIN = 0.3  # near shell: a ray point inside such a layer (behind its fron
 # / 0.5 / 1: 0.0488 / 0.839, 0.0474 / 0.846, 0.0476 / 0.849, 0.0487 / 0.851, 0.0513 / 0.852, 0.0558 / 0.851;
 # vortex 0.0421, 0.0405, 0.0397, 0.0392, 0.0389, 0.0399 (at 320 x 180 the same order). 0.2 has the lowest summed
 # RMSE by 0.001, 0.3 a correlation on autzen above 0.85 (the study's target): 0.3 kept
+SEEN_PX_LO = 0.5  # the G-buffer's contact value of a sphere drawn below this radius in pixels is the mean of V over
+SEEN_PX_HI = 1.0  # ... the half of the sphere the eye sees (blended up to this radius; contact.seen_visibility),
+SEEN_NORMALS = 8  # ... over this many normals: a pixel that holds a whole sphere shows all of that half. Autzen at
+# 320 x 180 (spheres of 0.54 sub-pixels' radius), RMSE / correlation: 0.0446 / 0.839 -> 0.0383 / 0.877 (16 normals:
+# 0.0375 / 0.880; the plain mean, each normal alike, 0.0492 / 0.857: it takes in the parts hidden behind neighbours);
+# the other scenes and 960 x 540 within 0.0005 (their spheres are resolved, or the screen-space shells carry them)
 GRID_CELLS = 64  # the occupancy grid (core/occupancy.py) has about GRID_CELLS^3 voxels in all,
 GRID_MAX_SIDE = 256  # ... and at most this many along its longest side
 GRID_PAD = 2  # voxels added around the points' box on every side (the outermost stay empty)
@@ -118,6 +124,9 @@ SHARED = (
     "UNRESOLVED_PX",
     "UNRESOLVED_STEPS",
     "LAYER_GAIN",
+    "SEEN_PX_LO",
+    "SEEN_PX_HI",
+    "SEEN_NORMALS",
     "GRID_GAIN",
     "NEAR_GRID_GAIN",
 )
