@@ -1,6 +1,12 @@
 """What accuracy costs in time: every AO method against a ray-traced reference.
 
     .venv/bin/python benchmarks/accuracy_vs_time.py [--width 320 --height 180] [--quick] [--tune]
+        [--fast] [--medium-only --out DIR]
+
+The full run is described here; --fast and --medium-only (what the committed pages ran: see the
+command at the top of each) leave parts out: --fast renders references only at the presets' own
+distances and the scene diameter, no EEVEE, Cycles at 1, 4 and 16 spp; --medium-only (for 960 x
+540) also only the Medium distance, its reference at 256 spp.
 
 Reference: Cycles' Ambient Occlusion pass (CPU, denoising off, 1024 samples per pixel at the
 reference distance, 256 at the others) of the same scene, the points as true spheres through

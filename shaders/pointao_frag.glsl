@@ -101,8 +101,8 @@ float matter_at(vec3 s)
  * radius, or smaller than UNRESOLVED_STEPS steps between the ray's points) stands for a rough
  * layer of such spheres, which the ray point is inside when it lies behind the sphere's front
  * by less than UNRESOLVED_LAYER diameters: each such point dims the ray by
- * exp(-LAYER_GAIN step / diameter), an optical depth per diameter of path, so the layer does not
- * block more when more points are looked up; a looked-up face blocks
+ * exp(-LAYER_GAIN L / diameter), L the stretch of ray it stands for, an optical depth per
+ * diameter of path, so the layer does not block more when more points are looked up; a looked-up face blocks
  * when the ray point lies behind its plane (exact on a flat face, whatever its slope to the
  * view). The stretch of the ray that runs behind looked-up spheres without being blocked or in
  * a layer (hidden from the G-buffer) is dimmed by the occupancy grid, exp(-NEAR_GRID_GAIN c L / h)
@@ -159,8 +159,8 @@ vec2 near_ray(vec3 pos, vec3 w, float jitter, float th_own, vec3 nrm, float r_ne
       /* through the layer's back since the previous point, which lay in front of it: crossed */
       hit = hit || (unresolved && dz >= back && zp - q.x < back);
       bool in_layer = !hit && unresolved && dz > bias && dz < back;
-      if (in_layer) { /* the ray's length between points, in diameters, x LAYER_GAIN */
-        float dt = LAYER_GAIN * (1.0 / float(NEAR_STEPS)) * r_near / thq;
+      if (in_layer) { /* the stretch of ray this point stands for, in diameters, x LAYER_GAIN */
+        float dt = LAYER_GAIN * seg / thq;
         tau_layer += dt;
         if (length(o) - rq >= reach) {
           tau_layer_far += dt;

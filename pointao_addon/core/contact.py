@@ -351,7 +351,9 @@ def coefficients(points: np.ndarray, reach=CONTACT_RADII) -> np.ndarray:
 
 
 _cache: dict = {}
-MAX_POINTS = 2_000_000  # objects with more points go without the term (2M lidar demo points: 95 s)
+MAX_POINTS = 1_000_000  # objects with more points go without the term: it costs about 30 us a point (NumPy, 2 cores:
+# lidar demo 250,000 points 7.4 s, 1,000,000 29.4 s), once per point set; at 2,000,000 (the limit until 24 Dec 2026)
+# the built-in lidar demo, of exactly that many, spent a minute in it before its first frame
 CACHE_POINTS = 8_000_000  # coefficients kept for this many points in all (256 MB), newest first
 
 

@@ -46,8 +46,10 @@ UNRESOLVED_STEPS = 1.5  # ... step between the ray's points (they skip the spher
 # figures are the same from 1.5 to 2 (vortex's tracers at 960 x 540: diameter 0.93 steps); 3 takes in argon's
 # touching spheres (2.55 steps at 30,000 atoms) and darkens them 0.035 too far; the 99,024-atom demo is at 1.68
 LAYER_GAIN = 0.3  # near shell: a ray point inside such a layer (behind its front by less than UNRESOLVED_LAYER
-# diameters) dims the ray by exp(-LAYER_GAIN step / diameter), step = R_0 / NEAR_STEPS, the ray's length between
-# points: a rough layer of optical depth LAYER_GAIN per diameter of path (1.5 x a packing fraction of 0.2); a ray
+# diameters) dims the ray by exp(-LAYER_GAIN L / diameter), L the stretch of ray the point stands for (the step
+# R_0 / NEAR_STEPS, the first point's distance from P; with a full step for it too: autzen 0.0383 / 0.877 and
+# 0.0487 / 0.851 against 0.0368 / 0.879 and 0.0473 / 0.855, after the seen-half contact value): a rough layer
+# of optical depth LAYER_GAIN per diameter of path (1.5 x a packing fraction of 0.2); a ray
 # point behind the layer's back whose previous point lay in front of it has crossed the layer: blocked. Until 24
 # Dec 2026 a point inside the layer blocked outright, so the layer darkened with every point looked up (autzen's
 # bias -0.027 at 8 points, 320 x 180). RMSE / correlation at 320 x 180 and 960 x 540 (benchmarks/accuracy_quick.py),
@@ -56,7 +58,9 @@ LAYER_GAIN = 0.3  # near shell: a ray point inside such a layer (behind its fron
 # and cavity within 0.001. Autzen's RMSE / correlation and vortex's RMSE at 960 x 540 for gains 0 / 0.1 / 0.2 / 0.3
 # / 0.5 / 1: 0.0488 / 0.839, 0.0474 / 0.846, 0.0476 / 0.849, 0.0487 / 0.851, 0.0513 / 0.852, 0.0558 / 0.851;
 # vortex 0.0421, 0.0405, 0.0397, 0.0392, 0.0389, 0.0399 (at 320 x 180 the same order). 0.2 has the lowest summed
-# RMSE by 0.001, 0.3 a correlation on autzen above 0.85 (the study's target): 0.3 kept
+# RMSE by 0.001, 0.3 a correlation on autzen above 0.85 (the study's target): 0.3 kept. Again with L the stretch
+# and the seen-half contact value, autzen + vortex RMSE at 320 / 960 for 0.2 / 0.3 / 0.5: 0.0714 / 0.0869, 0.0721 /
+# 0.0866, 0.0745 / 0.0874
 SEEN_PX_LO = 0.5  # the G-buffer's contact value of a sphere drawn below this radius in pixels is the mean of V over
 SEEN_PX_HI = 1.0  # ... the half of the sphere the eye sees (blended up to this radius; contact.seen_visibility),
 SEEN_NORMALS = 8  # ... over this many normals: a pixel that holds a whole sphere shows all of that half. Autzen at

@@ -48,7 +48,8 @@ sees all of them):
         is inside that layer when it lies behind the sphere's front by less than
         UNRESOLVED_LAYER diameters (without it a ray into the ground of a LIDaR tile, or along
         a vortex sheet of tracers, passes between the few spheres the look-ups find). Each
-        point inside a layer dims the ray by exp(-LAYER_GAIN step / diameter): the layer has
+        point inside a layer dims the ray by exp(-LAYER_GAIN L / diameter), L the stretch of
+        ray it stands for (the step, the first point's distance from P): the layer has
         an optical depth of LAYER_GAIN per diameter of path, so what it blocks does not grow
         with the number of points looked up. near'
         leaves out the spheres whose near side lies within the contact reach of P. A
@@ -475,7 +476,7 @@ def near_rays(geo0, pos, nrm, th_own, cell, r_near, p: AOParams):
             blocked |= live & (sphere | face)
             blocked_far |= live & ((sphere & beyond) | face)
             dimmed = live & (thq > 0) & ~own & layer
-            dt = F32(LAYER_GAIN) * step / np.where(dimmed, thq, F32(1))
+            dt = F32(LAYER_GAIN) * seg / np.where(dimmed, thq, F32(1))
             tau_layer = np.where(dimmed, tau_layer + dt, tau_layer).astype(F32)
             tau_layer_far = np.where(dimmed & beyond, tau_layer_far + dt, tau_layer_far).astype(F32)
             hidden = live & (thq > 0) & ~own & ~hit & ~layer & (dz > bias) & (t > reach)
