@@ -73,10 +73,25 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--demo", choices=sorted(demos.GENERATORS), help="built-in demo (default: argon)")
     r.add_argument("--demo-size", type=int, help="number of points of the demo")
     r.add_argument("--output", "-o", required=True, help=".png (8-bit) or .exr (multilayer, every pass) to write")
-    r.add_argument("--width", type=int)
-    r.add_argument("--height", type=int)
-    r.add_argument("--method", choices=[m.lower() for m in settings.METHOD_NAMES])
-    r.add_argument("--preset", choices=[p.lower() for p in settings.PRESETS])
+    r.add_argument(
+        "--width",
+        type=int,
+        help="image width in pixels (default: a .blend's own; else from --height at 16:9, or 960)",
+    )
+    r.add_argument(
+        "--height", type=int, help="image height in pixels (default: a .blend's own; else from --width at 16:9, or 540)"
+    )
+    r.add_argument(
+        "--method",
+        choices=[m.lower() for m in settings.METHOD_NAMES],
+        help="shading: PointAO, or Phong, SSAO, GTAO to compare (default: the scene's, pointao for a new one)",
+    )
+    r.add_argument(
+        "--preset",
+        choices=[p.lower() for p in settings.PRESETS],
+        help="PointAO's quality: levels x samples, and so its AO distance, which --stats writes "
+        f"(default: the scene's, {settings.DEFAULT_PRESET.lower()} for a new one)",
+    )
     r.add_argument(
         "--antialias",
         type=int,
@@ -95,7 +110,11 @@ def build_parser() -> argparse.ArgumentParser:
         f"{settings.FILM_FILTER_SIZE} for a new scene)",
     )
     r.add_argument("--passes", help="folder for Combined/AO/Depth/Normal .npy and .png")
-    r.add_argument("--stats", help="JSON file with frame and stage timings")
+    r.add_argument(
+        "--stats",
+        help="JSON file with the frame's and each stage's timings, the settings used (ao_distance, in "
+        "scene units, for a Cycles AO pass to compare with) and the point count",
+    )
     r.add_argument("--repeat", type=int, default=0, help="timed frames after one warm-up frame")
     r.add_argument(
         "--frames",
