@@ -158,7 +158,7 @@ SETTINGS = (
         "Occlusion by each sphere's neighbours within 2 radii, computed "
         "from the points (on the CPU, once per point set: about 1-3 s per 100,000 points) where spheres are "
         "drawn smaller than 2 pixels, which screen space cannot resolve. Off while the view moves and for "
-        "objects of more than 2,000,000 points",
+        "objects of more than 1,000,000 points",
     ),
     Setting(
         "antialias",
