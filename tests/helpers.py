@@ -94,7 +94,8 @@ def run_chain(frame, config, keep=False):
     try:
         stages = r.render(frame, config, timing=True)
         passes = r.read_passes(frame)
-        passes["_stages"] = [name for name, _ in stages]
+        passes["_stages"] = [name for name, _ in stages if name != "contact"]  # the chain's passes
+        passes["_contact_stage"] = any(name == "contact" for name, _ in stages)
         passes["_draw_calls"] = r.draw_calls
         if keep:
             passes["_renderer"] = r

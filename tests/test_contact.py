@@ -215,6 +215,7 @@ def test_gbuffer_contact_of_a_sphere_below_a_pixel_is_the_mean_over_its_seen_hal
     proj = perspective(0.5, 1.0, 1.0, 1000.0)
     fr = FrameInput(64, 64, look_at(eye, np.zeros(3)), proj, 1.0, 1000.0, False, pts)
     p = gpu(fr, ChainConfig(method="POINTAO"))
+    assert p["_contact_stage"]  # the coefficients' CPU work is a stage of its own, before the G-buffer
     geo = p["_geo"]
     fg = geo[..., 1] > 0
     coef = contact.coefficients(pts)

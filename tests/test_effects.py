@@ -51,7 +51,8 @@ def test_unchanged_redraw_runs_nothing_and_parameter_changes_rerun_from_the_firs
     fr = frame(pts)
     cfg = ChainConfig(method="POINTAO")
     stages = [n for n, _ in renderer.render(fr, cfg)]
-    assert stages == ["upload", "gbuffer", "pyramid", "pointao_outer", "pointao", "blur", "shade"]
+    # spheres of about a pixel: the contact term's CPU work runs once, as a stage of its own
+    assert stages == ["upload", "contact", "gbuffer", "pyramid", "pointao_outer", "pointao", "blur", "shade"]
     draws = renderer.draw_calls
     first = renderer.read_passes(fr, ("Combined",))["Combined"]
 
@@ -71,7 +72,7 @@ def test_unchanged_redraw_runs_nothing_and_parameter_changes_rerun_from_the_firs
     moved = frame(pts, eye=(0.5, -6.0, 0.3))  # a camera move of the same geometry ...
     moved.geometry_key = fr.geometry_key
     stages = [n for n, _ in renderer.render(moved, cfg)]
-    assert stages == ["gbuffer", "pyramid", "pointao_outer", "pointao", "shade"]  # ... redraws, no upload
+    assert stages == ["gbuffer", "pyramid", "pointao_outer", "pointao", "shade"]  # ... redraws, no upload, no contact
 
     new_geometry = frame(pts[:200])
     assert [n for n, _ in renderer.render(new_geometry, cfg)][0] == "upload"

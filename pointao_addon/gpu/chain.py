@@ -208,6 +208,11 @@ class Renderer:
             self.geometry_key = frame.geometry_key
             stages.append(("upload", (time.perf_counter() - t0) * 1e3))
         self.chain = build_chain(config, frame)
+        if self.chain and getattr(self.chain[0], "contact", False):
+            # the contact term's CPU work, once per point set, as a stage of its own (not the G-buffer's)
+            t0 = time.perf_counter()
+            if self.geometry.prepare_contact():
+                stages.append(("contact", (time.perf_counter() - t0) * 1e3))
         self.frame, self.config = frame, config
         self.ran = []
         key: object = (self.geometry_key, frame.view_key(), self.sprite_limit)

@@ -362,6 +362,15 @@ class SceneGeometry:
             }
             self.surface_batch = batch_for_shader(surface_shader, "TRIS", verts)
 
+    def prepare_contact(self) -> int:
+        """Compute the contact coefficients of the batches that have none yet (the CPU work of
+        the contact term, done once per point set: about 30 us a point); returns how many
+        points that was, 0 when every batch had them."""
+        pending = [b for b in self.point_batches.values() if b._coef is None]
+        for b in pending:
+            b.contact_coefficients()
+        return sum(b.count for b in pending)
+
     def free(self):
         self.point_batches = {}
         self.point_count = 0
