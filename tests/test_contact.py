@@ -246,6 +246,25 @@ def test_gbuffer_contact_of_a_sphere_below_a_pixel_is_the_mean_over_its_seen_hal
     assert v.min() < 0.8 and v.min() <= want[inner] <= v.max() and want[inner] > v.mean()
 
 
+def test_the_contact_work_is_announced_once_per_point_set(gpu):
+    """The renderer tells its notify callback (the render engine's status line) before the
+    contact term's CPU work starts, naming the point count; a re-render of the same points
+    does not compute or announce it again."""
+    from pointao.pointao_addon.gpu.chain import Renderer
+
+    small, pts = two_spheres_frame(size=64, distance=400.0)  # sub-pixel: the frame needs the term
+    r = Renderer()
+    said = []
+    r.notify = said.append
+    try:
+        first = [n for n, _ in r.render(small, ChainConfig(method="POINTAO"))]
+        again = [n for n, _ in r.render(small, ChainConfig(method="POINTAO", strength=0.5))]
+    finally:
+        r.free()
+    assert "contact" in first and "contact" not in again
+    assert len(said) == 1 and f"{len(pts):,} points" in said[0]
+
+
 def test_contact_is_left_out_where_every_sphere_is_resolved_and_for_other_methods(gpu):
     from pointao.pointao_addon.gpu.chain import Renderer
 

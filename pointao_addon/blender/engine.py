@@ -138,6 +138,7 @@ class PointAORenderEngine(bpy.types.RenderEngine):
             if view_layer.use:
                 wanted.update(wanted_passes(view_layer))
         renderer = Renderer()
+        renderer.notify = lambda text: self.update_stats("", f"PointAO | {text}")  # shown while it runs
         frames = []
         passes = {}
         try:

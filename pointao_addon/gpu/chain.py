@@ -80,6 +80,7 @@ class Renderer:
         self.targets = TargetPool()
         self.shaders = ShaderCache()
         self.geometry = SceneGeometry()
+        self.notify = None  # callable(text) told of slow CPU work before it starts (the render engine's status)
         self._quad = None
         self._tri = None
         self._unbind = None
@@ -210,6 +211,9 @@ class Renderer:
         self.chain = build_chain(config, frame)
         if self.chain and getattr(self.chain[0], "contact", False):
             # the contact term's CPU work, once per point set, as a stage of its own (not the G-buffer's)
+            pending = self.geometry.contact_pending()
+            if pending and self.notify is not None:
+                self.notify(f"sphere contact of {pending:,} points (once per point set, about 30 us a point)")
             t0 = time.perf_counter()
             if self.geometry.prepare_contact():
                 stages.append(("contact", (time.perf_counter() - t0) * 1e3))

@@ -362,6 +362,11 @@ class SceneGeometry:
             }
             self.surface_batch = batch_for_shader(surface_shader, "TRIS", verts)
 
+    def contact_pending(self) -> int:
+        """Points whose contact coefficients prepare_contact would compute (a batch of more than
+        contact.MAX_POINTS gets zeros, no work)."""
+        return sum(b.count for b in self.point_batches.values() if b._coef is None and b.count <= contact.MAX_POINTS)
+
     def prepare_contact(self) -> int:
         """Compute the contact coefficients of the batches that have none yet (the CPU work of
         the contact term, done once per point set: about 30 us a point); returns how many
