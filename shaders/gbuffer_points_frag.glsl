@@ -6,6 +6,18 @@
  * (size * P)), a linear map, so m is exact without a division.
  * Everything is relative to the centre (p, m are of the size of r), so small spheres far
  * from the eye keep their precision. */
+
+#ifdef CONTACT
+/* The point's contact visibility V(n) = exp(c0 + c1.n + b (a.n)^2) at world normal n (twin:
+ * contact.visibility) */
+float contact_at(vec3 n)
+{
+  float an = dot(v_contact_b.yzw, n);
+  float g = v_contact_a.x + dot(v_contact_a.yzw, n) + v_contact_b.x * an * an;
+  return clamp(exp(min(g, 0.0)), 0.0, 1.0);
+}
+#endif
+
 void main()
 {
   vec3 c = v_sphere.xyz;
@@ -41,13 +53,8 @@ void main()
   vec3 n = rel * (1.0 / r); /* |rel| = r: p is across the ray, h along it */
   out_geo = vec4(z, 1.0, oct_encode(n));
 #ifdef CONTACT
-  /* contact visibility V(n) = exp(c0 + c1.n + b (a.n)^2), n in world space (twin:
-   * contact.visibility) */
   mat3 to_world = transpose(mat3(frame.view));
-  vec3 nw = to_world * n;
-  float an = dot(v_contact_b.yzw, nw);
-  float g = v_contact_a.x + dot(v_contact_a.yzw, nw) + v_contact_b.x * an * an;
-  float vis = clamp(exp(min(g, 0.0)), 0.0, 1.0);
+  float vis = contact_at(to_world * n);
   /* a sphere below a pixel: the pixel shows all of the half the eye sees, so V is the mean
    * over it (SEEN_NORMALS normals, cosine-weighted about the eye), each normal weighed by V
    * itself, the chance that the eye sees that part (twin: contact.seen_visibility) */
@@ -61,10 +68,7 @@ void main()
       float u = (float(j) + 0.5) / float(SEEN_NORMALS);
       float st = sqrt(u);
       float phi = 6.283185307179586 * fract(float(j) * GOLDEN);
-      vec3 nj = to_world * (sqrt(1.0 - u) * e + st * (cos(phi) * t + sin(phi) * b));
-      float aj = dot(v_contact_b.yzw, nj);
-      float gj = v_contact_a.x + dot(v_contact_a.yzw, nj) + v_contact_b.x * aj * aj;
-      float vj = clamp(exp(min(gj, 0.0)), 0.0, 1.0);
+      float vj = contact_at(to_world * (sqrt(1.0 - u) * e + st * (cos(phi) * t + sin(phi) * b)));
       mean += vj * vj;
       wsum += vj;
     }

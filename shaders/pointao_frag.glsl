@@ -159,15 +159,14 @@ vec2 near_ray(vec3 pos, vec3 w, float jitter, float th_own, vec3 nrm, float r_ne
       /* through the layer's back since the previous point, which lay in front of it: crossed */
       hit = hit || (unresolved && dz >= back && zp - q.x < back);
       bool in_layer = !hit && unresolved && dz > bias && dz < back;
+      bool beyond = length(o) - rq >= reach; /* the sphere's near side is past the contact reach */
       if (in_layer) { /* the stretch of ray this point stands for, in diameters, x LAYER_GAIN */
         float dt = LAYER_GAIN * seg / thq;
         tau_layer += dt;
-        if (length(o) - rq >= reach) {
-          tau_layer_far += dt;
-        }
+        tau_layer_far += beyond ? dt : 0.0;
       }
       blocked = blocked || hit;
-      blocked_far = blocked_far || (hit && length(o) - rq >= reach);
+      blocked_far = blocked_far || (hit && beyond);
       if (!hit && !in_layer && dz > bias && tk > reach) {
         behind += seg;
         t_behind += seg * (tk - 0.5 * seg);

@@ -233,15 +233,8 @@ def test_gbuffer_contact_of_a_sphere_below_a_pixel_is_the_mean_over_its_seen_hal
     err = np.abs(want[:, None] - got[None]).min(axis=0)
     assert np.quantile(err, 0.95) < 2e-3, err
     assert np.quantile(np.abs(at_normal - got[None]).min(axis=0), 0.5) > 0.01
-    from pointao.pointao_addon.core.reference import tangent_frame
-
-    k = np.arange(contact.SEEN_NORMALS)
-    u = (k + 0.5) / contact.SEEN_NORMALS
-    phi = 2 * np.pi * ((k * contact.GOLDEN) % 1.0)
-    t, b = tangent_frame(eyes[inner].astype(np.float32))
-    half = np.sqrt(1 - u)[:, None] * eyes[inner] + np.sqrt(u)[:, None] * (
-        np.cos(phi)[:, None] * t + np.sin(phi)[:, None] * b
-    )
+    half = contact.seen_normals(eyes[inner])
+    assert half.shape == (contact.SEEN_NORMALS, 3) and np.all(half @ eyes[inner] > 0)  # the seen half
     v = contact.visibility(coef[inner], half @ view[:3, :3])
     assert v.min() < 0.8 and v.min() <= want[inner] <= v.max() and want[inner] > v.mean()
 

@@ -372,37 +372,39 @@ def cached_coefficients(points: np.ndarray) -> np.ndarray:
     return coef
 
 
+def seen_normals(eye: np.ndarray) -> np.ndarray:
+    """(..., SEEN_NORMALS, 3) the normals over the half of a sphere the eye sees, as it sees them
+    (cosine-weighted about ``eye``, the view-space unit vector from the sphere towards the eye,
+    a Fibonacci set in the eye's tangent frame): twin of the set in gbuffer_points_frag.glsl."""
+    from .reference import tangent_frame
+
+    e = np.asarray(eye, np.float32)
+    t, b = tangent_frame(e)
+    j = np.arange(SEEN_NORMALS)
+    u = ((j + 0.5) / SEEN_NORMALS).astype(np.float32)
+    phi = (np.float32(2 * np.pi) * ((j * GOLDEN) % 1.0)).astype(np.float32)
+    across = np.cos(phi)[:, None] * t[..., None, :] + np.sin(phi)[:, None] * b[..., None, :]
+    return (np.sqrt(1 - u)[:, None] * e[..., None, :] + np.sqrt(u)[:, None] * across).astype(np.float32)
+
+
 def seen_visibility(coef: np.ndarray, normal: np.ndarray, eye: np.ndarray, to_world: np.ndarray, rho) -> np.ndarray:
     """The contact value the G-buffer writes for a pixel of a sphere (twin of
     gbuffer_points_frag.glsl): V at the pixel's world normal ``normal``, and for a sphere of
     ``rho`` px radius below SEEN_PX_HI the mean of V over the half of the sphere the eye sees
     instead (all of it below SEEN_PX_LO, blended between): a pixel that holds a whole sphere
-    shows all of that half, not the one point its centre hits. SEEN_NORMALS normals,
-    distributed as the eye sees them (cosine-weighted about ``eye``, the view-space unit vector
-    from the sphere towards the eye; ``to_world`` the view's 3 x 3 rotation back to world), each
-    weighed by V itself: the part of a sphere facing n is seen about as often as the
-    hemisphere over n is free, and the parts that face into its neighbours are hidden. Rows of
-    coef (..., 8), normal and eye (..., 3), rho (...)."""
-    from .reference import tangent_frame
+    shows all of that half, not the one point its centre hits. Over seen_normals(eye)
+    (``to_world`` the view's 3 x 3 rotation back to world), each weighed by V itself: the part
+    of a sphere facing n is seen about as often as the hemisphere over n is free, and the parts
+    that face into its neighbours are hidden. Rows of coef (..., 8), normal and eye (..., 3),
+    rho (...)."""
+    from .reference import smoothstep
 
     coef = np.asarray(coef, np.float32)
     vis = visibility(coef, normal)
-    e = np.asarray(eye, np.float32)
-    t, b = tangent_frame(e)
-    rot = np.asarray(to_world, np.float32)
-    mean = np.zeros(vis.shape, np.float32)
-    wsum = np.zeros(vis.shape, np.float32)
-    for j in range(SEEN_NORMALS):
-        u = np.float32((j + 0.5) / SEEN_NORMALS)
-        phi = np.float32(2 * np.pi) * np.float32((j * GOLDEN) % 1.0)
-        nj = np.sqrt(np.float32(1) - u) * e + np.sqrt(u) * (np.cos(phi) * t + np.sin(phi) * b)
-        vj = visibility(coef, nj @ rot.T)
-        mean += vj * vj
-        wsum += vj
-    lo, hi = np.float32(SEEN_PX_LO), np.float32(SEEN_PX_HI)
-    x = np.clip((np.asarray(rho, np.float32) - lo) / (hi - lo), 0, 1)
-    spread = np.float32(1) - x * x * (3 - 2 * x)
-    seen = np.where(wsum > 0, mean / np.maximum(wsum, np.float32(1e-30)), vis)
+    v = visibility(coef[..., None, :], seen_normals(eye) @ np.asarray(to_world, np.float32).T)
+    wsum = v.sum(-1)
+    seen = np.where(wsum > 0, (v * v).sum(-1) / np.maximum(wsum, np.float32(1e-30)), vis)
+    spread = np.float32(1) - smoothstep(np.float32(SEEN_PX_LO), np.float32(SEEN_PX_HI), np.asarray(rho, np.float32))
     return (vis + (seen - vis) * spread).astype(np.float32)
 
 

@@ -212,10 +212,11 @@ class Renderer:
         if self.chain and getattr(self.chain[0], "contact", False):
             # the contact term's CPU work, once per point set, as a stage of its own (not the G-buffer's)
             pending = self.geometry.contact_pending()
-            if pending and self.notify is not None:
-                self.notify(f"sphere contact of {pending:,} points (once per point set, about 30 us a point)")
-            t0 = time.perf_counter()
-            if self.geometry.prepare_contact():
+            if pending:
+                if self.notify is not None:
+                    self.notify(f"sphere contact of {pending:,} points (once per point set, about 30 us a point)")
+                t0 = time.perf_counter()
+                self.geometry.prepare_contact()
                 stages.append(("contact", (time.perf_counter() - t0) * 1e3))
         self.frame, self.config = frame, config
         self.ran = []

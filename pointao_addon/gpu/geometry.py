@@ -367,14 +367,11 @@ class SceneGeometry:
         contact.MAX_POINTS gets zeros, no work)."""
         return sum(b.count for b in self.point_batches.values() if b._coef is None and b.count <= contact.MAX_POINTS)
 
-    def prepare_contact(self) -> int:
-        """Compute the contact coefficients of the batches that have none yet (the CPU work of
-        the contact term, done once per point set: about 30 us a point); returns how many
-        points that was, 0 when every batch had them."""
-        pending = [b for b in self.point_batches.values() if b._coef is None]
-        for b in pending:
+    def prepare_contact(self) -> None:
+        """Compute the contact coefficients every batch lacks (the CPU work of the contact term,
+        once per point set: about 30 us a point; contact_pending says how many points)."""
+        for b in self.point_batches.values():
             b.contact_coefficients()
-        return sum(b.count for b in pending)
 
     def free(self):
         self.point_batches = {}
