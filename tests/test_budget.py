@@ -8,8 +8,8 @@ from pointao.pointao_addon.core import demos
 from pointao.pointao_addon.core.frame import ChainConfig, FrameInput, look_at, perspective, preview_config
 
 
-def test_budget_counts_spread_the_budget_evenly_over_the_screen(gpu):
-    from pointao.pointao_addon.gpu.geometry import budget_counts
+def test_budget_counts_spread_the_budget_evenly_over_the_screen():
+    from pointao.pointao_addon.core.budget import budget_counts
 
     counts = np.array([1000, 1000, 1000, 50, 400])
     areas = np.array([100.0, 100.0, 400.0, 100.0, np.inf])
@@ -23,7 +23,7 @@ def test_budget_counts_spread_the_budget_evenly_over_the_screen(gpu):
     np.testing.assert_array_equal(budget_counts(counts, areas, 10_000), counts)  # enough for all: all
 
 
-def test_chunk_dimensions_tell_a_surface_from_a_volume(gpu):
+def test_chunk_dimensions_tell_a_line_a_surface_and_a_volume_apart(gpu):
     from pointao.pointao_addon.gpu.chain import Renderer
 
     rng = np.random.default_rng(2)
@@ -31,9 +31,11 @@ def test_chunk_dimensions_tell_a_surface_from_a_volume(gpu):
     sheet = np.column_stack([np.repeat(g, 200), np.tile(g, 200), rng.normal(0, 0.05, 40000), np.full(40000, 0.35)])
     block = demos.argon(40000)
     cube = np.column_stack([block.positions, block.radii])
+    t = np.linspace(0, 400, 40000)
+    line = np.column_stack([t, 0.3 * t + rng.normal(0, 0.05, 40000), rng.normal(0, 0.05, 40000), np.full(40000, 0.35)])
     r = Renderer()
     try:
-        for pts, want in ((sheet, 2.0), (cube, 3.0)):
+        for pts, want in ((sheet, 2.0), (cube, 3.0), (line, 1.0)):
             fr = FrameInput(64, 64, np.eye(4), perspective(0.6, 1.0, 0.1, 1e3), 0.1, 1e3, False, pts)
             r.upload(fr)
             (batch,) = r.point_batches.values()
@@ -130,34 +132,91 @@ def test_final_renders_ignore_the_budget(gpu):
 
 def test_navigating_frames_draw_at_most_the_cap_of_points_per_pixel(gpu):
     """preview_budget: the user's budget, at most PREVIEW_POINTS_PER_PIXEL points per pixel of the
-    navigating frame unless that thinned more than PREVIEW_MAX_THINNING times (the largest growth
-    of a thinned surface's spheres); what the G-buffer then draws (argon's 120,000 points at
-    256 x 144, 118,795 in the block: 7,425, the thinning limit, above the 4,608 of 0.125 per pixel)."""
-    from pointao.pointao_addon.core.frame import PREVIEW_MAX_THINNING, PREVIEW_POINTS_PER_PIXEL, preview_budget
+    navigating frame; the G-buffer keeps each chunk's budget_floor beyond it (argon's 120,000
+    points at 256 x 144: a volume, thinned to the cap)."""
+    from pointao.pointao_addon.core.frame import PREVIEW_POINTS_PER_PIXEL, preview_budget
     from pointao.pointao_addon.gpu.chain import Renderer
-    from pointao.pointao_addon.gpu.geometry import BUDGET_MAX_GROWTH
 
-    assert PREVIEW_MAX_THINNING == BUDGET_MAX_GROWTH**2  # a surface (D = 2) thinned that much still closes
     per_pixel = int(PREVIEW_POINTS_PER_PIXEL * 640 * 360)
-    assert preview_budget(1_000_000, 640, 360, 110_000) == per_pixel < 110_000
-    assert preview_budget(5_000, 640, 360, 110_000) == 5_000  # a smaller budget of the user's stands
-    assert preview_budget(0, 640, 360, 110_000) == 0  # 0: every point, no cap
-    assert preview_budget(1_000_000, 640, 360, 110_000, per_pixel=0) == 1_000_000  # no cap
-    assert preview_budget(1_000_000, 1, 1, 0, per_pixel=0.25) == 1  # never 0 (that would mean every point)
-    big = 14_600_000  # the paper's LIDaR tile: thinned at most 16 times, not to per_pixel
-    assert preview_budget(1_000_000, 640, 360, big) == -(-big // PREVIEW_MAX_THINNING) > per_pixel
-    assert preview_budget(1_000_000, 640, 360, 20_000_000) == 1_000_000
+    assert preview_budget(1_000_000, 640, 360) == per_pixel == 28_800
+    assert preview_budget(5_000, 640, 360) == 5_000  # a smaller budget of the user's stands
+    assert preview_budget(0, 640, 360) == 0  # 0: every point, no cap
+    assert preview_budget(1_000_000, 640, 360, per_pixel=0) == 1_000_000  # no cap
+    assert preview_budget(1_000_000, 1, 1, per_pixel=0.25) == 1  # never 0 (that would mean every point)
     fr = argon_frame()
     medium = ChainConfig.from_preset("MEDIUM", method="POINTAO")
-    cap = preview_budget(1_000_000, fr.width, fr.height, fr.point_count)
+    cap = preview_budget(1_000_000, fr.width, fr.height)
     r = Renderer()
     try:
         r.render(fr, preview_config(medium, cap))
-        assert cap == -(-fr.point_count // PREVIEW_MAX_THINNING) and r.points_drawn <= 1.05 * cap
-        small = preview_budget(1_000_000, fr.width, fr.height, fr.point_count, per_pixel=1.0)
-        r.render(fr, preview_config(medium, small))
-        assert small == fr.width * fr.height and r.points_drawn <= 1.05 * small
+        assert cap == 4_608 and cap <= r.points_drawn <= 1.1 * cap
         r.render(fr, preview_config(medium, 1_000_000))
         assert r.points_drawn == fr.point_count  # the user's budget alone would draw them all
+    finally:
+        r.free()
+
+
+def test_the_budget_thins_as_far_as_the_spheres_still_cover_what_they_sample():
+    """budget_growth keeps a thinned chunk's cover (n r^D); budget_floor stops the thinning at a
+    growth of T^(1/D), T = 256^min(D - 1, 1): a line of touching spheres is not thinned (its
+    spheres would thicken it), one of overlapping spheres only down to BUDGET_COVER a diameter,
+    without growing; a surface down to 1/256, its radii x 16; a volume too, x 6.3."""
+    from pointao.pointao_addon.core.budget import BUDGET_COVER, BUDGET_MAX_THINNING, budget_floor, budget_growth
+
+    n = np.array([1000, 1000, 65_536, 40_000, 64_000])
+    dims = np.array([1.0, 1.0, 2.0, 2.0, 3.0])
+    extents = np.array([1000.0, 50.0, 256.0, 50.0, 40.0])  # in diameters: touching, 20 / diameter, touching, ...
+    floor = budget_floor(n, dims, extents)
+    assert floor[0] == 1000  # a line of touching spheres: every one
+    assert floor[1] == BUDGET_COVER * 50  # 20 a diameter: down to 4 a diameter, no growth
+    np.testing.assert_allclose(budget_growth(n, floor, dims, extents)[:2], 1.0)
+    assert floor[2] == 65_536 / BUDGET_MAX_THINNING  # a surface of touching spheres: 256 times
+    np.testing.assert_allclose(budget_growth(n[2], floor[2], 2.0, 256.0), 16.0)
+    np.testing.assert_allclose(budget_growth(n[2], 16_384, 2.0, 256.0), 2.0)  # the same cover: k r^2 = n r0^2
+    assert floor[3] == np.ceil(BUDGET_COVER * 50**2 / 256)  # 16 a diameter^2: thinned to 4 first, then 256 times
+    assert floor[4] == 64_000 / 256 and budget_growth(64_000, 250, 3.0, 40.0) == pytest.approx(256 ** (1 / 3))
+    np.testing.assert_array_equal(budget_growth(n, n, dims, extents), 1.0)  # every point: as they are
+
+
+def test_a_thin_line_stays_thin_while_the_surface_under_it_is_thinned(gpu):
+    """A cable of overlapping spheres over a dense sheet, navigating: the sheet is thinned to the
+    budget and its spheres grown; the cable keeps its width on screen (growing its spheres as the
+    sheet's would fatten it) and stays unbroken."""
+    from pointao.pointao_addon.gpu.chain import Renderer
+
+    rng = np.random.default_rng(4)
+    m = 300_000
+    sheet = np.column_stack([rng.uniform(-50, 50, (m, 2)), np.zeros(m), np.full(m, 0.25)])
+    t = np.linspace(-40, 40, 20_000)  # 0.004 apart, radius 0.6: 300 spheres a diameter
+    cable = np.column_stack([t, np.zeros_like(t), np.full_like(t, 30.0), np.full_like(t, 0.6)])  # chunks of its own
+    pts = np.concatenate([sheet, cable])
+    cols = np.concatenate([np.tile([0.2, 0.2, 0.9, 1.0], (m, 1)), np.tile([1.0, 0.1, 0.0, 1.0], (len(t), 1))])
+    w, h = 320, 180
+    fr = FrameInput(
+        w,
+        h,
+        look_at(np.array([0.0, -60.0, 70.0]), np.zeros(3)),
+        perspective(0.9, w / h, 1.0, 500.0),
+        1.0,
+        500.0,
+        False,
+        pts,
+        cols.astype(np.float32),
+    )
+    medium = ChainConfig.from_preset("MEDIUM", method="POINTAO")
+    r = Renderer()
+    try:
+        full = passes_of(r, fr, preview_config(medium, 0))
+        thin = passes_of(r, fr, preview_config(medium, 5_000))
+        assert r.points_drawn < 0.2 * fr.point_count
+        red = [(p["Combined"][..., 0] > 0.3) & (p["Combined"][..., 2] < 0.3) for p in (full, thin)]
+        cols_full, cols_thin = red[0].any(0), red[1].any(0)
+        width_full, width_thin = red[0].sum() / cols_full.sum(), red[1].sum() / cols_thin.sum()
+        print(f"cable: {width_full:.2f} px wide of all points, {width_thin:.2f} thinned; drawn {r.points_drawn:,}")
+        assert width_full > 1.0 and width_thin < 1.5 * width_full  # not fattened
+        assert cols_thin.sum() >= 0.95 * cols_full.sum()  # not broken: the same columns
+        fg_full, fg_thin = full["Depth"] < 1e9, thin["Depth"] < 1e9
+        print(f"foreground: {np.count_nonzero(fg_full != fg_thin) / fg_full.sum():.3f} of it changed")
+        assert np.count_nonzero(fg_full != fg_thin) < 0.08 * fg_full.sum()  # the sheet still closes
     finally:
         r.free()

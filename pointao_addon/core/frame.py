@@ -85,25 +85,18 @@ def occupancy_used(config: ChainConfig, frame: FrameInput | None) -> bool:
 # 110,000 points and the vortex demo at 640 x 360 against every point: 8 x 8 pixel means of Combined
 # 0.0025 and 0.0040 apart, of AO 0.007 and 0.009; AO mean 0.741 against 0.744, 0.743 against 0.717.
 PREVIEW_POINTS_PER_PIXEL = 0.125
-# but the cap thins by at most this much: the thinned spheres grow by (n / k)^(1/D), at most
-# gpu.geometry.BUDGET_MAX_GROWTH = 4 (= 16^(1/2) on a surface, D = 2), so beyond that a scan's
-# surface would open. A cloud of 14.6 million points keeps 912,500 (its budget, 1,000,000 by default,
-# is smaller than that only from 16 million).
-PREVIEW_MAX_THINNING = 16
 
 
-def preview_budget(
-    point_budget: int, width: int, height: int, point_count: int = 0, per_pixel: float | None = None
-) -> int:
-    """The point budget of a navigating frame of ``width`` x ``height`` pixels with
-    ``point_count`` points: the user's (*Navigation Point Budget*), and at most ``per_pixel``
-    (PREVIEW_POINTS_PER_PIXEL) points per pixel unless that thinned the points more than
-    PREVIEW_MAX_THINNING times. 0 (every point) stays 0; a cap of 0 leaves the user's budget."""
+def preview_budget(point_budget: int, width: int, height: int, per_pixel: float | None = None) -> int:
+    """The point budget of a navigating frame of ``width`` x ``height`` pixels: the user's
+    (*Navigation Point Budget*), and at most ``per_pixel`` (PREVIEW_POINTS_PER_PIXEL) points per
+    pixel. The G-buffer may draw more: it thins no chunk beyond core.budget.budget_floor (a
+    surface 256 times, a line not at all). 0 (every point) stays 0; a cap of 0 leaves the user's
+    budget."""
     per_pixel = PREVIEW_POINTS_PER_PIXEL if per_pixel is None else per_pixel
     budget = max(0, int(point_budget))
     if budget and per_pixel > 0:
-        cap = max(1, int(per_pixel * max(1, width) * max(1, height)), -(-int(point_count) // PREVIEW_MAX_THINNING))
-        budget = min(budget, cap)
+        budget = min(budget, max(1, int(per_pixel * max(1, width) * max(1, height))))
     return budget
 
 

@@ -38,34 +38,6 @@ def vertex_buffer(attrs: dict) -> gpu.types.GPUVertBuf:
 SHUFFLE_SEED = 15  # the point budget's shuffled order within each chunk
 
 
-BUDGET_MAX_GROWTH = 4.0  # the point budget grows a thinned chunk's radii at most this much
-
-
-def budget_counts(counts: np.ndarray, areas: np.ndarray, budget: int) -> np.ndarray:
-    """How many points of each chunk to draw so that about ``budget`` are drawn in all at an
-    even density on screen: min(n, ceil(d * area)) per chunk, the density d (points per pixel)
-    found by bisection so the sum is the budget; a chunk of infinite area (it reaches the eye)
-    is drawn whole. Chunks far away (many points on few pixels) are thinned most, near ones
-    least; with no more points than the budget, every chunk whole."""
-    counts = np.asarray(counts, np.int64)
-    if counts.sum() <= budget:
-        return counts.copy()
-    areas = np.asarray(areas, np.float64)
-    whole = ~np.isfinite(areas)
-    n, a = counts[~whole].astype(np.float64), areas[~whole]
-    rest = budget - int(counts[whole].sum())
-    lo, hi = 0.0, float((n / np.maximum(a, 1e-30)).max(initial=0.0))
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if np.minimum(n, np.ceil(mid * a)).sum() > rest:
-            hi = mid
-        else:
-            lo = mid
-    out = counts.copy()
-    out[~whole] = np.minimum(n, np.ceil(lo * a)).astype(np.int64)
-    return out
-
-
 BOX_CORNERS = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], bool)  # corner k: hi where set
 
 
@@ -140,7 +112,7 @@ class PointBatch:
         self._contact = None
         self._contact_vbo = None
         self._shuffled_ibo = None
-        self._dims = None
+        self._dims = self._extents = None
 
     def sorted_points(self) -> np.ndarray:
         """(n, 4) float32 local xyz + radius in chunk order: what the vertex buffer holds."""
@@ -222,18 +194,22 @@ class PointBatch:
                 b.vertbuf_add(self.contact_vertex_buffer())
         return b
 
-    def chunk_dimensions(self) -> np.ndarray:
-        """Per chunk, how its points fill space, between 2 (a surface: a scan) and 3 (a volume),
-        by box counting: the chunk's cube (its box's largest side) cut into k^3 cells,
-        D = log2(cells holding points at k / at k/2), with k = 8, or 4 or 2 for chunks too
-        sparse to fill 8^3 cells (at least 8 points a cell). Made once per batch, for the point
-        budget's radius growth."""
+    def chunk_shape(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per chunk, how its points fill space and its extent, for the point budget's thinning
+        limit and radius growth (budget_floor, budget_growth). The dimension: between 1 (a line:
+        a cable, a tracer's path), 2 (a surface: a scan) and 3 (a volume), by box counting: the
+        chunk's cube (its box's largest side) cut into k^3 cells, D = log2(cells holding points
+        at k / at k/2), with k = 8, or 4 or 2 for chunks too sparse to fill 8^3 cells (at least
+        8 points a cell). The extent: that side in mean sphere diameters. Made once per batch."""
         if self._dims is None:
             counts = np.diff(self.starts)
             n_chunks = len(counts)
             chunk = np.repeat(np.arange(n_chunks), counts)
             side = np.maximum((self.chunk_hi - self.chunk_lo).max(1), 1e-30)
-            u = (self.sorted_points()[:, :3] - self.chunk_lo[chunk]) / side[chunk, None]
+            pts = self.sorted_points()
+            diameter = 2.0 * np.add.reduceat(pts[:, 3].astype(np.float64), self.starts[:-1]) / np.maximum(counts, 1)
+            u = (pts[:, :3] - self.chunk_lo[chunk]) / side[chunk, None]
+            del pts
             occupied = {}
             for k in (1, 2, 4, 8):
                 cell = np.clip((u * k).astype(np.int64), 0, k - 1)
@@ -242,8 +218,13 @@ class PointBatch:
             k = np.where(counts >= 8 * 8**3, 8, np.where(counts >= 8 * 4**3, 4, 2))
             fine = np.choose(np.log2(k).astype(int) - 1, [occupied[2], occupied[4], occupied[8]])
             coarse = np.choose(np.log2(k).astype(int) - 1, [occupied[1], occupied[2], occupied[4]])
-            self._dims = np.clip(np.log2(np.maximum(fine, 1) / np.maximum(coarse, 1)), 2.0, 3.0)
-        return self._dims
+            self._dims = np.clip(np.log2(np.maximum(fine, 1) / np.maximum(coarse, 1)), 1.0, 3.0)
+            self._extents = side / np.maximum(diameter, 1e-30)
+        return self._dims, self._extents
+
+    def chunk_dimensions(self) -> np.ndarray:
+        """The chunks' dimensions (chunk_shape)."""
+        return self.chunk_shape()[0]
 
     def chunk_areas(self, frame: FrameInput, offset) -> np.ndarray:
         """Pixels each chunk covers on screen, about: the disc of the sphere around its box

@@ -11,10 +11,10 @@ import gpu
 import numpy as np
 
 from ..core import contact, contract
+from ..core.budget import budget_counts, budget_floor, budget_growth
 from ..core.frame import ChainConfig, FrameInput, ao_is_visible, occupancy_used
 from ..core.reference import film_taps, film_width
 from . import shader_lib
-from .geometry import BUDGET_MAX_GROWTH, budget_counts
 from .shader_lib import ShaderSpec, bind_sampler
 from .targets import attachments, shader_outputs
 
@@ -360,28 +360,28 @@ class GBufferPass(Pass):
         """About ``self.budget`` points, for the viewport while it moves: of each chunk in view
         the first points of its shuffled order (PointBatch.shuffled_batch), as many as
         budget_counts gives it for an even density on screen, their radii grown by
-        (n / k)^(1/D) (D the chunk's dimension, 3 for a volume, 2 for a surface such as a LIDaR
-        scan: PointBatch.chunk_dimensions) so the thinned spheres still close the surface they
-        sample; at most BUDGET_MAX_GROWTH. Chunks that may hold spheres too large for a sprite
-        (near the eye), or whose grown sprites would be, are drawn whole as in a full frame. No
+        budget_growth (the kept points' spacing in sphere diameters, at most (n / k)^(1/D), D the
+        chunk's dimension: 3 for a volume, 2 for a surface such as a LIDaR scan, 1 for a line;
+        PointBatch.chunk_shape) so the thinned spheres still close what they sample; no chunk
+        thinned beyond its budget_floor (a line of touching spheres not at all). Chunks that may
+        hold spheres too large for a sprite (near the eye), or whose grown sprites would be, are
+        drawn whole as in a full frame. No
         occlusion culling (the budget bounds the cost). The AO reach is the frame's, whatever
         is drawn."""
         counts = [np.diff(b.starts)[v] for b, _, v, _ in plans]
         # chunks that may hold spheres too large for a sprite are drawn whole (area inf)
         areas = [np.where(q[v], np.inf, b.chunk_areas(ctx.frame, o)[v]) for b, o, v, q in plans]
+        shapes = [tuple(x[v] for x in b.chunk_shape()) for b, _, v, _ in plans]
+        floors = [budget_floor(c, *shape) for c, shape in zip(counts, shapes, strict=True)]
         keep = np.split(
-            budget_counts(np.concatenate(counts), np.concatenate(areas), self.budget),
+            budget_counts(np.concatenate(counts), np.concatenate(areas), self.budget, np.concatenate(floors)),
             np.cumsum([len(c) for c in counts])[:-1],
         )
         sprite_runs, whole = [], []
         drawn = 0
-        for (b, offset, visible, quads), n, k in zip(plans, counts, keep, strict=True):
+        for (b, offset, visible, quads), n, k, shape in zip(plans, counts, keep, shapes, strict=True):
             chunks = np.flatnonzero(visible)
-            grow = np.ones(len(chunks))
-            part = (k < n) & (k > 0)
-            grow[part] = np.minimum(
-                (n[part] / k[part]) ** (1.0 / b.chunk_dimensions()[chunks[part]]), BUDGET_MAX_GROWTH
-            )
+            grow = budget_growth(n, k, *shape)
             if limit > 0:  # a grown sprite must stay within the limit, else its chunk is drawn whole
                 bound = b.chunk_views(ctx.frame, offset)[1][chunks]
                 fits = bound * grow <= 0.9 * limit
