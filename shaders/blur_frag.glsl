@@ -7,22 +7,21 @@ float blur_normal_power(float thick, float ppu)
   return BLUR_POWER_MIN + (BLUR_POWER_MAX - BLUR_POWER_MIN) * smoothstep(BLUR_SOFT_PX, BLUR_SPHERE_PX, rho);
 }
 
-/* Depth- and normal-aware 4x4 filter over the ray tile (twin: blur). The AO stages write
- * (AO, view depth, octahedral normal) with depth BACKGROUND_Z on background, so one fetch per
- * tap is all the blur reads, and background neighbours fail the depth test by themselves.
- * Neighbours weigh max(<n_q, n_P>, 0)^power: the dark of a crevice between two spheres does
- * not bleed across it. */
+/* Depth- and normal-aware 4x4 filter over the ray tile (twin: blur). The AO stages write the
+ * AO alone (one channel); depth and octahedral normal come from the G-buffer, whose background
+ * (coverage 0) never counts as a neighbour. Neighbours weigh max(<n_q, n_P>, 0)^power: the dark
+ * of a crevice between two spheres does not bleed across it. */
 void main()
 {
   ivec2 pix = ivec2(gl_FragCoord.xy);
   ivec2 sz = ivec2(frame.size.xy);
-  vec4 own = texelFetch(ao_tex, pix, 0);
-  if (own.y >= BACKGROUND_Z) {
-    out_ao = vec4(1.0, BACKGROUND_Z, 0.0, 0.0);
+  vec4 own = texelFetch(geo0, pix, 0);
+  if (own.y <= 0.0) {
+    out_ao = vec4(1.0, 0.0, 0.0, 0.0);
     return;
   }
   vec3 n = oct_decode(own.zw);
-  float ppu = pixels_per_unit(own.y);
+  float ppu = pixels_per_unit(own.x);
   float power = blur_normal_power(texelFetch(thick0, pix, 0).x, ppu);
   float lim = frame.shade.z + BLUR_GAP_PX / max(ppu, 1e-30);
   float acc = 0.0;
@@ -33,13 +32,13 @@ void main()
       if (q.x < 0 || q.y < 0 || q.x >= sz.x || q.y >= sz.y) {
         continue;
       }
-      vec4 a = texelFetch(ao_tex, q, 0);
-      if (abs(a.y - own.y) <= lim) {
-        float c = pow(max(dot(oct_decode(a.zw), n), 0.0), power);
-        acc += c * a.x;
+      vec4 g = texelFetch(geo0, q, 0);
+      if (g.y > 0.0 && abs(g.x - own.x) <= lim) {
+        float c = pow(max(dot(oct_decode(g.zw), n), 0.0), power);
+        acc += c * texelFetch(ao_tex, q, 0).x;
         wsum += c;
       }
     }
   }
-  out_ao = vec4((wsum > 0.0) ? acc / wsum : own.x, own.yzw);
+  out_ao = vec4((wsum > 0.0) ? acc / wsum : texelFetch(ao_tex, pix, 0).x, 0.0, 0.0, 0.0);
 }

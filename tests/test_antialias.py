@@ -207,7 +207,8 @@ def test_a_final_render_frees_each_target_once_no_later_stage_reads_it(gpu, latt
     """Renderer.render(release=factor), as render_passes runs final renders: the pyramid, the
     outer levels and the unblurred AO are freed once read, of the G-buffer only the geometry
     the read back needs is left (its depth, colour and thickness freed after their last
-    reader), the blurred AO is one channel; the passes are those of a render that keeps every
+    reader), the blurred AO is one channel, and the resolve frees the sub-pixel targets once it has read
+    them; the passes are those of a render that keeps every
     target, to the bit, and a later render with reuse runs again what was freed."""
     names = ("Combined", "AO", "Depth", "Normal")
     cfg = ChainConfig.from_preset("MEDIUM", antialias=2)  # PointAO: pyramid, outer levels, AO, blur
@@ -222,6 +223,7 @@ def test_a_final_render_frees_each_target_once_no_later_stage_reads_it(gpu, latt
         depth = r.targets["gbuffer"].depth
         blurred = r.targets["ao_blur"].attachments
         released = r.read_passes(big, names, 2)
+        after_read = set(r.targets)  # the resolve freed each sub-pixel target once it had read it
         r.render(big, cfg)  # reuse: the freed stages run again
         ran = list(r.ran)
         again = r.read_passes(big, names, 2)
@@ -231,7 +233,7 @@ def test_a_final_render_frees_each_target_once_no_later_stage_reads_it(gpu, latt
         r.free()
     assert {"level1", "ao_outer", "ao", "ao_blur"} <= every
     assert held == {"gbuffer": ["geo"], "ao_blur": ["ao"], "combined": ["combined"]} and depth is None
-    assert blurred == (("ao", "R32F"),)
+    assert blurred == (("ao", "R32F"),) and after_read == {"resolve"}
     assert plain == {"gbuffer": ["geo", "thick"], "ao_blur": ["ao"], "combined": ["combined"]}
     assert ran == ["gbuffer", "pyramid", "pointao_outer", "pointao", "blur", "shade"]  # the G-buffer was partial
     for name in names:

@@ -15,9 +15,18 @@ def run_import(bpy, path, **kw):
 def values(mesh, name, n, width=1):
     a = mesh.attributes[name]
     out = np.empty(n * width, np.float32)
-    key = {"FLOAT_COLOR": "color", "FLOAT_VECTOR": "vector"}.get(a.data_type, "value")
+    key = {"FLOAT_COLOR": "color", "BYTE_COLOR": "color", "FLOAT_VECTOR": "vector"}.get(a.data_type, "value")
     a.data.foreach_get(key, out)
     return out.reshape(n, width) if width > 1 else out
+
+
+def same_colours(got, want):
+    """Colours as the point attribute holds them (8-bit sRGB, read back as linear): within half
+    an 8-bit step of sRGB of the wanted ones, alpha exactly."""
+    from pointao.pointao_addon.core.images import linear_to_srgb
+
+    np.testing.assert_allclose(linear_to_srgb(got[:, :3]), linear_to_srgb(want[:, :3]), atol=0.5 / 255 + 1e-6)
+    np.testing.assert_array_equal(got[:, 3], want[:, 3])
 
 
 def test_gsd_time_series_keeps_every_option_on_every_frame(blender, clean_scene):
@@ -93,18 +102,14 @@ def test_colour_by_attribute_follows_the_data_over_frame_0s_range(blender, clean
     c1 = values(ob.data, "color", f1.count, 4)
     assert np.abs(f1.attributes[name] - ref.attributes[name]).max() > 0  # the data change ...
     assert np.abs(c1 - c0).max() > 0.01  # ... and so do the colours
-    np.testing.assert_allclose(
-        c1, colormaps.apply(f1.attributes[name], "viridis", lo, hi), atol=1e-5
-    )  # frame 0's range
+    same_colours(c1, colormaps.apply(f1.attributes[name], "viridis", lo, hi))  # frame 0's range
     # the user's range
     st = ob.pointao_import
     st.color_range_user, st.color_min, st.color_max = True, -1.0, 1.0
     assert list(ob["pointao_color_range"]) == pytest.approx([lo, hi])  # the legend shows frame 0's range
     clean_scene.frame_set(clean_scene.frame_start + 2)
     f2 = ref.load_frame(2)
-    np.testing.assert_allclose(
-        values(ob.data, "color", f2.count, 4), colormaps.apply(f2.attributes[name], "viridis", -1.0, 1.0), atol=1e-5
-    )
+    same_colours(values(ob.data, "color", f2.count, 4), colormaps.apply(f2.attributes[name], "viridis", -1.0, 1.0))
 
 
 def test_settings_edited_after_the_import_are_applied_from_the_file(blender, clean_scene):

@@ -137,8 +137,9 @@ def write_points(mesh, local, radii, colors, attributes):
     if radii is not None:
         r = mesh.attributes.new("radius", "FLOAT", "POINT")
         r.data.foreach_set("value", np.ascontiguousarray(radii, np.float32))
-    if colors is not None:
-        c = mesh.attributes.new("color", "FLOAT_COLOR", "POINT")
+    if colors is not None:  # 8-bit sRGB (read back as linear floats): 4 bytes a point, not 16 (Blender
+        # holds the points twice while rendering: 0.35 GB less at 14.6 million points)
+        c = mesh.attributes.new("color", "BYTE_COLOR", "POINT")
         c.data.foreach_set("color", np.ascontiguousarray(colors, np.float32).ravel())
     for name, v in attributes.items():
         v = np.asarray(v)

@@ -100,6 +100,7 @@ class Renderer:
         self.full_size = (1, 1)
         self.sizes = [(1, 1)]
         self.tiles = 0  # tiles of the last render_passes (0: one pass)
+        self.released = False  # the last render freed its targets as it went (render(release=...))
         self.grid = GridTexture()  # PointAO's occupancy grid, built on first use per geometry
 
     # -- what the passes reach through ctx -------------------------------------------
@@ -219,6 +220,7 @@ class Renderer:
                 self.geometry.prepare_contact()
                 stages.append(("contact", (time.perf_counter() - t0) * 1e3))
         self.frame, self.config = frame, config
+        self.released = bool(release)  # the resolve frees the sub-pixel targets once it has read them
         self.ran = []
         key: object = (self.geometry_key, frame.view_key(), self.sprite_limit)
         fresh = False
@@ -259,6 +261,16 @@ class Renderer:
                 freed |= bool(unused)
         if freed:
             self.unbind_textures()
+        self.forget_freed_stages()
+
+    def drop_targets(self, keys) -> None:
+        """Free these targets now (the resolve of a released final render, once it has read
+        them); the stages that made them no longer count as done."""
+        if [k for k in list(keys) if self.targets.pop(k, None) is not None]:
+            self.unbind_textures()
+            self.forget_freed_stages()
+
+    def forget_freed_stages(self) -> None:
         done = {p.name for p in self.chain if p.output[0] in self.targets and not self.targets[p.output[0]].partial}
         for name in [n for n in self.stage_keys if n not in done]:
             del self.stage_keys[name]

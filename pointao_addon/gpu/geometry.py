@@ -23,16 +23,31 @@ def half_rounded(arr: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(arr, np.float32).astype(np.float16).astype(np.float32)
 
 
-def vertex_buffer(attrs: dict) -> gpu.types.GPUVertBuf:
-    """One vertex buffer of float32 vec4 attributes {name: (n, 4) array}."""
+def vertex_buffer(attrs: dict, unit: tuple = ()) -> gpu.types.GPUVertBuf:
+    """One vertex buffer of vec4 attributes {name: (n, 4) array}: float32, or for the names in
+    ``unit`` (values in [0, 1], such as colours) 16-bit unsigned normalised integers, read as
+    floats (steps of 1/65535: 8 bytes a point instead of 16)."""
     fmt = gpu.types.GPUVertFormat()
     for name in attrs:
-        fmt.attr_add(id=name, comp_type="F32", len=4, fetch_mode="FLOAT")
+        if name in unit:
+            fmt.attr_add(id=name, comp_type="U16", len=4, fetch_mode="INT_TO_FLOAT_UNIT")
+        else:
+            fmt.attr_add(id=name, comp_type="F32", len=4, fetch_mode="FLOAT")
     n = len(next(iter(attrs.values())))
     vbo = gpu.types.GPUVertBuf(fmt, n)
     for name, arr in attrs.items():
-        vbo.attr_fill(name, np.ascontiguousarray(arr, np.float32))
+        if name in unit:
+            vbo.attr_fill(name, unit_u16(arr))
+        else:
+            vbo.attr_fill(name, np.ascontiguousarray(arr, np.float32))
     return vbo
+
+
+def unit_u16(arr: np.ndarray) -> np.ndarray:
+    """Values in [0, 1] (clamped) as 16-bit unsigned normalised integers, rounded to nearest."""
+    out = np.clip(np.asarray(arr, np.float32), 0.0, 1.0) * np.float32(65535.0)
+    out += np.float32(0.5)
+    return out.astype(np.uint16)
 
 
 SHUFFLE_SEED = 15  # the point budget's shuffled order within each chunk
@@ -104,7 +119,7 @@ class PointBatch:
         # the vertex buffer holds the sorted points and colours; the quads' textures and the
         # point budget's dimensions sort them again when first used (sorted_points,
         # sorted_colors) instead of keeping 32 bytes a point more (0.47 GB at 14.6 M points)
-        self._vbo = vertex_buffer({"pos_r": local, "col": np.take(self._cols, self.order, axis=0)})
+        self._vbo = vertex_buffer({"pos_r": local, "col": np.take(self._cols, self.order, axis=0)}, unit=("col",))
         del local
         self._batches = {}
         self._textures = None

@@ -505,6 +505,12 @@ class OuterLevelsPass(OccupancyReader, FullscreenPass):
         return ctx.sizes[1]
 
 
+# The AO stages and the blur write the AO alone (.x: what the blur, shade, the resolve and the AO
+# pass read; depth and normal come from the G-buffer): one float32 channel, not four (12 bytes a
+# sub-pixel less each: 0.22 GB at 5760 x 3240)
+AO_FORMAT = "R32F"
+
+
 class PointAOPass(OccupancyReader, FullscreenPass):
     """PointAO at full resolution: every level, or (split) level 0 plus the upsampled outer
     levels."""
@@ -513,6 +519,7 @@ class PointAOPass(OccupancyReader, FullscreenPass):
     fragment = "pointao_frag.glsl"
     output = ("ao", "ao")
     ao = True
+    out_format = AO_FORMAT
 
     def __init__(self, levels, split=False, grid=False):
         self.levels = levels
@@ -541,6 +548,7 @@ class GeometryAOPass(FullscreenPass):
 
     output = ("ao", "ao")
     ao = True
+    out_format = AO_FORMAT
 
     def inputs(self):
         return {"geo0": ("gbuffer", "geo")}
@@ -573,15 +581,13 @@ class BlurPass(FullscreenPass):
     fragment = "blur_frag.glsl"
     output = ("ao_blur", "ao")
     ao = True
-    # only the AO (.x) is read from here (shade, the resolve, the AO pass): one float32 channel
-    # instead of four, the same values (12 bytes a sub-pixel less: 0.22 GB at 5760 x 3240)
-    out_format = "R32F"
+    out_format = AO_FORMAT
 
     def __init__(self, source: Pass):
         self.source = source
 
     def inputs(self):
-        return {"ao_tex": self.source.output, "thick0": ("gbuffer", "thick")}
+        return {"ao_tex": self.source.output, "geo0": ("gbuffer", "geo"), "thick0": ("gbuffer", "thick")}
 
 
 class ShadePass(FullscreenPass):

@@ -99,8 +99,12 @@ def resolve(r: Renderer, factor: int, ao: tuple | None) -> Target:
     if ao is not None:
         inputs["ao_tex"] = ao
     r.draw_fullscreen(rows, r.shader(film_rows_spec(factor, size, ao is not None)), r.textures(inputs))
+    if r.released:  # a final render's: the sub-pixel Combined is read (1080p at 3 x 3: 0.3 GB)
+        r.drop_targets([ShadePass.output[0]])
     t = r.target("resolve", (w, h), RESOLVED)
     inputs = {"rows_combined": ("film_rows", "combined"), "rows_ao": ("film_rows", "ao"), "geo0": ("gbuffer", "geo")}
     r.draw_fullscreen(t, r.shader(resolve_spec(factor, size)), r.textures(inputs))
     r.targets.pop("film_rows")  # its 1 + 1/4 sub-pixel images are not needed again (1080p at 3 x 3: 125 MB)
+    if r.released:  # and so are the G-buffer and the AO (0.36 GB)
+        r.drop_targets([k for k in r.targets if k != "resolve"])
     return t
