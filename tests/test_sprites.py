@@ -125,6 +125,20 @@ def test_grid_chunks_is_a_stable_permutation():
     assert np.all(np.diff(order[dup]) == 1)  # duplicates in their order, side by side
 
 
+def test_colours_go_to_the_vertex_buffer_as_16_bit_units_rounded_to_nearest(gpu):
+    from pointao.pointao_addon.gpu.geometry import unit_u16
+
+    rng = np.random.default_rng(5)
+    c = rng.random((4000, 4)).astype(np.float32)
+    c[0] = (-0.5, 1.5, 0.5 / 65535, 1.0)  # clamped; a tie rounds to even
+    c[1] = (np.float32(1.5 / 65535), 1e-9, 0.0, 0.999995)
+    want = np.rint(np.clip(c, 0.0, 1.0) * np.float32(65535.0)).astype(np.uint16)
+    got = unit_u16(c)
+    assert got.dtype == np.uint16 and got.shape == c.shape and got.flags.c_contiguous
+    np.testing.assert_array_equal(got, want)
+    assert got[0].tolist() == [0, 65535, 0, 65535] and got[1, 0] == 2
+
+
 def test_occlusion_culling_drops_hidden_chunks_and_changes_no_pixel(gpu, small_chunks, monkeypatch):
     from pointao.pointao_addon.gpu import passes
     from pointao.pointao_addon.gpu.chain import Renderer
