@@ -220,3 +220,18 @@ def test_a_thin_line_stays_thin_while_the_surface_under_it_is_thinned(gpu):
         assert np.count_nonzero(fg_full != fg_thin) < 0.08 * fg_full.sum()  # the sheet still closes
     finally:
         r.free()
+
+
+def test_a_still_view_of_many_points_fills_in_over_a_few_frames():
+    """refine_budget: a still view's frames draw 0.125 points per pixel of the full-size image,
+    then 8x as many each, and every point (0) once that would be at least half of them; a small
+    scene draws every point at once."""
+    from pointao.pointao_addon.core.frame import refine_budget
+
+    w, h = 1280, 720
+    steps = [refine_budget(i, w, h, 14_614_901) for i in range(4)]
+    assert steps == [115_200, 921_600, 0, 0]  # 7,372,800 would be half of them: every point instead
+    assert refine_budget(0, w, h, 230_400) == 0 and refine_budget(0, w, h, 230_401) == 115_200
+    assert [refine_budget(i, w, h, 1_000_000) for i in range(2)] == [115_200, 0]
+    assert refine_budget(0, w, h, 81_554) == 0  # the vortex demo: every point, one frame, as before
+    assert refine_budget(0, 1, 1, 5) == 1  # never 0 points but for every point

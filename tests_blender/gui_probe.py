@@ -85,7 +85,9 @@ class Probe:
             probe._orig_view_draw(engine, context, depsgraph)
             t1 = time.perf_counter()
             renderer, frame, config = probe._last_render or (None, None, None)
-            full = renderer is not None and engine._viewport.get("full") is renderer
+            # full quality: the full-size renderer with every point (a still view of many points
+            # fills in over a few frames of that renderer with a growing point budget first)
+            full = renderer is not None and engine._viewport.get("full") is renderer and config.point_budget == 0
             draw = {
                 "t0": t0,
                 "t1": t1,

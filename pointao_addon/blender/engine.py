@@ -6,14 +6,21 @@ from __future__ import annotations
 import time
 import weakref
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import bpy
 import gpu
 import numpy as np
 from gpu_extras.batch import batch_for_shader
 
-from ..core.frame import PREVIEW_POINTS_PER_PIXEL, ChainConfig, FrameInput, preview_budget, preview_config
+from ..core.frame import (
+    PREVIEW_POINTS_PER_PIXEL,
+    ChainConfig,
+    FrameInput,
+    preview_budget,
+    preview_config,
+    refine_budget,
+)
 from ..core.settings import METHODS
 from ..gpu.chain import Renderer, render_passes
 from .scene_data import bump_versions, frame_from_scene, frame_from_view, render_size
@@ -101,6 +108,7 @@ class PointAORenderEngine(bpy.types.RenderEngine):
         self._frame = None  # the last redraw's FrameInput (its arrays serve while the geometry is unchanged)
         self._moved_at = -1e9
         self._refine_pending = False
+        self._fill_step = 0  # the frames a still view has drawn so far (core.frame.refine_budget)
 
     def __del__(self):
         for renderer in getattr(self, "_viewport", {}).values():
@@ -195,8 +203,11 @@ class PointAORenderEngine(bpy.types.RenderEngine):
         """Thin shell: the viewport's matrices and size go to the same chain the final render
         uses. While the view moves: half resolution, the Draft preset and a point budget of at
         most PREVIEW_POINTS_PER_PIXEL points per pixel (core.frame.preview_budget); once it has been
-        still for REFINE_DELAY seconds a timer asks for one more draw at full quality. The
-        renderers reuse every stage whose inputs did not change (chain.Renderer.render)."""
+        still for REFINE_DELAY seconds a timer asks for one more draw at full quality, which
+        fills in over a few frames when there are many points (core.frame.refine_budget: the
+        scene's preset at full size, the point budget growing 8x a frame, then every point;
+        none with a Navigation Point Budget of 0). The renderers reuse every stage whose inputs
+        did not change (chain.Renderer.render)."""
         scene = depsgraph.scene
         region, rv3d = context.region, context.region_data
         config = scene.pointao.chain_config(scene)
@@ -231,6 +242,13 @@ class PointAORenderEngine(bpy.types.RenderEngine):
             budget = scene.pointao.navigation_point_budget
             budget = preview_budget(budget, width, height, PREVIEW_POINTS_PER_PIXEL)
             config = preview_config(config, budget)
+            self._fill_step = 0
+        elif scene.pointao.navigation_point_budget > 0:  # still: filled in over a few frames
+            budget = refine_budget(self._fill_step, width, height, frame.point_count)
+            if budget:
+                config = replace(config, point_budget=budget)
+                self._fill_step += 1
+                self._schedule_fill()
         key = "preview" if navigating else "full"
         renderer = self._viewport.get(key)
         if renderer is None:
@@ -257,6 +275,19 @@ class PointAORenderEngine(bpy.types.RenderEngine):
         gpu.matrix.pop()
         self.unbind_display_space_shader()
         gpu.state.blend_set("NONE")
+
+    def _schedule_fill(self):
+        """The next frame of a still view that is being filled in, as soon as Blender has handled
+        what came in meanwhile (a move makes it a navigating frame again)."""
+        me = weakref.ref(self)
+
+        def tick():
+            engine = me()
+            if engine is not None:
+                engine.tag_redraw()
+            return None
+
+        bpy.app.timers.register(tick, first_interval=0.0)
 
     def _schedule_refine(self):
         if self._refine_pending:

@@ -100,6 +100,21 @@ def preview_budget(point_budget: int, width: int, height: int, per_pixel: float 
     return budget
 
 
+# A still view fills in over a few frames (core.frame.refine_budget): the first draws at most this
+# many points per pixel of the full-size image, each next one REFINE_STEP times as many, and the
+# last every point. At 1280 x 720, 14.6 million points: 115,200, 921,600, then all of them (the
+# whole frame takes 2.3 s there; the first 0.3 s), so the view answers between the frames.
+REFINE_POINTS_PER_PIXEL = 0.125
+REFINE_STEP = 8
+
+
+def refine_budget(step: int, width: int, height: int, point_count: int) -> int:
+    """The point budget of the ``step``-th frame (0, 1, ...) of a still view of ``width`` x
+    ``height`` pixels: 0 (every point) once it would draw at least half of the points."""
+    budget = max(1, int(REFINE_POINTS_PER_PIXEL * max(1, width) * max(1, height))) * REFINE_STEP ** max(0, int(step))
+    return 0 if 2 * budget >= int(point_count) else int(budget)
+
+
 def preview_config(config: ChainConfig, point_budget: int = PREVIEW_POINT_BUDGET) -> ChainConfig:
     """The cheaper settings drawn while the viewport navigates (at half resolution): the Draft
     preset and a point budget (gpu.passes.GBufferPass.draw_budget: a subsample of even density on
