@@ -8,7 +8,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-from ..core.frame import THREE_QUARTER, three_quarter_view
+from ..core.frame import THREE_QUARTER, column_bounds, three_quarter_view
 
 
 def points_object(name, positions, radii=None, colors=None, collection=None):
@@ -20,7 +20,7 @@ def points_object(name, positions, radii=None, colors=None, collection=None):
 
     pos = np.asarray(positions, np.float64).reshape(-1, 3)
     finite = pos[np.all(np.isfinite(pos), axis=1)]
-    origin = exact_origin(finite.min(0), finite.max(0)) if len(finite) else np.zeros(3)
+    origin = exact_origin(*column_bounds(finite)) if len(finite) else np.zeros(3)
     n = len(pos)
     mesh = bpy.data.meshes.new(name)
     try:
@@ -106,7 +106,8 @@ def bounds_of(positions, radii=None, extra=()):
     allp = allp[np.all(np.isfinite(allp), axis=1)]
     if len(allp) == 0:
         return -np.ones(3), np.ones(3)
-    lo, hi = allp.min(0) - pad, allp.max(0) + pad
+    lo, hi = column_bounds(allp)
+    lo, hi = lo - pad, hi + pad
     # a margin against a flat box, relative to the box's own size: one proportional to the
     # coordinates' magnitude made a 2.6 m set at UTM coordinates 8x too small in the frame
     eps = 1e-6 * max(float(np.max(hi - lo)), 1e-9)

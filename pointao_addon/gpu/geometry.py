@@ -11,7 +11,7 @@ import numpy as np
 from gpu_extras.batch import batch_for_shader
 
 from ..core import contact
-from ..core.frame import FrameInput
+from ..core.frame import FrameInput, column_bounds
 from . import shader_lib
 from .targets import float_buffer
 
@@ -110,7 +110,7 @@ class PointBatch:
     def __init__(self, frame: FrameInput, start: int, end: int):
         pts = frame.points[start:end]
         self.count = n = len(pts)
-        lo, hi = pts.min(0)[:3], pts.max(0)[:3]
+        lo, hi = column_bounds(pts)
         self.origin = np.round(0.5 * (lo + hi))
         self.width = min(n, POINT_TEX_WIDTH)
         local = np.empty((n, 4), np.float32)  # subtracted in float64, then rounded (one pass)
