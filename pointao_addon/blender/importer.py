@@ -95,7 +95,7 @@ def mesh_to_points_group():
     col.data_type = "FLOAT_COLOR"
     col.inputs["Name"].default_value = "color"
     store = nodes.new("GeometryNodeStoreNamedAttribute")
-    store.data_type, store.domain = "FLOAT_COLOR", "POINT"
+    store.data_type, store.domain = "BYTE_COLOR", "POINT"  # as the points' own colours: 4 bytes a point
     store.inputs["Name"].default_value = RENDER_COLOR
     link(switch.outputs["Output"], store.inputs["Geometry"])
     link(col.outputs["Attribute"], store.inputs["Value"])
