@@ -132,24 +132,28 @@ def test_final_renders_ignore_the_budget(gpu):
 
 def test_navigating_frames_draw_at_most_the_cap_of_points_per_pixel(gpu):
     """preview_budget: the user's budget, at most PREVIEW_POINTS_PER_PIXEL points per pixel of the
-    navigating frame; the G-buffer keeps each chunk's budget_floor beyond it (argon's 120,000
-    points at 256 x 144: a volume, thinned to the cap)."""
+    navigating frame, or the points thinned 16 times up to 150,000 where that is more; the
+    G-buffer keeps each chunk's budget_floor beyond it (argon's 120,000 points at 256 x 144:
+    7,425, a sixteenth of the 118,795 in the block, above the 4,608 of 0.125 per pixel)."""
     from pointao.pointao_addon.core.frame import PREVIEW_POINTS_PER_PIXEL, preview_budget
     from pointao.pointao_addon.gpu.chain import Renderer
 
     per_pixel = int(PREVIEW_POINTS_PER_PIXEL * 640 * 360)
     assert preview_budget(1_000_000, 640, 360) == per_pixel == 28_800
-    assert preview_budget(5_000, 640, 360) == 5_000  # a smaller budget of the user's stands
+    assert preview_budget(1_000_000, 640, 360, 110_000) == per_pixel  # autzen: the per-pixel cap
+    assert preview_budget(1_000_000, 640, 360, 2_000_000) == 125_000  # the lidar demo: 16x fewer
+    assert preview_budget(1_000_000, 640, 360, 14_614_901) == 150_000  # the paper's scan: at most 150,000
+    assert preview_budget(5_000, 640, 360, 2_000_000) == 5_000  # a smaller budget of the user's stands
     assert preview_budget(0, 640, 360) == 0  # 0: every point, no cap
     assert preview_budget(1_000_000, 640, 360, per_pixel=0) == 1_000_000  # no cap
     assert preview_budget(1_000_000, 1, 1, per_pixel=0.25) == 1  # never 0 (that would mean every point)
     fr = argon_frame()
     medium = ChainConfig.from_preset("MEDIUM", method="POINTAO")
-    cap = preview_budget(1_000_000, fr.width, fr.height)
+    cap = preview_budget(1_000_000, fr.width, fr.height, fr.point_count)
     r = Renderer()
     try:
         r.render(fr, preview_config(medium, cap))
-        assert cap == 4_608 and cap <= r.points_drawn <= 1.1 * cap
+        assert cap == -(-fr.point_count // 16) == 7_425 and cap <= r.points_drawn <= 1.1 * cap
         r.render(fr, preview_config(medium, 1_000_000))
         assert r.points_drawn == fr.point_count  # the user's budget alone would draw them all
     finally:

@@ -240,7 +240,7 @@ class PointAORenderEngine(bpy.types.RenderEngine):
         self._frame = frame
         if navigating:  # the Draft preset, the user's point budget and at most a few points per pixel
             budget = scene.pointao.navigation_point_budget
-            budget = preview_budget(budget, width, height, PREVIEW_POINTS_PER_PIXEL)
+            budget = preview_budget(budget, width, height, frame.point_count, PREVIEW_POINTS_PER_PIXEL)
             config = preview_config(config, budget)
             self._fill_step = 0
         elif scene.pointao.navigation_point_budget > 0:  # still: filled in over a few frames

@@ -96,16 +96,28 @@ def occupancy_used(config: ChainConfig, frame: FrameInput | None) -> bool:
 PREVIEW_POINTS_PER_PIXEL = 0.125
 
 
-def preview_budget(point_budget: int, width: int, height: int, per_pixel: float | None = None) -> int:
-    """The point budget of a navigating frame of ``width`` x ``height`` pixels: the user's
-    (*Navigation Point Budget*), and at most ``per_pixel`` (PREVIEW_POINTS_PER_PIXEL) points per
-    pixel. The G-buffer may draw more: it thins no chunk beyond core.budget.budget_floor (a
-    surface 256 times, a line not at all). 0 (every point) stays 0; a cap of 0 leaves the user's
-    budget."""
+# but never fewer than the points thinned 16 times, up to 150,000 of them: below that the G-buffer
+# costs little (at 640 x 360 on llvmpipe about 25 ms for 150,000), and a cloud of a few million
+# points thinned to the per-pixel cap alone (the lidar demo at 2,000,000: 28,800) shows its spheres
+# grown 7x (a terrain of balls) where 16x fewer points grow them 4x.
+PREVIEW_LEAST_THINNING = 16
+PREVIEW_LEAST_POINTS = 150_000
+
+
+def preview_budget(
+    point_budget: int, width: int, height: int, point_count: int = 0, per_pixel: float | None = None
+) -> int:
+    """The point budget of a navigating frame of ``width`` x ``height`` pixels with
+    ``point_count`` points: the user's (*Navigation Point Budget*), and at most ``per_pixel``
+    (PREVIEW_POINTS_PER_PIXEL) points per pixel, or point_count / PREVIEW_LEAST_THINNING up to
+    PREVIEW_LEAST_POINTS where that is more. The G-buffer may draw more: it thins no chunk
+    beyond core.budget.budget_floor (a surface 256 times, a line not at all). 0 (every point)
+    stays 0; a cap of 0 leaves the user's budget."""
     per_pixel = PREVIEW_POINTS_PER_PIXEL if per_pixel is None else per_pixel
     budget = max(0, int(point_budget))
     if budget and per_pixel > 0:
-        budget = min(budget, max(1, int(per_pixel * max(1, width) * max(1, height))))
+        least = min(-(-max(0, int(point_count)) // PREVIEW_LEAST_THINNING), PREVIEW_LEAST_POINTS)
+        budget = min(budget, max(1, int(per_pixel * max(1, width) * max(1, height)), least))
     return budget
 
 
