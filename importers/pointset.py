@@ -306,24 +306,26 @@ class PointSet:
         return np.array([p.min(0), p.max(0)], np.float64)
 
 
-def column_bounds(a):
-    """Per-column minimum and maximum of an (N, 3) array. NaN anywhere in a column makes
-    that column's bounds NaN and an infinity shows up as one, so finite bounds also prove
-    every value finite. A C-contiguous array is reduced as rows of 1,024 points (3,072
-    values wide, which NumPy vectorises; a strided column reduction it does not)."""
+def column_bounds(a, columns=3):
+    """Per-column minimum and maximum of the first ``columns`` columns of an (N, k) array
+    (positions, or positions + radius). NaN anywhere in a column makes that column's bounds
+    NaN and an infinity shows up as one, so finite bounds also prove every value finite. A
+    C-contiguous array is reduced as rows of 1,024 points (1,024 k values wide, which NumPy
+    vectorises; a strided column reduction it does not, and an axis-0 min of (N, 4) points is
+    about 8x slower still)."""
     a = np.asarray(a)
-    n = len(a)
+    n, width = len(a), a.shape[1]
     if n == 0:
-        return np.full(3, np.nan), np.full(3, np.nan)
+        return np.full(columns, np.nan), np.full(columns, np.nan)
     k = n // 1024 * 1024 if a.flags.c_contiguous else 0
     out = []
     for op in (np.minimum, np.maximum):
         parts = (
-            [op.reduce(a[:, i], axis=0) for i in range(3)]
+            [op.reduce(a[:, i], axis=0) for i in range(columns)]
             if k == 0
-            else op.reduce(op.reduce(a[:k].reshape(-1, 3072), axis=0).reshape(1024, 3), axis=0)
+            else op.reduce(op.reduce(a[:k].reshape(-1, 1024 * width), axis=0).reshape(1024, width), axis=0)[:columns]
         )
         if 0 < k < n:
-            parts = op(parts, op.reduce(a[k:], axis=0))
+            parts = op(parts, op.reduce(a[k:, :columns], axis=0))
         out.append(np.asarray(parts, np.float64))
     return out[0], out[1]

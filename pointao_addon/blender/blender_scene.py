@@ -8,7 +8,8 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-from ..core.frame import THREE_QUARTER, column_bounds, three_quarter_view
+from ...importers.pointset import column_bounds
+from ..core.frame import THREE_QUARTER, three_quarter_view
 
 
 def points_object(name, positions, radii=None, colors=None, collection=None):

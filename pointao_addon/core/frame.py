@@ -12,6 +12,7 @@ from functools import cached_property
 
 import numpy as np
 
+from ...importers.pointset import column_bounds
 from . import reference as ref
 from .settings import (
     METHOD_NAMES,
@@ -54,15 +55,6 @@ class ChainConfig(make_dataclass("_ChainFields", chain_fields())):
                 setattr(c, s.name, clamped_value(s, getattr(c, s.name)))
         c.point_budget = max(0, int(c.point_budget))
         return c
-
-
-def column_bounds(a: np.ndarray, columns: int = 3) -> tuple[np.ndarray, np.ndarray]:
-    """(lo, hi) of the first ``columns`` columns of an (n, k) array, one column at a time: about
-    8x faster than a.min(0) and a.max(0) on points (3.5 million: 20 ms against 160), the same
-    values."""
-    lo = np.array([a[:, i].min() for i in range(columns)])
-    hi = np.array([a[:, i].max() for i in range(columns)])
-    return lo, hi
 
 
 def ao_is_visible(config: ChainConfig) -> bool:

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...importers.pointset import column_bounds
 from .contract import GRID_CELLS, GRID_MAX_SIDE, GRID_PAD
 
 F32 = np.float32
@@ -62,8 +63,8 @@ def layout(points: np.ndarray, cells: int = GRID_CELLS, max_side: int = GRID_MAX
     if not len(pts):
         return None
     r = float(pts[:, 3].max())
-    lo = np.array([pts[:, i].min() for i in range(3)]) - r
-    hi = np.array([pts[:, i].max() for i in range(3)]) + r
+    lo, hi = column_bounds(pts)
+    lo, hi = lo - r, hi + r
     ext = np.maximum(hi - lo, 1e-12 * max(1.0, float(np.abs(lo).max()), float(np.max(hi - lo))))
     h = max(float(np.prod(ext)) ** (1 / 3) / (cells - 2 * GRID_PAD), float(np.max(ext)) / (max_side - 2 * GRID_PAD))
     dims = tuple(int(d) for d in np.ceil((hi - lo) / h - 1e-9).astype(np.int64) + 2 * GRID_PAD)

@@ -10,8 +10,9 @@ import gpu
 import numpy as np
 from gpu_extras.batch import batch_for_shader
 
+from ...importers.pointset import column_bounds
 from ..core import contact
-from ..core.frame import FrameInput, column_bounds
+from ..core.frame import FrameInput
 from . import shader_lib
 from .targets import float_buffer
 
@@ -244,10 +245,6 @@ class PointBatch:
             self._dims = np.clip(np.log2(np.maximum(fine, 1) / np.maximum(coarse, 1)), 1.0, 3.0)
             self._extents = side / np.maximum(diameter, 1e-30)
         return self._dims, self._extents
-
-    def chunk_dimensions(self) -> np.ndarray:
-        """The chunks' dimensions (chunk_shape)."""
-        return self.chunk_shape()[0]
 
     def chunk_areas(self, frame: FrameInput, offset) -> np.ndarray:
         """Pixels each chunk covers on screen, about: the disc of the sphere around its box
