@@ -40,7 +40,7 @@ def test_chunk_dimensions_tell_a_line_a_surface_and_a_volume_apart(gpu):
             r.upload(fr)
             (batch,) = r.point_batches.values()
             full = np.diff(batch.starts) > 1000  # chunks cut by the edge of the data are thinner
-            assert np.median(batch.chunk_dimensions()[full]) == pytest.approx(want, abs=0.25)
+            assert np.median(batch.chunk_shape()[0][full]) == pytest.approx(want, abs=0.25)
     finally:
         r.free()
 

@@ -12,19 +12,23 @@ import numpy as np
 # times beyond what it needs to cover itself: a surface or a volume 256 times (radii x 16 and
 # x 6.3), a line not at all, since its spheres would grow as much across it (thicker cables) as
 # they spread along it. A chunk needs BUDGET_COVER sphere diameters^D per extent^D
-# (budget_growth): more than that (a line of overlapping spheres) it may shed without growing.
+# (cover_need): more than that (a line of overlapping spheres) it may shed without growing.
 BUDGET_MAX_THINNING = 256.0
 BUDGET_COVER = 4.0  # random spheres that many diameters^D per extent^D leave about 4 % of a plane open
 
 
+def cover_need(counts, dims, extents) -> np.ndarray:
+    """The spheres of their own size a chunk needs to cover what its ``counts`` points cover
+    (``extents``: its box's largest side in mean sphere diameters): all of them, or BUDGET_COVER
+    per diameter^D where they cover it more."""
+    return np.minimum(np.asarray(counts, np.float64), BUDGET_COVER * np.asarray(extents, np.float64) ** dims)
+
+
 def budget_growth(counts, kept, dims, extents) -> np.ndarray:
     """How much the point budget grows the radii of a chunk of ``counts`` points drawn with
-    ``kept`` of them (``extents``: its box's largest side in mean sphere diameters): so that
-    they cover it as all of them did, or as BUDGET_COVER spheres per diameter^D would where they
-    covered it more; at least 1."""
+    ``kept`` of them so that they cover it as cover_need's spheres do; at least 1."""
     dims = np.asarray(dims, np.float64)
-    n = np.asarray(counts, np.float64)
-    need = np.minimum(n, BUDGET_COVER * np.asarray(extents, np.float64) ** dims)
+    need = cover_need(counts, dims, extents)
     return np.maximum(need / np.maximum(np.asarray(kept, np.float64), 1.0), 1.0) ** (1.0 / dims)
 
 
@@ -32,10 +36,8 @@ def budget_floor(counts, dims, extents) -> np.ndarray:
     """The fewest points of each chunk the budget may keep (at least 1 of a chunk with
     points): those that budget_growth grows by T^(1/D) (see BUDGET_MAX_THINNING)."""
     dims = np.asarray(dims, np.float64)
-    n = np.asarray(counts, np.float64)
-    need = np.minimum(n, BUDGET_COVER * np.asarray(extents, np.float64) ** dims)
-    least = need / BUDGET_MAX_THINNING ** np.clip(dims - 1.0, 0.0, 1.0)
-    return np.minimum(np.ceil(np.maximum(least, 1.0)), n).astype(np.int64)
+    least = cover_need(counts, dims, extents) / BUDGET_MAX_THINNING ** np.clip(dims - 1.0, 0.0, 1.0)
+    return np.minimum(np.ceil(np.maximum(least, 1.0)), np.asarray(counts, np.float64)).astype(np.int64)
 
 
 def budget_counts(counts: np.ndarray, areas: np.ndarray, budget: int, floor=None) -> np.ndarray:

@@ -266,7 +266,10 @@ class Renderer:
     def drop_targets(self, keys) -> None:
         """Free these targets now (the resolve of a released final render, once it has read
         them); the stages that made them no longer count as done."""
-        if [k for k in list(keys) if self.targets.pop(k, None) is not None]:
+        freed = False
+        for key in list(keys):
+            freed |= self.targets.pop(key, None) is not None
+        if freed:
             self.unbind_textures()
             self.forget_freed_stages()
 

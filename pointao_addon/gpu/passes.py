@@ -360,14 +360,12 @@ class GBufferPass(Pass):
         """About ``self.budget`` points, for the viewport while it moves: of each chunk in view
         the first points of its shuffled order (PointBatch.shuffled_batch), as many as
         budget_counts gives it for an even density on screen, their radii grown by
-        budget_growth (the kept points' spacing in sphere diameters, at most (n / k)^(1/D), D the
+        budget_growth so that they cover what all of its points covered ((n / k)^(1/D), D the
         chunk's dimension: 3 for a volume, 2 for a surface such as a LIDaR scan, 1 for a line;
-        PointBatch.chunk_shape) so the thinned spheres still close what they sample; no chunk
-        thinned beyond its budget_floor (a line of touching spheres not at all). Chunks that may
-        hold spheres too large for a sprite (near the eye), or whose grown sprites would be, are
-        drawn whole as in a full frame. No
-        occlusion culling (the budget bounds the cost). The AO reach is the frame's, whatever
-        is drawn."""
+        PointBatch.chunk_shape); no chunk thinned beyond its budget_floor (a line of touching
+        spheres not at all). Chunks that may hold spheres too large for a sprite (near the eye),
+        or whose grown sprites would be, are drawn whole as in a full frame. No occlusion culling
+        (the budget bounds the cost). The AO reach is the frame's, whatever is drawn."""
         counts = [np.diff(b.starts)[v] for b, _, v, _ in plans]
         # chunks that may hold spheres too large for a sprite are drawn whole (area inf)
         areas = [np.where(q[v], np.inf, b.chunk_areas(ctx.frame, o)[v]) for b, o, v, q in plans]
