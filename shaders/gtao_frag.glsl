@@ -8,7 +8,7 @@ void main()
   ivec2 pix = ivec2(gl_FragCoord.xy);
   vec4 g0 = texelFetch(geo0, pix, 0);
   if (g0.y <= 0.0) {
-    out_ao = vec4(1.0, BACKGROUND_Z, 0.0, 0.0);
+    out_ao = vec4(1.0, 0.0, 0.0, 0.0);
     return;
   }
   vec2 size = frame.size.xy;
@@ -64,5 +64,5 @@ void main()
     total += proj_len * 0.25 * arc;
   }
   float vis = clamp(total / float(slices), 0.0, 1.0);
-  out_ao = vec4(pow(vis, frame.ao.z), g0.x, g0.zw);
+  out_ao = vec4(pow(vis, frame.ao.z), 0.0, 0.0, 0.0); /* the AO alone (R32F) */
 }

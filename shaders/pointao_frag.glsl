@@ -351,7 +351,7 @@ void main()
   ivec2 pix = ivec2(gl_FragCoord.xy);
   vec4 g0 = texelFetch(lvl0, pix, 0);
   if (g0.y <= 0.0) {
-    out_ao = vec4(1.0, BACKGROUND_Z, 0.0, 0.0);
+    out_ao = vec4(1.0, 0.0, 0.0, 0.0);
     return;
   }
   vec3 pos = view_position(vec2(pix) + 0.5, g0.x);
@@ -377,6 +377,6 @@ void main()
   float vis = mix(min(tc.y, nv.y * far), nv.x * far, sw);
   /* strength k: visibility through k copies of the occluders; 1 is the physical estimate */
   float ao = clamp(pow(clamp(vis, 0.0, 1.0), frame.ao.z), 0.0, 1.0);
-  out_ao = vec4(ao, g0.x, g0.zw);
+  out_ao = vec4(ao, 0.0, 0.0, 0.0); /* the AO alone (R32F: passes.AO_FORMAT) */
 }
 #endif

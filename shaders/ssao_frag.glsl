@@ -6,7 +6,7 @@ void main()
   ivec2 pix = ivec2(gl_FragCoord.xy);
   vec4 g0 = texelFetch(geo0, pix, 0);
   if (g0.y <= 0.0) {
-    out_ao = vec4(1.0, BACKGROUND_Z, 0.0, 0.0);
+    out_ao = vec4(1.0, 0.0, 0.0, 0.0);
     return;
   }
   vec2 size = frame.size.xy;
@@ -39,5 +39,5 @@ void main()
     }
   }
   float ao = (cnt > 0.0) ? clamp(1.0 - frame.light.w * occ / cnt, 0.0, 1.0) : 1.0;
-  out_ao = vec4(ao, g0.x, g0.zw);
+  out_ao = vec4(ao, 0.0, 0.0, 0.0); /* the AO alone (R32F) */
 }
