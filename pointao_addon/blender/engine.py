@@ -276,29 +276,28 @@ class PointAORenderEngine(bpy.types.RenderEngine):
         self.unbind_display_space_shader()
         gpu.state.blend_set("NONE")
 
-    def _schedule_fill(self):
-        """The next frame of a still view that is being filled in, as soon as Blender has handled
-        what came in meanwhile (a move makes it a navigating frame again)."""
+    def _after(self, delay: float, step) -> None:
+        """step(engine) from a timer ``delay`` seconds from now, as long as this engine exists;
+        what step returns is the timer's next interval (None: done)."""
         me = weakref.ref(self)
 
         def tick():
             engine = me()
-            if engine is not None:
-                engine.tag_redraw()
-            return None
+            return None if engine is None else step(engine)
 
-        bpy.app.timers.register(tick, first_interval=0.0)
+        bpy.app.timers.register(tick, first_interval=delay)
+
+    def _schedule_fill(self):
+        """The next frame of a still view that is being filled in, as soon as Blender has handled
+        what came in meanwhile (a move makes it a navigating frame again)."""
+        self._after(0.0, lambda engine: engine.tag_redraw())
 
     def _schedule_refine(self):
         if self._refine_pending:
             return
         self._refine_pending = True
-        me = weakref.ref(self)
 
-        def tick():
-            engine = me()
-            if engine is None:
-                return None
+        def step(engine):
             wait = refine_wait(engine._moved_at, time.monotonic())
             if wait > 0.0:  # moved since: wake when it will have been still long enough
                 return wait
@@ -306,7 +305,7 @@ class PointAORenderEngine(bpy.types.RenderEngine):
             engine.tag_redraw()
             return None
 
-        bpy.app.timers.register(tick, first_interval=REFINE_DELAY)
+        self._after(REFINE_DELAY, step)
 
 
 def refine_wait(moved_at: float, now: float, delay: float | None = None) -> float:
